@@ -1,0 +1,104 @@
+//! Data sets: the in-memory shape every loader produces and every consumer reads.
+//!
+//! A [`Dataset`] is a list of labelled [`Sequence`]s of frames with named features. Loaders for the CSV interchange
+//! format, CAD-120 and ACTICIPATE-style trials, and the built-in synthetic generators all produce this shape.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// One recorded sequence (a CAD-120 video, an ACTICIPATE trial): frames of features, each with a label.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sequence {
+    /// Identifier from the source (video id, trial id, or the CSV `sequence` column).
+    pub id: String,
+    /// Group used to form cross-validation folds (the subject), when the source names one.
+    pub group: Option<String>,
+    /// Frames x features, row-major: frame `t` is `features[t * F .. (t + 1) * F]`.
+    pub features: Vec<f32>,
+    /// The label id of each frame (an index into [`Dataset::label_names`]).
+    pub labels: Vec<u16>,
+}
+
+impl Sequence {
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// True when the sequence has no frames.
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+
+    /// The features of frame `t`, given the data set's feature count.
+    pub fn frame(&self, t: usize, num_features: usize) -> &[f32] {
+        &self.features[t * num_features..(t + 1) * num_features]
+    }
+}
+
+/// A labelled data set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dataset {
+    /// A short name for reports ("cad120-like", a file name, ...).
+    pub name: String,
+    /// Frame rate in Hz (5 for CAD-120 as used here, 120 for ACTICIPATE).
+    pub rate_hz: f32,
+    /// Feature column names; their prefixes (`gaze_`, `joint_`, ...) define feature groups.
+    pub feature_names: Vec<String>,
+    /// Label names; a label id is an index into this list.
+    pub label_names: Vec<String>,
+    /// The sequences.
+    pub sequences: Vec<Sequence>,
+}
+
+/// A data error that names where it happened: file, line and field when known.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DataError {
+    /// The file being read, if any.
+    pub path: Option<PathBuf>,
+    /// 1-based line number, if any.
+    pub line: Option<usize>,
+    /// The field or column, if any.
+    pub field: Option<String>,
+    /// What was wrong.
+    pub message: String,
+}
+
+impl DataError {
+    /// An error with only a message.
+    pub fn new(message: impl Into<String>) -> Self {
+        DataError { path: None, line: None, field: None, message: message.into() }
+    }
+    /// Attach the file.
+    pub fn at_path(mut self, path: impl Into<PathBuf>) -> Self {
+        self.path = Some(path.into());
+        self
+    }
+    /// Attach the 1-based line.
+    pub fn at_line(mut self, line: usize) -> Self {
+        self.line = Some(line);
+        self
+    }
+    /// Attach the field or column name.
+    pub fn at_field(mut self, field: impl Into<String>) -> Self {
+        self.field = Some(field.into());
+        self
+    }
+}
+
+impl fmt::Display for DataError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (&self.path, self.line) {
+            (Some(p), Some(l)) => write!(f, "{}:{}: ", p.display(), l)?,
+            (Some(p), None) => write!(f, "{}: ", p.display())?,
+            (None, Some(l)) => write!(f, "line {}: ", l)?,
+            (None, None) => {}
+        }
+        if let Some(field) = &self.field {
+            write!(f, "field `{field}`: ")?;
+        }
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for DataError {}

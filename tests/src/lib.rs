@@ -1,0 +1,1 @@
+//! Cross-crate and cross-target consistency tests live in `tests/`.
