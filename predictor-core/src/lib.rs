@@ -1,2 +1,43 @@
 #![no_std]
-//! placeholder
+#![deny(missing_docs)]
+//! `predictor-core`: the anticipation model as a robot controller runs it.
+//!
+//! An encoder LSTM condenses the last observed frames (body pose, gaze) into a context; a decoder LSTM unrolls
+//! future actions from it and beam search returns the K most probable futures with their probabilities, for a
+//! horizon chosen at run time (Schydlo et al., "Anticipation in Human-Robot Cooperation", ICRA 2018). The intention
+//! model gives a distribution over intentions after every frame.
+//!
+//! No heap, no `std`, no panics on the API, no `unsafe`: every buffer has a compile-time capacity
+//! ([`capacity`]) and every failure is an [`Error`] or [`LoadError`] value. One order of floating-point operations,
+//! documented in [`math`] and [`lstm`], holds on every target, which is what makes host and controller outputs
+//! bit-identical.
+//!
+//! ```
+//! use predictor_core::{Anticipator, Dims, Model};
+//! let dims = Dims::paper_anticipation(4, 3);
+//! let params = [0.01f32; 8192];
+//! let model = Model::new(dims, &params[..dims.param_count()]).unwrap();
+//! let mut anticipator: Anticipator<'_, 3, 4, 8> = Anticipator::new(model).unwrap();
+//! anticipator.step(&[0.1, 0.2, 0.3, 0.4]).unwrap();
+//! let prediction = anticipator.predict(8, 4, None).unwrap();
+//! assert_eq!(prediction.beams.len(), 4);
+//! assert!(prediction.mass <= 1.0);
+//! ```
+
+pub mod beam;
+pub mod capacity;
+pub mod encoder;
+pub mod error;
+pub mod format;
+pub mod intention;
+pub mod lstm;
+pub mod math;
+pub mod model;
+
+pub use beam::{Anticipator, Beam, Prediction, argmax, beam_search, exhaustive};
+pub use encoder::{Encoder, Window};
+pub use error::{Error, Field, LoadError};
+pub use format::{Header, ScalarKind, blob_len, encode, load, read_header};
+pub use intention::IntentionTracker;
+pub use lstm::{CellInput, LstmState, lstm_step};
+pub use model::{Activation, ContextMode, DecoderStart, Dims, Layout, LstmWeights, Model, ModelKind};

@@ -1,0 +1,397 @@
+//! Decoding the future: beam search over action sequences, greedy decoding (beam width 1), exhaustive enumeration
+//! for tests, and the [`Anticipator`] that firmware drives.
+//!
+//! # Beam search
+//! Hypotheses are action prefixes scored by their summed log-probability, `score = score_parent + log p(a | prefix)`
+//! (one f32 addition per step, in step order). At each step every live hypothesis is expanded by every action and the
+//! best `K` candidates are kept. A hypothesis that has emitted END (when the model has one) is finished: END is
+//! absorbing, so it has a single continuation, END, with probability 1 and its score unchanged.
+//!
+//! **Tie-break** (deterministic, the same on every target): candidate `a` ranks before `b` when
+//! `a.score > b.score`; on equal scores, when `a`'s parent ranked higher; then when `a`'s own step log-probability is
+//! higher; then when `a`'s action id is lower. With width 1 this is exactly greedy decoding: the argmax of each step's
+//! distribution, the lowest id on ties.
+//!
+//! # Memory
+//! `K` decoder states, updated in place: each step advances every live hypothesis's state; the first child of a
+//! parent inherits its state slot, further children get a copy in a slot freed by a parent without children.
+
+use crate::capacity::{MAX_EXHAUSTIVE_HORIZON, MAX_VOCAB};
+use crate::encoder::Encoder;
+use crate::error::{Error, Field};
+use crate::lstm::{CellInput, LstmState, dense, lstm_step};
+use crate::math::log_softmax;
+use crate::model::{Activation, DecoderStart, Model, ModelKind};
+use heapless::Vec;
+
+/// One predicted future: `N` or fewer actions with their probability.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Beam<const N: usize> {
+    /// The actions, one per step of the horizon; after END (when the model has one) every action is END.
+    pub actions: Vec<u8, N>,
+    /// Summed log-probability of the actions.
+    pub log_prob: f32,
+    /// `expf(log_prob)`.
+    pub prob: f32,
+}
+
+impl<const N: usize> Beam<N> {
+    /// The actions before the first END (the whole sequence when `end` is `None` or absent).
+    pub fn until_end(&self, end: Option<u8>) -> &[u8] {
+        let n = match end {
+            Some(e) => self.actions.iter().position(|&a| a == e).unwrap_or(self.actions.len()),
+            None => self.actions.len(),
+        };
+        self.actions.get(..n).unwrap_or(&[])
+    }
+}
+
+/// The result of a prediction: up to `K` beams, most probable first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prediction<const K: usize, const N: usize> {
+    /// The beams, most probable first (ties as in the module docs).
+    pub beams: Vec<Beam<N>, K>,
+    /// Total probability of the beams, summed in beam order.
+    pub mass: f32,
+}
+
+impl<const K: usize, const N: usize> Prediction<K, N> {
+    /// An empty prediction.
+    pub const fn new() -> Self {
+        Prediction { beams: Vec::new(), mass: 0.0 }
+    }
+}
+
+impl<const K: usize, const N: usize> Default for Prediction<K, N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Index of the largest value, lowest index on ties; `None` for an empty slice.
+pub fn argmax(values: &[f32]) -> Option<usize> {
+    let mut best: Option<(usize, f32)> = None;
+    for (i, &v) in values.iter().enumerate() {
+        match best {
+            Some((_, b)) if v <= b || v.is_nan() => {}
+            _ => best = Some((i, v)),
+        }
+    }
+    best.map(|(i, _)| i)
+}
+
+/// The decoder's first input index for a model and an optional last observed action.
+pub fn first_input(model: &Model<'_>, last_action: Option<u8>) -> Result<usize, Error> {
+    let dims = model.dims();
+    if dims.kind != ModelKind::Anticipation {
+        return Err(Error::WrongModelKind);
+    }
+    let v = usize::from(dims.vocab);
+    match dims.decoder_start {
+        DecoderStart::StartToken => Ok(v),
+        DecoderStart::LastObserved => {
+            let a = usize::from(last_action.ok_or(Error::MissingFirstAction)?);
+            if a >= v {
+                return Err(Error::ActionOutOfRange { action: a, vocab: v });
+            }
+            Ok(a)
+        }
+    }
+}
+
+/// One decoder step: advances `state` with `input` and writes the log-probabilities of the next action into `lp`
+/// (the first V entries).
+pub fn decoder_step(model: &Model<'_>, input: usize, state: &mut LstmState, lp: &mut [f32; MAX_VOCAB]) {
+    let dims = model.dims();
+    let v = usize::from(dims.vocab);
+    lstm_step(&model.decoder, CellInput::OneHot(input), state);
+    let out = lp.get_mut(..v).unwrap_or(&mut []);
+    dense(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), Activation::Identity, out);
+    log_softmax(out);
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Hyp<const N: usize> {
+    actions: [u8; N],
+    score: f32,
+    slot: u8,
+    finished: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Candidate {
+    parent: u8,
+    action: u8,
+    score: f32,
+    step: f32,
+}
+
+impl Candidate {
+    /// The module's tie-break order.
+    fn ranks_before(&self, other: &Candidate) -> bool {
+        if self.score != other.score {
+            return self.score > other.score;
+        }
+        if self.parent != other.parent {
+            return self.parent < other.parent;
+        }
+        if self.step != other.step {
+            return self.step > other.step;
+        }
+        self.action < other.action
+    }
+}
+
+/// Inserts `c` into the best-first list `list`, keeping at most `width` entries.
+fn offer<const K: usize>(list: &mut Vec<Candidate, K>, c: Candidate, width: usize) {
+    let pos = list.iter().position(|x| c.ranks_before(x)).unwrap_or(list.len());
+    if pos >= width {
+        return;
+    }
+    if list.len() >= width {
+        list.pop();
+    }
+    // Cannot fail: the list is below its width, which is at most K.
+    let _ = list.insert(pos, c);
+}
+
+/// Checks a (horizon, width) request against the capacities `N`, `K`.
+fn check_request<const K: usize, const N: usize>(horizon: usize, width: usize) -> Result<(), Error> {
+    if horizon == 0 || horizon > N {
+        return Err(Error::OutOfRange { field: Field::Horizon, value: horizon, max: N });
+    }
+    if width == 0 || width > K || width > usize::from(u8::MAX) {
+        return Err(Error::OutOfRange { field: Field::Beams, value: width, max: K.min(255) });
+    }
+    Ok(())
+}
+
+/// Beam search of width `width` over `horizon` steps from the decoder state `context`, with `K` state slots.
+///
+/// `slots` is the workspace (its content on entry is irrelevant). Returns the beams, most probable first.
+pub fn beam_search<const K: usize, const N: usize>(
+    model: &Model<'_>,
+    context: &LstmState,
+    first: usize,
+    horizon: usize,
+    width: usize,
+    slots: &mut [LstmState; K],
+) -> Result<Prediction<K, N>, Error> {
+    check_request::<K, N>(horizon, width)?;
+    let v = usize::from(model.dims().vocab);
+    let end = model.dims().end_action();
+    if first > v {
+        return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
+    }
+    let mut hyps: Vec<Hyp<N>, K> = Vec::new();
+    let _ = hyps.push(Hyp { actions: [0; N], score: 0.0, slot: 0, finished: false });
+    if let Some(s) = slots.first_mut() {
+        *s = *context;
+    }
+    let mut lp = [0.0f32; MAX_VOCAB];
+    for t in 0..horizon {
+        let mut cands: Vec<Candidate, K> = Vec::new();
+        for (p, hyp) in hyps.iter().enumerate() {
+            let parent = p as u8; // p < K <= 255 (checked in check_request)
+            if hyp.finished {
+                let action = end.unwrap_or(0);
+                offer(&mut cands, Candidate { parent, action, score: hyp.score, step: 0.0 }, width);
+                continue;
+            }
+            let input = if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) };
+            let Some(state) = slots.get_mut(usize::from(hyp.slot)) else { continue };
+            decoder_step(model, input, state, &mut lp);
+            for (a, &step) in lp.iter().take(v).enumerate() {
+                let c = Candidate { parent, action: a as u8, score: hyp.score + step, step };
+                offer(&mut cands, c, width);
+            }
+        }
+        // Assign state slots: first children inherit, the others copy into slots no surviving parent holds.
+        let mut children = [0u8; K];
+        for c in cands.iter() {
+            if let Some(n) = children.get_mut(usize::from(c.parent)) {
+                *n += 1;
+            }
+        }
+        let mut held = [false; K];
+        for (hyp, &n) in hyps.iter().zip(children.iter()) {
+            if n > 0
+                && let Some(h) = held.get_mut(usize::from(hyp.slot))
+            {
+                *h = true;
+            }
+        }
+        let mut first_taken = [false; K];
+        let mut next: Vec<Hyp<N>, K> = Vec::new();
+        for c in cands.iter() {
+            let Some(parent) = hyps.get(usize::from(c.parent)) else { continue };
+            let taken = first_taken.get_mut(usize::from(c.parent));
+            let slot = match taken {
+                Some(t) if !*t => {
+                    *t = true;
+                    parent.slot
+                }
+                _ => {
+                    let Some(free) = held.iter().position(|&h| !h) else { continue };
+                    if let Some(h) = held.get_mut(free) {
+                        *h = true;
+                    }
+                    if let Some(&s) = slots.get(usize::from(parent.slot))
+                        && let Some(dst) = slots.get_mut(free)
+                    {
+                        *dst = s;
+                    }
+                    free as u8
+                }
+            };
+            let mut actions = parent.actions;
+            if let Some(a) = actions.get_mut(t) {
+                *a = c.action;
+            }
+            let finished = parent.finished || Some(c.action) == end;
+            let _ = next.push(Hyp { actions, score: c.score, slot, finished });
+        }
+        hyps = next;
+    }
+    let mut out = Prediction::new();
+    for hyp in hyps.iter() {
+        let prob = libm::expf(hyp.score);
+        let actions = Vec::from_slice(hyp.actions.get(..horizon).unwrap_or(&[])).unwrap_or_default();
+        let _ = out.beams.push(Beam { actions, log_prob: hyp.score, prob });
+        out.mass += prob;
+    }
+    Ok(out)
+}
+
+/// Visits every action sequence of `horizon` steps with its summed log-probability (computed in the same order as
+/// beam search), depth first in increasing action order. With END, a sequence continues only with END after its first
+/// END, so each variable-length future is visited once. For tests and the host's exact expectations: V^N visits.
+pub fn exhaustive(
+    model: &Model<'_>,
+    context: &LstmState,
+    first: usize,
+    horizon: usize,
+    visit: &mut dyn FnMut(&[u8], f32),
+) -> Result<(), Error> {
+    if horizon == 0 || horizon > MAX_EXHAUSTIVE_HORIZON {
+        return Err(Error::OutOfRange { field: Field::Horizon, value: horizon, max: MAX_EXHAUSTIVE_HORIZON });
+    }
+    let v = usize::from(model.dims().vocab);
+    if first > v {
+        return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
+    }
+    let end = model.dims().end_action();
+    let mut actions = [0u8; MAX_EXHAUSTIVE_HORIZON];
+    let mut states = [LstmState::ZERO; MAX_EXHAUSTIVE_HORIZON];
+    let mut lps = [[0.0f32; MAX_VOCAB]; MAX_EXHAUSTIVE_HORIZON];
+    let mut scores = [0.0f32; MAX_EXHAUSTIVE_HORIZON + 1];
+    // next[t]: the next action to try at depth t.
+    let mut next = [0usize; MAX_EXHAUSTIVE_HORIZON];
+    let mut t = 0usize;
+    // Enter depth 0.
+    if let (Some(s), Some(lp)) = (states.get_mut(0), lps.get_mut(0)) {
+        *s = *context;
+        decoder_step(model, first, s, lp);
+    }
+    loop {
+        let finished = t > 0 && end.is_some() && actions.get(t - 1).copied() == end;
+        let a = next.get(t).copied().unwrap_or(v);
+        let (limit, forced) = if finished { (1, end.unwrap_or(0)) } else { (v, 0) };
+        if a >= limit {
+            // Depth exhausted: back up.
+            if t == 0 {
+                return Ok(());
+            }
+            t -= 1;
+            continue;
+        }
+        if let Some(n) = next.get_mut(t) {
+            *n = a + 1;
+        }
+        let action = if finished { forced } else { a as u8 };
+        let step = if finished { 0.0 } else { lps.get(t).and_then(|lp| lp.get(a)).copied().unwrap_or(0.0) };
+        let score = scores.get(t).copied().unwrap_or(0.0) + step;
+        if let Some(x) = actions.get_mut(t) {
+            *x = action;
+        }
+        if let Some(s) = scores.get_mut(t + 1) {
+            *s = score;
+        }
+        if t + 1 == horizon {
+            visit(actions.get(..horizon).unwrap_or(&[]), score);
+            continue;
+        }
+        // Descend: the state after consuming `action` (not needed once finished).
+        if !finished && Some(action) != end {
+            let parent = states.get(t).copied().unwrap_or(LstmState::ZERO);
+            if let (Some(s), Some(lp)) = (states.get_mut(t + 1), lps.get_mut(t + 1)) {
+                *s = parent;
+                decoder_step(model, usize::from(action), s, lp);
+            }
+        }
+        t += 1;
+        if let Some(n) = next.get_mut(t) {
+            *n = 0;
+        }
+    }
+}
+
+/// The anticipation model as firmware runs it: frames stream in, a prediction can be asked for after any frame.
+///
+/// Capacities: `W` frames of window, `K` beams, `N` steps of horizon. Memory is this struct, whose size depends on
+/// the capacities only (see [`crate::capacity`]).
+#[derive(Clone, Debug)]
+pub struct Anticipator<'m, const W: usize, const K: usize, const N: usize> {
+    encoder: Encoder<'m, W>,
+    slots: [LstmState; K],
+}
+
+impl<'m, const W: usize, const K: usize, const N: usize> Anticipator<'m, W, K, N> {
+    /// An anticipator in its reset state. Fails for an intention model or a window longer than `W`.
+    pub fn new(model: Model<'m>) -> Result<Self, Error> {
+        if model.dims().kind != ModelKind::Anticipation {
+            return Err(Error::WrongModelKind);
+        }
+        Ok(Anticipator { encoder: Encoder::new(model)?, slots: [LstmState::ZERO; K] })
+    }
+
+    /// Forgets every observed frame.
+    pub fn reset(&mut self) {
+        self.encoder.reset();
+    }
+
+    /// Takes one frame of F features.
+    pub fn step(&mut self, frame: &[f32]) -> Result<(), Error> {
+        self.encoder.step(frame)
+    }
+
+    /// The context over the frames observed so far.
+    pub fn context(&self) -> LstmState {
+        self.encoder.context()
+    }
+
+    /// The `width` most probable futures of `horizon` steps (greedy when `width` is 1). `last_action` is the last
+    /// observed action, required when the model decodes from it and ignored otherwise.
+    pub fn predict(
+        &mut self,
+        horizon: usize,
+        width: usize,
+        last_action: Option<u8>,
+    ) -> Result<Prediction<K, N>, Error> {
+        let model = *self.encoder.model();
+        let first = first_input(&model, last_action)?;
+        check_request::<K, N>(horizon, width)?;
+        let ctx = self.encoder.context();
+        beam_search(&model, &ctx, first, horizon, width, &mut self.slots)
+    }
+
+    /// The encoder.
+    pub fn encoder(&self) -> &Encoder<'m, W> {
+        &self.encoder
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model<'m> {
+        self.encoder.model()
+    }
+}

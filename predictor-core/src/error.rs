@@ -1,0 +1,218 @@
+//! Error values of the core. Every fallible call returns one of these; nothing in the core panics.
+
+use core::fmt;
+
+/// A dimension or field named in an error.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Field {
+    /// Input features per frame, F.
+    Features,
+    /// Embedding size, E.
+    Embed,
+    /// LSTM hidden size, H.
+    Hidden,
+    /// Vocabulary size, V.
+    Vocab,
+    /// Encoding window, W.
+    Window,
+    /// Beam width, K.
+    Beams,
+    /// Prediction horizon, N.
+    Horizon,
+    /// Model kind byte.
+    ModelKind,
+    /// Scalar kind byte.
+    ScalarKind,
+    /// Embedding activation byte.
+    Activation,
+    /// Flags byte.
+    Flags,
+}
+
+impl fmt::Display for Field {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let name = match self {
+            Field::Features => "features",
+            Field::Embed => "embed",
+            Field::Hidden => "hidden",
+            Field::Vocab => "vocab",
+            Field::Window => "window",
+            Field::Beams => "beams",
+            Field::Horizon => "horizon",
+            Field::ModelKind => "model kind",
+            Field::ScalarKind => "scalar kind",
+            Field::Activation => "activation",
+            Field::Flags => "flags",
+        };
+        f.write_str(name)
+    }
+}
+
+/// Why a model blob was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoadError {
+    /// The blob is shorter than its header, or than the payload the header announces.
+    Truncated {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes present.
+        got: usize,
+    },
+    /// The first four bytes are not the format's magic.
+    BadMagic,
+    /// A format version this core does not read.
+    UnsupportedVersion(u16),
+    /// A header byte that names no known value.
+    UnknownValue {
+        /// Which header field.
+        field: Field,
+        /// Its value.
+        value: u8,
+    },
+    /// A dimension that must be positive is zero.
+    ZeroDimension(Field),
+    /// A dimension beyond this build's capacity.
+    DimensionTooLarge {
+        /// Which dimension.
+        field: Field,
+        /// Its value.
+        value: usize,
+        /// The capacity.
+        capacity: usize,
+    },
+    /// Dimensions that contradict each other (for example an END action in a one-action vocabulary).
+    InconsistentDimensions(Field),
+    /// The CRC-32 over header and payload does not match the stored one.
+    Checksum {
+        /// Stored in the header.
+        stored: u32,
+        /// Computed over the bytes.
+        computed: u32,
+    },
+    /// The payload is not a valid postcard weight sequence.
+    Payload,
+    /// The payload holds a different number of weights than the dimensions imply.
+    ParamCount {
+        /// Implied by the dimensions.
+        expected: usize,
+        /// Found in the payload.
+        got: usize,
+    },
+    /// A weight is NaN or infinite.
+    NonFinite {
+        /// Index of the first such weight in the flat layout.
+        index: usize,
+    },
+    /// The caller's weight buffer is too small for the model.
+    BufferTooSmall {
+        /// Weights needed.
+        needed: usize,
+        /// Buffer length.
+        got: usize,
+    },
+    /// Bytes after the payload.
+    TrailingBytes,
+    /// A weight-scalar kind this build does not run.
+    UnsupportedScalarKind,
+}
+
+impl fmt::Display for LoadError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            LoadError::Truncated { needed, got } => write!(f, "blob truncated: needs {needed} bytes, has {got}"),
+            LoadError::BadMagic => write!(f, "not a model blob (bad magic)"),
+            LoadError::UnsupportedVersion(v) => write!(f, "unsupported format version {v}"),
+            LoadError::UnknownValue { field, value } => write!(f, "unknown {field} value {value}"),
+            LoadError::ZeroDimension(d) => write!(f, "dimension {d} is zero"),
+            LoadError::DimensionTooLarge { field, value, capacity } => {
+                write!(f, "dimension {field} = {value} exceeds the capacity {capacity}")
+            }
+            LoadError::InconsistentDimensions(d) => write!(f, "dimension {d} is inconsistent with the others"),
+            LoadError::Checksum { stored, computed } => {
+                write!(f, "checksum mismatch: stored {stored:08x}, computed {computed:08x}")
+            }
+            LoadError::Payload => write!(f, "payload is not a valid weight sequence"),
+            LoadError::ParamCount { expected, got } => {
+                write!(f, "payload holds {got} weights, dimensions imply {expected}")
+            }
+            LoadError::NonFinite { index } => write!(f, "weight {index} is not finite"),
+            LoadError::BufferTooSmall { needed, got } => {
+                write!(f, "weight buffer holds {got} values, model needs {needed}")
+            }
+            LoadError::TrailingBytes => write!(f, "bytes after the payload"),
+            LoadError::UnsupportedScalarKind => write!(f, "scalar kind not supported by this build"),
+        }
+    }
+}
+
+/// Why a call on a loaded model failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Error {
+    /// A frame with the wrong number of features.
+    FrameLength {
+        /// The model's F.
+        expected: usize,
+        /// The frame's length.
+        got: usize,
+    },
+    /// A frame holds NaN or an infinity.
+    NonFiniteFrame {
+        /// Index of the first such feature.
+        index: usize,
+    },
+    /// A request beyond a capacity or out of range (beam width, horizon, window).
+    OutOfRange {
+        /// Which request.
+        field: Field,
+        /// The value asked for.
+        value: usize,
+        /// The largest value allowed.
+        max: usize,
+    },
+    /// The call needs the other model kind (an intention model given to the anticipator, or the reverse).
+    WrongModelKind,
+    /// An action id outside the vocabulary (for example the last observed action).
+    ActionOutOfRange {
+        /// The id.
+        action: usize,
+        /// The vocabulary size.
+        vocab: usize,
+    },
+    /// The model decodes from the last observed action and none was given.
+    MissingFirstAction,
+    /// A model blob failed to load or to encode.
+    Load(LoadError),
+    /// An output buffer too small for the result.
+    BufferTooSmall {
+        /// Elements needed.
+        needed: usize,
+        /// Elements available.
+        got: usize,
+    },
+}
+
+impl From<LoadError> for Error {
+    fn from(e: LoadError) -> Self {
+        Error::Load(e)
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Error::FrameLength { expected, got } => write!(f, "frame has {got} features, model expects {expected}"),
+            Error::NonFiniteFrame { index } => write!(f, "frame feature {index} is not finite"),
+            Error::OutOfRange { field, value, max } => write!(f, "{field} = {value} is out of range (1..={max})"),
+            Error::WrongModelKind => write!(f, "wrong model kind for this call"),
+            Error::ActionOutOfRange { action, vocab } => {
+                write!(f, "action {action} is outside the vocabulary of {vocab}")
+            }
+            Error::MissingFirstAction => write!(f, "model decodes from the last observed action; none given"),
+            Error::Load(e) => write!(f, "{e}"),
+            Error::BufferTooSmall { needed, got } => write!(f, "buffer holds {got}, needs {needed}"),
+        }
+    }
+}
+
+impl core::error::Error for Error {}
+impl core::error::Error for LoadError {}

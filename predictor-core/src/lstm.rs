@@ -1,0 +1,126 @@
+//! One LSTM step, the primitive every model is built from.
+//!
+//! Order of operations (the crate's contract, the same on every target): for each gate row `r` in 0..4H,
+//! `z[r] = (x_r + dot(w_hh[r], h)) + bias[r]`, where `x_r = dot(w_ih[r], x)` for a dense input and
+//! `x_r = w_ih[r][k]` for the one-hot input `k` (a column gather: no multiplication by one).
+//! Then for each unit j: `i = σ(z_i)`, `f = σ(z_f)`, `g = tanh(z_g)`, `o = σ(z_o)`, `c' = (f * c) + (i * g)`,
+//! `h' = o * tanh(c')`, all with the old `h` and `c` (the state is updated after every gate is computed).
+
+use crate::capacity::MAX_HIDDEN;
+use crate::math::{dot, sigmoid, tanh};
+use crate::model::LstmWeights;
+
+/// The hidden and cell state of one LSTM, sized by [`MAX_HIDDEN`]; only the first H entries are used and the rest
+/// stay zero.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LstmState {
+    /// Hidden state h.
+    pub h: [f32; MAX_HIDDEN],
+    /// Cell state c.
+    pub c: [f32; MAX_HIDDEN],
+}
+
+impl LstmState {
+    /// The zero state.
+    pub const ZERO: LstmState = LstmState { h: [0.0; MAX_HIDDEN], c: [0.0; MAX_HIDDEN] };
+}
+
+impl Default for LstmState {
+    fn default() -> Self {
+        LstmState::ZERO
+    }
+}
+
+/// The input of one step.
+#[derive(Clone, Copy, Debug)]
+pub enum CellInput<'x> {
+    /// A dense vector of the cell's input width.
+    Dense(&'x [f32]),
+    /// A one-hot vector with a one at this index (read as a column of `w_ih`).
+    OneHot(usize),
+}
+
+/// Advances `state` by one step of the cell `w`. Inputs are not checked here: callers pass inputs of the cell's width
+/// (a shorter dense input reads as zero-padded, an out-of-range one-hot index as all zeros).
+pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmState) {
+    let h = w.hidden;
+    let mut z = [0.0f32; 4 * MAX_HIDDEN];
+    let rows_ih = w.w_ih.chunks_exact(w.input.max(1));
+    let rows_hh = w.w_hh.chunks_exact(h.max(1));
+    for (((zr, row_ih), row_hh), b) in z.iter_mut().zip(rows_ih).zip(rows_hh).zip(w.bias) {
+        let x_r = match input {
+            CellInput::Dense(x) => dot(row_ih, x),
+            CellInput::OneHot(k) => row_ih.get(k).copied().unwrap_or(0.0),
+        };
+        *zr = (x_r + dot(row_hh, &state.h)) + b;
+    }
+    let mut gates = z.chunks_exact(h.max(1));
+    let (Some(zi), Some(zf), Some(zg), Some(zo)) = (gates.next(), gates.next(), gates.next(), gates.next()) else {
+        return;
+    };
+    let units = state.h.iter_mut().zip(state.c.iter_mut());
+    for ((((hj, cj), &zi), &zf), (&zg, &zo)) in units.zip(zi).zip(zf).zip(zg.iter().zip(zo)) {
+        let i = sigmoid(zi);
+        let f = sigmoid(zf);
+        let g = tanh(zg);
+        let o = sigmoid(zo);
+        let c = (f * *cj) + (i * g);
+        *cj = c;
+        *hj = o * tanh(c);
+    }
+}
+
+/// `out[r] = act(dot(w[r], x) + b[r])` for each row `r` of the row-major `w` (`out.len()` rows of `x.len()` columns
+/// are read; a dense layer of the crate).
+pub fn dense(w: &[f32], b: &[f32], x: &[f32], cols: usize, act: crate::model::Activation, out: &mut [f32]) {
+    for ((o, row), bias) in out.iter_mut().zip(w.chunks_exact(cols.max(1))).zip(b) {
+        *o = act.apply(dot(row, x) + bias);
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    /// H = 1, input 1: every gate is a scalar, so the step can be derived by hand.
+    #[test]
+    fn one_unit_step_by_hand() {
+        // Rows i, f, g, o.
+        let w_ih = [0.5f32, -0.5, 1.0, 0.25];
+        let w_hh = [0.1f32, 0.2, -0.3, 0.4];
+        let bias = [0.0f32, 1.0, 0.0, -1.0];
+        let w = LstmWeights { w_ih: &w_ih, w_hh: &w_hh, bias: &bias, input: 1, hidden: 1 };
+        let mut s = LstmState::ZERO;
+        s.h[0] = 0.5;
+        s.c[0] = -0.2;
+        lstm_step(&w, CellInput::Dense(&[2.0]), &mut s);
+        let sig = |x: f64| 1.0 / (1.0 + (-x).exp());
+        let zi = 0.5 * 2.0 + 0.1 * 0.5;
+        let zf = -0.5 * 2.0 + 0.2 * 0.5 + 1.0;
+        let zg = 1.0 * 2.0 - 0.3 * 0.5;
+        let zo = 0.25 * 2.0 + 0.4 * 0.5 - 1.0;
+        let c = sig(zf) * -0.2 + sig(zi) * f64::tanh(zg);
+        let h = sig(zo) * c.tanh();
+        assert!((s.c[0] as f64 - c).abs() < 1e-6, "{} vs {c}", s.c[0]);
+        assert!((s.h[0] as f64 - h).abs() < 1e-6, "{} vs {h}", s.h[0]);
+        assert_eq!(s.h[1..], [0.0; MAX_HIDDEN - 1]);
+    }
+
+    #[test]
+    fn one_hot_equals_dense_one_hot() {
+        let h = 2;
+        let input = 3;
+        let w_ih: [f32; 24] = core::array::from_fn(|k| (k as f32 * 0.37).sin());
+        let w_hh: [f32; 16] = core::array::from_fn(|k| (k as f32 * 0.11).cos() * 0.5);
+        let bias: [f32; 8] = core::array::from_fn(|k| k as f32 * 0.01 - 0.04);
+        let w = LstmWeights { w_ih: &w_ih, w_hh: &w_hh, bias: &bias, input, hidden: h };
+        let mut a = LstmState::ZERO;
+        a.h[0] = 0.3;
+        a.c[1] = -0.7;
+        let mut b = a;
+        lstm_step(&w, CellInput::OneHot(1), &mut a);
+        lstm_step(&w, CellInput::Dense(&[0.0, 1.0, 0.0]), &mut b);
+        assert_eq!(a, b);
+    }
+}
