@@ -6,6 +6,13 @@
 use std::fmt;
 use std::path::PathBuf;
 
+pub mod csv;
+
+mod fsutil;
+mod ops;
+
+pub use csv::{CsvOptions, parse_csv, read_csv, write_csv};
+
 /// One recorded sequence (a CAD-120 video, an ACTICIPATE trial): frames of features, each with a label.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sequence {
