@@ -201,6 +201,9 @@ pub fn beam_search<const K: usize, const N: usize>(
             let input = if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) };
             let Some(state) = slots.get_mut(usize::from(hyp.slot)) else { continue };
             decoder_step(model, input, state, &mut lp);
+            if !lp.iter().take(v).all(|x| x.is_finite()) {
+                return Err(Error::NonFiniteState);
+            }
             for (a, &step) in lp.iter().take(v).enumerate() {
                 let c = Candidate { parent, action: a as u8, score: hyp.score + step, step };
                 offer(&mut cands, c, width);
@@ -366,7 +369,7 @@ impl<'m, const W: usize, const K: usize, const N: usize> Anticipator<'m, W, K, N
     }
 
     /// The context over the frames observed so far.
-    pub fn context(&self) -> LstmState {
+    pub fn context(&self) -> Result<LstmState, Error> {
         self.encoder.context()
     }
 
@@ -381,7 +384,7 @@ impl<'m, const W: usize, const K: usize, const N: usize> Anticipator<'m, W, K, N
         let model = *self.encoder.model();
         let first = first_input(&model, last_action)?;
         check_request::<K, N>(horizon, width)?;
-        let ctx = self.encoder.context();
+        let ctx = self.encoder.context()?;
         beam_search(&model, &ctx, first, horizon, width, &mut self.slots)
     }
 

@@ -120,8 +120,18 @@ impl<'m, const W: usize> Encoder<'m, W> {
         let mut e = [0.0f32; MAX_EMBED];
         let out = e.get_mut(..usize::from(dims.embed)).unwrap_or(&mut []);
         dense(self.model.embed_w, self.model.embed_b, frame, f, dims.activation, out);
+        if !e.iter().all(|x| x.is_finite()) {
+            return Err(Error::NonFiniteState);
+        }
         match dims.context {
-            ContextMode::Streaming => lstm_step(&self.model.encoder, CellInput::Dense(&e), &mut self.state),
+            ContextMode::Streaming => {
+                let mut next = self.state;
+                lstm_step(&self.model.encoder, CellInput::Dense(&e), &mut next);
+                if !state_is_finite(&next) {
+                    return Err(Error::NonFiniteState);
+                }
+                self.state = next;
+            }
             ContextMode::Window(w) => self.window.push(&e, usize::from(w)),
         }
         self.frames = self.frames.saturating_add(1);
@@ -129,17 +139,22 @@ impl<'m, const W: usize> Encoder<'m, W> {
     }
 
     /// The context: the encoder's final state over what has been observed (see the module docs for the two modes).
-    /// Before any frame it is the zero state.
-    pub fn context(&self) -> LstmState {
+    /// Before any frame it is the zero state. Fails only when re-encoding a window overflows.
+    pub fn context(&self) -> Result<LstmState, Error> {
         match self.model.dims().context {
-            ContextMode::Streaming => self.state,
+            ContextMode::Streaming => Ok(self.state),
             ContextMode::Window(w) => {
                 let mut s = LstmState::ZERO;
                 for e in self.window.iter(usize::from(w)) {
                     lstm_step(&self.model.encoder, CellInput::Dense(e), &mut s);
                 }
-                s
+                if state_is_finite(&s) { Ok(s) } else { Err(Error::NonFiniteState) }
             }
         }
     }
+}
+
+/// True when every entry of h and c is finite.
+pub(crate) fn state_is_finite(s: &LstmState) -> bool {
+    s.h.iter().chain(s.c.iter()).all(|x| x.is_finite())
 }

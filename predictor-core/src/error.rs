@@ -112,8 +112,6 @@ pub enum LoadError {
     },
     /// Bytes after the payload.
     TrailingBytes,
-    /// A weight-scalar kind this build does not run.
-    UnsupportedScalarKind,
 }
 
 impl fmt::Display for LoadError {
@@ -140,7 +138,6 @@ impl fmt::Display for LoadError {
                 write!(f, "weight buffer holds {got} values, model needs {needed}")
             }
             LoadError::TrailingBytes => write!(f, "bytes after the payload"),
-            LoadError::UnsupportedScalarKind => write!(f, "scalar kind not supported by this build"),
         }
     }
 }
@@ -180,6 +177,9 @@ pub enum Error {
     },
     /// The model decodes from the last observed action and none was given.
     MissingFirstAction,
+    /// The arithmetic overflowed to NaN or an infinity (weights or inputs of extreme magnitude). The encoder state
+    /// is left as it was before the failing call.
+    NonFiniteState,
     /// A model blob failed to load or to encode.
     Load(LoadError),
     /// An output buffer too small for the result.
@@ -207,6 +207,7 @@ impl fmt::Display for Error {
             Error::ActionOutOfRange { action, vocab } => {
                 write!(f, "action {action} is outside the vocabulary of {vocab}")
             }
+            Error::NonFiniteState => write!(f, "arithmetic overflow: a state or score is not finite"),
             Error::MissingFirstAction => write!(f, "model decodes from the last observed action; none given"),
             Error::Load(e) => write!(f, "{e}"),
             Error::BufferTooSmall { needed, got } => write!(f, "buffer holds {got}, needs {needed}"),

@@ -34,13 +34,16 @@ impl<'m, const W: usize> IntentionTracker<'m, W> {
     /// `softmax(proj.weight * h + proj.bias)` for the context h.
     pub fn step(&mut self, frame: &[f32]) -> Result<&[f32], Error> {
         self.encoder.step(frame)?;
-        let ctx = self.encoder.context();
+        let ctx = self.encoder.context()?;
         let model = self.encoder.model();
         let v = usize::from(model.dims().vocab);
         let h = usize::from(model.dims().hidden);
         let out = self.probs.get_mut(..v).unwrap_or(&mut []);
         dense(model.proj_w, model.proj_b, &ctx.h, h, Activation::Identity, out);
         softmax(out);
+        if !out.iter().all(|p| p.is_finite()) {
+            return Err(Error::NonFiniteState);
+        }
         Ok(out)
     }
 

@@ -1,0 +1,66 @@
+//! Encoder step and full predict at the paper's sizes: F = 32, E = 50, H = 20, V = 11 (10 actions + END).
+//! `cargo bench -p predictor-core`.
+
+use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, Dims, Model, ModelKind};
+
+fn dims(context: ContextMode) -> Dims {
+    Dims {
+        kind: ModelKind::Anticipation,
+        features: 32,
+        embed: 50,
+        hidden: 20,
+        vocab: 11,
+        activation: Activation::Relu,
+        has_end: true,
+        decoder_start: DecoderStart::StartToken,
+        context,
+    }
+}
+
+fn params(n: usize) -> Vec<f32> {
+    let mut s = 1u32;
+    (0..n)
+        .map(|_| {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 0.6
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let frames: Vec<Vec<f32>> =
+        (0..3).map(|k| (0..32).map(|i| ((i * 7 + k * 3) % 11) as f32 * 0.1 - 0.5).collect()).collect();
+
+    let d = dims(ContextMode::Streaming);
+    let p = params(d.param_count());
+    let model = Model::new(d, &p).unwrap();
+    let mut ant: Anticipator<'_, 0, 11, 8> = Anticipator::new(model).unwrap();
+    c.bench_function("encoder step (F=32, E=50, H=20)", |b| b.iter(|| ant.step(black_box(&frames[0])).unwrap()));
+
+    let d = dims(ContextMode::Window(3));
+    let p = params(d.param_count());
+    let model = Model::new(d, &p).unwrap();
+    let mut ant: Anticipator<'_, 3, 11, 8> = Anticipator::new(model).unwrap();
+    c.bench_function("full predict (3 frames, K=11, N=8)", |b| {
+        b.iter(|| {
+            ant.reset();
+            for f in &frames {
+                ant.step(black_box(f)).unwrap();
+            }
+            black_box(ant.predict(8, 11, None).unwrap())
+        })
+    });
+    c.bench_function("greedy predict (3 frames, K=1, N=8)", |b| {
+        b.iter(|| {
+            ant.reset();
+            for f in &frames {
+                ant.step(black_box(f)).unwrap();
+            }
+            black_box(ant.predict(8, 1, None).unwrap())
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

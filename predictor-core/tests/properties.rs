@@ -1,0 +1,112 @@
+//! Property tests: random dimensions, weights and inputs never panic, and the invariants of every result hold.
+
+mod common;
+
+use common::anticipation_dims;
+use predictor_core::{
+    Activation, Anticipator, ContextMode, DecoderStart, Dims, Error, IntentionTracker, Model, ModelKind, blob_len,
+    encode, load,
+};
+use proptest::prelude::*;
+
+fn dims_strategy() -> impl Strategy<Value = Dims> {
+    (1u16..8, 1u16..12, 1u16..10, 1u16..12, any::<bool>(), 0u16..5, 0u8..3, any::<bool>(), any::<bool>()).prop_map(
+        |(f, e, h, v, end, w, act, intention, last)| {
+            let kind = if intention { ModelKind::Intention } else { ModelKind::Anticipation };
+            Dims {
+                kind,
+                features: f,
+                embed: e,
+                hidden: h,
+                vocab: if end { v.max(2) } else { v },
+                activation: [Activation::Identity, Activation::Relu, Activation::Tanh][act as usize],
+                has_end: end && !intention,
+                decoder_start: if last && !intention { DecoderStart::LastObserved } else { DecoderStart::StartToken },
+                context: if w == 0 { ContextMode::Streaming } else { ContextMode::Window(w) },
+            }
+        },
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn random_models_never_panic_and_beams_are_sane(
+        d in dims_strategy(),
+        seed in any::<u64>(),
+        scale in prop_oneof![Just(0.1f32), Just(1.0), Just(30.0), Just(1e18)],
+        frames in prop::collection::vec(prop::collection::vec(-1e6f32..1e6, 0..9), 0..6),
+        horizon in 0usize..10,
+        width in 0usize..10,
+        last in prop::option::of(0u8..14),
+    ) {
+        let mut g = common::Gen(seed);
+        let params = g.vec(d.param_count(), scale);
+        let model = Model::new(d, &params).unwrap();
+        // Blob round trip for every random model.
+        let mut blob = vec![0u8; blob_len(&d)];
+        encode(&model, &mut blob).unwrap();
+        let mut buf = vec![0.0f32; d.param_count()];
+        prop_assert_eq!(*load(&blob, &mut buf).unwrap().dims(), d);
+
+        match d.kind {
+            ModelKind::Anticipation => {
+                let mut ant: Anticipator<'_, 4, 8, 8> = Anticipator::new(model).unwrap();
+                for fr in &frames {
+                    match ant.step(fr) {
+                        Ok(()) => prop_assert_eq!(fr.len(), d.features as usize),
+                        Err(Error::FrameLength { .. }) => prop_assert_ne!(fr.len(), d.features as usize),
+                        Err(e) => prop_assert_eq!(e, Error::NonFiniteState),
+                    }
+                }
+                match ant.predict(horizon, width, last) {
+                    Ok(pred) => {
+                        prop_assert!((1..=8).contains(&horizon) && (1..=8).contains(&width));
+                        prop_assert!(!pred.beams.is_empty());
+                        for w in pred.beams.windows(2) {
+                            prop_assert!(w[0].log_prob >= w[1].log_prob);
+                        }
+                        for b in &pred.beams {
+                            prop_assert_eq!(b.actions.len(), horizon);
+                            prop_assert!(b.actions.iter().all(|&a| (a as u16) < d.vocab));
+                            prop_assert!(b.log_prob <= 0.0 && b.prob >= 0.0 && b.prob <= 1.0);
+                        }
+                        prop_assert!(pred.mass <= 1.0 + 1e-5);
+                    }
+                    Err(_) => {}
+                }
+            }
+            ModelKind::Intention => {
+                let mut it: IntentionTracker<'_, 4> = IntentionTracker::new(model).unwrap();
+                for fr in &frames {
+                    if let Ok(p) = it.step(fr) {
+                        let s: f32 = p.iter().sum();
+                        prop_assert!((s - 1.0).abs() < 1e-4, "sum {}", s);
+                        prop_assert!(p.iter().all(|x| x.is_finite() && *x >= 0.0));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn arbitrary_bytes_never_panic_the_loader(bytes in prop::collection::vec(any::<u8>(), 0..200)) {
+        let mut buf = vec![0.0f32; 512];
+        let _ = load(&bytes, &mut buf);
+    }
+
+    #[test]
+    fn corrupted_valid_blobs_are_rejected(seed in any::<u64>(), at in any::<prop::sample::Index>(), x in 1u8..=255) {
+        let d = anticipation_dims(3, 3, 3, 4, true, ContextMode::Window(2));
+        let mut g = common::Gen(seed);
+        let params = g.vec(d.param_count(), 1.0);
+        let model = Model::new(d, &params).unwrap();
+        let mut blob = vec![0u8; blob_len(&d)];
+        encode(&model, &mut blob).unwrap();
+        let i = at.index(blob.len());
+        blob[i] ^= x;
+        let mut buf = vec![0.0f32; 1024];
+        prop_assert!(load(&blob, &mut buf).is_err());
+    }
+}

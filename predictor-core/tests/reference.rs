@@ -1,0 +1,212 @@
+//! Both models against an independent f64 implementation written here from the equations (not from the core's
+//! code): PyTorch's `nn.Linear` / `nn.LSTMCell` semantics, softmax, and the probability of a whole future.
+
+mod common;
+
+use common::{Gen, anticipation_dims, intention_dims};
+use predictor_core::{
+    Activation, Anticipator, ContextMode, DecoderStart, Dims, IntentionTracker, Model, beam::first_input, exhaustive,
+};
+
+/// Reference weights, split by PyTorch tensor name, in f64.
+struct Ref {
+    d: Dims,
+    p: Vec<f64>,
+}
+
+impl Ref {
+    fn new(d: Dims, p: &[f32]) -> Self {
+        Ref { d, p: p.iter().map(|&x| x as f64).collect() }
+    }
+    fn block(&self, r: (usize, usize)) -> &[f64] {
+        &self.p[r.0..r.1]
+    }
+    fn act(&self, x: f64) -> f64 {
+        match self.d.activation {
+            Activation::Identity => x,
+            Activation::Relu => x.max(0.0),
+            Activation::Tanh => x.tanh(),
+        }
+    }
+    fn linear(w: &[f64], b: &[f64], x: &[f64]) -> Vec<f64> {
+        let cols = x.len();
+        b.iter().enumerate().map(|(r, &bi)| bi + (0..cols).map(|c| w[r * cols + c] * x[c]).sum::<f64>()).collect()
+    }
+    fn lstm(w_ih: &[f64], w_hh: &[f64], b: &[f64], x: &[f64], h: &mut Vec<f64>, c: &mut Vec<f64>) {
+        let hs = h.len();
+        let mut z = Self::linear(w_ih, b, x);
+        let zh = Self::linear(w_hh, &vec![0.0; 4 * hs], h);
+        for (a, b) in z.iter_mut().zip(zh) {
+            *a += b;
+        }
+        let s = |v: f64| 1.0 / (1.0 + (-v).exp());
+        for j in 0..hs {
+            let (i, f, g, o) = (s(z[j]), s(z[hs + j]), z[2 * hs + j].tanh(), s(z[3 * hs + j]));
+            c[j] = f * c[j] + i * g;
+            h[j] = o * c[j].tanh();
+        }
+    }
+    fn embed(&self, frame: &[f32]) -> Vec<f64> {
+        let l = self.d.layout();
+        let x: Vec<f64> = frame.iter().map(|&v| v as f64).collect();
+        Self::linear(self.block(l.embed_w), self.block(l.embed_b), &x).into_iter().map(|v| self.act(v)).collect()
+    }
+    /// Encoder over `frames` from the zero state.
+    fn encode(&self, frames: &[Vec<f32>]) -> (Vec<f64>, Vec<f64>) {
+        let l = self.d.layout();
+        let hs = self.d.hidden as usize;
+        let (mut h, mut c) = (vec![0.0; hs], vec![0.0; hs]);
+        for fr in frames {
+            let e = self.embed(fr);
+            Self::lstm(self.block(l.enc_w_ih), self.block(l.enc_w_hh), self.block(l.enc_b), &e, &mut h, &mut c);
+        }
+        (h, c)
+    }
+    fn softmax(z: Vec<f64>) -> Vec<f64> {
+        let m = z.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let e: Vec<f64> = z.iter().map(|v| (v - m).exp()).collect();
+        let s: f64 = e.iter().sum();
+        e.into_iter().map(|v| v / s).collect()
+    }
+    /// Probability of the action sequence `seq` after context (h, c), first input `first` (dense one-hot input).
+    fn seq_prob(&self, ctx: &(Vec<f64>, Vec<f64>), first: usize, seq: &[u8]) -> f64 {
+        let l = self.d.layout();
+        let v = self.d.vocab as usize;
+        let (mut h, mut c) = ctx.clone();
+        let mut input = first;
+        let mut p = 1.0;
+        let end = if self.d.has_end { Some((v - 1) as u8) } else { None };
+        let mut finished = false;
+        for &a in seq {
+            if finished {
+                assert_eq!(Some(a), end, "after END only END");
+                continue;
+            }
+            let mut x = vec![0.0; v + 1];
+            x[input] = 1.0;
+            Self::lstm(self.block(l.dec_w_ih), self.block(l.dec_w_hh), self.block(l.dec_b), &x, &mut h, &mut c);
+            let probs = Self::softmax(Self::linear(self.block(l.proj_w), self.block(l.proj_b), &h));
+            p *= probs[a as usize];
+            input = a as usize;
+            finished = Some(a) == end;
+        }
+        p
+    }
+    fn intention(&self, frames: &[Vec<f32>]) -> Vec<f64> {
+        let l = self.d.layout();
+        let (h, _) = self.encode(frames);
+        Self::softmax(Self::linear(self.block(l.proj_w), self.block(l.proj_b), &h))
+    }
+}
+
+fn random_model(g: &mut Gen, d: Dims, scale: f32) -> Vec<f32> {
+    g.vec(d.param_count(), scale)
+}
+
+/// f32 against f64: a relative bound loose enough for f32 rounding through a few dozen layers, tight enough to
+/// catch any wrong weight block, gate or order (those give errors of order 1e-1).
+const REL_TOL: f64 = 2e-5;
+
+#[test]
+fn anticipation_beams_match_the_f64_reference() {
+    let mut g = Gen(11);
+    for (case, context) in [ContextMode::Window(3), ContextMode::Streaming].into_iter().enumerate() {
+        for has_end in [false, true] {
+            let d = anticipation_dims(5, 7, 6, 4, has_end, context);
+            let params = random_model(&mut g, d, 0.6);
+            let model = Model::new(d, &params).unwrap();
+            let r = Ref::new(d, &params);
+            let mut ant: Anticipator<'_, 3, 16, 6> = Anticipator::new(model).unwrap();
+            let frames: Vec<Vec<f32>> = (0..5).map(|_| g.vec(5, 1.5)).collect();
+            for fr in &frames {
+                ant.step(fr).unwrap();
+            }
+            let used = if case == 0 { &frames[2..] } else { &frames[..] };
+            let ctx = r.encode(used);
+            let ours = ant.context().unwrap();
+            for j in 0..6 {
+                assert!((ours.h[j] as f64 - ctx.0[j]).abs() < REL_TOL, "h[{j}]");
+                assert!((ours.c[j] as f64 - ctx.1[j]).abs() < REL_TOL * 4.0, "c[{j}]");
+            }
+            let pred = ant.predict(6, 16, None).unwrap();
+            for b in &pred.beams {
+                let p = r.seq_prob(&ctx, 4, &b.actions);
+                assert!(((b.prob as f64) - p).abs() <= REL_TOL * p + 1e-9, "beam {:?}: {} vs {p}", b.actions, b.prob);
+                assert!((b.log_prob as f64 - p.ln()).abs() < 1e-4);
+            }
+        }
+    }
+}
+
+#[test]
+fn last_observed_start_matches_reference() {
+    let mut g = Gen(5);
+    let mut d = anticipation_dims(3, 4, 5, 5, true, ContextMode::Window(2));
+    d.decoder_start = DecoderStart::LastObserved;
+    let params = random_model(&mut g, d, 0.8);
+    let model = Model::new(d, &params).unwrap();
+    let r = Ref::new(d, &params);
+    let mut ant: Anticipator<'_, 2, 4, 4> = Anticipator::new(model).unwrap();
+    let frames: Vec<Vec<f32>> = (0..2).map(|_| g.vec(3, 1.0)).collect();
+    for fr in &frames {
+        ant.step(fr).unwrap();
+    }
+    assert_eq!(ant.predict(4, 4, None), Err(predictor_core::Error::MissingFirstAction));
+    assert_eq!(first_input(&model, Some(2)), Ok(2));
+    let pred = ant.predict(4, 4, Some(2)).unwrap();
+    let ctx = r.encode(&frames);
+    for b in &pred.beams {
+        let p = r.seq_prob(&ctx, 2, &b.actions);
+        assert!(((b.prob as f64) - p).abs() <= REL_TOL * p, "{} vs {p}", b.prob);
+    }
+}
+
+#[test]
+fn intention_matches_reference_every_frame() {
+    let mut g = Gen(3);
+    for act in [Activation::Identity, Activation::Relu, Activation::Tanh] {
+        let mut d = intention_dims(6, 8, 7, 6);
+        d.activation = act;
+        let params = random_model(&mut g, d, 0.5);
+        let model = Model::new(d, &params).unwrap();
+        let r = Ref::new(d, &params);
+        let mut it: IntentionTracker<'_, 0> = IntentionTracker::new(model).unwrap();
+        let frames: Vec<Vec<f32>> = (0..12).map(|_| g.vec(6, 2.0)).collect();
+        for t in 0..frames.len() {
+            let ours = it.step(&frames[t]).unwrap().to_vec();
+            let want = r.intention(&frames[..=t]);
+            let s: f32 = ours.iter().sum();
+            assert!((s - 1.0).abs() < 1e-5);
+            for (a, b) in ours.iter().zip(&want) {
+                assert!((*a as f64 - b).abs() < REL_TOL, "frame {t}: {a} vs {b}");
+            }
+        }
+    }
+}
+
+#[test]
+fn exhaustive_probabilities_match_reference_and_sum_to_one_with_end() {
+    let mut g = Gen(21);
+    let d = anticipation_dims(4, 5, 4, 3, true, ContextMode::Window(1));
+    let params = random_model(&mut g, d, 1.0);
+    let model = Model::new(d, &params).unwrap();
+    let r = Ref::new(d, &params);
+    let frame = g.vec(4, 1.0);
+    let mut ant: Anticipator<'_, 1, 1, 1> = Anticipator::new(model).unwrap();
+    ant.step(&frame).unwrap();
+    let ctx = ant.context().unwrap();
+    let rctx = r.encode(&[frame]);
+    let mut total = 0.0f64;
+    let mut count = 0;
+    exhaustive(&model, &ctx, 3, 5, &mut |seq, lp| {
+        let p = r.seq_prob(&rctx, 3, seq);
+        assert!(((lp as f64).exp() - p).abs() < REL_TOL * p + 1e-9);
+        total += p;
+        count += 1;
+    })
+    .unwrap();
+    // Sequences over {a, b, END} of length 5 with END absorbing: sum_{k=0..5} 2^k (END after k real actions)
+    // ... = 1 + 2 + 4 + 8 + 16 (END at k < 5) + 32 (no END) = 63.
+    assert_eq!(count, 63);
+    assert!((total - 1.0).abs() < 1e-9, "total {total}");
+}
