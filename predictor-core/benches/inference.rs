@@ -1,6 +1,8 @@
 //! Encoder step and full predict at the paper's sizes: F = 32, E = 50, H = 20, V = 11 (10 actions + END).
 //! `cargo bench -p predictor-core`.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
+
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, Dims, Model, ModelKind};
 

@@ -1,5 +1,7 @@
 //! Beam search against exhaustive enumeration and against a greedy decoder written here.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
+
 mod common;
 
 use common::{Gen, anticipation_dims};

@@ -1,5 +1,7 @@
 //! The model blob: round trip, every loader error, and every truncation and bit flip of a valid blob rejected.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
+
 mod common;
 
 use common::{Gen, anticipation_dims, intention_dims};

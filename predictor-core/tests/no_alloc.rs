@@ -1,5 +1,7 @@
 //! `step` and `predict` allocate nothing: a counting global allocator sees no allocation during them.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
+
 use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, Dims, IntentionTracker, Model, ModelKind};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};

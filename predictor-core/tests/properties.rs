@@ -1,5 +1,7 @@
 //! Property tests: random dimensions, weights and inputs never panic, and the invariants of every result hold.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
+
 mod common;
 
 use common::anticipation_dims;
@@ -60,8 +62,7 @@ proptest! {
                         Err(e) => prop_assert_eq!(e, Error::NonFiniteState),
                     }
                 }
-                match ant.predict(horizon, width, last) {
-                    Ok(pred) => {
+                if let Ok(pred) = ant.predict(horizon, width, last) {
                         prop_assert!((1..=8).contains(&horizon) && (1..=8).contains(&width));
                         prop_assert!(!pred.beams.is_empty());
                         for w in pred.beams.windows(2) {
@@ -73,8 +74,6 @@ proptest! {
                             prop_assert!(b.log_prob <= 0.0 && b.prob >= 0.0 && b.prob <= 1.0);
                         }
                         prop_assert!(pred.mass <= 1.0 + 1e-5);
-                    }
-                    Err(_) => {}
                 }
             }
             ModelKind::Intention => {

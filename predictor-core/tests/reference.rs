@@ -1,6 +1,8 @@
 //! Both models against an independent f64 implementation written here from the equations (not from the core's
 //! code): PyTorch's `nn.Linear` / `nn.LSTMCell` semantics, softmax, and the probability of a whole future.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
+
 mod common;
 
 use common::{Gen, anticipation_dims, intention_dims};
@@ -32,7 +34,7 @@ impl Ref {
         let cols = x.len();
         b.iter().enumerate().map(|(r, &bi)| bi + (0..cols).map(|c| w[r * cols + c] * x[c]).sum::<f64>()).collect()
     }
-    fn lstm(w_ih: &[f64], w_hh: &[f64], b: &[f64], x: &[f64], h: &mut Vec<f64>, c: &mut Vec<f64>) {
+    fn lstm(w_ih: &[f64], w_hh: &[f64], b: &[f64], x: &[f64], h: &mut [f64], c: &mut [f64]) {
         let hs = h.len();
         let mut z = Self::linear(w_ih, b, x);
         let zh = Self::linear(w_hh, &vec![0.0; 4 * hs], h);
