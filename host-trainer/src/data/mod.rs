@@ -6,6 +6,7 @@
 use std::fmt;
 use std::path::PathBuf;
 
+pub mod acticipate;
 pub mod cad120;
 pub mod csv;
 
