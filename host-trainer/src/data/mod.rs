@@ -9,6 +9,7 @@ use std::path::PathBuf;
 pub mod acticipate;
 pub mod cad120;
 pub mod csv;
+pub mod synth;
 
 mod fsutil;
 mod ops;
