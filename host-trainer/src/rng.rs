@@ -24,6 +24,16 @@ impl Rng {
         Rng { s: [next(), next(), next(), next()] }
     }
 
+    /// The generator's state, for checkpoints.
+    pub fn state(&self) -> [u64; 4] {
+        self.s
+    }
+
+    /// A generator continuing from a state returned by [`Rng::state`].
+    pub fn from_state(s: [u64; 4]) -> Self {
+        Rng { s }
+    }
+
     /// An independent stream derived from this seed and a label (for example one per fold or per trial).
     pub fn fork(&self, label: u64) -> Self {
         Rng::new(self.s[0] ^ label.wrapping_mul(0xD6E8_FEB8_6659_FD93))
