@@ -118,12 +118,15 @@ impl Default for Cad120SegmentOptions {
     }
 }
 
-/// One `labeling.txt` segment: 1-based inclusive frame range and sub-activity id.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Segment {
-    start: u64,
-    end: u64,
-    label: u16,
+/// One `labeling.txt` segment: a 1-based inclusive frame range and its sub-activity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Cad120Segment {
+    /// First frame (1-based).
+    pub start: u64,
+    /// Last frame, inclusive.
+    pub end: u64,
+    /// Sub-activity id (an index into [`SUB_ACTIVITIES`]).
+    pub label: u16,
 }
 
 /// Folders deeper than this below the root are not searched (the published layout needs two levels).
@@ -165,9 +168,9 @@ fn dirs_containing(root: &Path, file: &str) -> Result<Vec<PathBuf>, DataError> {
 
 /// Parses `labeling.txt`: `video_id,start_frame,end_frame,sub_activity,affordances...`. Returns the videos in order
 /// of first appearance with their segments.
-fn parse_labeling(path: &Path) -> Result<Vec<(String, Vec<Segment>)>, DataError> {
+fn parse_labeling(path: &Path) -> Result<Vec<(String, Vec<Cad120Segment>)>, DataError> {
     let text = fsutil::read_text(path)?;
-    let mut videos: Vec<(String, Vec<Segment>)> = Vec::new();
+    let mut videos: Vec<(String, Vec<Cad120Segment>)> = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let err =
             |msg: String, field: &str| DataError::new(msg).at_path(path).at_line(i + 1).at_field(field.to_string());
@@ -189,7 +192,7 @@ fn parse_labeling(path: &Path) -> Result<Vec<(String, Vec<Segment>)>, DataError>
         let label = sub_activity_id(f[3]).ok_or_else(|| {
             err(format!("unknown sub-activity `{}` (known: {})", f[3], SUB_ACTIVITIES.join(", ")), "sub_activity")
         })?;
-        let segment = Segment { start, end, label };
+        let segment = Cad120Segment { start, end, label };
         match videos.iter_mut().find(|(v, _)| v == f[0]) {
             Some((_, segs)) => segs.push(segment),
             None => videos.push((f[0].to_string(), vec![segment])),
@@ -314,7 +317,7 @@ fn skeleton_feature_names(orientations: bool) -> Vec<String> {
 
 /// The label of source frame `frame`: the covering segment that starts last (so a frame shared by two touching
 /// segments goes to the later one), or `None` outside every segment.
-fn label_at(segments: &[Segment], frame: u64) -> Option<u16> {
+fn label_at(segments: &[Cad120Segment], frame: u64) -> Option<u16> {
     segments.iter().filter(|s| s.start <= frame && frame <= s.end).max_by_key(|s| s.start).map(|s| s.label)
 }
 
@@ -331,8 +334,9 @@ fn label_at(segments: &[Segment], frame: u64) -> Option<u16> {
 /// The confidence values are not used.
 ///
 /// Resampling from `source_rate_hz` to `rate_hz` picks, for each output instant `k`, the recorded frame whose
-/// number is nearest to `first + k * source_rate_hz / rate_hz` (`first` = the skeleton file's first frame; ties go
-/// to the earlier frame); an instant with no recorded frame within half an output interval is skipped. Picking
+/// number is nearest to `first + k * source_rate_hz / rate_hz` (`first` and `last` = the skeleton file's first and
+/// last frame numbers; instants run up to `last`; ties go to the earlier frame); an instant with no recorded frame
+/// within half an output interval (a hole in the recording) is skipped. Picking
 /// rather than averaging keeps each output frame's label that of a real frame. An output frame takes the label of
 /// the `labeling.txt` segment covering its source frame; output frames outside every segment (before the first,
 /// in gaps, after the last) are dropped rather than invented as `null`.
@@ -374,7 +378,7 @@ pub fn load_cad120_skeleton(dir: &Path, opts: &Cad120Options) -> Result<Dataset,
             let last = poses[poses.len() - 1].frame as f64;
             for k in 0.. {
                 let instant = first + k as f64 * step;
-                if instant > last + tolerance {
+                if instant > last {
                     break;
                 }
                 // The nearest recorded frame: the first at or after the instant, or the one before it.
@@ -427,6 +431,123 @@ fn push_pose_features(out: &mut Vec<f32>, pose: &Pose, orientations: bool) {
             out.extend(o.iter().map(|&v| v as f32));
         }
     }
+}
+
+/// One CAD-120 video at its recording rate, in the units of the skeleton files: the input of
+/// [`write_cad120_skeleton`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cad120Video {
+    /// Video id (CAD-120 uses ten digits), also the skeleton file's stem.
+    pub id: String,
+    /// High-level activity, the name of the annotation folder (`making_cereal`, ...).
+    pub activity: String,
+    /// Subject (`Subject1`, ...), the `<subject>_annotations` folder and the fold group.
+    pub subject: String,
+    /// Object names listed in `activityLabel.txt` as `1:<name>`, `2:<name>`, ...
+    pub objects: Vec<String>,
+    /// Number of the first skeleton row; rows are numbered consecutively from it.
+    pub first_frame: u64,
+    /// Per frame, the positions of the 15 [`JOINTS`] in millimetres.
+    pub positions: Vec<[[f64; 3]; 15]>,
+    /// Per frame, the row-major orientations of the first [`ORIENTED_JOINTS`] joints.
+    pub orientations: Vec<[[f64; 9]; ORIENTED_JOINTS]>,
+    /// The labelled segments for `labeling.txt`.
+    pub segments: Vec<Cad120Segment>,
+}
+
+/// Rejects names that would corrupt a comma-separated file or escape the output folder.
+fn check_name(name: &str, what: &str, video: &str) -> Result<(), DataError> {
+    if name.is_empty() || name.contains([',', '\n', '\r', '/', '\\']) || name == "." || name == ".." {
+        return Err(
+            DataError::new(format!("video `{video}`: {what} {name:?} cannot be written")).at_field(what.to_string())
+        );
+    }
+    Ok(())
+}
+
+/// Writes videos in the published CAD-120 annotation layout: `dir/<subject>_annotations/<activity>/` holding
+/// `labeling.txt`, `activityLabel.txt` and one `<video_id>.txt` skeleton file per video (with confidences 1,
+/// trailing commas and a final `END`), so [`load_cad120_skeleton`] reads them back. Numbers are printed in Rust's
+/// shortest round-trip form; each file is written atomically.
+pub fn write_cad120_skeleton(videos: &[Cad120Video], dir: &Path) -> Result<(), DataError> {
+    use std::fmt::Write as _;
+    // Folder -> (labeling.txt, activityLabel.txt) contents, in first-appearance order.
+    let mut folders: Vec<(PathBuf, String, String)> = Vec::new();
+    let mut ids = std::collections::HashSet::new();
+    for v in videos {
+        check_name(&v.id, "id", &v.id)?;
+        check_name(&v.activity, "activity", &v.id)?;
+        check_name(&v.subject, "subject", &v.id)?;
+        for o in &v.objects {
+            check_name(o, "object", &v.id)?;
+        }
+        if !ids.insert(v.id.as_str()) {
+            return Err(DataError::new(format!("video `{}` appears twice", v.id)).at_field("id"));
+        }
+        if v.positions.is_empty() || v.positions.len() != v.orientations.len() {
+            return Err(DataError::new(format!(
+                "video `{}`: {} position frames and {} orientation frames",
+                v.id,
+                v.positions.len(),
+                v.orientations.len()
+            )));
+        }
+        let mut values = v.positions.iter().flatten().flatten().chain(v.orientations.iter().flatten().flatten());
+        if values.any(|x| !x.is_finite()) {
+            return Err(DataError::new(format!("video `{}` has a non-finite value", v.id)));
+        }
+        if let Some(bad) =
+            v.segments.iter().find(|s| s.start == 0 || s.end < s.start || usize::from(s.label) >= SUB_ACTIVITIES.len())
+        {
+            return Err(DataError::new(format!("video `{}`: invalid segment {bad:?}", v.id)).at_field("segments"));
+        }
+        let folder = dir.join(format!("{}_annotations", v.subject)).join(&v.activity);
+        let index = match folders.iter().position(|f| f.0 == folder) {
+            Some(i) => i,
+            None => {
+                folders.push((folder.clone(), String::new(), String::new()));
+                folders.len() - 1
+            }
+        };
+        let (_, labeling, activity) = &mut folders[index];
+        for seg in &v.segments {
+            // Affordance columns follow in the real files; one per object keeps the shape.
+            let _ = write!(labeling, "{},{},{},{}", v.id, seg.start, seg.end, SUB_ACTIVITIES[usize::from(seg.label)]);
+            for _ in &v.objects {
+                labeling.push_str(",stationary");
+            }
+            labeling.push('\n');
+        }
+        let _ = write!(activity, "{},{},{},", v.id, v.activity, v.subject);
+        for (k, o) in v.objects.iter().enumerate() {
+            let _ = write!(activity, "{}:{o},", k + 1);
+        }
+        activity.push('\n');
+
+        let mut text = String::with_capacity(v.positions.len() * SKELETON_ROW_VALUES * 8);
+        for (t, (pos, ori)) in v.positions.iter().zip(&v.orientations).enumerate() {
+            let _ = write!(text, "{}", v.first_frame + t as u64);
+            for (j, p) in pos.iter().enumerate() {
+                if j < ORIENTED_JOINTS {
+                    for x in &ori[j] {
+                        let _ = write!(text, ",{x}");
+                    }
+                    text.push_str(",1");
+                }
+                let _ = write!(text, ",{},{},{},1", p[0], p[1], p[2]);
+            }
+            text.push_str(",\n");
+        }
+        text.push_str("END\n");
+        std::fs::create_dir_all(&folder)
+            .map_err(|e| DataError::new(format!("cannot create folder: {e}")).at_path(&folder))?;
+        fsutil::write_atomic(&folder.join(format!("{}.txt", v.id)), text.as_bytes())?;
+    }
+    for (folder, labeling, activity) in folders {
+        fsutil::write_atomic(&folder.join("labeling.txt"), labeling.as_bytes())?;
+        fsutil::write_atomic(&folder.join("activityLabel.txt"), activity.as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Number of features in an object-node block.
@@ -868,8 +989,20 @@ mod tests {
     }
 
     #[test]
+    fn holes_in_a_recording_skip_instants() {
+        let tmp = TempDir::new("cad120");
+        fs::write(tmp.path().join("labeling.txt"), "v1,1,30,reaching\n").unwrap();
+        let rows: String = [1, 2, 3, 20, 21].iter().map(|&f| skeleton_row(f)).collect();
+        fs::write(tmp.path().join("v1.txt"), rows + "END\n").unwrap();
+        let ds = load_cad120_skeleton(tmp.path(), &Cad120Options::default()).unwrap();
+        // Instants 1, 7, 13, 19: 7 and 13 have no frame within 3 (nearest 3 and 20), 19 takes frame 20.
+        assert_eq!(ds.sequences[0].labels, [0, 0]);
+        assert_eq!(ds.sequences[0].group, None);
+    }
+
+    #[test]
     fn touching_segments_give_the_shared_frame_to_the_later_one() {
-        let segs = [Segment { start: 1, end: 10, label: 0 }, Segment { start: 10, end: 20, label: 1 }];
+        let segs = [Cad120Segment { start: 1, end: 10, label: 0 }, Cad120Segment { start: 10, end: 20, label: 1 }];
         assert_eq!(label_at(&segs, 9), Some(0));
         assert_eq!(label_at(&segs, 10), Some(1));
         assert_eq!(label_at(&segs, 21), None);

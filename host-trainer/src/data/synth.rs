@@ -4,7 +4,7 @@
 //! Every generator is a pure function of its config: the same seed gives the same bits on every platform (all
 //! randomness comes from [`crate::rng::Rng`], and the only transcendental functions used come from `libm`).
 
-use super::cad120::SUB_ACTIVITIES;
+use super::cad120::{Cad120Segment, Cad120Video, JOINTS, ORIENTED_JOINTS, SUB_ACTIVITIES};
 use super::{Dataset, Sequence};
 use crate::data::acticipate::ACTIONS;
 use crate::rng::Rng;
@@ -338,6 +338,189 @@ pub fn cad120_like(cfg: &Cad120LikeConfig) -> Dataset {
         label_names: SUB_ACTIVITIES.iter().map(|s| s.to_string()).collect(),
         sequences,
     }
+}
+
+/// Configuration of [`cad120_pose_like`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cad120PoseLikeConfig {
+    /// Seed of every random draw (default 0).
+    pub seed: u64,
+    /// Number of subjects, `Subject1` .. (default 4).
+    pub subjects: usize,
+    /// Videos per subject and activity (default 1).
+    pub repetitions: usize,
+    /// Shortest video in 5 Hz steps (default 15).
+    pub min_steps: usize,
+    /// Longest video in 5 Hz steps (default 40).
+    pub max_steps: usize,
+    /// Recorded frames per step (default 6: 30 Hz recordings of 5 Hz steps).
+    pub frames_per_step: usize,
+    /// Standard deviation of the joint position noise in mm (default 8).
+    pub noise_mm: f64,
+}
+
+impl Default for Cad120PoseLikeConfig {
+    fn default() -> Self {
+        Cad120PoseLikeConfig {
+            seed: 0,
+            subjects: 4,
+            repetitions: 1,
+            min_steps: 15,
+            max_steps: 40,
+            frames_per_step: 6,
+            noise_mm: 8.0,
+        }
+    }
+}
+
+/// Objects named in `activityLabel.txt`, per activity.
+const OBJECTS: [&[&str]; 10] = [
+    &["bowl", "milk", "box"],
+    &["medcinebox", "cup"],
+    &["plate", "plate", "plate"],
+    &["bowl", "bowl", "bowl"],
+    &["microwave", "bowl"],
+    &["box", "cup"],
+    &["microwave", "cloth"],
+    &["box", "bowl"],
+    &["plate", "cup", "bowl"],
+    &["cup", "bowl"],
+];
+
+/// The rest skeleton in mm relative to the torso (Kinect axes: x right, y up, z away from the camera), in [`JOINTS`]
+/// order.
+const REST_POSE: [[f64; 3]; 15] = [
+    [0.0, 450.0, 0.0],
+    [0.0, 300.0, 0.0],
+    [0.0, 0.0, 0.0],
+    [-180.0, 280.0, 0.0],
+    [-230.0, 20.0, 0.0],
+    [180.0, 280.0, 0.0],
+    [230.0, 20.0, 0.0],
+    [-100.0, -200.0, 0.0],
+    [-110.0, -600.0, 0.0],
+    [100.0, -200.0, 0.0],
+    [110.0, -600.0, 0.0],
+    [-230.0, -230.0, 0.0],
+    [230.0, -230.0, 0.0],
+    [-120.0, -1000.0, 0.0],
+    [120.0, -1000.0, 0.0],
+];
+const L_ELBOW: usize = 4;
+const R_ELBOW: usize = 6;
+const L_HAND: usize = 11;
+const R_HAND: usize = 12;
+
+/// Rounds to a multiple of `10^-decimals` (files carry few decimals, and the printed value then reads back exactly).
+fn round_to(v: f64, decimals: i32) -> f64 {
+    let scale = libm::pow(10.0, f64::from(decimals));
+    libm::round(v * scale) / scale
+}
+
+/// CAD-120-like videos as skeleton recordings, in the units and layout of the real files, for exercising
+/// [`crate::data::cad120::load_cad120_skeleton`] end to end (write them with
+/// [`crate::data::cad120::write_cad120_skeleton`]).
+///
+/// The sub-activity sequences come from the same activity grammars as [`cad120_like`] (one video per subject,
+/// activity and repetition; ids are ten digits from `1100000000`). Each 5 Hz step is `frames_per_step` recorded
+/// frames. Each sub-activity has a fixed random target for each hand relative to the torso (`null` is the rest
+/// pose); the hands approach the current target with a time constant of about five frames, the elbows follow the
+/// hands, the body sways slowly, and every joint gets Gaussian noise (`noise_mm`). Subjects differ in size and
+/// where they stand. Positions are rounded to 0.01 mm and orientations (a slow yaw) to 4 decimals. The skeleton
+/// rows start at frame 1; the first labelled segment starts 0 to 3 frames later, and segments are contiguous.
+pub fn cad120_pose_like(cfg: &Cad120PoseLikeConfig) -> Vec<Cad120Video> {
+    let root = Rng::new(cfg.seed);
+    let fps = cfg.frames_per_step.max(1);
+    let min_steps = cfg.min_steps.min(cfg.max_steps).max(1);
+    let max_steps = cfg.max_steps.max(min_steps);
+    let mut target_rng = root.fork(2);
+    // Per sub-activity: (right hand, left hand) offsets from their rest positions, mm.
+    let targets: Vec<([f64; 3], [f64; 3])> = (0..SUB_ACTIVITIES.len())
+        .map(|label| {
+            let mut r = || target_rng.next_f64();
+            let right = [r() * 300.0 - 80.0, r() * 500.0 - 150.0, -(r() * 350.0 + 150.0)];
+            let left = [r() * 200.0 - 50.0, r() * 300.0 - 100.0, -(r() * 250.0)];
+            if label == usize::from(NULL) { ([0.0; 3], [0.0; 3]) } else { (right, left) }
+        })
+        .collect();
+    let mut videos = Vec::new();
+    for subject in 0..cfg.subjects {
+        let mut body_rng = root.fork(0x100 + subject as u64);
+        let size = 0.9 + 0.2 * body_rng.next_f64();
+        let stand = [
+            body_rng.next_f64() * 400.0 - 200.0,
+            body_rng.next_f64() * 200.0 - 100.0,
+            2300.0 + body_rng.next_f64() * 500.0,
+        ];
+        for (activity, script) in SCRIPTS.iter().enumerate() {
+            for rep in 0..cfg.repetitions {
+                let index = (subject * ACTIVITIES.len() + activity) * cfg.repetitions + rep;
+                let mut rng = root.fork(0x2_0000 + index as u64);
+                let steps = between(&mut rng, min_steps, max_steps);
+                let (script_segments, _) = run_script(script, steps, &mut rng);
+                let lead_in = rng.below(4) as u64;
+                let mut segments = Vec::with_capacity(script_segments.len());
+                let mut start = 1 + lead_in;
+                for seg in &script_segments {
+                    let end = start + (seg.steps * fps) as u64 - 1;
+                    segments.push(Cad120Segment { start, end, label: seg.label });
+                    start = end + 1;
+                }
+                let frames = lead_in as usize + steps * fps;
+                let rest: Vec<[f64; 3]> = REST_POSE.iter().map(|p| p.map(|v| v * size)).collect();
+                let (mut right, mut left) = (rest[R_HAND], rest[L_HAND]);
+                let mut positions = Vec::with_capacity(frames);
+                let mut orientations = Vec::with_capacity(frames);
+                for t in 0..frames {
+                    let frame = 1 + t as u64;
+                    let label = segments.iter().find(|s| s.start <= frame && frame <= s.end).map_or(NULL, |s| s.label);
+                    let (dr, dl) = targets[usize::from(label)];
+                    for c in 0..3 {
+                        right[c] += 0.2 * (rest[R_HAND][c] + dr[c] * size - right[c]);
+                        left[c] += 0.2 * (rest[L_HAND][c] + dl[c] * size - left[c]);
+                    }
+                    let phase = 2.0 * core::f64::consts::PI * t as f64;
+                    let torso = [
+                        stand[0] + 15.0 * libm::sin(phase / 90.0),
+                        stand[1],
+                        stand[2] + 10.0 * libm::sin(phase / 150.0),
+                    ];
+                    let mut pose = [[0.0; 3]; 15];
+                    for (j, p) in pose.iter_mut().enumerate() {
+                        let local = match j {
+                            R_HAND => right,
+                            L_HAND => left,
+                            // Elbows halfway between shoulder and hand, pushed out and down.
+                            R_ELBOW => [0, 1, 2].map(|c| (rest[5][c] + right[c]) / 2.0 + [60.0, -60.0, 30.0][c] * size),
+                            L_ELBOW => [0, 1, 2].map(|c| (rest[3][c] + left[c]) / 2.0 + [-60.0, -60.0, 30.0][c] * size),
+                            _ => rest[j],
+                        };
+                        *p = [0, 1, 2].map(|c| round_to(torso[c] + local[c] + cfg.noise_mm * rng.normal(), 2));
+                    }
+                    positions.push(pose);
+                    let yaw = 0.1 * libm::sin(phase / 120.0);
+                    let mut ori = [[0.0; 9]; ORIENTED_JOINTS];
+                    for (j, o) in ori.iter_mut().enumerate() {
+                        let (sn, cs) = (libm::sin(yaw + 0.02 * j as f64), libm::cos(yaw + 0.02 * j as f64));
+                        *o = [cs, 0.0, sn, 0.0, 1.0, 0.0, -sn, 0.0, cs].map(|v| round_to(v, 4));
+                    }
+                    orientations.push(ori);
+                }
+                videos.push(Cad120Video {
+                    id: format!("{:010}", 1_100_000_000 + index),
+                    activity: ACTIVITIES[activity].to_string(),
+                    subject: format!("Subject{}", subject + 1),
+                    objects: OBJECTS[activity].iter().map(|o| o.to_string()).collect(),
+                    first_frame: 1,
+                    positions,
+                    orientations,
+                    segments,
+                });
+            }
+        }
+    }
+    debug_assert!(videos.iter().all(|v| v.positions.iter().all(|p| p.len() == JOINTS.len())));
+    videos
 }
 
 /// Configuration of [`acticipate_like`]. Frame counts are at `rate_hz`.
@@ -891,6 +1074,67 @@ mod tests {
         let early = (x_at(0, 5) - x_at(2, 5)).abs();
         let late = (x_at(0, 70) - x_at(2, 70)).abs();
         assert!(early < 0.1 * late, "early {early} late {late}");
+    }
+
+    #[test]
+    fn pose_like_videos_round_trip_through_the_cad120_files() {
+        use crate::data::cad120::{Cad120Options, load_cad120_skeleton, write_cad120_skeleton};
+        let cfg = Cad120PoseLikeConfig { subjects: 2, ..Cad120PoseLikeConfig::default() };
+        let videos = cad120_pose_like(&cfg);
+        assert_eq!(videos, cad120_pose_like(&cfg));
+        assert_eq!(videos.len(), 20);
+        let dir = TempDir::new("synth");
+        write_cad120_skeleton(&videos, dir.path()).unwrap();
+        let first = dir.path().join("Subject1_annotations/making_cereal");
+        let skeleton = std::fs::read_to_string(first.join(format!("{}.txt", videos[0].id))).unwrap();
+        assert!(
+            skeleton.lines().next().unwrap().starts_with("1,") && skeleton.lines().next().unwrap().ends_with(",1,")
+        );
+        assert!(skeleton.ends_with("\nEND\n"));
+        assert_eq!(
+            std::fs::read_to_string(first.join("activityLabel.txt")).unwrap(),
+            format!("{},making_cereal,Subject1,1:bowl,2:milk,3:box,\n", videos[0].id)
+        );
+
+        let opts = Cad120Options { orientations: true, ..Cad120Options::default() };
+        let ds = load_cad120_skeleton(dir.path(), &opts).unwrap();
+        ds.validate().unwrap();
+        assert_eq!(ds.sequences.len(), videos.len());
+        assert_eq!(ds.groups(), ["Subject1", "Subject2"]);
+        // The expected data set, computed directly from the videos: every 6th frame from frame 1, dropped before
+        // the first segment, torso-relative metres, then orientations.
+        for v in &videos {
+            let seq = ds.sequences.iter().find(|s| s.id == v.id).unwrap();
+            assert_eq!(seq.group.as_deref(), Some(v.subject.as_str()));
+            let (mut features, mut labels) = (Vec::new(), Vec::new());
+            for t in (0..v.positions.len()).step_by(6) {
+                let frame = v.first_frame + t as u64;
+                let Some(seg) = v.segments.iter().find(|s| s.start <= frame && frame <= s.end) else { continue };
+                let pose = &v.positions[t];
+                for (_, p) in pose.iter().enumerate().filter(|&(j, _)| j != 2) {
+                    features.extend((0..3).map(|c| ((p[c] - pose[2][c]) / 1000.0) as f32));
+                }
+                features.extend(v.orientations[t].iter().flatten().map(|&o| o as f32));
+                labels.push(seg.label);
+            }
+            assert_eq!(seq.labels, labels, "{}", v.id);
+            assert_eq!(seq.features, features, "{}", v.id);
+        }
+    }
+
+    #[test]
+    fn pose_like_labels_follow_the_grammars() {
+        let videos = cad120_pose_like(&Cad120PoseLikeConfig::default());
+        assert_eq!(videos.len(), 40);
+        for v in &videos {
+            let frames = v.positions.len() as u64;
+            let (first, last) = (v.segments[0], v.segments[v.segments.len() - 1]);
+            assert!((1..=4).contains(&first.start));
+            assert_eq!(last.end, frames);
+            assert!(v.segments.windows(2).all(|w| w[1].start == w[0].end + 1 && w[1].label != w[0].label));
+            let steps = (frames - first.start + 1) / 6;
+            assert!((15..=40).contains(&steps), "{}: {steps} steps", v.id);
+        }
     }
 
     #[test]
