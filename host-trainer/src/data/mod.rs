@@ -2,6 +2,14 @@
 //!
 //! A [`Dataset`] is a list of labelled [`Sequence`]s of frames with named features. Loaders for the CSV interchange
 //! format, CAD-120 and ACTICIPATE-style trials, and the built-in synthetic generators all produce this shape.
+//!
+//! * [`csv`]: the CSV interchange format ([`read_csv`], [`parse_csv`], [`write_csv`]).
+//! * [`cad120`]: CAD-120 skeleton annotations and segment features ([`load_cad120_skeleton`],
+//!   [`load_cad120_segments`]), and a writer of the skeleton layout.
+//! * [`acticipate`]: ACTICIPATE-style gaze and body trials ([`load_acticipate`]).
+//! * [`synth`]: seeded synthetic data sets ([`cad120_like`], [`acticipate_like`], [`synth::cad120_pose_like`]).
+//! * Methods on [`Dataset`]: [`Dataset::validate`], [`Dataset::select_features`], [`Dataset::feature_groups`],
+//!   [`Dataset::with_label_onehot`], [`Dataset::groups`], [`Dataset::folds`].
 
 use std::fmt;
 use std::path::PathBuf;
@@ -12,9 +20,15 @@ pub mod csv;
 pub mod synth;
 
 mod fsutil;
+pub(crate) use fsutil::write_atomic;
 mod ops;
 
+pub use acticipate::{ACTIONS, ActicipateOptions, load_acticipate};
+pub use cad120::{
+    Cad120Options, Cad120SegmentOptions, SUB_ACTIVITIES, SegmentFeatures, load_cad120_segments, load_cad120_skeleton,
+};
 pub use csv::{CsvOptions, parse_csv, read_csv, write_csv};
+pub use synth::{ActicipateLikeConfig, Cad120LikeConfig, acticipate_like, cad120_like};
 
 /// One recorded sequence (a CAD-120 video, an ACTICIPATE trial): frames of features, each with a label.
 #[derive(Clone, Debug, PartialEq)]

@@ -672,7 +672,7 @@ pub fn acticipate_like(cfg: &ActicipateLikeConfig) -> Dataset {
 /// minimum-jerk profile over `gaze_shift_frames` frames, so its noise-free value first differs from rest at frame
 /// `g + 1`. Likewise the wrist moves from its rest position to the action's hand target along a minimum-jerk
 /// profile over the trial's reach duration starting at frame `h` (plus a lift of the object that is the same for
-/// every action), and the elbow, shoulder and head (which turns [`HEAD_FOLLOW`]-wise toward the gaze target) move
+/// every action), and the elbow, shoulder and head (which turns 40 % of the way toward the gaze target) move
 /// with it from `h`. The noise-free lead between first departures is therefore exactly `gaze_lead_frames`. The
 /// minimum-jerk start makes early hand motion small against the noise, so the direction is discernible only
 /// gradually. Targets are jittered per trial (2 cm, about 1 degree) and scaled by a per-subject body size (0.9 to
