@@ -1,5 +1,11 @@
 //! Host side of the anticipation workflow: data sets, training, cross-validated evaluation, export and the CLI.
 
+pub mod bench;
+pub mod cli;
+pub mod crossval;
 pub mod data;
+pub mod error;
+pub mod export;
+pub mod eval;
 pub mod rng;
 pub mod train;

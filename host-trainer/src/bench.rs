@@ -1,0 +1,116 @@
+//! `anticipate bench`: the core's speed on this machine at the paper's sizes (F = 32, E = 50, H = 20, V = 11), and the
+//! trainer's epoch time on the built-in CAD-120-like data. Each figure is the best of many repetitions, which
+//! is the most repeatable statistic on a shared machine; `cargo bench -p predictor-core` gives criterion's
+//! distributions for the core.
+
+use crate::error::AppError;
+use crate::eval::HostAnticipator;
+use crate::rng::Rng;
+use crate::train::{TrainConfig, Trainer};
+use predictor_core::{Activation, ContextMode, DecoderStart, Dims, Model, ModelKind};
+use serde::Serialize;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// The measured figures.
+#[derive(Debug, Serialize)]
+pub struct BenchReport {
+    /// Microseconds per encoder step (embedding + LSTM step, streaming context).
+    pub encoder_step_us: f64,
+    /// Microseconds for 3 frames then beam search K = 11, N = 8 (window context, as the paper).
+    pub full_predict_us: f64,
+    /// Microseconds for 3 frames then greedy decoding, N = 8.
+    pub greedy_predict_us: f64,
+    /// Milliseconds per training epoch (best and mean over the timed epochs).
+    pub epoch_ms_best: f64,
+    /// Mean milliseconds per epoch.
+    pub epoch_ms_mean: f64,
+    /// Training windows per epoch.
+    pub train_windows: usize,
+}
+
+fn dims(context: ContextMode) -> Dims {
+    Dims {
+        kind: ModelKind::Anticipation,
+        features: 32,
+        embed: 50,
+        hidden: 20,
+        vocab: 11,
+        activation: Activation::Relu,
+        has_end: true,
+        decoder_start: DecoderStart::StartToken,
+        context,
+    }
+}
+
+/// Best time per call of `f`, over `rounds` rounds of `reps` calls.
+fn best_us(rounds: usize, reps: usize, mut f: impl FnMut()) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..rounds {
+        let t = Instant::now();
+        for _ in 0..reps {
+            f();
+        }
+        best = best.min(t.elapsed().as_secs_f64() / reps as f64);
+    }
+    best * 1e6
+}
+
+/// Runs the benchmarks and prints them.
+pub fn run(json: bool, epochs: usize) -> Result<(), AppError> {
+    let mut rng = Rng::new(1);
+    let frames: Vec<Vec<f32>> = (0..3).map(|_| (0..32).map(|_| rng.uniform(-1.0, 1.0)).collect()).collect();
+    let err = |e: predictor_core::LoadError| AppError::Capacity(e.to_string());
+    let core = |e: predictor_core::Error| AppError::Usage(format!("predictor-core: {e}"));
+
+    let d = dims(ContextMode::Streaming);
+    let p: Vec<f32> = (0..d.param_count()).map(|_| rng.uniform(-0.3, 0.3)).collect();
+    let model = Model::new(d, &p).map_err(err)?;
+    let mut ant = Box::new(HostAnticipator::new(model).map_err(core)?);
+    let encoder_step_us = best_us(200, 500, || {
+        let _ = black_box(ant.step(black_box(&frames[0])));
+    });
+
+    let d = dims(ContextMode::Window(3));
+    let p: Vec<f32> = (0..d.param_count()).map(|_| rng.uniform(-0.3, 0.3)).collect();
+    let model = Model::new(d, &p).map_err(err)?;
+    let mut ant = Box::new(HostAnticipator::new(model).map_err(core)?);
+    let mut predict = |k: usize| {
+        ant.reset();
+        for f in &frames {
+            let _ = ant.step(black_box(f));
+        }
+        let _ = black_box(ant.predict(8, k, None));
+    };
+    let full_predict_us = best_us(100, 20, || predict(11));
+    let greedy_predict_us = best_us(100, 50, || predict(1));
+
+    let ds = crate::data::cad120_like(&Default::default());
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    let cfg = TrainConfig { max_epochs: epochs.max(1), patience: 0, ..TrainConfig::default() };
+    let mut trainer = Trainer::new(ModelKind::Anticipation, &ds, &all, &cfg)?;
+    let mut times = Vec::new();
+    while let Some(s) = trainer.run_epoch() {
+        times.push(s.seconds * 1e3);
+    }
+    let (train_windows, _) = trainer.example_counts();
+    let report = BenchReport {
+        encoder_step_us,
+        full_predict_us,
+        greedy_predict_us,
+        epoch_ms_best: times.iter().copied().fold(f64::INFINITY, f64::min),
+        epoch_ms_mean: times.iter().sum::<f64>() / times.len().max(1) as f64,
+        train_windows,
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+    } else {
+        println!("predictor-core on this machine (F = 32, E = 50, H = 20, V = 11; best of many runs):");
+        println!("  encoder step                     {:>9.3} us", report.encoder_step_us);
+        println!("  full predict (3 frames, K = 11, N = 8) {:>7.2} us", report.full_predict_us);
+        println!("  greedy predict (3 frames, N = 8) {:>9.2} us", report.greedy_predict_us);
+        println!("training, built-in CAD-120-like data ({} training windows, batch 32):", report.train_windows);
+        println!("  epoch                            {:>9.1} ms best, {:.1} ms mean", report.epoch_ms_best, report.epoch_ms_mean);
+    }
+    Ok(())
+}

@@ -1,0 +1,73 @@
+//! Where a command's data comes from: a built-in generator or files in one of the supported formats.
+
+use crate::data::{self, Dataset};
+use crate::error::AppError;
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+/// The built-in synthetic data sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Builtin {
+    /// CAD-120-like: 4 subjects x 10 activities x 3, 15-40 steps at 5 Hz, 10 sub-activities, 32 features.
+    Cad120Like,
+    /// ACTICIPATE-like: 120 trials of about 220 frames at 120 Hz, 6 actions, joint and gaze features.
+    ActicipateLike,
+}
+
+/// Data selection shared by every command that reads data.
+#[derive(Args, Clone, Debug)]
+pub struct DataArgs {
+    /// A CSV file in the interchange format (`sequence,frame,label[,group],<features...>`).
+    #[arg(long, value_name = "FILE", group = "source")]
+    pub data: Option<PathBuf>,
+    /// A built-in synthetic data set (the default source: cad120-like).
+    #[arg(long, value_enum, group = "source")]
+    pub builtin: Option<Builtin>,
+    /// A CAD-120 annotation/skeleton directory (labeling.txt, activityLabel.txt, <video>.txt).
+    #[arg(long, value_name = "DIR", group = "source")]
+    pub cad120_skeleton: Option<PathBuf>,
+    /// A CAD-120 segment-feature directory (features_binary_svm_format, <video>_<segment>.txt).
+    #[arg(long, value_name = "DIR", group = "source")]
+    pub cad120_segments: Option<PathBuf>,
+    /// ACTICIPATE-style trials: one CSV with a trial column, or a directory of per-trial CSVs.
+    #[arg(long, value_name = "PATH", group = "source")]
+    pub acticipate: Option<PathBuf>,
+    /// Seed of the built-in generator.
+    #[arg(long, default_value_t = 0)]
+    pub data_seed: u64,
+    /// Keep only feature columns whose names start with one of these prefixes (comma-separated, e.g. `gaze_,joint_`).
+    #[arg(long, value_delimiter = ',', value_name = "PREFIX,...")]
+    pub features: Vec<String>,
+    /// Append the one-hot of each frame's label to its features (the authors' code feeds the past label).
+    #[arg(long)]
+    pub label_onehot: bool,
+}
+
+impl DataArgs {
+    /// Loads, selects and validates the data set.
+    pub fn load(&self) -> Result<Dataset, AppError> {
+        let ds = if let Some(p) = &self.data {
+            data::read_csv(p, &data::CsvOptions::default())?
+        } else if let Some(d) = &self.cad120_skeleton {
+            data::load_cad120_skeleton(d, &data::cad120::Cad120Options::default())?
+        } else if let Some(d) = &self.cad120_segments {
+            data::load_cad120_segments(d, &data::cad120::Cad120SegmentOptions::default())?
+        } else if let Some(p) = &self.acticipate {
+            data::load_acticipate(p, &data::ActicipateOptions::default())?
+        } else {
+            builtin(self.builtin.unwrap_or(Builtin::Cad120Like), self.data_seed)
+        };
+        let ds = if self.features.is_empty() { ds } else { ds.select_features(&self.features)? };
+        let ds = if self.label_onehot { ds.with_label_onehot() } else { ds };
+        ds.validate()?;
+        Ok(ds)
+    }
+}
+
+/// A built-in data set.
+pub fn builtin(which: Builtin, seed: u64) -> Dataset {
+    match which {
+        Builtin::Cad120Like => data::cad120_like(&data::Cad120LikeConfig { seed, ..Default::default() }),
+        Builtin::ActicipateLike => data::acticipate_like(&data::ActicipateLikeConfig { seed, ..Default::default() }),
+    }
+}

@@ -1,0 +1,527 @@
+//! The `anticipate` command line: one binary for the whole host workflow.
+
+mod data_args;
+mod train_args;
+
+pub use data_args::{Builtin, DataArgs, builtin};
+pub use train_args::TrainArgs;
+
+use crate::crossval::{CvConfig, CvReport, cross_validate};
+use crate::data::{self, Dataset};
+use crate::error::AppError;
+use crate::eval::{HostAnticipator, evaluate_anticipation, evaluate_intention};
+use crate::export::OwnedModel;
+use crate::train::{self, EpochStats, TrainConfig};
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use predictor_core::{ModelKind, format::HEADER_LEN};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Anticipate human actions: train the encoder-decoder LSTM on recordings, see how well it predicts, and export a
+/// model blob for the robot's controller. With no subcommand, runs the main job (`run`) on the built-in data.
+#[derive(Parser, Debug)]
+#[command(name = "anticipate", version, about, long_about = None)]
+pub struct Cli {
+    /// No progress bars.
+    #[arg(long, global = true)]
+    pub quiet: bool,
+    /// The command (default: run).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// Which model to train.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum KindArg {
+    /// The encoder-decoder anticipation model.
+    Anticipation,
+    /// The per-frame intention-recognition model.
+    Intention,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// The main job: 4-fold cross-validation on the data, the per-step F1 table, then the final model on all data.
+    Run {
+        /// Data source (default: built-in CAD-120-like).
+        #[command(flatten)]
+        data: DataArgs,
+        /// Training options.
+        #[command(flatten)]
+        train: TrainArgs,
+        /// Folds.
+        #[arg(long, default_value_t = 4)]
+        folds: usize,
+        /// Beam width K of the evaluation.
+        #[arg(long, default_value_t = 11)]
+        beams: usize,
+        /// Output folder for the model blob and the report.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// Write a built-in synthetic data set to a CSV file in the interchange format.
+    Generate {
+        /// Which data set.
+        #[arg(long, value_enum, default_value_t = Builtin::Cad120Like)]
+        dataset: Builtin,
+        /// Generator seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output CSV file.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Train a model on all of the data and export its blob.
+    Train {
+        /// Data source.
+        #[command(flatten)]
+        data: DataArgs,
+        /// Training options.
+        #[command(flatten)]
+        train: TrainArgs,
+        /// Which model.
+        #[arg(long, value_enum, default_value_t = KindArg::Anticipation)]
+        kind: KindArg,
+        /// Output model blob.
+        #[arg(long)]
+        out: PathBuf,
+        /// Checkpoint file: saved after every epoch, resumed from when it exists.
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+    },
+    /// k-fold cross-validation of the anticipation model.
+    CrossValidate {
+        /// Data source.
+        #[command(flatten)]
+        data: DataArgs,
+        /// Training options.
+        #[command(flatten)]
+        train: TrainArgs,
+        /// Folds.
+        #[arg(long, default_value_t = 4)]
+        folds: usize,
+        /// Beam width K.
+        #[arg(long, default_value_t = 11)]
+        beams: usize,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Evaluate a saved model on data (every sequence).
+    Evaluate {
+        /// The model blob.
+        #[arg(long)]
+        model: PathBuf,
+        /// Data source.
+        #[command(flatten)]
+        data: DataArgs,
+        /// Beam width K.
+        #[arg(long, default_value_t = 11)]
+        beams: usize,
+        /// Horizon N.
+        #[arg(long, default_value_t = 8)]
+        horizon: usize,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Predict the K most probable futures after one frame of a recorded sequence.
+    Predict {
+        /// The model blob.
+        #[arg(long)]
+        model: PathBuf,
+        /// Data source.
+        #[command(flatten)]
+        data: DataArgs,
+        /// Sequence id (default: the first).
+        #[arg(long)]
+        sequence: Option<String>,
+        /// The last observed frame, 0-based (default: the middle of the sequence).
+        #[arg(long)]
+        frame: Option<usize>,
+        /// Beam width K.
+        #[arg(long, default_value_t = 5)]
+        beams: usize,
+        /// Horizon N.
+        #[arg(long, default_value_t = 8)]
+        horizon: usize,
+    },
+    /// Show a model blob's dimensions, parameter counts, size and checksum.
+    Inspect {
+        /// The model blob.
+        #[arg(long)]
+        model: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure the core on this machine (encoder step, full predict) and the training speed.
+    Bench {
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Epochs to time.
+        #[arg(long, default_value_t = 5)]
+        epochs: usize,
+    },
+}
+
+/// Progress bars for `n` parallel runs, hidden when quiet or not on a terminal.
+struct Progress {
+    _multi: MultiProgress,
+    bars: Vec<ProgressBar>,
+}
+
+impl Progress {
+    fn new(n: usize, max_epochs: usize, quiet: bool, label: &str) -> Self {
+        let multi = MultiProgress::with_draw_target(if quiet {
+            ProgressDrawTarget::hidden()
+        } else {
+            ProgressDrawTarget::stderr()
+        });
+        let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos:>3}/{len} epochs {msg} ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
+        let bars = (0..n)
+            .map(|i| {
+                let b = multi.add(ProgressBar::new(max_epochs as u64));
+                b.set_style(style.clone());
+                b.set_prefix(if n == 1 { label.to_string() } else { format!("{label} {i}") });
+                b
+            })
+            .collect();
+        Progress { _multi: multi, bars }
+    }
+    fn update(&self, i: usize, s: &EpochStats) {
+        if let Some(b) = self.bars.get(i) {
+            b.set_position(s.epoch as u64);
+            let val = s.val_loss.map(|v| format!(" val {v:.3}")).unwrap_or_default();
+            b.set_message(format!("train {:.3}{val}", s.train_loss));
+        }
+    }
+    fn finish(&self) {
+        for b in &self.bars {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<(), AppError> {
+    let quiet = cli.quiet;
+    match cli.command {
+        None => main_job(&default_data(), &default_train(), 4, 11, Path::new("out"), quiet),
+        Some(Command::Run { data, train, folds, beams, out }) => main_job(&data, &train, folds, beams, &out, quiet),
+        Some(Command::Generate { dataset, seed, out }) => {
+            let ds = builtin(dataset, seed);
+            data::write_csv(&ds, &out)?;
+            println!(
+                "wrote {} ({} sequences, {} frames, {} features, {} labels)",
+                out.display(),
+                ds.sequences.len(),
+                ds.num_frames(),
+                ds.num_features(),
+                ds.label_names.len()
+            );
+            Ok(())
+        }
+        Some(Command::Train { data, train, kind, out, checkpoint }) => {
+            let ds = data.load()?;
+            let cfg = train.config();
+            let kind = match kind {
+                KindArg::Anticipation => ModelKind::Anticipation,
+                KindArg::Intention => ModelKind::Intention,
+            };
+            let trained = train_all(&ds, &cfg, kind, checkpoint.as_deref(), quiet)?;
+            let owned = OwnedModel { dims: trained.dims, params: trained.params };
+            let bytes = owned.save(&out)?;
+            println!(
+                "trained the {kind:?} model on {} sequences: {} epochs (kept epoch {}), wrote {} ({bytes} bytes)",
+                ds.sequences.len(),
+                trained.history.len(),
+                trained.best_epoch,
+                out.display()
+            );
+            Ok(())
+        }
+        Some(Command::CrossValidate { data, train, folds, beams, json }) => {
+            let ds = data.load()?;
+            let report = run_cv(&ds, &train.config(), folds, beams, quiet)?;
+            if json { print_json(&report) } else { print!("{}", report.table()) }
+            Ok(())
+        }
+        Some(Command::Evaluate { model, data, beams, horizon, json }) => {
+            let owned = OwnedModel::read(&model)?;
+            let ds = data.load()?;
+            let m = owned.model().map_err(|error| AppError::Model { path: model.clone(), error })?;
+            let all: Vec<usize> = (0..ds.sequences.len()).collect();
+            match owned.dims.kind {
+                ModelKind::Anticipation => {
+                    let e = evaluate_anticipation(&m, &ds, &all, beams, horizon)?;
+                    if json {
+                        print_json(&e);
+                    } else {
+                        println!("{} windows of {}, K = {beams}, N = {horizon}", e.windows, ds.name);
+                        println!("{:>4}  {:>9}  {:>9}  {:>9}  {:>9}", "step", "greedy", "beam", "oracle", "support");
+                        for s in &e.steps {
+                            println!(
+                                "{:>4}  {:>9.3}  {:>9.3}  {:>9.3}  {:>9}",
+                                s.step, s.greedy_f1, s.beam_f1, s.oracle_f1, s.support
+                            );
+                        }
+                        println!("beam probability mass {:.3}", e.beam_mass);
+                    }
+                }
+                ModelKind::Intention => {
+                    let e = evaluate_intention(&m, &ds, &all)?;
+                    if json {
+                        print_json(&e);
+                    } else {
+                        println!(
+                            "{} frames: per-frame accuracy {:.3}, after the last frame {:.3}",
+                            e.frames, e.accuracy, e.final_accuracy
+                        );
+                    }
+                }
+            }
+            Ok(())
+        }
+        Some(Command::Predict { model, data, sequence, frame, beams, horizon }) => {
+            predict(&model, &data, sequence.as_deref(), frame, beams, horizon)
+        }
+        Some(Command::Inspect { model, json }) => inspect(&model, json),
+        Some(Command::Bench { json, epochs }) => crate::bench::run(json, epochs),
+    }
+}
+
+fn default_data() -> DataArgs {
+    DataArgs {
+        data: None,
+        builtin: None,
+        cad120_skeleton: None,
+        cad120_segments: None,
+        acticipate: None,
+        data_seed: 0,
+        features: vec![],
+        label_onehot: false,
+    }
+}
+
+fn default_train() -> TrainArgs {
+    use clap::FromArgMatches;
+    let cmd = <TrainArgs as clap::Args>::augment_args(clap::Command::new("defaults"));
+    // Parsing no arguments yields every default; it cannot fail.
+    TrainArgs::from_arg_matches(&cmd.get_matches_from(["defaults"])).unwrap_or_else(|_| unreachable!())
+}
+
+fn print_json<T: Serialize>(v: &T) {
+    match serde_json::to_string_pretty(v) {
+        Ok(s) => println!("{s}"),
+        Err(e) => eprintln!("cannot serialise the report: {e}"),
+    }
+}
+
+fn run_cv(ds: &Dataset, cfg: &TrainConfig, folds: usize, beams: usize, quiet: bool) -> Result<CvReport, AppError> {
+    let cv = CvConfig { folds, beams, train: cfg.clone(), threads: 2 };
+    let progress = Progress::new(folds, cfg.max_epochs, quiet, "fold");
+    let report = cross_validate(ds, &cv, &|f, s| progress.update(f, s));
+    progress.finish();
+    report
+}
+
+fn train_all(
+    ds: &Dataset,
+    cfg: &TrainConfig,
+    kind: ModelKind,
+    checkpoint: Option<&Path>,
+    quiet: bool,
+) -> Result<train::TrainedModel, AppError> {
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    let progress = Progress::new(1, cfg.max_epochs, quiet, "train");
+    let mut cb = |s: &EpochStats| progress.update(0, s);
+    let trained = match (checkpoint, kind) {
+        (Some(p), _) => train::train_resumable(kind, ds, &all, cfg, p, &mut cb),
+        (None, ModelKind::Anticipation) => train::train_anticipation(ds, &all, cfg, &mut cb),
+        (None, ModelKind::Intention) => train::train_intention(ds, &all, cfg, &mut cb),
+    };
+    progress.finish();
+    Ok(trained?)
+}
+
+fn main_job(
+    data: &DataArgs,
+    train: &TrainArgs,
+    folds: usize,
+    beams: usize,
+    out: &Path,
+    quiet: bool,
+) -> Result<(), AppError> {
+    let start = Instant::now();
+    let ds = data.load()?;
+    let cfg = train.config();
+    println!(
+        "data: {} ({} sequences, {} frames, {} features, {} labels)",
+        ds.name,
+        ds.sequences.len(),
+        ds.num_frames(),
+        ds.num_features(),
+        ds.label_names.len()
+    );
+    let report = run_cv(&ds, &cfg, folds, beams, quiet)?;
+    print!("\n{}", report.table());
+    let trained = train_all(&ds, &cfg, ModelKind::Anticipation, None, quiet)?;
+    std::fs::create_dir_all(out).map_err(|error| AppError::Io { path: out.to_path_buf(), error })?;
+    let owned = OwnedModel { dims: trained.dims, params: trained.params };
+    let model_path = out.join(format!("{}.model", ds.name));
+    let bytes = owned.save(&model_path)?;
+    let json = serde_json::to_vec_pretty(&report).map_err(|e| AppError::Usage(format!("report: {e}")))?;
+    let report_path = out.join(format!("{}-cv.json", ds.name));
+    data::write_atomic(&report_path, &json)?;
+    println!(
+        "\nfinal model on all {} sequences: {} epochs (kept {}), wrote {} ({bytes} bytes) and {}",
+        ds.sequences.len(),
+        trained.history.len(),
+        trained.best_epoch,
+        model_path.display(),
+        report_path.display()
+    );
+    println!("done in {:.1} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn predict(
+    model_path: &Path,
+    data: &DataArgs,
+    sequence: Option<&str>,
+    frame: Option<usize>,
+    beams: usize,
+    horizon: usize,
+) -> Result<(), AppError> {
+    let owned = OwnedModel::read(model_path)?;
+    let ds = data.load()?;
+    let model = owned.model().map_err(|error| AppError::Model { path: model_path.to_path_buf(), error })?;
+    if owned.dims.kind != ModelKind::Anticipation {
+        return Err(AppError::Usage("predict needs an anticipation model".into()));
+    }
+    let seq = match sequence {
+        Some(id) => ds
+            .sequences
+            .iter()
+            .find(|s| s.id == id)
+            .ok_or_else(|| AppError::Usage(format!("no sequence `{id}` in {}", ds.name)))?,
+        None => ds.sequences.first().ok_or_else(|| AppError::Usage("the data set is empty".into()))?,
+    };
+    let t = frame.unwrap_or(seq.len() / 2);
+    if t >= seq.len() {
+        return Err(AppError::Usage(format!("frame {t} is beyond sequence `{}` ({} frames)", seq.id, seq.len())));
+    }
+    let f = ds.feature_names.len();
+    if usize::from(owned.dims.features) != f {
+        return Err(AppError::Usage(format!("the model reads {} features, the data has {f}", owned.dims.features)));
+    }
+    let mut ant = Box::new(HostAnticipator::new(model).map_err(crate::eval::EvalError::Core)?);
+    let first = match owned.dims.context {
+        predictor_core::ContextMode::Window(w) => (t + 1).saturating_sub(usize::from(w)),
+        predictor_core::ContextMode::Streaming => 0,
+    };
+    for k in first..=t {
+        ant.step(seq.frame(k, f)).map_err(crate::eval::EvalError::Core)?;
+    }
+    let last = u8::try_from(seq.labels[t]).ok();
+    let p = ant.predict(horizon, beams, last).map_err(crate::eval::EvalError::Core)?;
+    let name = |a: u8| ds.label_names.get(usize::from(a)).map(String::as_str).unwrap_or("END");
+    println!("sequence {} after frame {t} (observed: {}):", seq.id, name(seq.labels[t] as u8));
+    let truth: Vec<&str> =
+        (1..=horizon).map(|k| seq.labels.get(t + k).map(|&l| name(l as u8)).unwrap_or("END")).collect();
+    println!("  truth            {}", truth.join(" "));
+    for (i, b) in p.beams.iter().enumerate() {
+        let acts: Vec<&str> = b.actions.iter().map(|&a| name(a)).collect();
+        println!("  beam {:>2}  p={:.4}  {}", i + 1, b.prob, acts.join(" "));
+    }
+    println!("  mass of the {} beams: {:.4}", p.beams.len(), p.mass);
+    Ok(())
+}
+
+/// What `inspect` reports.
+#[derive(Serialize)]
+struct Inspection {
+    kind: String,
+    features: u16,
+    embed: u16,
+    hidden: u16,
+    vocab: u16,
+    activation: String,
+    has_end: bool,
+    decoder_start: String,
+    context: String,
+    parameters: usize,
+    blocks: Vec<(String, usize)>,
+    bytes: usize,
+    payload_bytes: usize,
+    crc32: String,
+}
+
+fn inspect(path: &Path, json: bool) -> Result<(), AppError> {
+    let bytes = std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })?;
+    let owned = OwnedModel::from_blob(&bytes, path)?;
+    let header = predictor_core::read_header(&bytes).map_err(|error| AppError::Model { path: path.into(), error })?;
+    let d = owned.dims;
+    let l = d.layout();
+    let blocks: Vec<(String, usize)> = [
+        ("embed.weight", l.embed_w),
+        ("embed.bias", l.embed_b),
+        ("encoder.weight_ih", l.enc_w_ih),
+        ("encoder.weight_hh", l.enc_w_hh),
+        ("encoder.bias", l.enc_b),
+        ("decoder.weight_ih", l.dec_w_ih),
+        ("decoder.weight_hh", l.dec_w_hh),
+        ("decoder.bias", l.dec_b),
+        ("proj.weight", l.proj_w),
+        ("proj.bias", l.proj_b),
+    ]
+    .into_iter()
+    .filter(|(_, r)| r.1 > r.0)
+    .map(|(n, r)| (n.to_string(), r.1 - r.0))
+    .collect();
+    let info = Inspection {
+        kind: format!("{:?}", d.kind),
+        features: d.features,
+        embed: d.embed,
+        hidden: d.hidden,
+        vocab: d.vocab,
+        activation: format!("{:?}", d.activation),
+        has_end: d.has_end,
+        decoder_start: format!("{:?}", d.decoder_start),
+        context: format!("{:?}", d.context),
+        parameters: l.total,
+        blocks,
+        bytes: bytes.len(),
+        payload_bytes: bytes.len() - HEADER_LEN,
+        crc32: format!("{:08x}", header.crc),
+    };
+    if json {
+        print_json(&info);
+        return Ok(());
+    }
+    println!("{}: {} model, format v{}", path.display(), info.kind, predictor_core::format::FORMAT_VERSION);
+    println!(
+        "  F = {}, E = {}, H = {}, V = {}{}, activation {}, decoder start {}, context {}",
+        d.features,
+        d.embed,
+        d.hidden,
+        d.vocab,
+        if d.has_end { " (incl. END)" } else { "" },
+        info.activation,
+        info.decoder_start,
+        info.context
+    );
+    for (n, c) in &info.blocks {
+        println!("  {n:<20} {c:>7}");
+    }
+    println!("  {:<20} {:>7}", "parameters", info.parameters);
+    println!("  {} bytes ({} header + {} payload), CRC-32 {}", info.bytes, HEADER_LEN, info.payload_bytes, info.crc32);
+    Ok(())
+}

@@ -1,0 +1,116 @@
+//! Training knobs on the command line, mapped onto [`TrainConfig`].
+
+use crate::train::{DecoderInput, TrainConfig};
+use clap::{Args, ValueEnum};
+use predictor_core::{Activation, DecoderStart};
+
+/// Embedding activation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ActivationArg {
+    /// None.
+    Identity,
+    /// max(0, x).
+    Relu,
+    /// tanh.
+    Tanh,
+}
+
+/// Decoder input while training.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DecoderInputArg {
+    /// The previous target (teacher forcing).
+    Teacher,
+    /// The model's own previous argmax (the authors' mode).
+    FreeRunning,
+    /// Scheduled sampling, rising by --sampling-rate per epoch.
+    Scheduled,
+}
+
+/// Training options.
+#[derive(Args, Clone, Debug)]
+pub struct TrainArgs {
+    /// Embedding size E.
+    #[arg(long, default_value_t = 50)]
+    pub embed: usize,
+    /// LSTM hidden size H.
+    #[arg(long, default_value_t = 20)]
+    pub hidden: usize,
+    /// Embedding activation.
+    #[arg(long, value_enum, default_value_t = ActivationArg::Relu)]
+    pub activation: ActivationArg,
+    /// Dropout on the embedding.
+    #[arg(long, default_value_t = 0.2)]
+    pub dropout: f32,
+    /// Observed frames per window, W.
+    #[arg(long, default_value_t = 3)]
+    pub window: usize,
+    /// Predicted actions, N.
+    #[arg(long, default_value_t = 8)]
+    pub horizon: usize,
+    /// Mini-batch size.
+    #[arg(long, default_value_t = 32)]
+    pub batch: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f32,
+    /// L2 weight decay (the authors used 0.001).
+    #[arg(long, default_value_t = 0.0)]
+    pub l2: f32,
+    /// Gradient clipping by global norm (0 = off).
+    #[arg(long, default_value_t = 5.0)]
+    pub clip: f32,
+    /// Maximum epochs.
+    #[arg(long, default_value_t = 200)]
+    pub epochs: usize,
+    /// Early-stopping patience in epochs (0 = off).
+    #[arg(long, default_value_t = 20)]
+    pub patience: usize,
+    /// Fraction of training sequences held out for early stopping.
+    #[arg(long, default_value_t = 0.15)]
+    pub val_fraction: f32,
+    /// Seed of initialisation, dropout, shuffles and the validation split.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Decoder input while training.
+    #[arg(long, value_enum, default_value_t = DecoderInputArg::Teacher)]
+    pub decoder_input: DecoderInputArg,
+    /// Per-epoch rise of the scheduled-sampling probability.
+    #[arg(long, default_value_t = 0.02)]
+    pub sampling_rate: f32,
+    /// Start decoding from the last observed action instead of START (the authors' code).
+    #[arg(long)]
+    pub start_from_last: bool,
+}
+
+impl TrainArgs {
+    /// The training configuration.
+    pub fn config(&self) -> TrainConfig {
+        TrainConfig {
+            embed: self.embed,
+            hidden: self.hidden,
+            activation: match self.activation {
+                ActivationArg::Identity => Activation::Identity,
+                ActivationArg::Relu => Activation::Relu,
+                ActivationArg::Tanh => Activation::Tanh,
+            },
+            dropout: self.dropout,
+            window: self.window,
+            horizon: self.horizon,
+            batch: self.batch,
+            lr: self.lr,
+            l2: self.l2,
+            clip: if self.clip > 0.0 { Some(self.clip) } else { None },
+            max_epochs: self.epochs,
+            patience: self.patience,
+            val_fraction: self.val_fraction,
+            seed: self.seed,
+            decoder_input: match self.decoder_input {
+                DecoderInputArg::Teacher => DecoderInput::TeacherForcing,
+                DecoderInputArg::FreeRunning => DecoderInput::FreeRunning,
+                DecoderInputArg::Scheduled => DecoderInput::ScheduledSampling { per_epoch: self.sampling_rate },
+            },
+            decoder_start: if self.start_from_last { DecoderStart::LastObserved } else { DecoderStart::StartToken },
+            ..TrainConfig::default()
+        }
+    }
+}

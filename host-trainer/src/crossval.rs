@@ -1,0 +1,262 @@
+//! k-fold cross-validation of the anticipation model: train on k - 1 folds (validation split drawn from those),
+//! evaluate on the held-out fold through predictor-core, and summarise mean and standard deviation over folds.
+//!
+//! Folds are formed by group (the subject) when every sequence has one, else by a seeded shuffle. Folds run in
+//! parallel on up to `threads` threads; each fold's training is single-threaded and seeded by `seed + fold`, so the
+//! results do not depend on the thread count.
+
+use crate::data::Dataset;
+use crate::error::AppError;
+use crate::eval::{Evaluation, evaluate_anticipation, mean_std};
+use crate::export::OwnedModel;
+use crate::train::{EpochStats, TrainConfig, count_windows, train_anticipation};
+use serde::Serialize;
+use std::time::Instant;
+
+/// What to cross-validate.
+#[derive(Clone, Debug)]
+pub struct CvConfig {
+    /// Number of folds (4).
+    pub folds: usize,
+    /// Beam width K of the evaluation (11).
+    pub beams: usize,
+    /// Training configuration (horizon N and window W come from it).
+    pub train: TrainConfig,
+    /// Folds trained at once (2 on this machine's two cores); results do not depend on it.
+    pub threads: usize,
+}
+
+impl Default for CvConfig {
+    fn default() -> Self {
+        CvConfig { folds: 4, beams: 11, train: TrainConfig::default(), threads: 2 }
+    }
+}
+
+/// One fold's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct FoldResult {
+    /// Fold index, 0-based.
+    pub fold: usize,
+    /// Groups held out (empty when folds are not by group).
+    pub test_groups: Vec<String>,
+    /// Number of test sequences.
+    pub test_sequences: usize,
+    /// Number of training windows (before the validation split).
+    pub train_windows: usize,
+    /// Epochs run.
+    pub epochs: usize,
+    /// The epoch whose parameters were kept.
+    pub best_epoch: usize,
+    /// Mean seconds per epoch.
+    pub seconds_per_epoch: f64,
+    /// The evaluation on the held-out fold.
+    pub eval: Evaluation,
+}
+
+/// Mean and standard deviation over folds.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct MeanStd {
+    /// Mean over folds.
+    pub mean: f64,
+    /// Sample standard deviation over folds.
+    pub std: f64,
+}
+
+impl MeanStd {
+    fn of(xs: &[f64]) -> Self {
+        let (mean, std) = mean_std(xs);
+        MeanStd { mean, std }
+    }
+}
+
+/// One step of the summary table.
+#[derive(Clone, Debug, Serialize)]
+pub struct StepSummary {
+    /// Step, 1-based.
+    pub step: usize,
+    /// Greedy micro F1.
+    pub greedy: MeanStd,
+    /// Best-beam micro F1.
+    pub beam: MeanStd,
+    /// Oracle@K.
+    pub oracle: MeanStd,
+    /// Greedy macro F1.
+    pub greedy_macro: MeanStd,
+    /// Best-beam macro F1.
+    pub beam_macro: MeanStd,
+}
+
+/// The cross-validation report.
+#[derive(Clone, Debug, Serialize)]
+pub struct CvReport {
+    /// Data set name.
+    pub dataset: String,
+    /// Number of folds.
+    pub folds: usize,
+    /// Beam width.
+    pub beams: usize,
+    /// Horizon.
+    pub horizon: usize,
+    /// Window.
+    pub window: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Per-step summary.
+    pub steps: Vec<StepSummary>,
+    /// Beam probability mass.
+    pub beam_mass: MeanStd,
+    /// Per-fold results.
+    pub per_fold: Vec<FoldResult>,
+    /// Wall-clock seconds of the whole cross-validation.
+    pub seconds: f64,
+}
+
+/// Runs one fold: train on every sequence not in `test`, evaluate on `test`.
+fn run_fold(
+    ds: &Dataset,
+    fold: usize,
+    test: &[usize],
+    cfg: &CvConfig,
+    progress: &(dyn Fn(usize, &EpochStats) + Sync),
+) -> Result<FoldResult, AppError> {
+    let train: Vec<usize> = (0..ds.sequences.len()).filter(|i| !test.contains(i)).collect();
+    let mut tcfg = cfg.train.clone();
+    tcfg.seed = cfg.train.seed.wrapping_add(fold as u64);
+    let trained = train_anticipation(ds, &train, &tcfg, &mut |s| progress(fold, s))?;
+    let owned = OwnedModel { dims: trained.dims, params: trained.params };
+    let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
+    let eval = evaluate_anticipation(&model, ds, test, cfg.beams, cfg.train.horizon)?;
+    let mut groups: Vec<String> = test.iter().filter_map(|&i| ds.sequences[i].group.clone()).collect();
+    groups.sort();
+    groups.dedup();
+    let secs: f64 = trained.history.iter().map(|h| h.seconds).sum();
+    Ok(FoldResult {
+        fold,
+        test_groups: groups,
+        test_sequences: test.len(),
+        train_windows: count_windows(ds, &train, cfg.train.window),
+        epochs: trained.history.len(),
+        best_epoch: trained.best_epoch,
+        seconds_per_epoch: secs / trained.history.len().max(1) as f64,
+        eval,
+    })
+}
+
+/// Cross-validates the anticipation model on `ds`. `progress(fold, epoch)` is called after every epoch of every fold
+/// (from worker threads).
+pub fn cross_validate(
+    ds: &Dataset,
+    cfg: &CvConfig,
+    progress: &(dyn Fn(usize, &EpochStats) + Sync),
+) -> Result<CvReport, AppError> {
+    ds.validate()?;
+    let start = Instant::now();
+    let folds = ds.folds(cfg.folds, cfg.train.seed)?;
+    let threads = cfg.threads.clamp(1, folds.len().max(1));
+    let mut results: Vec<Option<Result<FoldResult, AppError>>> = (0..folds.len()).map(|_| None).collect();
+    // Folds are dealt to threads round-robin; each result lands in its fold's slot, so order never depends on timing.
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let folds = &folds;
+                scope.spawn(move || {
+                    (t..folds.len())
+                        .step_by(threads)
+                        .map(|f| (f, run_fold(ds, f, &folds[f], cfg, progress)))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        for h in handles {
+            match h.join() {
+                Ok(done) => {
+                    for (f, r) in done {
+                        results[f] = Some(r);
+                    }
+                }
+                Err(_) => {
+                    // A panic in a worker is a bug; report it as an error rather than aborting the report.
+                }
+            }
+        }
+    });
+    let mut per_fold = Vec::with_capacity(results.len());
+    for (f, r) in results.into_iter().enumerate() {
+        match r {
+            Some(r) => per_fold.push(r?),
+            None => return Err(AppError::Usage(format!("fold {f} did not finish (worker thread failed)"))),
+        }
+    }
+    let horizon = cfg.train.horizon;
+    let col = |f: &dyn Fn(&FoldResult) -> f64| MeanStd::of(&per_fold.iter().map(f).collect::<Vec<_>>());
+    let steps = (0..horizon)
+        .map(|s| StepSummary {
+            step: s + 1,
+            greedy: col(&|r| r.eval.steps[s].greedy_f1),
+            beam: col(&|r| r.eval.steps[s].beam_f1),
+            oracle: col(&|r| r.eval.steps[s].oracle_f1),
+            greedy_macro: col(&|r| r.eval.steps[s].greedy_macro_f1),
+            beam_macro: col(&|r| r.eval.steps[s].beam_macro_f1),
+        })
+        .collect();
+    Ok(CvReport {
+        dataset: ds.name.clone(),
+        folds: per_fold.len(),
+        beams: cfg.beams,
+        horizon,
+        window: cfg.train.window,
+        seed: cfg.train.seed,
+        steps,
+        beam_mass: col(&|r| r.eval.beam_mass),
+        per_fold,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+impl CvReport {
+    /// The human-readable table.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{}-fold cross-validation on {} (W = {}, N = {}, K = {}, seed {})\n\n",
+            self.folds, self.dataset, self.window, self.horizon, self.beams, self.seed
+        );
+        s += &format!(
+            "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}\n",
+            "step",
+            "greedy F1",
+            "best beam F1",
+            format!("oracle@{}", self.beams),
+            "greedy macro F1"
+        );
+        for st in &self.steps {
+            let c = |m: MeanStd| format!("{:.3} ± {:.3}", m.mean, m.std);
+            s += &format!(
+                "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}\n",
+                st.step,
+                c(st.greedy),
+                c(st.beam),
+                c(st.oracle),
+                c(st.greedy_macro)
+            );
+        }
+        s += &format!(
+            "\nprobability mass of the {} beams: {:.3} ± {:.3}\n",
+            self.beams, self.beam_mass.mean, self.beam_mass.std
+        );
+        for f in &self.per_fold {
+            s += &format!(
+                "fold {}: test {} ({} sequences, {} windows), {} training windows, {} epochs (best {}), {:.1} ms/epoch\n",
+                f.fold,
+                if f.test_groups.is_empty() { "-".to_string() } else { f.test_groups.join(",") },
+                f.test_sequences,
+                f.eval.windows,
+                f.train_windows,
+                f.epochs,
+                f.best_epoch,
+                f.seconds_per_epoch * 1e3
+            );
+        }
+        s += &format!("total {:.1} s\n", self.seconds);
+        s
+    }
+}

@@ -1,0 +1,68 @@
+//! The one error type the CLI prints: every failure names its file (and line or field) when it has one.
+
+use crate::data::DataError;
+use crate::eval::EvalError;
+use crate::train::TrainError;
+use std::fmt;
+use std::path::PathBuf;
+
+/// Any failure of a host command.
+#[derive(Debug)]
+pub enum AppError {
+    /// A data file or data set problem (carries its own file, line and field).
+    Data(DataError),
+    /// Training refused or failed.
+    Train(TrainError),
+    /// Evaluation refused.
+    Eval(EvalError),
+    /// A model blob that does not load.
+    Model {
+        /// The blob's file.
+        path: PathBuf,
+        /// Why.
+        error: predictor_core::LoadError,
+    },
+    /// A model that the controller's capacities cannot hold (refused at export).
+    Capacity(String),
+    /// A file that cannot be read or written.
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        error: std::io::Error,
+    },
+    /// A bad command-line request.
+    Usage(String),
+}
+
+impl fmt::Display for AppError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            AppError::Data(e) => write!(f, "{e}"),
+            AppError::Train(e) => write!(f, "{e}"),
+            AppError::Eval(e) => write!(f, "{e}"),
+            AppError::Model { path, error } => write!(f, "{}: not a usable model blob: {error}", path.display()),
+            AppError::Capacity(m) => write!(f, "{m}"),
+            AppError::Io { path, error } => write!(f, "{}: {error}", path.display()),
+            AppError::Usage(m) => write!(f, "{m}"),
+        }
+    }
+}
+
+impl std::error::Error for AppError {}
+
+impl From<DataError> for AppError {
+    fn from(e: DataError) -> Self {
+        AppError::Data(e)
+    }
+}
+impl From<TrainError> for AppError {
+    fn from(e: TrainError) -> Self {
+        AppError::Train(e)
+    }
+}
+impl From<EvalError> for AppError {
+    fn from(e: EvalError) -> Self {
+        AppError::Eval(e)
+    }
+}

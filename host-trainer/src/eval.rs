@@ -1,0 +1,398 @@
+//! Evaluation through predictor-core's own inference code, so the figures reported are exactly what the
+//! controller computes: there is no second inference implementation on the host.
+//!
+//! Per prediction step s (1..=N), over the windows whose true action at step s is a real action (END padding is
+//! excluded, so a padded future cannot inflate late steps):
+//! - micro F1 = 2TP / (2TP + FN + FP); for single-label multiclass this equals accuracy;
+//! - macro F1 = mean over the real actions that occur (in truth or prediction) of per-action F1;
+//! - for the greedy decode (K = 1), the best beam, and oracle@K (the true action is at step s of any of the K beams).
+//!
+//! The beam probability mass is the mean over windows of the total probability of the K beams.
+
+use crate::data::Dataset;
+use crate::train::Windows;
+use predictor_core::{Anticipator, ContextMode, Error as CoreError, IntentionTracker, Model, ModelKind};
+use serde::Serialize;
+use std::fmt;
+
+/// Window capacity of the host's predictor (the core's [`predictor_core::capacity::MAX_WINDOW`]).
+pub const HOST_WINDOW: usize = predictor_core::capacity::MAX_WINDOW;
+/// Beam capacity of the host's predictor.
+pub const HOST_BEAMS: usize = 32;
+/// Horizon capacity of the host's predictor.
+pub const HOST_HORIZON: usize = 16;
+
+/// The anticipator the host runs: the core's, with capacities for any request the CLI accepts.
+pub type HostAnticipator<'m> = Anticipator<'m, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>;
+
+/// Why an evaluation could not run.
+#[derive(Debug)]
+pub enum EvalError {
+    /// The model and the data disagree (features, vocabulary, kind).
+    Mismatch(String),
+    /// The core refused a call (a capacity, a frame).
+    Core(CoreError),
+    /// Nothing to evaluate.
+    Empty,
+}
+
+impl fmt::Display for EvalError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            EvalError::Mismatch(m) => write!(f, "model and data do not match: {m}"),
+            EvalError::Core(e) => write!(f, "predictor-core: {e}"),
+            EvalError::Empty => write!(f, "no windows to evaluate (sequences shorter than the window?)"),
+        }
+    }
+}
+
+impl std::error::Error for EvalError {}
+
+impl From<CoreError> for EvalError {
+    fn from(e: CoreError) -> Self {
+        EvalError::Core(e)
+    }
+}
+
+/// Counts for one prediction step and one decoder.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Confusion {
+    /// Per real action: true positives, false positives, false negatives.
+    tp: Vec<u64>,
+    fp: Vec<u64>,
+    fn_: Vec<u64>,
+}
+
+impl Confusion {
+    fn new(actions: usize) -> Self {
+        Confusion { tp: vec![0; actions + 1], fp: vec![0; actions + 1], fn_: vec![0; actions + 1] }
+    }
+    fn add(&mut self, truth: usize, predicted: usize) {
+        if truth == predicted {
+            self.tp[truth] += 1;
+        } else {
+            self.fn_[truth] += 1;
+            self.fp[predicted] += 1;
+        }
+    }
+    fn micro_f1(&self) -> f64 {
+        let tp: u64 = self.tp.iter().sum();
+        let fp: u64 = self.fp.iter().sum();
+        let fn_: u64 = self.fn_.iter().sum();
+        if tp + fp + fn_ == 0 { 0.0 } else { 2.0 * tp as f64 / (2 * tp + fp + fn_) as f64 }
+    }
+    /// Mean F1 over the real actions (every id but the last, END) that occur in truth or prediction.
+    fn macro_f1(&self) -> f64 {
+        let real = self.tp.len() - 1;
+        let mut sum = 0.0;
+        let mut n = 0;
+        for c in 0..real {
+            let d = 2 * self.tp[c] + self.fp[c] + self.fn_[c];
+            if d > 0 {
+                sum += 2.0 * self.tp[c] as f64 / d as f64;
+                n += 1;
+            }
+        }
+        if n == 0 { 0.0 } else { sum / n as f64 }
+    }
+}
+
+/// The metrics of one prediction step.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepMetrics {
+    /// Step number, 1-based.
+    pub step: usize,
+    /// Windows whose true action at this step is real (the support).
+    pub support: u64,
+    /// Micro F1 of greedy decoding.
+    pub greedy_f1: f64,
+    /// Micro F1 of the most probable beam.
+    pub beam_f1: f64,
+    /// Fraction of windows whose true action is at this step of one of the K beams.
+    pub oracle_f1: f64,
+    /// Macro F1 of greedy decoding.
+    pub greedy_macro_f1: f64,
+    /// Macro F1 of the most probable beam.
+    pub beam_macro_f1: f64,
+}
+
+/// The evaluation of an anticipation model on a set of sequences.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Evaluation {
+    /// Beam width K.
+    pub beams: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Number of windows evaluated.
+    pub windows: usize,
+    /// Per-step metrics, step 1 first.
+    pub steps: Vec<StepMetrics>,
+    /// Mean total probability of the K beams.
+    pub beam_mass: f64,
+    /// Fraction of windows where greedy and the best beam give the same sequence.
+    pub greedy_beam_agreement: f64,
+}
+
+/// Checks that an anticipation model reads this data set.
+fn check_model(model: &Model<'_>, ds: &Dataset, kind: ModelKind) -> Result<(), EvalError> {
+    let d = model.dims();
+    if d.kind != kind {
+        return Err(EvalError::Mismatch(format!("expected an {kind:?} model, found {:?}", d.kind)));
+    }
+    if usize::from(d.features) != ds.feature_names.len() {
+        return Err(EvalError::Mismatch(format!(
+            "the model reads {} features per frame, the data set has {}",
+            d.features,
+            ds.feature_names.len()
+        )));
+    }
+    let vocab = ds.label_names.len() + usize::from(d.has_end);
+    if usize::from(d.vocab) != vocab {
+        return Err(EvalError::Mismatch(format!(
+            "the model predicts {} actions, the data set has {} labels{}",
+            d.vocab,
+            ds.label_names.len(),
+            if d.has_end { " + END" } else { "" }
+        )));
+    }
+    Ok(())
+}
+
+/// Runs the model on every window of `seqs` (the windows the trainer builds, W from the model) and scores greedy
+/// decoding, the best of `beams` beams and oracle@`beams` over `horizon` steps.
+pub fn evaluate_anticipation(
+    model: &Model<'_>,
+    ds: &Dataset,
+    seqs: &[usize],
+    beams: usize,
+    horizon: usize,
+) -> Result<Evaluation, EvalError> {
+    check_model(model, ds, ModelKind::Anticipation)?;
+    let window = match model.dims().context {
+        ContextMode::Window(w) => usize::from(w),
+        // A streaming model is evaluated on the same windows, with its state encoded from the sequence start.
+        ContextMode::Streaming => 1,
+    };
+    let wins = Windows::build(ds, seqs, window, horizon);
+    if wins.is_empty() {
+        return Err(EvalError::Empty);
+    }
+    let f = ds.feature_names.len();
+    let v = usize::from(model.dims().vocab);
+    let end = model.dims().end_action().map(usize::from);
+    let mut greedy = vec![Confusion::new(v); horizon];
+    let mut best = vec![Confusion::new(v); horizon];
+    let mut oracle_hits = vec![0u64; horizon];
+    let mut support = vec![0u64; horizon];
+    let mut mass = 0.0f64;
+    let mut agree = 0usize;
+    let mut ant = Box::new(HostAnticipator::new(*model)?);
+    let streaming = model.dims().context == ContextMode::Streaming;
+    for (k, w) in wins.items.iter().enumerate() {
+        let seq = &ds.sequences[w.seq];
+        ant.reset();
+        let first = if streaming { 0 } else { w.last + 1 - window };
+        for t in first..=w.last {
+            ant.step(seq.frame(t, f))?;
+        }
+        let last_action = u8::try_from(seq.labels[w.last]).ok();
+        let g = ant.predict(horizon, 1, last_action)?;
+        let p = ant.predict(horizon, beams, last_action)?;
+        mass += f64::from(p.mass);
+        if g.beams[0].actions == p.beams[0].actions {
+            agree += 1;
+        }
+        let targets = &wins.targets[k * horizon..(k + 1) * horizon];
+        for (s, &truth) in targets.iter().enumerate() {
+            let truth = usize::from(truth);
+            if Some(truth) == end || truth >= v {
+                continue;
+            }
+            support[s] += 1;
+            greedy[s].add(truth, usize::from(g.beams[0].actions[s]));
+            best[s].add(truth, usize::from(p.beams[0].actions[s]));
+            if p.beams.iter().any(|b| usize::from(b.actions[s]) == truth) {
+                oracle_hits[s] += 1;
+            }
+        }
+    }
+    let steps = (0..horizon)
+        .map(|s| StepMetrics {
+            step: s + 1,
+            support: support[s],
+            greedy_f1: greedy[s].micro_f1(),
+            beam_f1: best[s].micro_f1(),
+            oracle_f1: if support[s] == 0 { 0.0 } else { oracle_hits[s] as f64 / support[s] as f64 },
+            greedy_macro_f1: greedy[s].macro_f1(),
+            beam_macro_f1: best[s].macro_f1(),
+        })
+        .collect();
+    Ok(Evaluation {
+        beams,
+        horizon,
+        windows: wins.len(),
+        steps,
+        beam_mass: mass / wins.len() as f64,
+        greedy_beam_agreement: agree as f64 / wins.len() as f64,
+    })
+}
+
+/// The evaluation of an intention model: accuracy of the per-frame argmax.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IntentionEvaluation {
+    /// Frames evaluated.
+    pub frames: usize,
+    /// Fraction of frames whose argmax is the frame's label.
+    pub accuracy: f64,
+    /// Fraction of sequences whose argmax after the last frame is right.
+    pub final_accuracy: f64,
+    /// Accuracy after t + 1 observed frames, t = 0.. up to the longest sequence (mean over the sequences that long).
+    pub accuracy_by_frame: Vec<f64>,
+}
+
+/// Streams every sequence of `seqs` through the intention model from a reset state and scores each frame.
+pub fn evaluate_intention(model: &Model<'_>, ds: &Dataset, seqs: &[usize]) -> Result<IntentionEvaluation, EvalError> {
+    check_model(model, ds, ModelKind::Intention)?;
+    let f = ds.feature_names.len();
+    let mut tracker = Box::new(IntentionTracker::<'_, HOST_WINDOW>::new(*model)?);
+    let (mut right, mut frames, mut final_right) = (0usize, 0usize, 0usize);
+    let mut by_frame: Vec<(u64, u64)> = Vec::new();
+    for &s in seqs {
+        let seq = &ds.sequences[s];
+        tracker.reset();
+        let mut last_ok = false;
+        for t in 0..seq.len() {
+            let probs = tracker.step(seq.frame(t, f))?;
+            let ok = predictor_core::argmax(probs) == Some(usize::from(seq.labels[t]));
+            if by_frame.len() <= t {
+                by_frame.push((0, 0));
+            }
+            by_frame[t].0 += u64::from(ok);
+            by_frame[t].1 += 1;
+            right += usize::from(ok);
+            frames += 1;
+            last_ok = ok;
+        }
+        final_right += usize::from(last_ok);
+    }
+    if frames == 0 {
+        return Err(EvalError::Empty);
+    }
+    Ok(IntentionEvaluation {
+        frames,
+        accuracy: right as f64 / frames as f64,
+        final_accuracy: final_right as f64 / seqs.len().max(1) as f64,
+        accuracy_by_frame: by_frame.iter().map(|&(r, n)| r as f64 / n as f64).collect(),
+    })
+}
+
+/// Mean and sample standard deviation.
+pub fn mean_std(xs: &[f64]) -> (f64, f64) {
+    if xs.is_empty() {
+        return (0.0, 0.0);
+    }
+    let n = xs.len() as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    let var = if xs.len() > 1 { xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+    (m, var.sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::{Dataset, Sequence};
+    use predictor_core::{Activation, DecoderStart, Dims};
+
+    #[test]
+    fn micro_f1_is_accuracy_and_macro_by_hand() {
+        let mut c = Confusion::new(3); // actions 0, 1, 2 + END (3)
+        // truth, predicted: (0,0) (0,1) (1,1) (2,3=END)
+        for (t, p) in [(0, 0), (0, 1), (1, 1), (2, 3)] {
+            c.add(t, p);
+        }
+        // TP = 2, FP = 2, FN = 2 -> 4 / 8 = 0.5 = accuracy 2/4.
+        assert_eq!(c.micro_f1(), 0.5);
+        // per class: 0: tp1 fp0 fn1 -> 2/3; 1: tp1 fp1 fn0 -> 2/3; 2: tp0 fn1 -> 0. Mean = 4/9.
+        assert!((c.macro_f1() - 4.0 / 9.0).abs() < 1e-12);
+    }
+
+    /// A model whose projection always prefers action 1: greedy and beam predict 1 at every step, so F1 at a step
+    /// is the share of real targets equal to 1, END targets are not counted, and oracle@V is 1.
+    #[test]
+    fn scores_a_constant_model_exactly() {
+        let ds = Dataset {
+            name: "t".into(),
+            rate_hz: 5.0,
+            feature_names: vec!["a".into(), "b".into()],
+            label_names: vec!["x".into(), "y".into()],
+            sequences: vec![Sequence {
+                id: "s".into(),
+                group: None,
+                features: vec![0.5; 10],
+                labels: vec![0, 1, 1, 0, 1],
+            }],
+        };
+        let dims = Dims {
+            kind: ModelKind::Anticipation,
+            features: 2,
+            embed: 3,
+            hidden: 2,
+            vocab: 3,
+            activation: Activation::Relu,
+            has_end: true,
+            decoder_start: DecoderStart::StartToken,
+            context: ContextMode::Window(2),
+        };
+        let mut params = vec![0.0f32; dims.param_count()];
+        let l = dims.layout();
+        params[l.proj_b.0 + 1] = 3.0;
+        let model = Model::new(dims, &params).unwrap();
+        let e = evaluate_anticipation(&model, &ds, &[0], 3, 2).unwrap();
+        // Windows end at t = 1, 2, 3. Targets: t=1 -> [1, 0]; t=2 -> [0, 1]; t=3 -> [1, END].
+        assert_eq!(e.windows, 3);
+        assert_eq!(e.steps[0].support, 3);
+        assert_eq!(e.steps[1].support, 2);
+        assert!((e.steps[0].greedy_f1 - 2.0 / 3.0).abs() < 1e-12);
+        assert!((e.steps[1].greedy_f1 - 0.5).abs() < 1e-12);
+        assert_eq!(e.steps[0].beam_f1, e.steps[0].greedy_f1);
+        // The final beams are (1,1), (END,END), (1,0) (see below): step 1 holds {1, END}, missing the 0 of t = 2;
+        // step 2 holds {1, END, 0}, covering both real targets.
+        assert!((e.steps[0].oracle_f1 - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(e.steps[1].oracle_f1, 1.0);
+        // K = V = 3 beams over 2 steps cover 3 of the 9 sequences; the mass is the same for every window.
+        let p1 = 3.0f64.exp() / (3.0f64.exp() + 2.0);
+        let p0 = 1.0 / (3.0f64.exp() + 2.0);
+        // Step 1 keeps 1, 0, END. Step 2: (1,1) = p1^2; (END,END) = p0 (END is absorbing); then (1,0), (1,END)
+        // and (0,1) tie bit for bit at p1 * p0, and the tie-break keeps the child of the best parent with the lower
+        // action id: (1,0).
+        let want = p1 * p1 + p0 + p1 * p0;
+        assert!((e.beam_mass - want).abs() < 1e-5, "{} vs {want}", e.beam_mass);
+        assert_eq!(e.greedy_beam_agreement, 1.0);
+    }
+
+    #[test]
+    fn mismatched_models_are_refused() {
+        let ds = Dataset {
+            name: "t".into(),
+            rate_hz: 5.0,
+            feature_names: vec!["a".into()],
+            label_names: vec!["x".into()],
+            sequences: vec![],
+        };
+        let dims = Dims {
+            kind: ModelKind::Anticipation,
+            features: 2,
+            embed: 3,
+            hidden: 2,
+            vocab: 3,
+            activation: Activation::Relu,
+            has_end: true,
+            decoder_start: DecoderStart::StartToken,
+            context: ContextMode::Window(2),
+        };
+        let params = vec![0.0f32; dims.param_count()];
+        let model = Model::new(dims, &params).unwrap();
+        assert!(matches!(evaluate_anticipation(&model, &ds, &[], 3, 2), Err(EvalError::Mismatch(_))));
+        assert_eq!(mean_std(&[1.0, 3.0]), (2.0, 2f64.sqrt()));
+    }
+}

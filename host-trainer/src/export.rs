@@ -1,0 +1,102 @@
+//! Model blobs on disk: export a trained model (checked against the controller's capacities, written atomically)
+//! and load one back with errors that name the file.
+
+use crate::error::AppError;
+use predictor_core::{Dims, LoadError, Model, blob_len, encode, load};
+use std::path::Path;
+
+/// A model the host owns: dimensions and weights.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OwnedModel {
+    /// Dimensions.
+    pub dims: Dims,
+    /// Weights in the core's layout.
+    pub params: Vec<f32>,
+}
+
+impl OwnedModel {
+    /// The core's validated view (fails when a dimension is beyond the controller's capacities).
+    pub fn model(&self) -> Result<Model<'_>, LoadError> {
+        Model::new(self.dims, &self.params)
+    }
+
+    /// The blob bytes.
+    pub fn to_blob(&self) -> Result<Vec<u8>, AppError> {
+        let model = self.model().map_err(|e| {
+            AppError::Capacity(format!("the model does not fit the controller's capacities: {e}"))
+        })?;
+        let mut out = vec![0u8; blob_len(&self.dims)];
+        let n = encode(&model, &mut out).map_err(|e| AppError::Capacity(format!("cannot encode the model: {e}")))?;
+        out.truncate(n);
+        Ok(out)
+    }
+
+    /// Decodes a blob (the source named in errors is `path`).
+    pub fn from_blob(bytes: &[u8], path: &Path) -> Result<Self, AppError> {
+        let err = |error| AppError::Model { path: path.to_path_buf(), error };
+        let header = predictor_core::read_header(bytes).map_err(err)?;
+        let mut params = vec![0.0f32; header.dims.param_count()];
+        let dims = *load(bytes, &mut params).map_err(err)?.dims();
+        Ok(OwnedModel { dims, params })
+    }
+
+    /// Writes the blob to `path` atomically (temporary file, then rename).
+    pub fn save(&self, path: &Path) -> Result<usize, AppError> {
+        let blob = self.to_blob()?;
+        crate::data::write_atomic(path, &blob)?;
+        Ok(blob.len())
+    }
+
+    /// Reads a blob file.
+    pub fn read(path: &Path) -> Result<Self, AppError> {
+        let bytes = std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })?;
+        Self::from_blob(&bytes, path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use predictor_core::{Activation, ContextMode, DecoderStart, ModelKind};
+
+    fn dims() -> Dims {
+        Dims {
+            kind: ModelKind::Anticipation,
+            features: 3,
+            embed: 4,
+            hidden: 2,
+            vocab: 3,
+            activation: Activation::Tanh,
+            has_end: true,
+            decoder_start: DecoderStart::StartToken,
+            context: ContextMode::Window(3),
+        }
+    }
+
+    #[test]
+    fn save_and_read_round_trip_and_errors_name_the_file() {
+        let dir = std::env::temp_dir().join(format!("anticipate-export-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let d = dims();
+        let m = OwnedModel { dims: d, params: (0..d.param_count()).map(|i| i as f32 * 0.01).collect() };
+        let path = dir.join("m.bin");
+        let n = m.save(&path).unwrap();
+        assert_eq!(n, blob_len(&d));
+        assert_eq!(OwnedModel::read(&path).unwrap(), m);
+        // A corrupt blob: one error naming the file.
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes[40] ^= 0xFF;
+        std::fs::write(&path, &bytes).unwrap();
+        let e = OwnedModel::read(&path).unwrap_err().to_string();
+        assert!(e.contains("m.bin") && e.contains("checksum"), "{e}");
+        let e = OwnedModel::read(&dir.join("missing.bin")).unwrap_err().to_string();
+        assert!(e.contains("missing.bin"), "{e}");
+        // Beyond the controller's capacity: refused at export, nothing written.
+        let mut big = d;
+        big.hidden = 100;
+        let m = OwnedModel { dims: big, params: vec![0.0; big.param_count()] };
+        assert!(matches!(m.save(&dir.join("big.bin")), Err(AppError::Capacity(_))));
+        assert!(!dir.join("big.bin").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
