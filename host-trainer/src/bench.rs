@@ -110,7 +110,10 @@ pub fn run(json: bool, epochs: usize) -> Result<(), AppError> {
         println!("  full predict (3 frames, K = 11, N = 8) {:>7.2} us", report.full_predict_us);
         println!("  greedy predict (3 frames, N = 8) {:>9.2} us", report.greedy_predict_us);
         println!("training, built-in CAD-120-like data ({} training windows, batch 32):", report.train_windows);
-        println!("  epoch                            {:>9.1} ms best, {:.1} ms mean", report.epoch_ms_best, report.epoch_ms_mean);
+        println!(
+            "  epoch                            {:>9.1} ms best, {:.1} ms mean",
+            report.epoch_ms_best, report.epoch_ms_mean
+        );
     }
     Ok(())
 }

@@ -22,9 +22,9 @@ impl OwnedModel {
 
     /// The blob bytes.
     pub fn to_blob(&self) -> Result<Vec<u8>, AppError> {
-        let model = self.model().map_err(|e| {
-            AppError::Capacity(format!("the model does not fit the controller's capacities: {e}"))
-        })?;
+        let model = self
+            .model()
+            .map_err(|e| AppError::Capacity(format!("the model does not fit the controller's capacities: {e}")))?;
         let mut out = vec![0u8; blob_len(&self.dims)];
         let n = encode(&model, &mut out).map_err(|e| AppError::Capacity(format!("cannot encode the model: {e}")))?;
         out.truncate(n);

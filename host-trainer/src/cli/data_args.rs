@@ -32,6 +32,9 @@ pub struct DataArgs {
     /// ACTICIPATE-style trials: one CSV with a trial column, or a directory of per-trial CSVs.
     #[arg(long, value_name = "PATH", group = "source")]
     pub acticipate: Option<PathBuf>,
+    /// Frame rate in Hz of a CSV file without a `# rate_hz:` line (5 for CAD-120-like data).
+    #[arg(long, value_name = "HZ")]
+    pub rate_hz: Option<f32>,
     /// Seed of the built-in generator.
     #[arg(long, default_value_t = 0)]
     pub data_seed: u64,
@@ -47,13 +50,17 @@ impl DataArgs {
     /// Loads, selects and validates the data set.
     pub fn load(&self) -> Result<Dataset, AppError> {
         let ds = if let Some(p) = &self.data {
-            data::read_csv(p, &data::CsvOptions::default())?
+            data::read_csv(p, &data::CsvOptions { rate_hz: self.rate_hz, ..Default::default() })?
         } else if let Some(d) = &self.cad120_skeleton {
             data::load_cad120_skeleton(d, &data::cad120::Cad120Options::default())?
         } else if let Some(d) = &self.cad120_segments {
             data::load_cad120_segments(d, &data::cad120::Cad120SegmentOptions::default())?
         } else if let Some(p) = &self.acticipate {
-            data::load_acticipate(p, &data::ActicipateOptions::default())?
+            let mut opts = data::ActicipateOptions::default();
+            if let Some(r) = self.rate_hz {
+                opts.rate_hz = r;
+            }
+            data::load_acticipate(p, &opts)?
         } else {
             builtin(self.builtin.unwrap_or(Builtin::Cad120Like), self.data_seed)
         };

@@ -250,7 +250,11 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::CrossValidate { data, train, folds, beams, json }) => {
             let ds = data.load()?;
             let report = run_cv(&ds, &train.config(), folds, beams, quiet)?;
-            if json { print_json(&report) } else { print!("{}", report.table()) }
+            if json {
+                print_json(&report)
+            } else {
+                print!("{}", report.table())
+            }
             Ok(())
         }
         Some(Command::Evaluate { model, data, beams, horizon, json }) => {
@@ -304,6 +308,7 @@ fn default_data() -> DataArgs {
         cad120_skeleton: None,
         cad120_segments: None,
         acticipate: None,
+        rate_hz: None,
         data_seed: 0,
         features: vec![],
         label_onehot: false,

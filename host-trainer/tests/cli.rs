@@ -1,0 +1,156 @@
+//! The `anticipate` binary end to end: outputs, determinism of the exported blob, and one clear error (naming the
+//! file and line or field) with a non-zero exit for each kind of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_anticipate"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().arg("--quiet").args(args).output().expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("anticipate-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn generate_train_inspect_evaluate_predict() {
+    let d = scratch("flow");
+    let csv = d.join("cad.csv");
+    let o = run(&["generate", "--dataset", "cad120-like", "--out", p(&csv)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.lines().any(|l| l.starts_with("sequence,frame,label,group,f0,")));
+    let model = d.join("m.model");
+    let o = run(&["train", "--data", p(&csv), "--epochs", "3", "--out", p(&model)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let blob = std::fs::read(&model).unwrap();
+    assert_eq!(&blob[..4], b"ANTM");
+
+    let o = run(&["inspect", "--model", p(&model), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["features"], 32);
+    assert_eq!(v["vocab"], 11);
+    assert_eq!(v["bytes"], blob.len());
+    // 32*50+50 + 80*50+80*20+80 + 80*12+80*20+80 + 11*20+11
+    assert_eq!(v["parameters"], 1650 + 5680 + 2640 + 231);
+
+    let o = run(&["evaluate", "--model", p(&model), "--data", p(&csv), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["steps"].as_array().unwrap().len(), 8);
+    let f1 = v["steps"][0]["greedy_f1"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&f1));
+    let mass = v["beam_mass"].as_f64().unwrap();
+    assert!(mass > 0.0 && mass <= 1.0 + 1e-6);
+
+    let o = run(&["predict", "--model", p(&model), "--data", p(&csv), "--beams", "3"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(out.lines().filter(|l| l.trim_start().starts_with("beam")).count(), 3, "{out}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn same_seed_same_blob_bit_for_bit() {
+    let d = scratch("det");
+    let (a, b) = (d.join("a.model"), d.join("b.model"));
+    for m in [&a, &b] {
+        let o = run(&["train", "--epochs", "4", "--seed", "7", "--out", p(m)]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let c = d.join("c.model");
+    let o = run(&["train", "--epochs", "4", "--seed", "8", "--out", p(&c)]);
+    assert!(o.status.success());
+    assert_ne!(std::fs::read(&a).unwrap(), std::fs::read(&c).unwrap());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// Each bad input: exit status 1, one line on stderr that names the place, no panic.
+fn assert_clean_error(o: &Output, must_contain: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "stderr: {e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    for m in must_contain {
+        assert!(e.contains(m), "`{m}` not in: {e}");
+    }
+}
+
+#[test]
+fn bad_inputs_give_one_clear_error() {
+    let d = scratch("bad");
+    let write = |name: &str, text: &str| {
+        let f = d.join(name);
+        std::fs::write(&f, text).unwrap();
+        f
+    };
+    let header = "# rate_hz: 5\nsequence,frame,label,f0,f1\n";
+    let cases: Vec<(PathBuf, Vec<&str>)> = vec![
+        (write("cols.csv", &format!("{header}s,0,a,1.0,2.0\ns,1,a,1.0\n")), vec!["cols.csv:4"]),
+        (write("num.csv", &format!("{header}s,0,a,1.0,x\n")), vec!["num.csv:3", "f1"]),
+        (write("nan.csv", &format!("{header}s,0,a,1.0,NaN\n")), vec!["nan.csv:3"]),
+        (write("inf.csv", &format!("{header}s,0,a,inf,1\n")), vec!["inf.csv:3"]),
+        (write("empty.csv", header), vec!["empty.csv"]),
+    ];
+    for (file, needles) in &cases {
+        let o = run(&["cross-validate", "--data", p(file), "--epochs", "1"]);
+        assert_clean_error(&o, needles);
+    }
+    // Missing file.
+    let o = run(&["cross-validate", "--data", p(&d.join("nope.csv"))]);
+    assert_clean_error(&o, &["nope.csv"]);
+    // Sequences shorter than the window give no training example.
+    let short = write("short.csv", &format!("{header}s,0,a,1,2\ns,1,b,1,2\nt,0,a,1,2\n"));
+    let o = run(&["train", "--data", p(&short), "--out", p(&d.join("x.model"))]);
+    assert_clean_error(&o, &["no training example"]);
+    assert!(!d.join("x.model").exists());
+    // Corrupt blob, and a blob of another format version.
+    let model = d.join("m.model");
+    let o = run(&["train", "--epochs", "1", "--out", p(&model)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut blob = std::fs::read(&model).unwrap();
+    blob[100] ^= 0x10;
+    let corrupt = d.join("corrupt.model");
+    std::fs::write(&corrupt, &blob).unwrap();
+    assert_clean_error(&run(&["inspect", "--model", p(&corrupt)]), &["corrupt.model", "checksum"]);
+    let mut blob = std::fs::read(&model).unwrap();
+    blob[4] = 2;
+    let v2 = d.join("v2.model");
+    std::fs::write(&v2, &blob).unwrap();
+    assert_clean_error(&run(&["evaluate", "--model", p(&v2)]), &["v2.model", "version 2"]);
+    // A model that does not match the data.
+    let acti = run(&["evaluate", "--model", p(&model), "--builtin", "acticipate-like"]);
+    assert_clean_error(&acti, &["features"]);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn main_job_writes_model_and_report() {
+    let d = scratch("main");
+    let o = run(&["run", "--epochs", "2", "--folds", "2", "--out", p(&d)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("oracle@11") && out.contains("probability mass"), "{out}");
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("cad120-like-cv.json")).unwrap()).unwrap();
+    assert_eq!(v["folds"], 2);
+    assert_eq!(v["steps"].as_array().unwrap().len(), 8);
+    assert!(d.join("cad120-like.model").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
