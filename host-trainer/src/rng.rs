@@ -70,7 +70,7 @@ impl Rng {
     /// Uniform integer in [0, n); `n` must be positive.
     pub fn below(&mut self, n: usize) -> usize {
         // Lemire's multiply-shift; the tiny bias for huge n is irrelevant here.
-        ((self.next_u64() >> 32) * n as u64 >> 32) as usize
+        (((self.next_u64() >> 32) * n as u64) >> 32) as usize
     }
 
     /// Standard normal by Box-Muller with `libm`, so the bits do not depend on the platform.
