@@ -5,7 +5,7 @@ pub mod cli;
 pub mod crossval;
 pub mod data;
 pub mod error;
-pub mod export;
 pub mod eval;
+pub mod export;
 pub mod rng;
 pub mod train;
