@@ -8,7 +8,9 @@
 //! The crate is compiled for the x86-64 baseline (SSE2, no FMA), so a hand-written `[B x in] x [in x out]` loop
 //! vectorises to 4-wide multiply-then-add. `matrixmultiply` detects AVX2+FMA (and AVX-512) at run time and uses
 //! packed 8x8 (16x16) FMA micro-kernels. On the default model's shapes (B = 32 or stacked 96-256 rows, in/out
-//! between 11 and 80) it was measured about 2.5x faster than the best hand-written loop on this machine, and it
+//! between 11 and 80) the GEMMs of one batch
+//! were measured at 115 us with it against 600 us with a hand-written `i-p-j` loop over a contiguous `B` (about 5x;
+//! GEMMs are then about a third of the epoch time), and it
 //! handles arbitrary strides, so transposed weights need no copies. Its internal packing buffer is one small
 //! allocation per call, which costs far less than the product itself. It is used without its `threading` feature.
 //!
@@ -50,8 +52,6 @@ pub trait Float:
     fn ln(self) -> Self;
     /// `e^x`.
     fn exp(self) -> Self;
-    /// In place: `x <- 1 / (1 + e^-x)`.
-    fn sigmoid_in_place(xs: &mut [Self]);
     /// In place: `x <- tanh(x)`.
     fn tanh_in_place(xs: &mut [Self]);
     /// `C <- alpha A B + beta C` on raw strided matrices (A m x k, B k x n, C m x n). With `beta == 0` C is
@@ -127,11 +127,6 @@ impl Float for f32 {
     fn exp(self) -> Self {
         fast_exp(self)
     }
-    fn sigmoid_in_place(xs: &mut [Self]) {
-        for x in xs {
-            *x = 1.0 / (1.0 + fast_exp(-*x));
-        }
-    }
     fn tanh_in_place(xs: &mut [Self]) {
         // tanh x = 1 - 2 / (1 + e^{2x}): exact limits +-1, absolute error ~1e-7 near 0.
         for x in xs {
@@ -181,11 +176,6 @@ impl Float for f64 {
     #[inline]
     fn exp(self) -> Self {
         libm::exp(self)
-    }
-    fn sigmoid_in_place(xs: &mut [Self]) {
-        for x in xs {
-            *x = 1.0 / (1.0 + libm::exp(-*x));
-        }
     }
     fn tanh_in_place(xs: &mut [Self]) {
         for x in xs {
@@ -300,12 +290,14 @@ mod tests {
     #[test]
     fn fast_sigmoid_and_tanh_match_libm() {
         let xs: Vec<f32> = (0..4001).map(|i| (i as f32 - 2000.0) * 0.01).collect();
-        let mut s = xs.clone();
-        f32::sigmoid_in_place(&mut s);
         let mut t = xs.clone();
         f32::tanh_in_place(&mut t);
-        for ((&x, &s), &t) in xs.iter().zip(&s).zip(&t) {
+        for (&x, &t) in xs.iter().zip(&t) {
+            // The LSTM gates' forms: sigma(x) and tanh(x) = 2 sigma(2x) - 1.
+            let s = 1.0 / (1.0 + fast_exp(-x));
+            let g = 2.0 / (1.0 + fast_exp(-2.0 * x)) - 1.0;
             assert!((s - predictor_core::math::sigmoid(x)).abs() < 2e-7, "sigmoid({x})");
+            assert!((g - predictor_core::math::tanh(x)).abs() < 3e-7, "gate tanh({x})");
             assert!((t - predictor_core::math::tanh(x)).abs() < 3e-7, "tanh({x})");
         }
         let mut big = [100.0f32, -100.0];

@@ -24,7 +24,7 @@
 //! Streaming-context training of the anticipation model is not supported (`ContextMode::Window` only).
 
 pub mod checkpoint;
-pub mod float;
+pub(crate) mod float;
 pub(crate) mod net;
 pub mod optim;
 pub mod trainer;

@@ -223,6 +223,8 @@ pub(crate) struct Lstm<T> {
     /// The initial cell state, n[0] x H.
     c0: Vec<T>,
     zero_init: bool,
+    /// 4H multipliers of the gate pre-activations: 2 on the g gate, 1 elsewhere.
+    gate_scale: Vec<T>,
     /// Gate pre-activation gradients, rows x 4H.
     pub dz: Vec<T>,
     /// Gradient arriving at each hidden state from outside the recurrence, rows x H.
@@ -239,6 +241,8 @@ impl<T: Float> Lstm<T> {
     fn configure(&mut self, h: usize, counts: impl IntoIterator<Item = usize>, zero_init: bool) {
         self.h = h;
         self.zero_init = zero_init;
+        self.gate_scale.clear();
+        self.gate_scale.extend((0..4 * h).map(|j| if (2 * h..3 * h).contains(&j) { T::ONE + T::ONE } else { T::ONE }));
         self.n.clear();
         self.n.extend(counts);
         self.off.clear();
@@ -305,12 +309,14 @@ impl<T: Float> Lstm<T> {
                 g,
             );
         }
+        // One vectorisable pass per row: sigma(s x) with s = 2 on the g gate, then tanh x = 2 sigma(2x) - 1 there.
         for row in g.chunks_exact_mut(4 * h) {
-            let (sig, rest) = row.split_at_mut(2 * h);
-            T::sigmoid_in_place(sig);
-            let (tanh, sig_o) = rest.split_at_mut(h);
-            T::tanh_in_place(tanh);
-            T::sigmoid_in_place(sig_o);
+            for (x, &s) in row.iter_mut().zip(&self.gate_scale) {
+                *x = T::ONE / (T::ONE + (-(s * *x)).exp());
+            }
+            for x in &mut row[2 * h..3 * h] {
+                *x = *x + *x - T::ONE;
+            }
         }
         let (c_done, c_cur) = self.c.split_at_mut(o * h);
         let c_cur = &mut c_cur[..n * h];
@@ -419,18 +425,18 @@ fn softmax_xent<T: Float>(logits: &mut [T], v: usize, targets: &[u16], weight: i
                 m = z;
             }
         }
+        let zy = row[usize::from(y)];
         let mut sum = T::ZERO;
         for z in row.iter_mut() {
             *z = (*z - m).exp();
             sum += *z;
         }
         let inv = T::ONE / sum;
-        let py = row[usize::from(y)];
         for z in row.iter_mut() {
             *z *= inv;
         }
-        // -log p_y = log(sum) - (z_y - m), computed from the exponentials.
-        loss += weight(r) * (sum.ln() - py.ln()).to_f64();
+        // -log p_y = log(sum) - (z_y - m).
+        loss += weight(r) * (sum.ln() - (zy - m)).to_f64();
     }
     loss
 }

@@ -483,29 +483,31 @@ fn forward_matches_predictor_core() {
     assert!(worst < 1e-5, "intention: max difference {worst:e}");
 }
 
-/// Epoch time of the default configuration on a CAD-120-sized random data set (~1 800 training windows, F = 32,
-/// V = 11). Run with `cargo test -p host-trainer --release --lib train::tests::epoch_time -- --ignored --nocapture`.
+/// Epoch time of the default configuration on `cad120_like` data (4 subjects x 10 activities x 2 repetitions:
+/// about 1 900 windows, F = 32, V = 11). Run with
+/// `cargo test -p host-trainer --release --lib train::tests::epoch_time -- --ignored --nocapture`.
 #[test]
 #[ignore = "timing, run by hand"]
 fn epoch_time() {
-    let ds = random_dataset(1, 64, (28, 36), 32, 10);
-    let seqs: Vec<usize> = (0..64).collect();
+    use crate::data::synth::{Cad120LikeConfig, cad120_like};
+    let ds = cad120_like(&Cad120LikeConfig { repetitions: 2, ..Cad120LikeConfig::default() });
+    let seqs: Vec<usize> = (0..ds.sequences.len()).collect();
     let windows = count_windows(&ds, &seqs, 3);
-    let cfg = TrainConfig { max_epochs: 30, patience: 0, val_fraction: 0.0, ..TrainConfig::default() };
+    let median = |m: &TrainedModel| {
+        let mut s: Vec<f64> = m.history.iter().map(|s| s.seconds).collect();
+        s.sort_by(f64::total_cmp);
+        (s[s.len() / 2] * 1e3, s[0] * 1e3)
+    };
+    let cfg = TrainConfig { max_epochs: 40, patience: 0, val_fraction: 0.0, ..TrainConfig::default() };
     let model = train_anticipation(&ds, &seqs, &cfg, &mut |_| {}).unwrap();
-    let mut secs: Vec<f64> = model.history.iter().map(|s| s.seconds).collect();
-    secs.sort_by(f64::total_cmp);
+    let (med, min) = median(&model);
     println!(
-        "{windows} windows: median {:.2} ms/epoch, min {:.2} ms, max {:.2} ms; loss {:.3} -> {:.3}",
-        secs[secs.len() / 2] * 1e3,
-        secs[0] * 1e3,
-        secs[secs.len() - 1] * 1e3,
+        "{windows} training windows: median {med:.2} ms/epoch (min {min:.2}); loss {:.3} -> {:.3}",
         model.history[0].train_loss,
         model.history[model.history.len() - 1].train_loss
     );
-    let cfg = TrainConfig { val_fraction: 0.15, max_epochs: 10, patience: 0, ..TrainConfig::default() };
+    let cfg = TrainConfig { max_epochs: 40, patience: 0, ..TrainConfig::default() };
     let model = train_anticipation(&ds, &seqs, &cfg, &mut |_| {}).unwrap();
-    let mut secs: Vec<f64> = model.history.iter().map(|s| s.seconds).collect();
-    secs.sort_by(f64::total_cmp);
-    println!("with a 15 % validation split: median {:.2} ms/epoch (training + validation)", secs[secs.len() / 2] * 1e3);
+    let (med, min) = median(&model);
+    println!("15 % validation split: median {med:.2} ms/epoch (min {min:.2}), training and validation");
 }

@@ -322,7 +322,8 @@ pub fn evaluate(
     let set = Examples::build(dims.kind, ds, seqs, window, cfg.horizon.max(1));
     let mut work = Work::new(dims, window, cfg.horizon.max(1));
     let feed = if cfg.val_free_running { Feed::Free } else { Feed::Teacher };
-    eval_set(&mut work, ds, &set, params, cfg.batch, feed).ok_or(TrainError::NoTrainingExamples)
+    eval_set(&mut work, ds, &set, params, cfg.batch, feed)
+        .ok_or_else(|| TrainError::InvalidData("the sequences give no example to evaluate".into()))
 }
 
 /// The loss part of [`evaluate`]: the forward-only loss of `params` on `seqs`, for validation curves.
