@@ -220,7 +220,7 @@ pub(crate) struct Lstm<T> {
     pub hs: Vec<T>,
     /// The previous hidden state of each row, rows x H (step 0: the initial state).
     hprev: Vec<T>,
-    /// The initial cell state, n[0] x H.
+    /// The initial cell state, `n[0] x H`.
     c0: Vec<T>,
     zero_init: bool,
     /// 4H multipliers of the gate pre-activations: 2 on the g gate, 1 elsewhere.
@@ -229,9 +229,9 @@ pub(crate) struct Lstm<T> {
     pub dz: Vec<T>,
     /// Gradient arriving at each hidden state from outside the recurrence, rows x H.
     pub dh_ext: Vec<T>,
-    /// After [`Lstm::backward`]: the gradient with respect to the initial hidden state, n[0] x H.
+    /// After [`Lstm::backward`]: the gradient with respect to the initial hidden state, `n[0] x H`.
     pub dh_rec: Vec<T>,
-    /// After [`Lstm::backward`]: the gradient with respect to the initial cell state, n[0] x H.
+    /// After [`Lstm::backward`]: the gradient with respect to the initial cell state, `n[0] x H`.
     pub dc_rec: Vec<T>,
 }
 
@@ -278,7 +278,7 @@ impl<T: Float> Lstm<T> {
         (self.off[t], self.n[t])
     }
 
-    /// The initial hidden and cell states (n[0] x H each).
+    /// The initial hidden and cell states (`n[0] x H` each).
     fn initial_mut(&mut self) -> (&mut [T], &mut [T]) {
         let n = self.n[0] * self.h;
         (&mut self.hprev[..n], &mut self.c0[..n])

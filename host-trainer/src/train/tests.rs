@@ -137,6 +137,8 @@ fn gradcheck_anticipation(act: Activation, start: DecoderStart, feed: Feed, drop
         work.emb.dropout = true;
         fixed_mask(&mut work.emb.mask, 5);
     }
+    let mut rng = Rng::new(8);
+    work.uniforms.iter_mut().for_each(|u| *u = rng.next_f32());
     let mut p = random_params(dims.param_count(), 3);
     work.forward(&p, feed);
     let mut grad = vec![0.0; p.len()];
@@ -160,6 +162,7 @@ fn gradient_check_anticipation_every_tensor() {
 fn gradient_check_anticipation_free_running_and_scheduled() {
     gradcheck_anticipation(Activation::Tanh, DecoderStart::StartToken, Feed::Free, false);
     gradcheck_anticipation(Activation::Relu, DecoderStart::LastObserved, Feed::Free, true);
+    gradcheck_anticipation(Activation::Tanh, DecoderStart::StartToken, Feed::Scheduled(0.5), true);
 }
 
 fn gradcheck_intention(act: Activation, dropout: bool) {
@@ -458,6 +461,7 @@ fn forward_matches_predictor_core() {
                 }
             }
             assert!(worst < 1e-5, "{start:?} {feed:?}: max difference {worst:e}");
+            eprintln!("anticipation {start:?} {feed:?}: max probability difference {worst:.1e}");
         }
     }
 
@@ -481,6 +485,7 @@ fn forward_matches_predictor_core() {
         }
     }
     assert!(worst < 1e-5, "intention: max difference {worst:e}");
+    eprintln!("intention: max probability difference {worst:.1e}");
 }
 
 /// Epoch time of the default configuration on `cad120_like` data (4 subjects x 10 activities x 2 repetitions:
