@@ -1,13 +1,14 @@
 //! One LSTM step, the primitive every model is built from.
 //!
 //! Order of operations (the crate's contract, the same on every target): for each gate row `r` in 0..4H,
-//! `z[r] = (x_r + dot(w_hh[r], h)) + bias[r]`, where `x_r = dot(w_ih[r], x)` for a dense input and
+//! `z[r] = (x_r + dot(w_hh[r], h)) + bias[r]`, where `x_r = dot(w_ih[r], x)` (both through `math::matvec`, which keeps
+//! `dot`'s order) for a dense input and
 //! `x_r = w_ih[r][k]` for the one-hot input `k` (a column gather: no multiplication by one).
 //! Then for each unit j: `i = σ(z_i)`, `f = σ(z_f)`, `g = tanh(z_g)`, `o = σ(z_o)`, `c' = (f * c) + (i * g)`,
 //! `h' = o * tanh(c')`, all with the old `h` and `c` (the state is updated after every gate is computed).
 
 use crate::capacity::MAX_HIDDEN;
-use crate::math::{dot, sigmoid, tanh};
+use crate::math::{matvec, sigmoid, tanh};
 use crate::model::LstmWeights;
 
 /// The hidden and cell state of one LSTM, sized by [`MAX_HIDDEN`]; only the first H entries are used and the rest
@@ -44,15 +45,21 @@ pub enum CellInput<'x> {
 /// (a shorter dense input reads as zero-padded, an out-of-range one-hot index as all zeros).
 pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmState) {
     let h = w.hidden;
+    let g4 = 4 * h;
     let mut z = [0.0f32; 4 * MAX_HIDDEN];
-    let rows_ih = w.w_ih.chunks_exact(w.input.max(1));
-    let rows_hh = w.w_hh.chunks_exact(h.max(1));
-    for (((zr, row_ih), row_hh), b) in z.iter_mut().zip(rows_ih).zip(rows_hh).zip(w.bias) {
-        let x_r = match input {
-            CellInput::Dense(x) => dot(row_ih, x),
-            CellInput::OneHot(k) => row_ih.get(k).copied().unwrap_or(0.0),
-        };
-        *zr = (x_r + dot(row_hh, &state.h)) + b;
+    let mut zh = [0.0f32; 4 * MAX_HIDDEN];
+    let zs = z.get_mut(..g4).unwrap_or(&mut []);
+    match input {
+        CellInput::Dense(x) => matvec(w.w_ih, w.input, x, zs),
+        CellInput::OneHot(k) => {
+            for (zr, row) in zs.iter_mut().zip(w.w_ih.chunks_exact(w.input.max(1))) {
+                *zr = row.get(k).copied().unwrap_or(0.0);
+            }
+        }
+    }
+    matvec(w.w_hh, h, &state.h, zh.get_mut(..g4).unwrap_or(&mut []));
+    for ((zr, &hr), b) in zs.iter_mut().zip(zh.iter()).zip(w.bias) {
+        *zr = (*zr + hr) + b;
     }
     let mut gates = z.chunks_exact(h.max(1));
     let (Some(zi), Some(zf), Some(zg), Some(zo)) = (gates.next(), gates.next(), gates.next(), gates.next()) else {
@@ -70,11 +77,12 @@ pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmStat
     }
 }
 
-/// `out[r] = act(dot(w[r], x) + b[r])` for each row `r` of the row-major `w` (`out.len()` rows of `x.len()` columns
-/// are read; a dense layer of the crate).
+/// `out[r] = act(dot(w[r], x) + b[r])` for each row `r` of the row-major `w` (`out.len()` rows of `cols` columns;
+/// a dense layer of the crate, through [`matvec`]).
 pub fn dense(w: &[f32], b: &[f32], x: &[f32], cols: usize, act: crate::model::Activation, out: &mut [f32]) {
-    for ((o, row), bias) in out.iter_mut().zip(w.chunks_exact(cols.max(1))).zip(b) {
-        *o = act.apply(dot(row, x) + bias);
+    matvec(w, cols, x, out);
+    for (o, bias) in out.iter_mut().zip(b) {
+        *o = act.apply(*o + bias);
     }
 }
 

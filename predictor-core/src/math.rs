@@ -6,15 +6,16 @@
 
 /// Number of interleaved partial sums in [`dot`].
 ///
-/// Eight independent accumulators give the x86-64 SSE2 baseline two full vector registers and the Cortex-M4F enough
-/// independent chains to hide FPU latency; the order below is the same whatever a target vectorises.
-pub const DOT_LANES: usize = 8;
+/// Four independent accumulators fill one x86-64 SSE2 vector register and give the Cortex-M4F independent chains to
+/// hide FPU latency; [`matvec`] runs four rows at once, so sixteen chains are in flight. The order below is the same
+/// whatever a target vectorises.
+pub const DOT_LANES: usize = 4;
 
 /// Dot product in the crate's fixed summation order.
 ///
-/// With `acc[l]` starting at `+0.0`, element `i` (in increasing `i`) is added to `acc[i % 8]` as
+/// With `acc[l]` starting at `+0.0`, element `i` (in increasing `i`) is added to `acc[i % 4]` as
 /// `acc[l] = acc[l] + a[i] * b[i]` (product rounded, then sum rounded). The result is
-/// `((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))`.
+/// `(acc[0] + acc[1]) + (acc[2] + acc[3])`.
 /// Only the first `min(a.len(), b.len())` elements take part.
 #[inline]
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
@@ -31,40 +32,132 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     for ((s, x), y) in acc.iter_mut().zip(ca.remainder()).zip(cb.remainder()) {
         *s += x * y;
     }
-    let [a0, a1, a2, a3, a4, a5, a6, a7] = acc;
-    ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7))
+    reduce(acc)
 }
 
-/// Logistic sigmoid, `1 / (1 + expf(-x))` with `libm::expf`.
-///
-/// Exact to the rounding of those three operations; saturates to 0 and 1 without NaN for any finite input.
+/// `out[r] = dot(w[r], x)` for the rows of the row-major `w` (`cols` columns, `out.len()` rows), each row in exactly
+/// [`dot`]'s order. Rows go four at a time so that each chunk of `x` is loaded once for four rows; a remainder of
+/// rows takes [`dot`].
 #[inline]
+pub fn matvec(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
+    let cols = cols.max(1);
+    let done = 4 * (out.len() / 4);
+    if x.len() < cols {
+        // A short input reads as zero-padded: dot over the common prefix, row by row.
+        for (o, row) in out.iter_mut().zip(w.chunks(cols)) {
+            *o = dot(row, x);
+        }
+        return;
+    }
+    let x = x.get(..cols).unwrap_or(x);
+    let (xc, xt) = x.as_chunks::<DOT_LANES>();
+    let mut blocks = w.chunks_exact(4 * cols);
+    let mut outs = out.chunks_exact_mut(4);
+    for (block, o) in (&mut blocks).zip(&mut outs) {
+        let mut rows = block.chunks_exact(cols);
+        let (Some(r0), Some(r1), Some(r2), Some(r3)) = (rows.next(), rows.next(), rows.next(), rows.next()) else {
+            continue;
+        };
+        let ((c0, t0), (c1, t1), (c2, t2), (c3, t3)) =
+            (r0.as_chunks::<DOT_LANES>(), r1.as_chunks::<DOT_LANES>(), r2.as_chunks::<DOT_LANES>(), r3.as_chunks());
+        let mut acc = [[0.0f32; DOT_LANES]; 4];
+        for ((((xv, a0), a1), a2), a3) in xc.iter().zip(c0).zip(c1).zip(c2).zip(c3) {
+            for (k, row) in [a0, a1, a2, a3].into_iter().enumerate() {
+                if let Some(acc) = acc.get_mut(k) {
+                    for ((s, w), x) in acc.iter_mut().zip(row).zip(xv) {
+                        *s += w * x;
+                    }
+                }
+            }
+        }
+        for (acc, t) in acc.iter_mut().zip([t0, t1, t2, t3]) {
+            for ((s, w), x) in acc.iter_mut().zip(t).zip(xt) {
+                *s += w * x;
+            }
+        }
+        for (o, acc) in o.iter_mut().zip(acc) {
+            *o = reduce(acc);
+        }
+    }
+    for (k, o) in outs.into_remainder().iter_mut().enumerate() {
+        let start = (done + k) * cols;
+        *o = dot(w.get(start..start + cols).unwrap_or(&[]), x);
+    }
+}
+
+#[inline(always)]
+fn reduce(acc: [f32; DOT_LANES]) -> f32 {
+    let [a0, a1, a2, a3] = acc;
+    (a0 + a1) + (a2 + a3)
+}
+
+/// Natural exponential in f32 from `+ - *` and bit operations only, so every target computes the same bits and
+/// x86-64 vectorises it over a slice of gates.
+///
+/// `x` is clamped to [`EXP_MIN_ARG`, `EXP_MAX_ARG`] (the result stays a normal, finite f32), split as
+/// `x = n ln 2 + r` with `n = round(x log2 e)` (round-half-even by the 1.5 * 2^23 shift) and
+/// `r = (x - n * LN2_HI) - n * LN2_LO` (Cody-Waite: `n * LN2_HI` is exact), `e^r` is the degree-6 Taylor polynomial
+/// in Horner form, and the result is `p * 2^n` with `2^n` built in the exponent bits.
+///
+/// Maximum error against `libm::expf` over [`EXP_MIN_ARG`, `EXP_MAX_ARG`]: [`EXP_MAX_ULP`] units in the last place
+/// (checked by a sweep of every 64th f32 in that range in the tests).
+#[inline(always)]
+pub fn exp(x: f32) -> f32 {
+    const LOG2E: f32 = core::f32::consts::LOG2_E;
+    // ln 2 split so that n * LN2_HI is exact for |n| < 2^9.
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const SHIFT: f32 = 12_582_912.0; // 1.5 * 2^23: adding and subtracting it rounds to an integer.
+    let x = x.clamp(EXP_MIN_ARG, EXP_MAX_ARG);
+    let n = (x * LOG2E + SHIFT) - SHIFT;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    // n is an integer in [-126, 127]: the biased exponent n + 127 is in [1, 254].
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    p * scale
+}
+
+/// Smallest argument [`exp`] distinguishes (its result there is about 1.6e-38, the smallest normal range).
+pub const EXP_MIN_ARG: f32 = -87.0;
+/// Largest argument [`exp`] distinguishes (about 1.65e38).
+pub const EXP_MAX_ARG: f32 = 88.0;
+/// Bound on the error of [`exp`] against `libm::expf` inside its argument range, in units in the last place.
+pub const EXP_MAX_ULP: u32 = 3;
+
+/// Logistic sigmoid, `1 / (1 + exp(-x))` with the crate's [`exp`].
+///
+/// Saturates to 1 and to about 6e-39 without NaN for any finite input. Maximum absolute error against
+/// `1 / (1 + libm::expf(-x))`: [`SIGMOID_MAX_ABS_ERROR`] (swept in the tests).
+#[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + libm::expf(-x))
+    1.0 / (1.0 + exp(-x))
 }
 
-/// Hyperbolic tangent as `1 - 2 / (1 + expf(2x))` with `libm::expf`: one exponential instead of `libm::tanhf`'s
-/// `expm1f` and branches, and no NaN for any finite input (±1 where `expf` overflows or underflows).
+/// Bound on the absolute error of [`sigmoid`] against the `libm::expf` formula.
+pub const SIGMOID_MAX_ABS_ERROR: f32 = 1.2e-7;
+
+/// Hyperbolic tangent as `1 - 2 / (1 + exp(2x))` with the crate's [`exp`]: no branches, no NaN for any finite
+/// input (±1 at the ends).
 ///
-/// Maximum error against `libm::tanhf` over all finite f32 inputs: [`TANH_MAX_ABS_ERROR`] absolute (checked by an
-/// exhaustive sweep of every f32 in the tests).
-#[inline]
+/// Maximum absolute error against `libm::tanhf` over all finite f32 inputs: [`TANH_MAX_ABS_ERROR`] (checked by a
+/// sweep in the tests).
+#[inline(always)]
 pub fn tanh(x: f32) -> f32 {
-    1.0 - 2.0 / (1.0 + libm::expf(2.0 * x))
+    1.0 - 2.0 / (1.0 + exp(2.0 * x))
 }
 
 /// Bound on `|tanh(x) - libm::tanhf(x)|` over every finite f32.
-/// Measured maximum: 1.79e-7 (3 ulp of 0.5).
-pub const TANH_MAX_ABS_ERROR: f32 = 1.8e-7;
+pub const TANH_MAX_ABS_ERROR: f32 = 2.4e-7;
 
-/// In-place log-softmax: `z[i] - (m + ln(sum_j expf(z[j] - m)))` with `m = max z`, sums in index order.
+/// In-place log-softmax: `z[i] - (m + ln(sum_j exp(z[j] - m)))` with `m = max z`, the crate's [`exp`], sums in
+/// index order, and `libm::logf`.
 ///
 /// Returns the log-normaliser `m + ln(sum)`. An empty slice is left as it is and gives `-inf`.
 pub fn log_softmax(z: &mut [f32]) -> f32 {
     let m = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     let mut sum = 0.0f32;
     for &v in z.iter() {
-        sum += libm::expf(v - m);
+        sum += exp(v - m);
     }
     let norm = m + libm::logf(sum);
     for v in z.iter_mut() {
@@ -73,12 +166,12 @@ pub fn log_softmax(z: &mut [f32]) -> f32 {
     norm
 }
 
-/// In-place softmax through [`log_softmax`]: `p[i] = expf(log_softmax(z)[i])`, so a probability and its reported
+/// In-place softmax through [`log_softmax`]: `p[i] = exp(log_softmax(z)[i])`, so a probability and its reported
 /// log-probability always agree.
 pub fn softmax(z: &mut [f32]) {
     log_softmax(z);
     for v in z.iter_mut() {
-        *v = libm::expf(*v);
+        *v = exp(*v);
     }
 }
 
@@ -89,12 +182,19 @@ mod tests {
 
     #[test]
     fn dot_follows_the_documented_order() {
-        // 11 elements: lanes 0..2 get two terms, lanes 3..7 one.
+        // 11 elements: lanes 0..2 get three terms, lane 3 two.
         let a: [f32; 11] = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0];
         let b: [f32; 11] = [0.5, -1.0, 0.25, 2.0, -0.5, 1.5, 3.0, -2.0, 1.0, 1.0, 1.0];
-        // lanes: 0: 0.5+9 = 9.5, 1: -2+10 = 8, 2: 0.75+11 = 11.75, 3: 8, 4: -2.5, 5: 9, 6: 21, 7: -16
-        // ((9.5+8)+(11.75+8)) + ((-2.5+9)+(21-16)) = 37.25 + 11.5 = 48.75
+        // products 0.5 -2 0.75 8 -2.5 9 21 -16 9 10 11; lanes: 0: 0.5-2.5+9 = 7, 1: -2+9+10 = 17,
+        // 2: 0.75+21+11 = 32.75, 3: 8-16 = -8; (7+17) + (32.75-8) = 48.75
         assert_eq!(dot(&a, &b), 48.75);
+        let mut out = [0.0f32; 5];
+        // matvec keeps the order: five rows (a block of four and one left over), each equal to dot bit for bit.
+        let w: [f32; 55] = core::array::from_fn(|k| (k as f32 * 0.37).sin() * 1e3);
+        matvec(&w, 11, &a, &mut out);
+        for (r, o) in out.iter().enumerate() {
+            assert_eq!(o.to_bits(), dot(&w[r * 11..(r + 1) * 11], &a).to_bits());
+        }
         assert_eq!(dot(&[], &[]), 0.0);
     }
 
@@ -107,14 +207,14 @@ mod tests {
         // Left-to-right: ((1e8 + 1) - 1e8) + 1 + 1 = 0 + 2 = 2 (1e8 + 1 rounds to 1e8).
         let naive: f32 = a.iter().zip(&b).fold(0.0, |s, (x, y)| s + x * y);
         assert_eq!(naive, 2.0);
-        // Lanes: l0 = 1e8 + 1 = 1e8, l1 = 1, l2 = -1e8, l3 = 1 -> (1e8 + 1) + (-1e8 + 1) = 1e8 - 1e8 = 0.
+        // Lanes: l0 = (1e8 + 0) + 1 = 1e8, l1 = 1, l2 = -1e8, l3 = 1 -> (1e8 + 1) + (-1e8 + 1) = 1e8 - 1e8 = 0.
         assert_eq!(dot(&a, &b), 0.0);
     }
 
     #[test]
     fn sigmoid_and_tanh_reference_values() {
         assert_eq!(sigmoid(0.0), 0.5);
-        assert_eq!(sigmoid(-200.0), 0.0);
+        assert!(sigmoid(-200.0) < 1e-38);
         assert_eq!(sigmoid(200.0), 1.0);
         assert!((sigmoid(1.0) as f64 - 1.0 / (1.0 + (-1.0f64).exp())).abs() < 1e-7);
         assert_eq!(tanh(0.0), 0.0);
@@ -123,6 +223,30 @@ mod tests {
 
     /// Every 257th f32 bit pattern (all signs and exponents, about 16.7 million inputs) and every f32 in [-1, 1]
     /// with a 12-bit stride of the mantissa: the bound holds and the result is within [-1, 1].
+    #[test]
+    fn exp_and_sigmoid_error_bounds_hold() {
+        let ulps = |a: f32, b: f32| (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs() as u32;
+        let (lo, hi) = (EXP_MIN_ARG.to_bits(), EXP_MAX_ARG.to_bits());
+        let mut worst = 0u32;
+        // Positive arguments up to EXP_MAX_ARG, negative ones down to EXP_MIN_ARG (sign bit set: larger bits).
+        for bits in (0..=hi).step_by(64).chain((0x8000_0000u32..=lo).step_by(64)) {
+            let x = f32::from_bits(bits);
+            worst = worst.max(ulps(exp(x), libm::expf(x)));
+        }
+        assert!(worst <= EXP_MAX_ULP, "exp: {worst} ulp");
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(1000.0), exp(EXP_MAX_ARG));
+        assert!(exp(-1000.0) > 0.0 && exp(-1000.0).is_normal());
+        let mut worst = 0.0f32;
+        for bits in (0..=u32::MAX).step_by(257) {
+            let x = f32::from_bits(bits);
+            if x.is_finite() {
+                worst = worst.max((sigmoid(x) - 1.0 / (1.0 + libm::expf(-x))).abs());
+            }
+        }
+        assert!(worst <= SIGMOID_MAX_ABS_ERROR, "sigmoid: {worst:e}");
+    }
+
     #[test]
     fn tanh_error_bound_holds_over_the_whole_range() {
         let mut worst = 0.0f32;
