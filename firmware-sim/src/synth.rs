@@ -1,0 +1,337 @@
+//! Synthetic models and streams from a seed: random dimensions within the firmware's capacities, random weights and
+//! frames, and the edge cases the cross-target comparison must survive.
+
+use crate::stream::{LoopSettings, Stream};
+use predictor_core::{Activation, ContextMode, DecoderStart, Dims, Model, ModelKind, blob_len, encode};
+
+/// SplitMix64: a tiny seeded generator, identical on every machine.
+#[derive(Clone, Debug)]
+pub struct SplitMix(u64);
+
+impl SplitMix {
+    /// A generator for `seed`.
+    pub fn new(seed: u64) -> Self {
+        SplitMix(seed ^ 0x5DEE_CE66_D1CE_4E5B)
+    }
+
+    /// The next 64 bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1) with 24 bits.
+    pub fn unit(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 / (1u32 << 24) as f32
+    }
+
+    /// Uniform in [-a, a).
+    pub fn sym(&mut self, a: f32) -> f32 {
+        (2.0 * self.unit() - 1.0) * a
+    }
+
+    /// Uniform integer in [lo, hi].
+    pub fn range(&mut self, lo: u64, hi: u64) -> u64 {
+        lo + self.next_u64() % (hi - lo + 1)
+    }
+
+    /// A fair coin.
+    pub fn coin(&mut self) -> bool {
+        self.next_u64() & 1 == 1
+    }
+}
+
+/// The paper's anticipation model shape at the cost point: F = 32, E = 50, H = 20, V = 11 (END included), ReLU,
+/// window of 3.
+pub fn paper_dims() -> Dims {
+    Dims::paper_anticipation(32, 11)
+}
+
+/// The paper's intention model shape: F = 32, E = 50, H = 20, V intentions, streaming context.
+pub fn paper_intention_dims(vocab: u16) -> Dims {
+    Dims {
+        kind: ModelKind::Intention,
+        has_end: false,
+        decoder_start: DecoderStart::StartToken,
+        context: ContextMode::Streaming,
+        ..Dims::paper_anticipation(32, vocab)
+    }
+}
+
+/// Random weights for `dims`: every block uniform in `[-1/sqrt(fan_in), 1/sqrt(fan_in))` times `gain` (PyTorch's
+/// default initialisation at gain 1).
+pub fn random_params(dims: &Dims, rng: &mut SplitMix, gain: f32) -> Vec<f32> {
+    let l = dims.layout();
+    let (f, h) = (f32::from(dims.features), f32::from(dims.hidden));
+    let mut p = vec![0.0f32; l.total];
+    let blocks = [
+        (l.embed_w, f),
+        (l.embed_b, f),
+        (l.enc_w_ih, h),
+        (l.enc_w_hh, h),
+        (l.enc_b, h),
+        (l.dec_w_ih, h),
+        (l.dec_w_hh, h),
+        (l.dec_b, h),
+        (l.proj_w, h),
+        (l.proj_b, h),
+    ];
+    for ((a, b), fan_in) in blocks {
+        let s = gain / fan_in.sqrt();
+        for w in &mut p[a..b] {
+            *w = rng.sym(s);
+        }
+    }
+    p
+}
+
+/// The blob of a model (panics on dimensions the core rejects: synthetic inputs are built valid).
+pub fn blob(dims: Dims, params: &[f32]) -> Vec<u8> {
+    let model = Model::new(dims, params).unwrap_or_else(|e| panic!("synthetic model {dims:?}: {e}"));
+    let mut out = vec![0u8; blob_len(&dims)];
+    let n = encode(&model, &mut out).unwrap_or_else(|e| panic!("encode: {e}"));
+    out.truncate(n);
+    out
+}
+
+/// `n` random frames of `f` features uniform in `[-scale, scale)`.
+pub fn random_frames(f: usize, n: usize, rng: &mut SplitMix, scale: f32) -> Vec<Vec<f32>> {
+    (0..n).map(|_| (0..f).map(|_| rng.sym(scale)).collect()).collect()
+}
+
+/// Random dimensions within the firmware's capacities (F <= 40, E <= 64, H <= 32, V <= 16, W <= 3 or streaming),
+/// every option drawn.
+pub fn random_dims(rng: &mut SplitMix, kind: ModelKind) -> Dims {
+    let activation = match rng.range(0, 2) {
+        0 => Activation::Identity,
+        1 => Activation::Relu,
+        _ => Activation::Tanh,
+    };
+    let context = if rng.coin() {
+        ContextMode::Streaming
+    } else {
+        ContextMode::Window(rng.range(1, fw_common::WINDOW_CAP as u64) as u16)
+    };
+    let anticipation = kind == ModelKind::Anticipation;
+    Dims {
+        kind,
+        features: rng.range(1, 40) as u16,
+        embed: rng.range(1, 64) as u16,
+        hidden: rng.range(1, 32) as u16,
+        vocab: rng.range(2, 16) as u16,
+        activation,
+        has_end: anticipation && rng.coin(),
+        decoder_start: if anticipation && rng.coin() { DecoderStart::LastObserved } else { DecoderStart::StartToken },
+        context,
+    }
+}
+
+/// A random stream for `seed`: random dimensions and weights, 6 to 14 frames, random K, N, M (and last action when
+/// the model decodes from one). Every fourth seed gives an intention model.
+pub fn random_stream(seed: u64) -> Stream {
+    let mut rng = SplitMix::new(seed);
+    let kind = if seed % 4 == 3 { ModelKind::Intention } else { ModelKind::Anticipation };
+    let dims = random_dims(&mut rng, kind);
+    let gain = [0.5, 1.0, 2.0, 4.0][rng.range(0, 3) as usize];
+    let params = random_params(&dims, &mut rng, gain);
+    let n = rng.range(6, 14) as usize;
+    let scale = [0.1, 1.0, 10.0][rng.range(0, 2) as usize];
+    let frames = random_frames(usize::from(dims.features), n, &mut rng, scale);
+    let settings = LoopSettings {
+        tick_hz: if rng.coin() { 5 } else { 120 },
+        predict_every: rng.range(1, 4) as u16,
+        width: rng.range(1, fw_common::BEAMS_CAP as u64) as u8,
+        horizon: rng.range(1, fw_common::HORIZON_CAP as u64) as u8,
+        last_action: (dims.decoder_start == DecoderStart::LastObserved)
+            .then(|| rng.range(0, u64::from(dims.vocab) - 1) as u8),
+    };
+    Stream { name: format!("random seed {seed} ({})", describe(&dims)), blob: blob(dims, &params), frames, settings }
+}
+
+/// A short description of dimensions for reports.
+pub fn describe(d: &Dims) -> String {
+    let ctx = match d.context {
+        ContextMode::Streaming => "stream".to_string(),
+        ContextMode::Window(w) => format!("W={w}"),
+    };
+    let kind = if d.kind == ModelKind::Anticipation { "anticipation" } else { "intention" };
+    format!("{kind} F={} E={} H={} V={} {:?} {ctx}", d.features, d.embed, d.hidden, d.vocab, d.activation)
+}
+
+/// The paper-size anticipation stream at the cost point (K = 11, N = 8, window 3) with `ticks` frames.
+pub fn paper_stream(seed: u64, settings: LoopSettings, ticks: usize, context: ContextMode) -> Stream {
+    let mut rng = SplitMix::new(seed);
+    let dims = Dims { context, ..paper_dims() };
+    let params = random_params(&dims, &mut rng, 1.0);
+    let frames = random_frames(usize::from(dims.features), ticks, &mut rng, 1.0);
+    Stream { name: format!("paper {} {:?}", describe(&dims), settings), blob: blob(dims, &params), frames, settings }
+}
+
+/// The paper-size intention stream (streaming context), `ticks` frames.
+pub fn paper_intention_stream(seed: u64, ticks: usize) -> Stream {
+    let mut rng = SplitMix::new(seed);
+    let dims = paper_intention_dims(10);
+    let params = random_params(&dims, &mut rng, 1.0);
+    let frames = random_frames(usize::from(dims.features), ticks, &mut rng, 1.0);
+    let settings = LoopSettings { predict_every: 1, width: 0, horizon: 0, ..LoopSettings::CAD120 };
+    Stream { name: format!("paper {}", describe(&dims)), blob: blob(dims, &params), frames, settings }
+}
+
+/// The edge cases, each a small model and stream:
+/// zero frames, huge magnitudes (±1e30), denormal frames, saturated gates (large weights), exact ties (all-zero
+/// projection: every action equally likely), overflow to infinity (an error value on every target), the last
+/// observed action out of range, an over-wide request, a corrupted blob, an empty stream, and a paper-size intention
+/// model on edge frames.
+pub fn edge_streams() -> Vec<Stream> {
+    let mut out = Vec::new();
+    let base = Dims {
+        kind: ModelKind::Anticipation,
+        features: 8,
+        embed: 12,
+        hidden: 6,
+        vocab: 5,
+        activation: Activation::Relu,
+        has_end: true,
+        decoder_start: DecoderStart::StartToken,
+        context: ContextMode::Window(3),
+    };
+    let s = LoopSettings { tick_hz: 5, predict_every: 1, width: 11, horizon: 8, last_action: None };
+    let mut add = |name: &str, dims: Dims, params: Vec<f32>, frames: Vec<Vec<f32>>, settings: LoopSettings| {
+        out.push(Stream {
+            name: format!("edge: {name} ({})", describe(&dims)),
+            blob: blob(dims, &params),
+            frames,
+            settings,
+        });
+    };
+    let mut rng = SplitMix::new(0xED6E);
+    let f = usize::from(base.features);
+    let p = random_params(&base, &mut rng, 1.0);
+
+    add("zero frames", base, p.clone(), vec![vec![0.0; f]; 4], s);
+    add("zero frames, zero weights", base, vec![0.0; base.param_count()], vec![vec![0.0; f]; 3], s);
+    let huge: Vec<Vec<f32>> =
+        (0..4).map(|t| (0..f).map(|i| if (i + t) % 2 == 0 { 1e30 } else { -1e30 }).collect()).collect();
+    add("frames of ±1e30", base, p.clone(), huge.clone(), s);
+    add(
+        "frames of ±1e30, tanh, streaming",
+        Dims { activation: Activation::Tanh, context: ContextMode::Streaming, ..base },
+        p.clone(),
+        huge,
+        s,
+    );
+    let denormal: Vec<Vec<f32>> = (0..4)
+        .map(|t| {
+            (0..f)
+                .map(|i| f32::from_bits(1 + (i as u32 * 7919 + t) % 0x007F_FFFF) * if i % 2 == 0 { 1.0 } else { -1.0 })
+                .collect()
+        })
+        .collect();
+    add("denormal frames, identity", Dims { activation: Activation::Identity, ..base }, p.clone(), denormal.clone(), s);
+    let tiny_w: Vec<f32> = p.iter().map(|w| w * 1e-30).collect();
+    add("denormal products (weights * 1e-30)", Dims { activation: Activation::Identity, ..base }, tiny_w, denormal, s);
+    let big: Vec<f32> = p.iter().map(|w| w * 60.0).collect();
+    let frames = random_frames(f, 5, &mut rng, 1.0);
+    add("saturated gates (weights * 60)", base, big.clone(), frames.clone(), s);
+    add("saturated gates, streaming", Dims { context: ContextMode::Streaming, ..base }, big, frames.clone(), s);
+
+    // Ties: the projection is all zero, so every action has log-probability -ln V at every step.
+    let mut tie = p.clone();
+    let l = base.layout();
+    tie[l.proj_w.0..l.proj_b.1].fill(0.0);
+    add("ties: all-zero projection", base, tie.clone(), frames.clone(), s);
+    add("ties, no END: all 11 beams equal", Dims { has_end: false, ..base }, tie.clone(), frames.clone(), s);
+    add(
+        "ties, no END, greedy",
+        Dims { has_end: false, ..base },
+        tie.clone(),
+        frames.clone(),
+        LoopSettings { width: 1, ..s },
+    );
+    add("ties, width 3, horizon 2", base, tie, frames.clone(), LoopSettings { width: 3, horizon: 2, ..s });
+    // Ties between two actions only: proj rows 1 and 3 equal.
+    let mut pair = p.clone();
+    let h = usize::from(base.hidden);
+    for j in 0..h {
+        pair[l.proj_w.0 + 3 * h + j] = pair[l.proj_w.0 + h + j];
+    }
+    pair[l.proj_b.0 + 3] = pair[l.proj_b.0 + 1];
+    add("ties: two equal actions", base, pair, frames.clone(), s);
+
+    // Overflow: weights near f32::MAX / 8 and frames of 1e30 make the embedding infinite: NonFiniteState everywhere.
+    let over: Vec<f32> = p.iter().map(|w| w.signum() * 3e37).collect();
+    // With ReLU, inf - inf = NaN in the embedding's dot product maps to 0 and the overflow goes unnoticed (see the
+    // report); with the identity activation it reaches the check and every call fails with NonFiniteState.
+    add("overflow to infinity, ReLU", base, over.clone(), vec![vec![1e30; f]; 3], s);
+    add(
+        "overflow to infinity, identity",
+        Dims { activation: Activation::Identity, ..base },
+        over.clone(),
+        vec![vec![1e30; f]; 3],
+        s,
+    );
+    let overflow_stream = Dims { activation: Activation::Identity, context: ContextMode::Streaming, ..base };
+    add("overflow to infinity, identity, streaming", overflow_stream, over, vec![vec![1e30; f]; 3], s);
+    add(
+        "last action decoding",
+        Dims { decoder_start: DecoderStart::LastObserved, ..base },
+        p.clone(),
+        frames.clone(),
+        LoopSettings { last_action: Some(2), ..s },
+    );
+    add(
+        "last action out of range",
+        Dims { decoder_start: DecoderStart::LastObserved, ..base },
+        p.clone(),
+        frames.clone(),
+        LoopSettings { last_action: Some(9), ..s },
+    );
+    add(
+        "last action missing",
+        Dims { decoder_start: DecoderStart::LastObserved, ..base },
+        p.clone(),
+        frames.clone(),
+        s,
+    );
+    add("width beyond capacity", base, p.clone(), frames.clone(), LoopSettings { width: 12, ..s });
+    add("horizon beyond capacity", base, p.clone(), frames.clone(), LoopSettings { horizon: 9, ..s });
+    add("empty stream", base, p.clone(), Vec::new(), s);
+
+    let mut corrupt = blob(base, &p);
+    let mid = corrupt.len() / 2;
+    corrupt[mid] ^= 0x40;
+    out.push(Stream {
+        name: "edge: corrupted blob (checksum)".into(),
+        blob: corrupt,
+        frames: frames.clone(),
+        settings: s,
+    });
+
+    let mut rng = SplitMix::new(0x1D7E);
+    let idims = paper_intention_dims(10);
+    let ip = random_params(&idims, &mut rng, 1.0);
+    let mut iframes = random_frames(usize::from(idims.features), 4, &mut rng, 1.0);
+    iframes.push(vec![0.0; 32]);
+    iframes.push((0..32).map(|i| if i % 3 == 0 { 1e30 } else { -1e-40 }).collect());
+    iframes.push(vec![f32::from_bits(1); 32]);
+    let is = LoopSettings { width: 0, horizon: 0, ..s };
+    out.push(Stream {
+        name: format!("edge: intention on edge frames ({})", describe(&idims)),
+        blob: blob(idims, &ip),
+        frames: iframes.clone(),
+        settings: is,
+    });
+    let mut itie = ip.clone();
+    let il = idims.layout();
+    itie[il.proj_w.0..il.proj_b.1].fill(0.0);
+    out.push(Stream {
+        name: "edge: intention ties (zero projection)".into(),
+        blob: blob(idims, &itie),
+        frames: iframes,
+        settings: is,
+    });
+    out
+}

@@ -1,0 +1,42 @@
+//! Links with cortex-m-rt's `link.x` and this crate's `memory.x`, and builds in the suite named by `FW_SUITE`
+//! (default `../generated/suite.bin`, written by `cargo run -p firmware-sim --release -- gen`).
+
+use std::{env, fs, path::PathBuf};
+
+fn main() {
+    let out = PathBuf::from(env::var_os("OUT_DIR").unwrap_or_default());
+    let manifest = PathBuf::from(env::var_os("CARGO_MANIFEST_DIR").unwrap_or_default());
+    if let Err(e) = fs::write(out.join("memory.x"), include_bytes!("memory.x")) {
+        panic!("cannot write memory.x: {e}");
+    }
+    println!("cargo:rustc-link-search={}", out.display());
+    println!("cargo:rerun-if-changed=memory.x");
+    println!("cargo:rustc-link-arg=-Tlink.x");
+    suite(&manifest, &out);
+}
+
+/// Writes `suite.rs`: the weight buffer's capacity (read from the suite header) and the suite's bytes.
+fn suite(manifest: &std::path::Path, out: &std::path::Path) {
+    println!("cargo:rerun-if-env-changed=FW_SUITE");
+    let path = match env::var_os("FW_SUITE") {
+        Some(p) => PathBuf::from(p),
+        None => manifest.join("../generated/suite.bin"),
+    };
+    let path = fs::canonicalize(&path).unwrap_or_else(|e| {
+        panic!("suite {}: {e}; write one with `cargo run -p firmware-sim --release -- gen`", path.display())
+    });
+    println!("cargo:rerun-if-changed={}", path.display());
+    let bytes = fs::read(&path).unwrap_or_else(|e| panic!("suite {}: {e}", path.display()));
+    let cap = match bytes.get(8..12) {
+        Some(&[a, b, c, d]) if bytes.starts_with(b"FWSU") => u32::from_le_bytes([a, b, c, d]),
+        _ => panic!("{} is not a firmware-sim suite", path.display()),
+    };
+    let code = format!(
+        "/// Weights of the largest model in the suite.\npub const PARAM_CAP: usize = {cap};\n\
+         /// The suite built into the image.\npub static SUITE: &[u8] = include_bytes!({:?});\n",
+        path.display().to_string()
+    );
+    if let Err(e) = fs::write(out.join("suite.rs"), code) {
+        panic!("cannot write suite.rs: {e}");
+    }
+}

@@ -1,0 +1,78 @@
+//! Kernel microbenchmarks: instructions of the core's arithmetic kernels in isolation (`predictor_core::math`),
+//! run when the suite asks for them ([`crate::input::SUITE_FLAG_KERNELS`]).
+//!
+//! Trace lines: `Q <kernel> <calls> <units>` (cost, not compared) and `R <kernel> <f>` (the last result's bits,
+//! compared).
+
+use crate::Platform;
+use crate::run::Clock;
+use crate::trace::Writer;
+use core::hint::black_box;
+use predictor_core::math::{dot, exp, log_softmax, sigmoid, tanh};
+
+/// Deterministic inputs in [-2, 2): a small LCG.
+fn fill(buf: &mut [f32], seed: u32) {
+    let mut s = seed;
+    for v in buf.iter_mut() {
+        s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        *v = ((s >> 8) as f32 / (1u32 << 24) as f32) * 4.0 - 2.0;
+    }
+}
+
+fn report<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, name: &str, calls: u32, units: (u64, u64), result: f32) {
+    w.text("Q ");
+    w.text(name);
+    w.dec(calls);
+    w.dec(clock.instructions(units.0, units.1));
+    w.end();
+    w.text("R ");
+    w.text(name);
+    w.f32(result);
+    w.end();
+}
+
+/// Runs every kernel benchmark and writes its lines.
+pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock) {
+    let mut a = [0.0f32; 64];
+    let mut b = [0.0f32; 64];
+    fill(&mut a, 1);
+    fill(&mut b, 2);
+    for n in [8usize, 20, 32, 50, 64] {
+        let (x, y) = (a.get(..n).unwrap_or(&[]), b.get(..n).unwrap_or(&[]));
+        let t0 = w.platform().counter();
+        let r = dot(black_box(x), black_box(y));
+        let t1 = w.platform().counter();
+        let name = match n {
+            8 => "dot8",
+            20 => "dot20",
+            32 => "dot32",
+            50 => "dot50",
+            _ => "dot64",
+        };
+        report(w, clock, name, 1, (t0, t1), black_box(r));
+    }
+    type Kernel = fn(f32) -> f32;
+    let kernels: [(&str, Kernel); 5] = [
+        ("exp", exp),
+        ("libm_expf", libm::expf),
+        ("tanh", tanh),
+        ("sigmoid", sigmoid),
+        ("libm_logf", |x: f32| libm::logf(x.abs() + 0.5)),
+    ];
+    for (name, k) in kernels {
+        let mut r = 0.0f32;
+        let t0 = w.platform().counter();
+        for &x in a.iter().take(32) {
+            r = k(black_box(x));
+            black_box(r);
+        }
+        let t1 = w.platform().counter();
+        report(w, clock, name, 32, (t0, t1), r);
+    }
+    let mut z = [0.0f32; 11];
+    fill(&mut z, 3);
+    let t0 = w.platform().counter();
+    let norm = log_softmax(black_box(&mut z));
+    let t1 = w.platform().counter();
+    report(w, clock, "log_softmax11", 1, (t0, t1), black_box(norm));
+}

@@ -1,0 +1,229 @@
+//! The loop: one encoder step per frame, a prediction every M ticks, everything traced.
+
+use crate::calls;
+use crate::input::{Scenario, Suite};
+use crate::trace::{Writer, error_code, load_error_code};
+use crate::{COUNTER_UNITS_PER_INSTRUCTION, FRAME_CAP, FwAnticipator, FwTracker, Platform};
+use predictor_core::{ContextMode, Dims, LstmState, Model, ModelKind};
+
+/// Exit status: every scenario ran (core errors are outputs and recorded, not failures).
+pub const STATUS_OK: u8 = 0;
+/// Exit status: the suite is malformed.
+pub const STATUS_BAD_INPUT: u8 = 2;
+
+/// Turns counter readings into instructions.
+#[derive(Clone, Copy, Debug)]
+pub struct Clock {
+    /// Counter units of one pair of back-to-back readings: what every measured interval includes besides the work.
+    pub overhead: u64,
+}
+
+impl Clock {
+    /// Instructions between readings `t0` and `t1` (overhead removed, rounded; saturates at `u32::MAX`).
+    pub fn instructions(self, t0: u64, t1: u64) -> u32 {
+        let units = t1.wrapping_sub(t0).saturating_sub(self.overhead);
+        let n = (units + COUNTER_UNITS_PER_INSTRUCTION / 2) / COUNTER_UNITS_PER_INSTRUCTION;
+        u32::try_from(n).unwrap_or(u32::MAX)
+    }
+}
+
+/// Runs every scenario of `suite`, loading each model into `params` (at least the suite's largest weight count),
+/// and writes the trace to the platform. Returns the exit status.
+pub fn run_suite<P: Platform>(suite: &[u8], params: &mut [f32], p: &mut P) -> u8 {
+    let mut w = Writer::new(p);
+    let a = w.platform().counter();
+    let b = w.platform().counter();
+    let clock = Clock { overhead: b.wrapping_sub(a) };
+    w.start("O", u32::try_from(clock.overhead).unwrap_or(u32::MAX));
+    w.end();
+    w.start("M", core::mem::size_of::<FwAnticipator<'_>>() as u32);
+    w.dec(core::mem::size_of::<FwTracker<'_>>() as u32);
+    w.end();
+    let status = match Suite::parse(suite) {
+        Ok(s) => {
+            w.start("U", u32::from(s.count));
+            w.end();
+            if s.flags & crate::input::SUITE_FLAG_KERNELS != 0 {
+                crate::bench::run(&mut w, clock);
+            }
+            let mut status = STATUS_OK;
+            for (idx, sc) in s.scenarios().enumerate() {
+                match sc {
+                    Ok(sc) => run_scenario(idx as u32, &sc, params, &mut w, clock),
+                    Err(e) => {
+                        w.start("F", e.code());
+                        w.end();
+                        status = STATUS_BAD_INPUT;
+                        break;
+                    }
+                }
+            }
+            status
+        }
+        Err(e) => {
+            w.start("F", e.code());
+            w.end();
+            STATUS_BAD_INPUT
+        }
+    };
+    w.start("D", u32::from(status));
+    w.end();
+    w.flush();
+    status
+}
+
+fn window(d: &Dims) -> u32 {
+    match d.context {
+        ContextMode::Streaming => 0,
+        ContextMode::Window(w) => u32::from(w),
+    }
+}
+
+fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, params: &mut [f32], w: &mut Writer<'_, P>, clock: Clock) {
+    let t0 = w.platform().counter();
+    let loaded = calls::load(sc.blob, params);
+    let t1 = w.platform().counter();
+    w.start("S", idx);
+    w.dec(sc.id);
+    let model = match loaded {
+        Ok(m) => m,
+        Err(e) => {
+            w.text(" load");
+            w.dec(load_error_code(&e));
+            w.end();
+            w.start("Z", idx);
+            w.end();
+            return;
+        }
+    };
+    let d = *model.dims();
+    let anticipation = d.kind == ModelKind::Anticipation;
+    w.text(if anticipation { " a" } else { " i" });
+    for v in [d.features, d.embed, d.hidden, d.vocab] {
+        w.dec(u32::from(v));
+    }
+    w.dec(window(&d));
+    if anticipation {
+        w.dec(u32::from(sc.width));
+        w.dec(u32::from(sc.horizon));
+        w.dec(u32::from(sc.predict_every));
+    } else {
+        w.text(" 0 0 1");
+    }
+    w.end();
+    w.start("L", idx);
+    w.dec(clock.instructions(t0, t1));
+    w.end();
+    if anticipation {
+        anticipate(sc, model, w, clock);
+    } else {
+        intention(sc, model, w, clock);
+    }
+    w.start("Z", idx);
+    w.end();
+}
+
+fn error_line<P: Platform>(w: &mut Writer<'_, P>, tick: u32, call: &str, e: &predictor_core::Error) {
+    w.start("E", tick);
+    w.byte(b' ');
+    w.text(call);
+    w.dec(error_code(e));
+    w.end();
+}
+
+fn context_lines<P: Platform>(w: &mut Writer<'_, P>, tick: u32, hidden: usize, ctx: &LstmState) {
+    w.floats("X", tick, ctx.h.get(..hidden).unwrap_or(&[]));
+    w.floats("Y", tick, ctx.c.get(..hidden).unwrap_or(&[]));
+}
+
+fn cost_line<P: Platform>(w: &mut Writer<'_, P>, tick: u32, costs: [u32; 3], stack: u32) {
+    w.start("K", tick);
+    for c in costs {
+        w.dec(c);
+    }
+    w.dec(stack);
+    w.end();
+}
+
+fn anticipate<P: Platform>(sc: &Scenario<'_>, model: Model<'_>, w: &mut Writer<'_, P>, clock: Clock) {
+    let hidden = usize::from(model.dims().hidden);
+    let mut a = match FwAnticipator::new(model) {
+        Ok(a) => a,
+        Err(e) => return error_line(w, 0, "new", &e),
+    };
+    let mut buf = [0.0f32; FRAME_CAP];
+    let every = u32::from(sc.predict_every);
+    let (horizon, width) = (usize::from(sc.horizon), usize::from(sc.width));
+    for tick in 0..sc.frames {
+        let Some(frame) = sc.frame(tick as usize, &mut buf) else { break };
+        let due = (tick + 1) % every == 0;
+        w.platform().paint_stack();
+        let t0 = w.platform().counter();
+        let stepped = calls::step(&mut a, frame);
+        let t1 = w.platform().counter();
+        let predicted = if due { Some(calls::predict(&mut a, horizon, width, sc.last_action)) } else { None };
+        let t2 = w.platform().counter();
+        let stack = w.platform().stack_used();
+        let t3 = w.platform().counter();
+        let ctx = if due { Some(calls::context(&a)) } else { None };
+        let t4 = w.platform().counter();
+        if let Err(e) = stepped {
+            error_line(w, tick, "step", &e);
+        }
+        match predicted {
+            Some(Ok(pred)) => {
+                w.start("P", tick);
+                w.dec(pred.beams.len() as u32);
+                w.f32(pred.mass);
+                w.end();
+                for (i, beam) in pred.beams.iter().enumerate() {
+                    w.start("B", tick);
+                    w.dec(i as u32);
+                    w.hex_bytes(&beam.actions);
+                    w.f32(beam.log_prob);
+                    w.f32(beam.prob);
+                    w.end();
+                }
+            }
+            Some(Err(e)) => error_line(w, tick, "predict", &e),
+            None => {}
+        }
+        match ctx {
+            Some(Ok(ctx)) => context_lines(w, tick, hidden, &ctx),
+            Some(Err(e)) => error_line(w, tick, "context", &e),
+            None => {}
+        }
+        let (p, c) = if due { (clock.instructions(t1, t2), clock.instructions(t3, t4)) } else { (0, 0) };
+        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack);
+    }
+}
+
+fn intention<P: Platform>(sc: &Scenario<'_>, model: Model<'_>, w: &mut Writer<'_, P>, clock: Clock) {
+    let hidden = usize::from(model.dims().hidden);
+    let mut t = match FwTracker::new(model) {
+        Ok(t) => t,
+        Err(e) => return error_line(w, 0, "new", &e),
+    };
+    let mut buf = [0.0f32; FRAME_CAP];
+    let mut probs = [0.0f32; predictor_core::capacity::MAX_VOCAB];
+    for tick in 0..sc.frames {
+        let Some(frame) = sc.frame(tick as usize, &mut buf) else { break };
+        w.platform().paint_stack();
+        let t0 = w.platform().counter();
+        let stepped = calls::intention_step(&mut t, frame, &mut probs);
+        let t1 = w.platform().counter();
+        let stack = w.platform().stack_used();
+        let t2 = w.platform().counter();
+        let ctx = calls::intention_context(&t);
+        let t3 = w.platform().counter();
+        match stepped {
+            Ok(v) => w.floats("I", tick, probs.get(..v).unwrap_or(&[])),
+            Err(e) => error_line(w, tick, "step", &e),
+        }
+        match ctx {
+            Ok(ctx) => context_lines(w, tick, hidden, &ctx),
+            Err(e) => error_line(w, tick, "context", &e),
+        }
+        cost_line(w, tick, [clock.instructions(t0, t1), 0, clock.instructions(t2, t3)], stack);
+    }
+}

@@ -1,0 +1,130 @@
+//! The RV32IMAC image (soft float): runs the suite built in (see `build.rs`) through `fw_common::run_suite` and
+//! streams the trace over semihosting. Instructions are counted with `minstret` (exact under QEMU `-icount`).
+#![no_std]
+#![no_main]
+
+use core::ptr::{addr_of, addr_of_mut};
+use fw_common::{COUNTER_UNITS_PER_INSTRUCTION, Platform};
+use riscv_rt::entry;
+use semihosting::io::Write;
+
+include!(concat!(env!("OUT_DIR"), "/suite.rs"));
+
+/// The weight buffer `predictor_core::load` fills for each scenario.
+static mut PARAMS: [f32; PARAM_CAP] = [0.0; PARAM_CAP];
+
+/// Paint pattern for the stack measurements.
+const PAINT: u32 = 0xCCCC_CCCC;
+/// Bytes painted below the stack pointer ahead of each tick's core calls.
+const TICK_PAINT_BYTES: usize = 16 * 1024;
+
+unsafe extern "C" {
+    static mut __ebss: u32;
+}
+
+struct Rv32 {
+    out: Option<semihosting::io::Stdout>,
+    painted_top: usize,
+    painted_bottom: usize,
+}
+
+#[inline(always)]
+fn sp() -> usize {
+    let sp: usize;
+    // SAFETY: reads the stack pointer.
+    unsafe { core::arch::asm!("mv {}, sp", out(reg) sp) };
+    sp
+}
+
+/// Paints `[bottom, top)` (word-aligned).
+#[inline(never)]
+fn paint(bottom: usize, top: usize) {
+    let mut a = bottom & !3;
+    while a + 4 <= top {
+        // SAFETY: the range is free stack below the stack pointer (or between .bss and it); nothing lives there.
+        unsafe { core::ptr::write_volatile(a as *mut u32, PAINT) };
+        a += 4;
+    }
+}
+
+/// Bytes of `[bottom, top)` overwritten since painting: from the lowest changed word up to `top`.
+#[inline(never)]
+fn used(bottom: usize, top: usize) -> usize {
+    let mut a = bottom & !3;
+    while a + 4 <= top {
+        // SAFETY: reads of RAM inside the stack region.
+        if unsafe { core::ptr::read_volatile(a as *const u32) } != PAINT {
+            return top - a;
+        }
+        a += 4;
+    }
+    0
+}
+
+impl Platform for Rv32 {
+    fn write(&mut self, bytes: &[u8]) {
+        if let Some(out) = self.out.as_mut() {
+            let _ = out.write_all(bytes);
+        }
+    }
+
+    fn counter(&mut self) -> u64 {
+        riscv::register::minstret::read64() * COUNTER_UNITS_PER_INSTRUCTION
+    }
+
+    #[inline(never)]
+    fn paint_stack(&mut self) {
+        let top = sp();
+        self.painted_top = top;
+        self.painted_bottom = top - TICK_PAINT_BYTES;
+        paint(self.painted_bottom, top);
+    }
+
+    #[inline(never)]
+    fn stack_used(&mut self) -> u32 {
+        used(self.painted_bottom, self.painted_top) as u32
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    // The whole free stack, from the end of .bss up to here, for the run's peak.
+    let (bottom, top) = (addr_of!(__ebss) as usize, sp() - 64);
+    paint(bottom, top);
+    let mut rv = Rv32 { out: semihosting::io::stdout().ok(), painted_top: 0, painted_bottom: 0 };
+    // SAFETY: the only reference to PARAMS, taken once.
+    let params: &'static mut [f32] = unsafe { &mut *addr_of_mut!(PARAMS) };
+    let status = fw_common::run_suite(SUITE, params, &mut rv);
+    let peak = used(bottom, top) + 64;
+    let mut w = fw_common::trace::Writer::new(&mut rv);
+    w.start("T", peak as u32);
+    w.end();
+    w.flush();
+    semihosting::process::exit(i32::from(status))
+}
+
+/// Reports the panic's location (no formatting machinery: it would double the harness's code) and exits with 101.
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
+    if let Ok(mut err) = semihosting::io::stderr() {
+        let _ = err.write_all(b"firmware panic at ");
+        if let Some(l) = info.location() {
+            let _ = err.write_all(l.file().as_bytes());
+            let mut line = [0u8; 10];
+            let mut n = l.line();
+            let mut k = line.len();
+            loop {
+                k -= 1;
+                line[k] = b'0' + (n % 10) as u8;
+                n /= 10;
+                if n == 0 || k == 0 {
+                    break;
+                }
+            }
+            let _ = err.write_all(b":");
+            let _ = err.write_all(&line[k..]);
+        }
+        let _ = err.write_all(b"\n");
+    }
+    semihosting::process::exit(101)
+}

@@ -1,0 +1,210 @@
+//! Host versus controller, bit for bit: the same streams through the same loop (`fw-common`) on the host, on a
+//! Cortex-M4F (hardware float, QEMU mps2-an386) and on an RV32IMAC (software float, QEMU virt). Every recorded value
+//! (beams: actions, log_prob, prob; mass; context h and c; intention probabilities; error codes) must have the same
+//! bits. A difference fails with the scenario, tick, field and both values.
+//!
+//! One suite holds every stream, so each firmware image is built once (about 30 s from clean, a relink after) and
+//! run once; each test checks its part. Without QEMU the tests print a skip message, unless `CI=true`, where they
+//! fail (`bash firmware-sim/ci.sh --install` installs it).
+//!
+//! Trained models: add `Stream::from_files(blob, frames, settings)` to [`streams`] (see [`recorded_stream`]) or
+//! call `firmware_sim::check_streams` with any blobs and frames.
+
+use firmware_sim::cross::{Prepared, QemuPolicy, TargetRun, prepare, qemu_policy, run_target};
+use firmware_sim::stream::{LoopSettings, Stream, frames_to_text};
+use firmware_sim::synth::{self, SplitMix};
+use firmware_sim::trace::{self, compare_scenario};
+use firmware_sim::{Target, run_host};
+use predictor_core::ContextMode;
+use std::ops::Range;
+use std::sync::OnceLock;
+
+/// Number of random seeds.
+const SEEDS: u64 = 20;
+
+/// Where each part of the suite is.
+struct Parts {
+    random: Range<usize>,
+    edge: Range<usize>,
+    paper: Range<usize>,
+    recorded: Range<usize>,
+}
+
+/// A stream read back from files, as a trained model and a recorded stream will be: the blob and a frames text
+/// file written to disk, then loaded with `Stream::from_files` (the hook for `host-trainer`'s exports).
+fn recorded_stream() -> Stream {
+    let mut rng = SplitMix::new(77);
+    let dims = synth::random_dims(&mut rng, predictor_core::ModelKind::Anticipation);
+    let dims = predictor_core::Dims { features: 12, decoder_start: predictor_core::DecoderStart::StartToken, ..dims };
+    let params = synth::random_params(&dims, &mut rng, 1.0);
+    let frames = synth::random_frames(12, 10, &mut rng, 2.0);
+    let dir = firmware_sim::target::generated_dir().join("recorded");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (blob_path, frames_path) = (dir.join("model.antm"), dir.join("frames.txt"));
+    std::fs::write(&blob_path, synth::blob(dims, &params)).unwrap();
+    std::fs::write(&frames_path, format!("# 10 frames of 12 features, exact bits\n{}", frames_to_text(&frames)))
+        .unwrap();
+    let settings = LoopSettings { predict_every: 2, ..LoopSettings::CAD120 };
+    let s = Stream::from_files(&blob_path, &frames_path, settings).unwrap();
+    assert_eq!(s.frames, frames, "frames text round trip");
+    s
+}
+
+/// Every stream of the suite, and where each part is.
+fn streams() -> (Vec<Stream>, Parts) {
+    let mut v: Vec<Stream> = (0..SEEDS).map(synth::random_stream).collect();
+    let random = 0..v.len();
+    v.extend(synth::edge_streams());
+    let edge = random.end..v.len();
+    v.push(synth::paper_stream(11, LoopSettings::ACTICIPATE, 24, ContextMode::Window(3)));
+    v.push(synth::paper_intention_stream(12, 10));
+    let paper = edge.end..v.len();
+    v.push(recorded_stream());
+    let recorded = paper.end..v.len();
+    (v, Parts { random, edge, paper, recorded })
+}
+
+struct Runs {
+    streams: Vec<Stream>,
+    parts: Parts,
+    prepared: Prepared,
+    targets: Vec<TargetRun>,
+}
+
+/// Builds and runs the suite once per test process. `None`: QEMU is missing and CI is not set (skip).
+fn runs() -> Option<&'static Runs> {
+    static RUNS: OnceLock<Result<Option<Runs>, String>> = OnceLock::new();
+    let r = RUNS.get_or_init(|| {
+        match qemu_policy(&Target::ALL) {
+            QemuPolicy::Run => {}
+            QemuPolicy::Skip(msg) => {
+                eprintln!("{msg}");
+                return Ok(None);
+            }
+            QemuPolicy::Fail(msg) => return Err(msg),
+        }
+        let (streams, parts) = streams();
+        let prepared = prepare("cross-target-tests", &streams).map_err(|e| e.to_string())?;
+        let mut targets = Vec::new();
+        for t in Target::ALL {
+            targets.push(run_target(&prepared, t).map_err(|e| e.to_string())?);
+        }
+        Ok(Some(Runs { streams, parts, prepared, targets }))
+    });
+    match r {
+        Ok(Some(runs)) => Some(runs),
+        Ok(None) => {
+            eprintln!("SKIPPED: cross-target comparison (QEMU missing; CI not set)");
+            None
+        }
+        Err(e) => panic!("cross-target runs failed: {e}"),
+    }
+}
+
+/// Compares each scenario in `range` on both targets; panics with the first difference.
+fn check_range(runs: &Runs, range: Range<usize>) -> usize {
+    let mut lines = 0;
+    for run in &runs.targets {
+        for i in range.clone() {
+            match compare_scenario(&runs.prepared.host_trace, &run.trace, i) {
+                Ok(n) => lines += n,
+                Err(m) => panic!("{} differs from the host in \"{}\": {m}", run.target.name(), runs.streams[i].name),
+            }
+        }
+    }
+    lines
+}
+
+#[test]
+fn cross_target_random_models_bit_for_bit() {
+    let Some(runs) = runs() else { return };
+    let n = check_range(runs, runs.parts.random.clone());
+    assert!(n > 500, "too little compared: {n} lines");
+}
+
+#[test]
+fn cross_target_edge_inputs_bit_for_bit() {
+    let Some(runs) = runs() else { return };
+    check_range(runs, runs.parts.edge.clone());
+}
+
+#[test]
+fn cross_target_paper_size_and_intention_bit_for_bit() {
+    let Some(runs) = runs() else { return };
+    check_range(runs, runs.parts.paper.clone());
+    // The intention scenarios really output distributions.
+    let intention: Vec<usize> = (0..runs.streams.len())
+        .filter(|&i| runs.streams[i].dims().is_ok_and(|d| d.kind == predictor_core::ModelKind::Intention))
+        .collect();
+    assert!(intention.len() >= 5, "intention scenarios: {intention:?}");
+    for &i in &intention {
+        let lines = trace::scenario_lines(&runs.prepared.host_trace, i);
+        assert!(lines.iter().any(|l| l.tag == "I"), "scenario {i} output no distribution");
+    }
+}
+
+#[test]
+fn cross_target_recorded_stream_from_files_bit_for_bit() {
+    let Some(runs) = runs() else { return };
+    check_range(runs, runs.parts.recorded.clone());
+}
+
+#[test]
+fn cross_target_whole_traces_identical() {
+    let Some(runs) = runs() else { return };
+    for run in &runs.targets {
+        if let Err(m) = trace::compare(&runs.prepared.host_trace, &run.trace) {
+            panic!("{} differs from the host: {m}", run.target.name());
+        }
+        // Every scenario ran on the target and reported costs.
+        assert_eq!(run.costs.scenarios.len(), runs.streams.len() - 1, "one blob fails to load by design");
+        assert!(
+            run.costs.scenarios.iter().flat_map(|s| &s.ticks).all(|t| t.step > 0),
+            "{}: zero-cost step",
+            run.target.name()
+        );
+    }
+}
+
+/// Host only, no QEMU: the edge cases exercise what they claim, so that agreeing on them means something.
+#[test]
+fn edge_cases_exercise_what_they_claim() {
+    let edges = synth::edge_streams();
+    let suite = firmware_sim::stream::encode_suite(&edges).unwrap();
+    let (host, status) = run_host(&suite);
+    assert_eq!(status, 0);
+    let find = |name: &str| edges.iter().position(|s| s.name.contains(name)).unwrap_or_else(|| panic!("no {name}"));
+    let lines = |name: &str| trace::scenario_lines(&host, find(name));
+    // Ties: without END every beam of the all-zero projection has the same log-probability (8 ln 1/5), so the
+    // tie-break alone picks the 11 of 5^8 sequences; with END, beams that ended at the same step tie.
+    let tied = lines("ties, no END: all 11 beams equal");
+    for l in tied.iter().filter(|l| l.tag == "P") {
+        let tick = &l.fields[0];
+        let lps: Vec<&String> =
+            tied.iter().filter(|b| b.tag == "B" && &b.fields[0] == tick).map(|b| &b.fields[3]).collect();
+        assert_eq!(lps.len(), 11);
+        assert!(lps.iter().all(|x| x == &lps[0]), "tick {tick}: {lps:?}");
+    }
+    let with_end = lines("ties: all-zero projection");
+    let lps: Vec<&String> =
+        with_end.iter().filter(|b| b.tag == "B" && b.fields[0] == "0").map(|b| &b.fields[3]).collect();
+    assert!(lps.windows(2).any(|w| w[0] == w[1]), "{lps:?}");
+    // Overflow with the identity activation is an error value (NonFiniteState = 16), not NaN in the outputs.
+    let over = lines("overflow to infinity, identity");
+    assert!(over.iter().any(|l| l.tag == "E" && l.fields[2] == "16"), "{over:?}");
+    // Requests out of range and a corrupted blob are recorded as errors.
+    for (name, code) in [
+        ("last action out of range", "14"),
+        ("last action missing", "15"),
+        ("width beyond", "12"),
+        ("horizon beyond", "12"),
+    ] {
+        assert!(lines(name).iter().any(|l| l.tag == "E" && l.fields[2] == code), "{name}");
+    }
+    assert_eq!(lines("corrupted blob")[0].fields[2..], ["load".to_string(), "8".to_string()]);
+    // Denormal frames reach the model as denormals (the frames are exact in the suite).
+    let d = &edges[find("denormal frames")];
+    assert!(d.frames.iter().flatten().all(|x| x.is_subnormal()));
+    // ±1e30 frames give finite outputs.
+    assert!(lines("frames of ±1e30").iter().any(|l| l.tag == "P"));
+}
