@@ -62,4 +62,33 @@ install_qemu() {
 
 install_rust_bits
 install_qemu || log "QEMU install failed"
+
+have_qemu() { command -v qemu-system-arm >/dev/null && command -v qemu-system-riscv32 >/dev/null; }
+if ! have_qemu; then
+    if [ "${CI:-}" = "true" ] || [ "${CI:-}" = "1" ]; then
+        log "FAIL: CI=true and qemu-system-arm / qemu-system-riscv32 are missing after the install attempt"
+        exit 1
+    fi
+    log "QEMU missing: the cross-target tests will skip"
+fi
 if [ "${1:-}" = "--install" ]; then exit 0; fi
+
+# Lint the crates outside the workspace (the loop shared with the images, and both images).
+log "clippy: fw-common (host) and both firmware images"
+(cd firmware-sim/targets/fw-common && cargo clippy --quiet --target-dir ../target --all-targets -- -D warnings)
+if [ ! -f firmware-sim/targets/generated/suite.bin ]; then
+    cargo run --quiet -p firmware-sim --release -- gen
+fi
+for t in cortex-m4f rv32; do
+    (cd "firmware-sim/targets/$t" && cargo clippy --quiet --release -- -D warnings)
+done
+
+# The comparison: builds both images with every test stream built in, runs them under QEMU, compares bit for bit.
+log "cross-target tests"
+cargo test -p firmware-sim --release
+cargo test -p consistency-tests --release --test cross_target
+
+if have_qemu; then
+    log "cost and footprint"
+    cargo run --quiet -p firmware-sim --release -- cost
+fi

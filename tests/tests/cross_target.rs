@@ -16,6 +16,7 @@ use firmware_sim::synth::{self, SplitMix};
 use firmware_sim::trace::{self, compare_scenario};
 use firmware_sim::{Target, run_host};
 use predictor_core::ContextMode;
+use std::io::Write;
 use std::ops::Range;
 use std::sync::OnceLock;
 
@@ -78,7 +79,8 @@ fn runs() -> Option<&'static Runs> {
         match qemu_policy(&Target::ALL) {
             QemuPolicy::Run => {}
             QemuPolicy::Skip(msg) => {
-                eprintln!("{msg}");
+                // Straight to stderr: libtest captures `eprintln!` of passing tests, and a skip must be seen.
+                let _ = writeln!(std::io::stderr(), "\n{msg}\n");
                 return Ok(None);
             }
             QemuPolicy::Fail(msg) => return Err(msg),
@@ -93,10 +95,7 @@ fn runs() -> Option<&'static Runs> {
     });
     match r {
         Ok(Some(runs)) => Some(runs),
-        Ok(None) => {
-            eprintln!("SKIPPED: cross-target comparison (QEMU missing; CI not set)");
-            None
-        }
+        Ok(None) => None,
         Err(e) => panic!("cross-target runs failed: {e}"),
     }
 }
