@@ -47,12 +47,13 @@ impl Activation {
     pub fn apply(self, x: f32) -> f32 {
         match self {
             Activation::Identity => x,
-            // `x > 0` rather than `max`: NaN cannot occur (inputs and weights are checked finite) and -0.0 maps to 0.0.
+            // `x <= 0` rather than `max`: -0.0 maps to 0.0, and a NaN from an overflow (inf - inf) passes through, so
+            // the encoder's finiteness check reports it instead of a silently zeroed feature.
             Activation::Relu => {
-                if x > 0.0 {
-                    x
-                } else {
+                if x <= 0.0 {
                     0.0
+                } else {
+                    x
                 }
             }
             Activation::Tanh => crate::math::tanh(x),
