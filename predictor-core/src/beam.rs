@@ -177,6 +177,20 @@ pub fn beam_search<const K: usize, const N: usize>(
     width: usize,
     slots: &mut [LstmState; K],
 ) -> Result<Prediction<K, N>, Error> {
+    if let Some(s) = slots.first_mut() {
+        *s = *context;
+    }
+    search_from_slot0(model, first, horizon, width, slots)
+}
+
+/// [`beam_search`] with the context already in `slots[0]`.
+fn search_from_slot0<const K: usize, const N: usize>(
+    model: &Model<'_>,
+    first: usize,
+    horizon: usize,
+    width: usize,
+    slots: &mut [LstmState; K],
+) -> Result<Prediction<K, N>, Error> {
     check_request::<K, N>(horizon, width)?;
     let v = usize::from(model.dims().vocab);
     let end = model.dims().end_action();
@@ -185,9 +199,6 @@ pub fn beam_search<const K: usize, const N: usize>(
     }
     let mut hyps: Vec<Hyp<N>, K> = Vec::new();
     let _ = hyps.push(Hyp { actions: [0; N], score: 0.0, slot: 0, finished: false });
-    if let Some(s) = slots.first_mut() {
-        *s = *context;
-    }
     let mut lp = [0.0f32; MAX_VOCAB];
     for t in 0..horizon {
         let mut cands: Vec<Candidate, K> = Vec::new();
@@ -384,8 +395,11 @@ impl<'m, const W: usize, const K: usize, const N: usize> Anticipator<'m, W, K, N
         let model = *self.encoder.model();
         let first = first_input(&model, last_action)?;
         check_request::<K, N>(horizon, width)?;
-        let ctx = self.encoder.context()?;
-        beam_search(&model, &ctx, first, horizon, width, &mut self.slots)
+        let Some(slot0) = self.slots.first_mut() else {
+            return Err(Error::OutOfRange { field: Field::Beams, value: width, max: K });
+        };
+        self.encoder.context_into(slot0)?;
+        search_from_slot0(&model, first, horizon, width, &mut self.slots)
     }
 
     /// The encoder.

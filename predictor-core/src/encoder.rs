@@ -141,16 +141,26 @@ impl<'m, const W: usize> Encoder<'m, W> {
     /// The context: the encoder's final state over what has been observed (see the module docs for the two modes).
     /// Before any frame it is the zero state. Fails only when re-encoding a window overflows.
     pub fn context(&self) -> Result<LstmState, Error> {
+        let mut s = LstmState::ZERO;
+        self.context_into(&mut s)?;
+        Ok(s)
+    }
+
+    /// [`Encoder::context`] written into `out` (the beam search's first state slot), saving a copy on the stack.
+    pub fn context_into(&self, out: &mut LstmState) -> Result<(), Error> {
         match self.model.dims().context {
-            ContextMode::Streaming => Ok(self.state),
+            ContextMode::Streaming => *out = self.state,
             ContextMode::Window(w) => {
-                let mut s = LstmState::ZERO;
+                *out = LstmState::ZERO;
                 for e in self.window.iter(usize::from(w)) {
-                    lstm_step(&self.model.encoder, CellInput::Dense(e), &mut s);
+                    lstm_step(&self.model.encoder, CellInput::Dense(e), out);
                 }
-                if state_is_finite(&s) { Ok(s) } else { Err(Error::NonFiniteState) }
+                if !state_is_finite(out) {
+                    return Err(Error::NonFiniteState);
+                }
             }
         }
+        Ok(())
     }
 }
 

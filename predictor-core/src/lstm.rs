@@ -1,14 +1,14 @@
 //! One LSTM step, the primitive every model is built from.
 //!
 //! Order of operations (the crate's contract, the same on every target): for each gate row `r` in 0..4H,
-//! `z[r] = (x_r + dot(w_hh[r], h)) + bias[r]`, where `x_r = dot(w_ih[r], x)` (both through `math::matvec`, which keeps
-//! `dot`'s order) for a dense input and
-//! `x_r = w_ih[r][k]` for the one-hot input `k` (a column gather: no multiplication by one).
+//! `z[r] = (dot(w_hh[r], h) + x_r) + bias[r]` (bit for bit `(x_r + dot(w_hh[r], h)) + bias[r]`: IEEE addition
+//! commutes), where `x_r = dot(w_ih[r], x)` for a dense input (both products through `math::matvec`, which keeps
+//! `dot`'s order) and `x_r = w_ih[r][k]` for the one-hot input `k` (a column gather: no multiplication by one).
 //! Then for each unit j: `i = σ(z_i)`, `f = σ(z_f)`, `g = tanh(z_g)`, `o = σ(z_o)`, `c' = (f * c) + (i * g)`,
 //! `h' = o * tanh(c')`, all with the old `h` and `c` (the state is updated after every gate is computed).
 
 use crate::capacity::MAX_HIDDEN;
-use crate::math::{matvec, sigmoid, tanh};
+use crate::math::{matvec, matvec_add, sigmoid, tanh};
 use crate::model::LstmWeights;
 
 /// The hidden and cell state of one LSTM, sized by [`MAX_HIDDEN`]; only the first H entries are used and the rest
@@ -45,21 +45,21 @@ pub enum CellInput<'x> {
 /// (a shorter dense input reads as zero-padded, an out-of-range one-hot index as all zeros).
 pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmState) {
     let h = w.hidden;
-    let g4 = 4 * h;
     let mut z = [0.0f32; 4 * MAX_HIDDEN];
-    let mut zh = [0.0f32; 4 * MAX_HIDDEN];
-    let zs = z.get_mut(..g4).unwrap_or(&mut []);
+    let zs = z.get_mut(..4 * h).unwrap_or(&mut []);
+    // The recurrent product first, then the input product added onto it: IEEE addition is commutative, so this is
+    // bit for bit `x_r + dot(w_hh[r], h)` and needs one gate buffer instead of two.
+    matvec(w.w_hh, h, &state.h, zs);
     match input {
-        CellInput::Dense(x) => matvec(w.w_ih, w.input, x, zs),
+        CellInput::Dense(x) => matvec_add(w.w_ih, w.input, x, zs),
         CellInput::OneHot(k) => {
             for (zr, row) in zs.iter_mut().zip(w.w_ih.chunks_exact(w.input.max(1))) {
-                *zr = row.get(k).copied().unwrap_or(0.0);
+                *zr += row.get(k).copied().unwrap_or(0.0);
             }
         }
     }
-    matvec(w.w_hh, h, &state.h, zh.get_mut(..g4).unwrap_or(&mut []));
-    for ((zr, &hr), b) in zs.iter_mut().zip(zh.iter()).zip(w.bias) {
-        *zr = (*zr + hr) + b;
+    for (zr, b) in zs.iter_mut().zip(w.bias) {
+        *zr += b;
     }
     let mut gates = z.chunks_exact(h.max(1));
     let (Some(zi), Some(zf), Some(zg), Some(zo)) = (gates.next(), gates.next(), gates.next(), gates.next()) else {

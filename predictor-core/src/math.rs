@@ -40,12 +40,29 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
 /// rows takes [`dot`].
 #[inline]
 pub fn matvec(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
+    matvec_impl::<false>(w, cols, x, out);
+}
+
+/// `out[r] = out[r] + dot(w[r], x)`: [`matvec`] added onto what `out` holds (one rounding per row), so a second
+/// product needs no second buffer.
+#[inline]
+pub fn matvec_add(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
+    matvec_impl::<true>(w, cols, x, out);
+}
+
+#[inline(always)]
+fn put<const ADD: bool>(o: &mut f32, v: f32) {
+    *o = if ADD { *o + v } else { v };
+}
+
+#[inline(always)]
+fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
     let cols = cols.max(1);
     let done = 4 * (out.len() / 4);
     if x.len() < cols {
         // A short input reads as zero-padded: dot over the common prefix, row by row.
         for (o, row) in out.iter_mut().zip(w.chunks(cols)) {
-            *o = dot(row, x);
+            put::<ADD>(o, dot(row, x));
         }
         return;
     }
@@ -76,12 +93,12 @@ pub fn matvec(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
             }
         }
         for (o, acc) in o.iter_mut().zip(acc) {
-            *o = reduce(acc);
+            put::<ADD>(o, reduce(acc));
         }
     }
     for (k, o) in outs.into_remainder().iter_mut().enumerate() {
         let start = (done + k) * cols;
-        *o = dot(w.get(start..start + cols).unwrap_or(&[]), x);
+        put::<ADD>(o, dot(w.get(start..start + cols).unwrap_or(&[]), x));
     }
 }
 
