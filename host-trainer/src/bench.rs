@@ -7,7 +7,7 @@ use crate::error::AppError;
 use crate::eval::HostAnticipator;
 use crate::rng::Rng;
 use crate::train::{TrainConfig, Trainer};
-use predictor_core::{Activation, ContextMode, DecoderStart, Dims, Model, ModelKind};
+use predictor_core::{ContextMode, Dims, Model, ModelKind};
 use serde::Serialize;
 use std::hint::black_box;
 use std::time::Instant;
@@ -30,17 +30,7 @@ pub struct BenchReport {
 }
 
 fn dims(context: ContextMode) -> Dims {
-    Dims {
-        kind: ModelKind::Anticipation,
-        features: 32,
-        embed: 50,
-        hidden: 20,
-        vocab: 11,
-        activation: Activation::Relu,
-        has_end: true,
-        decoder_start: DecoderStart::StartToken,
-        context,
-    }
+    Dims { context, ..Dims::paper_anticipation(32, 11) }
 }
 
 /// Best time per call of `f`, over `rounds` rounds of `reps` calls.

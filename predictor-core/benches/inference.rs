@@ -4,20 +4,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
-use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, Dims, Model, ModelKind};
+use predictor_core::{Anticipator, ContextMode, Dims, Model};
 
 fn dims(context: ContextMode) -> Dims {
-    Dims {
-        kind: ModelKind::Anticipation,
-        features: 32,
-        embed: 50,
-        hidden: 20,
-        vocab: 11,
-        activation: Activation::Relu,
-        has_end: true,
-        decoder_start: DecoderStart::StartToken,
-        context,
-    }
+    Dims { context, ..Dims::paper_anticipation(32, 11) }
 }
 
 fn params(n: usize) -> Vec<f32> {

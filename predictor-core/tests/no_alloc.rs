@@ -2,7 +2,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
 
-use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, Dims, IntentionTracker, Model, ModelKind};
+use predictor_core::{Anticipator, Dims, IntentionTracker, Model, ModelKind};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -25,17 +25,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn step_and_predict_do_not_allocate() {
-    let d = Dims {
-        kind: ModelKind::Anticipation,
-        features: 32,
-        embed: 50,
-        hidden: 20,
-        vocab: 11,
-        activation: Activation::Relu,
-        has_end: true,
-        decoder_start: DecoderStart::StartToken,
-        context: ContextMode::Window(3),
-    };
+    let d = Dims::paper_anticipation(32, 11);
     let params: Vec<f32> = (0..d.param_count()).map(|i| ((i % 17) as f32 - 8.0) * 0.02).collect();
     let frame: Vec<f32> = (0..32).map(|i| i as f32 * 0.05).collect();
     let model = Model::new(d, &params).unwrap();
