@@ -24,18 +24,80 @@ use crate::math::log_softmax;
 use crate::model::{Activation, DecoderStart, Model, ModelKind};
 use heapless::Vec;
 
+/// The scalar of a beam search: a log-probability that adds along a prefix, and the probability it stands for.
+///
+/// `f32` is the float path (natural-log probabilities, probabilities in [0, 1]). The fixed-point path uses `i32`
+/// (log-probabilities in Q16 nats, probabilities in Q30, see [`crate::fixed`]).
+pub trait Score: Copy + PartialOrd + core::fmt::Debug {
+    /// The log-probability of the empty prefix (0).
+    const ZERO: Self;
+    /// The score of a prefix extended by a step: `self + step`.
+    fn extend(self, step: Self) -> Self;
+    /// The probability `exp(self)` of a log-probability.
+    fn prob(self) -> Self;
+    /// The sum of two probabilities (the mass of a set of beams, summed in beam order).
+    fn add_prob(self, other: Self) -> Self;
+}
+
+impl Score for f32 {
+    const ZERO: f32 = 0.0;
+    #[inline]
+    fn extend(self, step: f32) -> f32 {
+        self + step
+    }
+    #[inline]
+    fn prob(self) -> f32 {
+        libm::expf(self)
+    }
+    #[inline]
+    fn add_prob(self, other: f32) -> f32 {
+        self + other
+    }
+}
+
+/// What beam search needs of a decoder: one step from a state and an input to the next action's log-probabilities.
+/// The float [`Model`] and the fixed-point [`crate::fixed::QModel`] implement it.
+pub trait Decoder {
+    /// The decoder state of one hypothesis.
+    type State: Copy;
+    /// The log-probability scalar.
+    type Score: Score;
+    /// Number of actions V (END included).
+    fn vocab(&self) -> usize;
+    /// The END action, when the model has one.
+    fn end_action(&self) -> Option<u8>;
+    /// Advances `state` with the input index `input` (an action, or V for START) and writes the log-probabilities of
+    /// the next action into the first V entries of `lp`. Fails when the state or the log-probabilities overflow.
+    fn decode(&self, input: usize, state: &mut Self::State, lp: &mut [Self::Score; MAX_VOCAB]) -> Result<(), Error>;
+}
+
+impl Decoder for Model<'_> {
+    type State = LstmState;
+    type Score = f32;
+    fn vocab(&self) -> usize {
+        usize::from(self.dims().vocab)
+    }
+    fn end_action(&self) -> Option<u8> {
+        self.dims().end_action()
+    }
+    fn decode(&self, input: usize, state: &mut LstmState, lp: &mut [f32; MAX_VOCAB]) -> Result<(), Error> {
+        decoder_step(self, input, state, lp);
+        if lp.iter().take(self.vocab()).all(|x| x.is_finite()) { Ok(()) } else { Err(Error::NonFiniteState) }
+    }
+}
+
 /// One predicted future: `N` or fewer actions with their probability.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Beam<const N: usize> {
+pub struct Beam<const N: usize, S = f32> {
     /// The actions, one per step of the horizon; after END (when the model has one) every action is END.
     pub actions: Vec<u8, N>,
     /// Summed log-probability of the actions.
-    pub log_prob: f32,
-    /// `expf(log_prob)`.
-    pub prob: f32,
+    pub log_prob: S,
+    /// Its probability, [`Score::prob`] of `log_prob` (`expf` on the float path).
+    pub prob: S,
 }
 
-impl<const N: usize> Beam<N> {
+impl<const N: usize, S> Beam<N, S> {
     /// The actions before the first END (the whole sequence when `end` is `None` or absent).
     pub fn until_end(&self, end: Option<u8>) -> &[u8] {
         let n = match end {
@@ -48,21 +110,21 @@ impl<const N: usize> Beam<N> {
 
 /// The result of a prediction: up to `K` beams, most probable first.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Prediction<const K: usize, const N: usize> {
+pub struct Prediction<const K: usize, const N: usize, S = f32> {
     /// The beams, most probable first (ties as in the module docs).
-    pub beams: Vec<Beam<N>, K>,
+    pub beams: Vec<Beam<N, S>, K>,
     /// Total probability of the beams, summed in beam order.
-    pub mass: f32,
+    pub mass: S,
 }
 
-impl<const K: usize, const N: usize> Prediction<K, N> {
+impl<const K: usize, const N: usize, S: Score> Prediction<K, N, S> {
     /// An empty prediction.
     pub const fn new() -> Self {
-        Prediction { beams: Vec::new(), mass: 0.0 }
+        Prediction { beams: Vec::new(), mass: S::ZERO }
     }
 }
 
-impl<const K: usize, const N: usize> Default for Prediction<K, N> {
+impl<const K: usize, const N: usize, S: Score> Default for Prediction<K, N, S> {
     fn default() -> Self {
         Self::new()
     }
@@ -82,7 +144,11 @@ pub fn argmax(values: &[f32]) -> Option<usize> {
 
 /// The decoder's first input index for a model and an optional last observed action.
 pub fn first_input(model: &Model<'_>, last_action: Option<u8>) -> Result<usize, Error> {
-    let dims = model.dims();
+    first_input_for(model.dims(), last_action)
+}
+
+/// [`first_input`] from the dimensions.
+pub(crate) fn first_input_for(dims: &crate::model::Dims, last_action: Option<u8>) -> Result<usize, Error> {
     if dims.kind != ModelKind::Anticipation {
         return Err(Error::WrongModelKind);
     }
@@ -111,24 +177,24 @@ pub fn decoder_step(model: &Model<'_>, input: usize, state: &mut LstmState, lp: 
 }
 
 #[derive(Clone, Copy, Debug)]
-struct Hyp<const N: usize> {
+struct Hyp<const N: usize, S> {
     actions: [u8; N],
-    score: f32,
+    score: S,
     slot: u8,
     finished: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
-struct Candidate {
+struct Candidate<S> {
     parent: u8,
     action: u8,
-    score: f32,
-    step: f32,
+    score: S,
+    step: S,
 }
 
-impl Candidate {
+impl<S: Score> Candidate<S> {
     /// The module's tie-break order.
-    fn ranks_before(&self, other: &Candidate) -> bool {
+    fn ranks_before(&self, other: &Candidate<S>) -> bool {
         if self.score != other.score {
             return self.score > other.score;
         }
@@ -143,7 +209,7 @@ impl Candidate {
 }
 
 /// Inserts `c` into the best-first list `list`, keeping at most `width` entries.
-fn offer<const K: usize>(list: &mut Vec<Candidate, K>, c: Candidate, width: usize) {
+fn offer<const K: usize, S: Score>(list: &mut Vec<Candidate<S>, K>, c: Candidate<S>, width: usize) {
     let pos = list.iter().position(|x| c.ranks_before(x)).unwrap_or(list.len());
     if pos >= width {
         return;
@@ -156,7 +222,7 @@ fn offer<const K: usize>(list: &mut Vec<Candidate, K>, c: Candidate, width: usiz
 }
 
 /// Checks a (horizon, width) request against the capacities `N`, `K`.
-fn check_request<const K: usize, const N: usize>(horizon: usize, width: usize) -> Result<(), Error> {
+pub(crate) fn check_request<const K: usize, const N: usize>(horizon: usize, width: usize) -> Result<(), Error> {
     if horizon == 0 || horizon > N {
         return Err(Error::OutOfRange { field: Field::Horizon, value: horizon, max: N });
     }
@@ -169,14 +235,14 @@ fn check_request<const K: usize, const N: usize>(horizon: usize, width: usize) -
 /// Beam search of width `width` over `horizon` steps from the decoder state `context`, with `K` state slots.
 ///
 /// `slots` is the workspace (its content on entry is irrelevant). Returns the beams, most probable first.
-pub fn beam_search<const K: usize, const N: usize>(
-    model: &Model<'_>,
-    context: &LstmState,
+pub fn beam_search<D: Decoder, const K: usize, const N: usize>(
+    model: &D,
+    context: &D::State,
     first: usize,
     horizon: usize,
     width: usize,
-    slots: &mut [LstmState; K],
-) -> Result<Prediction<K, N>, Error> {
+    slots: &mut [D::State; K],
+) -> Result<Prediction<K, N, D::Score>, Error> {
     if let Some(s) = slots.first_mut() {
         *s = *context;
     }
@@ -184,39 +250,36 @@ pub fn beam_search<const K: usize, const N: usize>(
 }
 
 /// [`beam_search`] with the context already in `slots[0]`.
-fn search_from_slot0<const K: usize, const N: usize>(
-    model: &Model<'_>,
+pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
+    model: &D,
     first: usize,
     horizon: usize,
     width: usize,
-    slots: &mut [LstmState; K],
-) -> Result<Prediction<K, N>, Error> {
+    slots: &mut [D::State; K],
+) -> Result<Prediction<K, N, D::Score>, Error> {
     check_request::<K, N>(horizon, width)?;
-    let v = usize::from(model.dims().vocab);
-    let end = model.dims().end_action();
+    let v = model.vocab();
+    let end = model.end_action();
     if first > v {
         return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
     }
-    let mut hyps: Vec<Hyp<N>, K> = Vec::new();
-    let _ = hyps.push(Hyp { actions: [0; N], score: 0.0, slot: 0, finished: false });
-    let mut lp = [0.0f32; MAX_VOCAB];
+    let mut hyps: Vec<Hyp<N, D::Score>, K> = Vec::new();
+    let _ = hyps.push(Hyp { actions: [0; N], score: D::Score::ZERO, slot: 0, finished: false });
+    let mut lp = [D::Score::ZERO; MAX_VOCAB];
     for t in 0..horizon {
-        let mut cands: Vec<Candidate, K> = Vec::new();
+        let mut cands: Vec<Candidate<D::Score>, K> = Vec::new();
         for (p, hyp) in hyps.iter().enumerate() {
             let parent = p as u8; // p < K <= 255 (checked in check_request)
             if hyp.finished {
                 let action = end.unwrap_or(0);
-                offer(&mut cands, Candidate { parent, action, score: hyp.score, step: 0.0 }, width);
+                offer(&mut cands, Candidate { parent, action, score: hyp.score, step: D::Score::ZERO }, width);
                 continue;
             }
             let input = if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) };
             let Some(state) = slots.get_mut(usize::from(hyp.slot)) else { continue };
-            decoder_step(model, input, state, &mut lp);
-            if !lp.iter().take(v).all(|x| x.is_finite()) {
-                return Err(Error::NonFiniteState);
-            }
+            model.decode(input, state, &mut lp)?;
             for (a, &step) in lp.iter().take(v).enumerate() {
-                let c = Candidate { parent, action: a as u8, score: hyp.score + step, step };
+                let c = Candidate { parent, action: a as u8, score: hyp.score.extend(step), step };
                 offer(&mut cands, c, width);
             }
         }
@@ -236,7 +299,7 @@ fn search_from_slot0<const K: usize, const N: usize>(
             }
         }
         let mut first_taken = [false; K];
-        let mut next: Vec<Hyp<N>, K> = Vec::new();
+        let mut next: Vec<Hyp<N, D::Score>, K> = Vec::new();
         for c in cands.iter() {
             let Some(parent) = hyps.get(usize::from(c.parent)) else { continue };
             let taken = first_taken.get_mut(usize::from(c.parent));
@@ -269,10 +332,10 @@ fn search_from_slot0<const K: usize, const N: usize>(
     }
     let mut out = Prediction::new();
     for hyp in hyps.iter() {
-        let prob = libm::expf(hyp.score);
+        let prob = hyp.score.prob();
         let actions = Vec::from_slice(hyp.actions.get(..horizon).unwrap_or(&[])).unwrap_or_default();
         let _ = out.beams.push(Beam { actions, log_prob: hyp.score, prob });
-        out.mass += prob;
+        out.mass = out.mass.add_prob(prob);
     }
     Ok(out)
 }

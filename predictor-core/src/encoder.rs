@@ -10,20 +10,20 @@ use crate::error::{Error, Field};
 use crate::lstm::{CellInput, LstmState, dense, lstm_step};
 use crate::model::{ContextMode, Model};
 
-/// The last `W` embedded frames, oldest first.
+/// The last `W` embedded frames, oldest first (`T` is `f32` on the float path, `i16` on the fixed-point path).
 #[derive(Clone, Copy, Debug)]
-pub struct Window<const W: usize> {
-    frames: [[f32; MAX_EMBED]; W],
+pub struct Window<const W: usize, T = f32> {
+    frames: [[T; MAX_EMBED]; W],
     /// Number of frames held (at most W).
     len: usize,
     /// Index of the slot the next frame goes into.
     next: usize,
 }
 
-impl<const W: usize> Window<W> {
+impl<const W: usize, T: Copy + Default> Window<W, T> {
     /// An empty window.
-    pub const fn new() -> Self {
-        Window { frames: [[0.0; MAX_EMBED]; W], len: 0, next: 0 }
+    pub fn new() -> Self {
+        Window { frames: [[T::default(); MAX_EMBED]; W], len: 0, next: 0 }
     }
 
     /// Forgets every frame.
@@ -43,7 +43,7 @@ impl<const W: usize> Window<W> {
     }
 
     /// Adds a frame, dropping the oldest when `limit` (at most W) frames are already held.
-    fn push(&mut self, frame: &[f32; MAX_EMBED], limit: usize) {
+    pub(crate) fn push(&mut self, frame: &[T; MAX_EMBED], limit: usize) {
         let limit = limit.min(W);
         if limit == 0 {
             return;
@@ -56,14 +56,14 @@ impl<const W: usize> Window<W> {
     }
 
     /// The frames held, oldest first, for a window of `limit` slots.
-    fn iter(&self, limit: usize) -> impl Iterator<Item = &[f32; MAX_EMBED]> {
+    pub(crate) fn iter(&self, limit: usize) -> impl Iterator<Item = &[T; MAX_EMBED]> {
         let limit = limit.min(W).max(1);
         let start = if self.len < limit { 0 } else { self.next };
         (0..self.len).filter_map(move |k| self.frames.get((start + k) % limit))
     }
 }
 
-impl<const W: usize> Default for Window<W> {
+impl<const W: usize, T: Copy + Default> Default for Window<W, T> {
     fn default() -> Self {
         Self::new()
     }

@@ -112,6 +112,26 @@ pub enum LoadError {
     },
     /// Bytes after the payload.
     TrailingBytes,
+    /// The blob holds weights of another scalar kind than the loader reads (a fixed-point blob given to the float
+    /// loader, or the reverse).
+    ScalarKindMismatch {
+        /// The blob's scalar kind.
+        found: crate::format::ScalarKind,
+    },
+    /// A fixed-point payload of another length than its dimensions imply.
+    PayloadLength {
+        /// Implied by the dimensions.
+        expected: usize,
+        /// Present.
+        got: usize,
+    },
+    /// A fixed-point requantization record out of its documented range.
+    BadRequant {
+        /// The matrix, in payload order (see `fixed::model::MATRIX_NAMES`).
+        block: u8,
+        /// The row.
+        row: usize,
+    },
 }
 
 impl fmt::Display for LoadError {
@@ -138,6 +158,16 @@ impl fmt::Display for LoadError {
                 write!(f, "weight buffer holds {got} values, model needs {needed}")
             }
             LoadError::TrailingBytes => write!(f, "bytes after the payload"),
+            LoadError::ScalarKindMismatch { found } => {
+                write!(f, "the blob holds {found:?} weights, which this loader does not read")
+            }
+            LoadError::PayloadLength { expected, got } => {
+                write!(f, "fixed-point payload is {got} bytes, dimensions imply {expected}")
+            }
+            LoadError::BadRequant { block, row } => {
+                let name = crate::fixed::MATRIX_NAMES.get(usize::from(block)).copied().unwrap_or("?");
+                write!(f, "requantization factor of {name} row {row} is out of range")
+            }
         }
     }
 }

@@ -4,7 +4,7 @@
 //! |---:|---:|---|
 //! | 0 | 4 | magic `b"ANTM"` |
 //! | 4 | 2 | format version, [`FORMAT_VERSION`] |
-//! | 6 | 1 | scalar kind: 0 = f32 |
+//! | 6 | 1 | scalar kind: 0 = f32, 1 = fixed point with int8 weights, 2 = with int16 weights ([`crate::fixed`]) |
 //! | 7 | 1 | model kind: 0 = anticipation, 1 = intention |
 //! | 8 | 2 | F, features |
 //! | 10 | 2 | E, embedding |
@@ -15,7 +15,7 @@
 //! | 18 | 2 | W, window (0 = streaming context) |
 //! | 20 | 4 | payload length in bytes |
 //! | 24 | 4 | CRC-32 (IEEE 802.3) of bytes 0..24 followed by the payload |
-//! | 28 | .. | payload: postcard sequence of f32 (varint count, then each value as 4 little-endian bytes) in the layout of [`crate::model`] |
+//! | 28 | .. | payload: for f32, a postcard sequence of f32 (varint count, then each value as 4 little-endian bytes) in the layout of [`crate::model`]; for the fixed-point kinds, the fixed-width layout of [`crate::fixed::model`] |
 //!
 //! The checksum covers the header as well, so a flipped dimension bit is caught even when the weight count still
 //! matches. Loading validates in this order: length, magic, version, checksum, header values, dimensions against the
@@ -37,6 +37,21 @@ pub const HEADER_LEN: usize = 28;
 pub enum ScalarKind {
     /// IEEE-754 binary32.
     F32,
+    /// Fixed point with int8 weights (see [`crate::fixed`]).
+    I8,
+    /// Fixed point with int16 weights (see [`crate::fixed`]).
+    I16,
+}
+
+impl ScalarKind {
+    /// The header byte.
+    pub const fn byte(self) -> u8 {
+        match self {
+            ScalarKind::F32 => 0,
+            ScalarKind::I8 => 1,
+            ScalarKind::I16 => 2,
+        }
+    }
 }
 
 /// A decoded, checked header.
@@ -128,6 +143,8 @@ pub fn read_header(blob: &[u8]) -> Result<Header, LoadError> {
     }
     let scalar = match byte_at(blob, 6) {
         0 => ScalarKind::F32,
+        1 => ScalarKind::I8,
+        2 => ScalarKind::I16,
         value => return Err(LoadError::UnknownValue { field: Field::ScalarKind, value }),
     };
     let kind = match byte_at(blob, 7) {
@@ -201,6 +218,9 @@ impl<'de> Visitor<'de> for WeightsSeed<'_> {
 /// [`Dims::param_count`]) and returns the validated model borrowing it.
 pub fn load<'a>(blob: &[u8], params: &'a mut [f32]) -> Result<Model<'a>, LoadError> {
     let header = read_header(blob)?;
+    if header.scalar != ScalarKind::F32 {
+        return Err(LoadError::ScalarKindMismatch { found: header.scalar });
+    }
     let needed = header.dims.param_count();
     let got = params.len();
     let Some(buf) = params.get_mut(..needed) else {
@@ -246,6 +266,27 @@ pub fn encode(model: &Model<'_>, out: &mut [u8]) -> Result<usize, Error> {
     };
     let (head, payload) = out.split_at_mut(HEADER_LEN);
     let written = postcard::to_slice(model.params(), payload).map_err(|_| Error::Load(LoadError::Payload))?.len();
+    head.copy_from_slice(&header_bytes(dims, ScalarKind::F32, payload.get(..written).unwrap_or(&[])));
+    Ok(HEADER_LEN + written)
+}
+
+/// Writes a blob of the given scalar kind around an already-encoded `payload` (the fixed-point writer on the host
+/// builds the payload of [`crate::fixed::model`] and calls this) and returns its length. The payload is not checked
+/// here; [`load`] and [`crate::fixed::load`] check it.
+pub fn encode_raw(dims: &Dims, scalar: ScalarKind, payload: &[u8], out: &mut [u8]) -> Result<usize, Error> {
+    let needed = HEADER_LEN + payload.len();
+    let got = out.len();
+    let Some(out) = out.get_mut(..needed) else {
+        return Err(Error::BufferTooSmall { needed, got });
+    };
+    let (head, body) = out.split_at_mut(HEADER_LEN);
+    body.copy_from_slice(payload);
+    head.copy_from_slice(&header_bytes(dims, scalar, payload));
+    Ok(needed)
+}
+
+/// The header for `dims`, `scalar` and `payload`, checksum included.
+fn header_bytes(dims: &Dims, scalar: ScalarKind, payload: &[u8]) -> [u8; HEADER_LEN] {
     let window = match dims.context {
         ContextMode::Streaming => 0,
         ContextMode::Window(w) => w,
@@ -255,7 +296,7 @@ pub fn encode(model: &Model<'_>, out: &mut [u8]) -> Result<usize, Error> {
     let fields: [(usize, &[u8]); 13] = [
         (0, &MAGIC),
         (4, &FORMAT_VERSION.to_le_bytes()),
-        (6, &[0]),
+        (6, &[scalar.byte()]),
         (7, &[if dims.kind == ModelKind::Anticipation { 0 } else { 1 }]),
         (8, &dims.features.to_le_bytes()),
         (10, &dims.embed.to_le_bytes()),
@@ -271,7 +312,7 @@ pub fn encode(model: &Model<'_>, out: &mut [u8]) -> Result<usize, Error> {
         ),
         (17, &[flags]),
         (18, &window.to_le_bytes()),
-        (20, &(written as u32).to_le_bytes()),
+        (20, &(payload.len() as u32).to_le_bytes()),
         (24, &[0, 0, 0, 0]),
     ];
     for (at, bytes) in fields {
@@ -279,12 +320,11 @@ pub fn encode(model: &Model<'_>, out: &mut [u8]) -> Result<usize, Error> {
             dst.copy_from_slice(bytes);
         }
     }
-    let crc = crc32(crc32(0, h.get(..24).unwrap_or(&[])), payload.get(..written).unwrap_or(&[]));
+    let crc = crc32(crc32(0, h.get(..24).unwrap_or(&[])), payload);
     if let Some(dst) = h.get_mut(24..28) {
         dst.copy_from_slice(&crc.to_le_bytes());
     }
-    head.copy_from_slice(&h);
-    Ok(HEADER_LEN + written)
+    h
 }
 
 #[cfg(test)]

@@ -1,0 +1,264 @@
+//! Integer primitives of the fixed-point path: rounding shifts, saturation, requantization and the table-based
+//! activations. Integer arithmetic is exact, so every target computes the same bits by construction; the only
+//! choices are the formats and the rounding, documented here.
+//!
+//! **Rounding**: every right shift by `s > 0` rounds to nearest with ties toward +infinity,
+//! `(v + 2^(s-1)) >> s` with an arithmetic shift. **Saturation**: a result outside its type's range is clamped to it.
+
+use super::tables::{EXP2_NEG_Q30, LOG2_1P_Q24, TANH_Q15};
+
+/// Fractional bits of gate pre-activations, logits and the cell state (i32, range +-128).
+pub const Z_FRAC: u32 = 24;
+/// Fractional bits of the hidden state and of gate outputs (i16, range [-1, 1)).
+pub const H_FRAC: u32 = 15;
+/// Fractional bits of log-probabilities and beam scores (i32 nats, range +-32768).
+pub const LP_FRAC: u32 = 16;
+/// Fractional bits of probabilities (i32, 1.0 = 2^30).
+pub const P_FRAC: u32 = 30;
+
+/// `v / 2^s` rounded to nearest, ties toward +infinity (`s` = 0 returns `v`; `s` >= 63 gives 0 or -1 rounded).
+#[inline]
+pub fn round_shift(v: i64, s: u32) -> i64 {
+    if s == 0 {
+        v
+    } else if s >= 63 {
+        // |v| < 2^63 <= 2^(s-1) * 2: rounds to 0 (or to 0 from -2^62.. as well).
+        0
+    } else {
+        v.saturating_add(1i64 << (s - 1)) >> s
+    }
+}
+
+/// `v` clamped to the i32 range.
+#[inline]
+pub fn sat_i32(v: i64) -> i32 {
+    v.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+}
+
+/// `v` clamped to the i16 range.
+#[inline]
+pub fn sat_i16(v: i64) -> i16 {
+    v.clamp(i64::from(i16::MIN), i64::from(i16::MAX)) as i16
+}
+
+/// A per-row requantization factor `m * 2^-shift`: `m` in [2^14, 2^15) (or 0 for an all-zero row), `shift` in
+/// 1..=62. Applied to an accumulator `acc` (|acc| < 2^42 for the core's capacities) as
+/// `round_shift(acc * m, shift)`, which cannot overflow i64.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Requant {
+    /// Mantissa.
+    pub m: i32,
+    /// Right shift.
+    pub shift: u32,
+}
+
+impl Requant {
+    /// Largest accepted shift.
+    pub const MAX_SHIFT: u32 = 62;
+
+    /// True when `m` and `shift` are in their documented ranges.
+    pub fn is_valid(&self) -> bool {
+        (self.m == 0 || (1 << 14..1 << 15).contains(&self.m)) && (1..=Self::MAX_SHIFT).contains(&self.shift)
+    }
+
+    /// `round_shift(acc * m, shift)`.
+    #[inline]
+    pub fn apply(&self, acc: i64) -> i64 {
+        round_shift(acc.saturating_mul(i64::from(self.m)), self.shift)
+    }
+}
+
+/// Linear interpolation between table entries `t[i]` and `t[i + 1]` at `rem / 2^bits` (`rem < 2^bits`).
+#[inline]
+fn lerp(t: &[i32], i: usize, rem: i64, bits: u32) -> i64 {
+    let y0 = i64::from(t.get(i).copied().unwrap_or(0));
+    let y1 = i64::from(t.get(i + 1).copied().unwrap_or(0));
+    y0 + round_shift((y1 - y0) * rem, bits)
+}
+
+/// tanh of a Q24 value, in Q15: the table [`TANH_Q15`] (steps of 1/64 on [0, 8]) interpolated linearly, odd
+/// symmetry, 32767 beyond 8. Max error against the exact tanh: 5e-5 (1.5 Q15 steps: interpolation, table and
+/// result rounding; the tests sweep the whole input range).
+#[inline]
+pub fn tanh_q15(z: i32) -> i16 {
+    let a = i64::from(z).abs();
+    // 24 - 6 = 18 bits below the table step.
+    let idx = (a >> 18) as usize;
+    let y = if idx >= TANH_Q15.len() - 1 {
+        i64::from(i16::MAX)
+    } else {
+        let y0 = i64::from(TANH_Q15.get(idx).copied().unwrap_or(0));
+        let y1 = i64::from(TANH_Q15.get(idx + 1).copied().unwrap_or(0));
+        y0 + round_shift((y1 - y0) * (a & 0x3_FFFF), 18)
+    };
+    sat_i16(if z < 0 { -y } else { y })
+}
+
+/// The logistic function of a Q24 value, in Q15: `(2^15 + tanh_q15(z / 2)) / 2` (the halvings are arithmetic
+/// shifts), in [0, 32767]. Max error: 5e-5.
+#[inline]
+pub fn sigmoid_q15(z: i32) -> i16 {
+    ((32768 + i32::from(tanh_q15(z >> 1))) >> 1) as i16
+}
+
+/// `log2(e)` in Q30.
+const LOG2E_Q30: i64 = 1_549_082_005;
+/// `ln(2)` in Q30.
+const LN2_Q30: i64 = 744_261_118;
+
+/// `exp(d)` for `d <= 0` in Q24, as a Q30 probability: `2^-(d log2 e)` with the fraction's power of two from
+/// [`EXP2_NEG_Q30`] (steps of 1/64, interpolated) and the integer part a rounding shift. 0 below -24 (exp(-24) is
+/// under half a Q30 step); `d > 0` is treated as 0. Max error: 2e-5 relative plus one Q30 step.
+#[inline]
+pub fn exp_q30(d: i64) -> i32 {
+    if d >= 0 {
+        return 1 << P_FRAC;
+    }
+    if d < -(24i64 << Z_FRAC) {
+        return 0;
+    }
+    // t = -d * log2(e) in Q24 (|d| < 2^29, so the product is below 2^60).
+    let t = round_shift(-d * LOG2E_Q30, 30);
+    let k = (t >> Z_FRAC) as u32;
+    let f = t & ((1 << Z_FRAC) - 1);
+    let idx = (f >> 18) as usize;
+    let frac = lerp(&EXP2_NEG_Q30, idx, f & 0x3_FFFF, 18);
+    sat_i32(round_shift(frac, k))
+}
+
+/// `ln(s / 2^30)` in Q24 for a Q30 sum `s >= 2^30`: `log2` from the position of the leading one and the table
+/// [`LOG2_1P_Q24`] (steps of 1/64 of the mantissa, interpolated), times `ln 2`. Max error: 3.2e-5.
+#[inline]
+pub fn ln_q24(s: u64) -> i64 {
+    let s = s.max(1 << P_FRAC);
+    let msb = 63 - s.leading_zeros();
+    // The 24 bits below the leading one (msb >= 30 > 24).
+    let frac24 = ((s >> (msb - 24)) & ((1 << 24) - 1)) as i64;
+    let idx = (frac24 >> 18) as usize;
+    let log2m = lerp(&LOG2_1P_Q24, idx, frac24 & 0x3_FFFF, 18);
+    let log2s = (i64::from(msb - P_FRAC) << Z_FRAC) + log2m;
+    round_shift(log2s * LN2_Q30, 30)
+}
+
+/// Log-softmax of Q24 logits, in Q16 nats: `lp_i = (z_i - max) - ln(sum_j exp(z_j - max))`, each term by
+/// [`exp_q30`] and [`ln_q24`], the sum exact in u64, the result rounded from Q24 to Q16 and saturated.
+pub fn log_softmax_q16(z: &[i32], lp: &mut [i32]) {
+    let max = z.iter().copied().max().unwrap_or(0);
+    let mut sum = 0u64;
+    for &zi in z {
+        sum += exp_q30(i64::from(zi) - i64::from(max)) as u64;
+    }
+    let ln_sum = ln_q24(sum);
+    for (out, &zi) in lp.iter_mut().zip(z) {
+        let d = i64::from(zi) - i64::from(max) - ln_sum;
+        *out = sat_i32(round_shift(d, Z_FRAC - LP_FRAC));
+    }
+}
+
+/// The probability (Q30) of a Q16 log-probability.
+#[inline]
+pub fn prob_q30(lp: i32) -> i32 {
+    exp_q30(i64::from(lp) << (Z_FRAC - LP_FRAC))
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used, clippy::cast_precision_loss)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_follow_their_formulas() {
+        for (k, &t) in TANH_Q15.iter().enumerate() {
+            let exact = (libm::tanh(k as f64 / 64.0) * 32768.0).round().min(32767.0);
+            assert_eq!(f64::from(t), exact, "tanh entry {k}");
+        }
+        for (j, &t) in EXP2_NEG_Q30.iter().enumerate() {
+            assert_eq!(f64::from(t), (libm::exp2(-(j as f64) / 64.0) * 1073741824.0).round(), "exp2 entry {j}");
+        }
+        for (j, &t) in LOG2_1P_Q24.iter().enumerate() {
+            assert_eq!(f64::from(t), (libm::log2(1.0 + j as f64 / 64.0) * 16777216.0).round(), "log2 entry {j}");
+        }
+    }
+
+    #[test]
+    fn rounding_shift_by_hand() {
+        assert_eq!(round_shift(5, 1), 3); // 2.5 -> 3
+        assert_eq!(round_shift(-5, 1), -2); // -2.5 -> -2 (ties toward +inf)
+        assert_eq!(round_shift(7, 2), 2); // 1.75 -> 2
+        assert_eq!(round_shift(-7, 2), -2);
+        assert_eq!(round_shift(9, 0), 9);
+        assert_eq!(round_shift(i64::MAX, 63), 0);
+        assert_eq!(sat_i16(40_000), i16::MAX);
+        assert_eq!(sat_i16(-40_000), i16::MIN);
+        assert_eq!(sat_i32(i64::MAX), i32::MAX);
+    }
+
+    /// Sweeps the activations over their whole input range (every 2^10-th Q24 value and the extremes).
+    #[test]
+    fn activation_errors_are_bounded() {
+        let mut worst_tanh = 0f64;
+        let mut worst_sig = 0f64;
+        let mut z = i32::MIN;
+        loop {
+            let x = f64::from(z) / 16_777_216.0;
+            worst_tanh = worst_tanh.max((f64::from(tanh_q15(z)) / 32768.0 - libm::tanh(x)).abs());
+            worst_sig = worst_sig.max((f64::from(sigmoid_q15(z)) / 32768.0 - 1.0 / (1.0 + libm::exp(-x))).abs());
+            match z.checked_add(1 << 10) {
+                Some(n) => z = n,
+                None => break,
+            }
+        }
+        for z in [i32::MAX, i32::MIN, 0, 1, -1] {
+            let x = f64::from(z) / 16_777_216.0;
+            worst_tanh = worst_tanh.max((f64::from(tanh_q15(z)) / 32768.0 - libm::tanh(x)).abs());
+        }
+        assert!(worst_tanh <= 5e-5, "tanh max error {worst_tanh}");
+        assert!(worst_sig <= 5e-5, "sigmoid max error {worst_sig}");
+        assert_eq!(tanh_q15(0), 0);
+        assert_eq!(sigmoid_q15(0), 16384);
+        assert_eq!(tanh_q15(i32::MAX), 32767);
+        assert_eq!(tanh_q15(i32::MIN), -32767);
+    }
+
+    #[test]
+    fn exp_and_ln_errors_are_bounded() {
+        let mut worst_exp = 0f64;
+        let mut d = -(25i64 << 24);
+        while d <= 0 {
+            let exact = libm::exp(d as f64 / 16_777_216.0);
+            let got = f64::from(exp_q30(d)) / 1073741824.0;
+            // Relative error beyond the absolute resolution of Q30 (one step, 9.3e-10).
+            let err = ((got - exact).abs() - 1.0 / 1073741824.0).max(0.0) / exact;
+            worst_exp = worst_exp.max(err);
+            d += 997;
+        }
+        assert!(worst_exp <= 2e-5, "exp max relative error {worst_exp}");
+        assert_eq!(exp_q30(0), 1 << 30);
+        assert_eq!(exp_q30(-(30i64 << 24)), 0);
+        let mut worst_ln = 0f64;
+        let mut s: u64 = 1 << 30;
+        while s < 64u64 << 30 {
+            let exact = libm::log(s as f64 / 1073741824.0);
+            worst_ln = worst_ln.max((ln_q24(s) as f64 / 16_777_216.0 - exact).abs());
+            s += 1_234_567;
+        }
+        assert!(worst_ln <= 3.2e-5, "ln max error {worst_ln}");
+        assert_eq!(ln_q24(1 << 30), 0);
+        assert_eq!(ln_q24(2 << 30), 11_629_080); // round(ln 2 * 2^24)
+    }
+
+    #[test]
+    fn log_softmax_against_f64() {
+        let logits = [1.5f64, -0.25, 0.0, 3.0, -7.5];
+        let z: [i32; 5] = core::array::from_fn(|i| (logits[i] * 16_777_216.0) as i32);
+        let mut lp = [0i32; 5];
+        log_softmax_q16(&z, &mut lp);
+        let lse = libm::log(logits.iter().map(|&x| libm::exp(x - 3.0)).sum::<f64>()) + 3.0;
+        for (i, &x) in logits.iter().enumerate() {
+            let got = f64::from(lp[i]) / 65536.0;
+            assert!((got - (x - lse)).abs() < 1e-4, "{i}: {got} vs {}", x - lse);
+        }
+        let total: i64 = lp.iter().map(|&l| i64::from(prob_q30(l))).sum();
+        assert!((total - (1 << 30)).abs() < 1 << 14, "probabilities sum to {total}");
+    }
+}

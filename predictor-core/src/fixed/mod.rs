@@ -1,0 +1,32 @@
+//! The fixed-point path: integer-only inference for controllers without an FPU (and smaller, faster code on those
+//! with one). Same models, same streaming API, same beam search and tie-break, same blob header (scalar kind 1 or 2).
+//!
+//! # Formats
+//! | quantity | type | format | range |
+//! |---|---|---|---|
+//! | weights | i8 or i16 | per-row scale `s_r` (real = `s_r * q`), folded into a requantization factor per row | symmetric, `max |w_r| -> 127` (32767) |
+//! | input frame | i16 | `frac_in` fractional bits, chosen per model at export | `+-2^(15 - frac_in)` |
+//! | embedding | i16 | `frac_emb` fractional bits, calibrated on training data | `+-2^(15 - frac_emb)` |
+//! | gate pre-activations, logits | i32 | Q24 | +-128 |
+//! | cell state c | i32 | Q24 | +-128 |
+//! | hidden state h, gate outputs | i16 | Q15 | [-1, 1) |
+//! | log-probabilities, beam scores | i32 | Q16 nats | +-32768 |
+//! | probabilities, beam mass | i32 | Q30 | [0, 2) |
+//!
+//! Dot products accumulate exactly in i64 (each product fits i32). A row's sum is moved to the output format by
+//! its requantization factor ([`arith::Requant`]), biases are added in the output format, and results saturate.
+//! Every right shift rounds to nearest, ties toward +infinity. sigmoid and tanh come from one table of tanh on
+//! [0, 8] (steps of 1/64, linear interpolation, max error 5e-5); the log-softmax from tables of `2^-x` and
+//! `log2(1 + x)` (max errors 2e-5 relative and 3.2e-5). No floating-point operation is executed on this path, so the
+//! results are the same bits on every target by construction.
+
+pub mod arith;
+pub mod lstm;
+pub mod model;
+pub mod run;
+mod tables;
+
+pub use arith::Requant;
+pub use lstm::{QInput, QState, qlstm_step};
+pub use model::{MATRIX_NAMES, QMatrix, QModel, WeightKind, load, payload_len};
+pub use run::{QAnticipator, QEncoder, QIntentionTracker};

@@ -1,0 +1,301 @@
+//! The fixed-point model: weights read in place from the blob (flash), validated once at load.
+//!
+//! # Payload of a fixed-point blob (scalar kind 1 = int8, 2 = int16)
+//! Fixed-width little-endian, so the controller reads the weights where they lie, without a RAM copy:
+//!
+//! | bytes | content |
+//! |---|---|
+//! | 4 | `frac_in` (u8, fractional bits of the input frame, 0..=15), `frac_emb` (u8, of the embedding, 0..=15), two zero bytes |
+//! | per matrix | `rows` requantization factors of 4 bytes (`m` as i16, `shift` as u8, a zero byte; see [`Requant`]), then `rows * cols` weights (1 byte for int8, 2 for int16), row-major |
+//! | per bias | `rows` i32 values in the format of the layer's output |
+//!
+//! Blocks in the order of the float layout ([`crate::model`]): `embed.weight`, `embed.bias`, `encoder.weight_ih`,
+//! `encoder.weight_hh`, `encoder.bias`, then for the anticipation model `decoder.weight_ih`, `decoder.weight_hh`,
+//! `decoder.bias`, then `proj.weight`, `proj.bias`.
+//!
+//! Each matrix's requantization factor maps its integer dot product to the layer's output format: for row `r` with
+//! weight scale `s_r` (real weight = `s_r * q`), input format `2^-f_in` and output format `2^-f_out`,
+//! `m_r * 2^-shift_r ~= s_r * 2^(f_out - f_in)`. Input formats: `frac_in` for `embed.weight`, `frac_emb` for
+//! `encoder.weight_ih`, 15 for every `weight_hh` and `proj.weight`, 0 for `decoder.weight_ih` (a one-hot input is the
+//! integer 1). Output formats: `frac_emb` for the embedding, 24 for gates and logits.
+
+use super::arith::Requant;
+use crate::error::LoadError;
+use crate::format::{HEADER_LEN, ScalarKind, read_header};
+use crate::model::{Dims, ModelKind};
+
+/// The width of the stored weights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WeightKind {
+    /// One signed byte per weight.
+    I8,
+    /// Two bytes (little-endian i16) per weight.
+    I16,
+}
+
+impl WeightKind {
+    /// Bytes per weight.
+    pub const fn bytes(self) -> usize {
+        match self {
+            WeightKind::I8 => 1,
+            WeightKind::I16 => 2,
+        }
+    }
+
+    /// The blob's scalar kind for these weights.
+    pub const fn scalar(self) -> ScalarKind {
+        match self {
+            WeightKind::I8 => ScalarKind::I8,
+            WeightKind::I16 => ScalarKind::I16,
+        }
+    }
+}
+
+/// One quantized matrix: per-row requantization factors and the weights, both borrowed from the blob.
+#[derive(Clone, Copy, Debug)]
+pub struct QMatrix<'a> {
+    kind: WeightKind,
+    rows: usize,
+    cols: usize,
+    requant: &'a [u8],
+    weights: &'a [u8],
+}
+
+/// Reads the 4-byte requantization record at `bytes`.
+fn requant_at(bytes: &[u8], row: usize) -> Requant {
+    match bytes.get(4 * row..4 * row + 4) {
+        Some(&[lo, hi, shift, _]) => Requant { m: i32::from(i16::from_le_bytes([lo, hi])), shift: u32::from(shift) },
+        _ => Requant { m: 0, shift: 1 },
+    }
+}
+
+impl<'a> QMatrix<'a> {
+    /// Rows.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Columns.
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// The requantization factor of row `r`.
+    pub fn requant(&self, r: usize) -> Requant {
+        requant_at(self.requant, r)
+    }
+
+    /// The stored integer weight at (`r`, `c`) (0 out of range).
+    pub fn weight(&self, r: usize, c: usize) -> i32 {
+        let k = r * self.cols + c;
+        match self.kind {
+            WeightKind::I8 => self.weights.get(k).map_or(0, |&b| i32::from(b as i8)),
+            WeightKind::I16 => match self.weights.get(2 * k..2 * k + 2) {
+                Some(&[lo, hi]) => i32::from(i16::from_le_bytes([lo, hi])),
+                _ => 0,
+            },
+        }
+    }
+
+    /// `out[r] = requant_r(sum_c w[r][c] * x[c])` for the first `out.len()` rows; the sum is exact in i64 (each
+    /// product fits i32, at most [`crate::capacity::MAX_FEATURES`] of them). A shorter `x` reads as zero-padded.
+    pub fn matvec(&self, x: &[i16], out: &mut [i64]) {
+        let cols = self.cols.max(1);
+        match self.kind {
+            WeightKind::I8 => {
+                for (r, (o, row)) in out.iter_mut().zip(self.weights.chunks_exact(cols)).enumerate() {
+                    let mut acc = 0i64;
+                    for (&w, &xi) in row.iter().zip(x) {
+                        acc += i64::from(i32::from(w as i8) * i32::from(xi));
+                    }
+                    *o = self.requant(r).apply(acc);
+                }
+            }
+            WeightKind::I16 => {
+                for (r, (o, row)) in out.iter_mut().zip(self.weights.chunks_exact(2 * cols)).enumerate() {
+                    let mut acc = 0i64;
+                    for (w, &xi) in row.chunks_exact(2).zip(x) {
+                        let w = match *w {
+                            [lo, hi] => i16::from_le_bytes([lo, hi]),
+                            _ => 0,
+                        };
+                        acc += i64::from(i32::from(w) * i32::from(xi));
+                    }
+                    *o = self.requant(r).apply(acc);
+                }
+            }
+        }
+    }
+
+    /// `out[r] += requant_r(w[r][k])`: the product with the one-hot input `k` (the integer 1), a column gather.
+    pub fn add_column(&self, k: usize, out: &mut [i64]) {
+        for (r, o) in out.iter_mut().enumerate().take(self.rows) {
+            let w = if k < self.cols { self.weight(r, k) } else { 0 };
+            *o += self.requant(r).apply(i64::from(w));
+        }
+    }
+}
+
+/// A bias vector of i32 values borrowed from the blob.
+#[derive(Clone, Copy, Debug)]
+pub struct QBias<'a>(&'a [u8]);
+
+impl QBias<'_> {
+    /// The value at `r` (0 out of range).
+    pub fn get(&self, r: usize) -> i64 {
+        match self.0.get(4 * r..4 * r + 4) {
+            Some(&[a, b, c, d]) => i64::from(i32::from_le_bytes([a, b, c, d])),
+            _ => 0,
+        }
+    }
+}
+
+/// The weights of one quantized LSTM cell.
+#[derive(Clone, Copy, Debug)]
+pub struct QLstm<'a> {
+    /// 4H x input.
+    pub w_ih: QMatrix<'a>,
+    /// 4H x H.
+    pub w_hh: QMatrix<'a>,
+    /// 4H, Q24.
+    pub bias: QBias<'a>,
+    /// Hidden size H.
+    pub hidden: usize,
+}
+
+/// A validated fixed-point model borrowing its blob.
+#[derive(Clone, Copy, Debug)]
+pub struct QModel<'a> {
+    dims: Dims,
+    kind: WeightKind,
+    frac_in: u32,
+    frac_emb: u32,
+    pub(crate) embed_w: QMatrix<'a>,
+    pub(crate) embed_b: QBias<'a>,
+    pub(crate) encoder: QLstm<'a>,
+    pub(crate) decoder: QLstm<'a>,
+    pub(crate) proj_w: QMatrix<'a>,
+    pub(crate) proj_b: QBias<'a>,
+}
+
+/// Byte length of the fixed-point payload for these dimensions and weight width (the dimensions validated).
+pub fn payload_len(dims: &Dims, kind: WeightKind) -> usize {
+    let mut total = 4;
+    for (rows, cols, is_matrix) in blocks(dims) {
+        total += if is_matrix { rows * (4 + cols * kind.bytes()) } else { 4 * rows };
+    }
+    total
+}
+
+/// The blocks in payload order: (rows, cols, is a matrix). Absent decoder blocks have zero rows.
+pub(crate) fn blocks(dims: &Dims) -> [(usize, usize, bool); 10] {
+    let f = usize::from(dims.features);
+    let e = usize::from(dims.embed);
+    let h = usize::from(dims.hidden);
+    let v = usize::from(dims.vocab);
+    let dec = if dims.kind == ModelKind::Anticipation { 4 * h } else { 0 };
+    [
+        (e, f, true),
+        (e, 1, false),
+        (4 * h, e, true),
+        (4 * h, h, true),
+        (4 * h, 1, false),
+        (dec, v + 1, true),
+        (dec, h, true),
+        (dec, 1, false),
+        (v, h, true),
+        (v, 1, false),
+    ]
+}
+
+/// Loads a fixed-point blob in place: checks the header, checksum, payload length and every requantization record.
+/// The returned model borrows `blob`.
+pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
+    let header = read_header(blob)?;
+    let kind = match header.scalar {
+        ScalarKind::I8 => WeightKind::I8,
+        ScalarKind::I16 => WeightKind::I16,
+        ScalarKind::F32 => return Err(LoadError::ScalarKindMismatch { found: ScalarKind::F32 }),
+    };
+    let dims = header.dims;
+    let payload = blob.get(HEADER_LEN..).unwrap_or(&[]);
+    let expected = payload_len(&dims, kind);
+    if payload.len() != expected {
+        return Err(LoadError::PayloadLength { expected, got: payload.len() });
+    }
+    let (frac_in, frac_emb) = match payload.get(..4) {
+        Some(&[fi, fe, 0, 0]) if fi <= 15 && fe <= 15 => (u32::from(fi), u32::from(fe)),
+        _ => return Err(LoadError::Payload),
+    };
+    let mut at = 4usize;
+    let mut mats = [QMatrix { kind, rows: 0, cols: 0, requant: &[], weights: &[] }; 6];
+    let mut biases = [QBias(&[]); 4];
+    let (mut mi, mut bi) = (0usize, 0usize);
+    for (rows, cols, is_matrix) in blocks(&dims) {
+        if is_matrix {
+            let requant = payload.get(at..at + 4 * rows).unwrap_or(&[]);
+            at += 4 * rows;
+            let weights = payload.get(at..at + rows * cols * kind.bytes()).unwrap_or(&[]);
+            at += rows * cols * kind.bytes();
+            for r in 0..rows {
+                let q = requant_at(requant, r);
+                if !q.is_valid() || requant.get(4 * r + 3) != Some(&0) {
+                    return Err(LoadError::BadRequant { block: mi as u8, row: r });
+                }
+            }
+            if let Some(m) = mats.get_mut(mi) {
+                *m = QMatrix { kind, rows, cols, requant, weights };
+            }
+            mi += 1;
+        } else {
+            if let Some(b) = biases.get_mut(bi) {
+                *b = QBias(payload.get(at..at + 4 * rows).unwrap_or(&[]));
+            }
+            at += 4 * rows;
+            bi += 1;
+        }
+    }
+    let [embed_w, enc_ih, enc_hh, dec_ih, dec_hh, proj_w] = mats;
+    let [embed_b, enc_b, dec_b, proj_b] = biases;
+    let h = usize::from(dims.hidden);
+    Ok(QModel {
+        dims,
+        kind,
+        frac_in,
+        frac_emb,
+        embed_w,
+        embed_b,
+        encoder: QLstm { w_ih: enc_ih, w_hh: enc_hh, bias: enc_b, hidden: h },
+        decoder: QLstm { w_ih: dec_ih, w_hh: dec_hh, bias: dec_b, hidden: h },
+        proj_w,
+        proj_b,
+    })
+}
+
+impl QModel<'_> {
+    /// The model's dimensions.
+    pub fn dims(&self) -> &Dims {
+        &self.dims
+    }
+
+    /// The weight width.
+    pub fn weight_kind(&self) -> WeightKind {
+        self.kind
+    }
+
+    /// Fractional bits of the input frame: a feature `x` is passed as `round(x * 2^frac_in)`, saturated to i16.
+    pub fn frac_in(&self) -> u32 {
+        self.frac_in
+    }
+
+    /// Fractional bits of the embedding.
+    pub fn frac_emb(&self) -> u32 {
+        self.frac_emb
+    }
+}
+
+/// The field a fixed-point load error names: the block index in payload order of matrices (0 = `embed.weight`,
+/// 1 = `encoder.weight_ih`, 2 = `encoder.weight_hh`, 3 = `decoder.weight_ih`, 4 = `decoder.weight_hh`,
+/// 5 = `proj.weight`).
+pub const MATRIX_NAMES: [&str; 6] =
+    ["embed.weight", "encoder.weight_ih", "encoder.weight_hh", "decoder.weight_ih", "decoder.weight_hh", "proj.weight"];
