@@ -7,9 +7,11 @@
 
 use crate::data::Dataset;
 use crate::error::AppError;
-use crate::eval::{Evaluation, evaluate_anticipation, mean_std};
+use crate::eval::{CoreModel, Evaluation, evaluate_anticipation, evaluate_anticipation_core, mean_std};
 use crate::export::OwnedModel;
+use crate::quant::{quantize, weight_kind_name};
 use crate::train::{EpochStats, TrainConfig, count_windows, train_anticipation};
+use predictor_core::fixed::WeightKind;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -24,12 +26,64 @@ pub struct CvConfig {
     pub train: TrainConfig,
     /// Folds trained at once (2 on this machine's two cores); results do not depend on it.
     pub threads: usize,
+    /// Fixed-point weight widths to evaluate beside the float model on the same folds (int16 and int8), each
+    /// quantized from the fold's float model and calibrated on the fold's training sequences.
+    pub fixed: Vec<WeightKind>,
 }
 
 impl Default for CvConfig {
     fn default() -> Self {
-        CvConfig { folds: 4, beams: 11, train: TrainConfig::default(), threads: 2 }
+        CvConfig {
+            folds: 4,
+            beams: 11,
+            train: TrainConfig::default(),
+            threads: 2,
+            fixed: vec![WeightKind::I16, WeightKind::I8],
+        }
     }
+}
+
+/// A fixed-point model's evaluation on one fold.
+#[derive(Clone, Debug, Serialize)]
+pub struct FixedFold {
+    /// Weight width, `int8` or `int16`.
+    pub weights: String,
+    /// Blob bytes.
+    pub blob_bytes: usize,
+    /// The evaluation on the held-out fold.
+    pub eval: Evaluation,
+}
+
+/// A fixed-point width summarised over folds.
+#[derive(Clone, Debug, Serialize)]
+pub struct FixedSummary {
+    /// Weight width, `int8` or `int16`.
+    pub weights: String,
+    /// Blob bytes (the same on every fold).
+    pub blob_bytes: usize,
+    /// How many times smaller than the float blob.
+    pub size_ratio: f64,
+    /// Per step: greedy F1, best-beam F1 and oracle@K, and the float model's greedy F1 minus this one's, per fold.
+    pub steps: Vec<FixedStep>,
+    /// Beam probability mass.
+    pub beam_mass: MeanStd,
+}
+
+/// One step of a fixed-point summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct FixedStep {
+    /// Step, 1-based.
+    pub step: usize,
+    /// Greedy micro F1.
+    pub greedy: MeanStd,
+    /// Best-beam micro F1.
+    pub beam: MeanStd,
+    /// Oracle@K.
+    pub oracle: MeanStd,
+    /// Float greedy F1 minus fixed-point greedy F1, over folds (positive: the fixed path is worse).
+    pub greedy_drop: MeanStd,
+    /// Float best-beam F1 minus fixed-point best-beam F1, over folds.
+    pub beam_drop: MeanStd,
 }
 
 /// One fold's outcome.
@@ -51,6 +105,10 @@ pub struct FoldResult {
     pub seconds_per_epoch: f64,
     /// The evaluation on the held-out fold.
     pub eval: Evaluation,
+    /// Float blob bytes.
+    pub blob_bytes: usize,
+    /// The fixed-point models' evaluations on the same fold, in the order of [`CvConfig::fixed`].
+    pub fixed: Vec<FixedFold>,
 }
 
 /// Mean and standard deviation over folds.
@@ -105,6 +163,8 @@ pub struct CvReport {
     pub steps: Vec<StepSummary>,
     /// Beam probability mass.
     pub beam_mass: MeanStd,
+    /// The fixed-point models beside the float one.
+    pub fixed: Vec<FixedSummary>,
     /// Per-fold results.
     pub per_fold: Vec<FoldResult>,
     /// Wall-clock seconds of the whole cross-validation.
@@ -126,6 +186,14 @@ fn run_fold(
     let owned = OwnedModel { dims: trained.dims, params: trained.params };
     let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
     let eval = evaluate_anticipation(&model, ds, test, cfg.beams, cfg.train.horizon)?;
+    let blob_bytes = owned.to_blob()?.len();
+    let mut fixed = Vec::with_capacity(cfg.fixed.len());
+    for &kind in &cfg.fixed {
+        let q = quantize(&owned, ds, &train, kind)?;
+        let qm = q.model().map_err(|e| AppError::Capacity(format!("quantized model does not load: {e}")))?;
+        let eval = evaluate_anticipation_core(CoreModel::Fixed(qm), ds, test, cfg.beams, cfg.train.horizon)?;
+        fixed.push(FixedFold { weights: weight_kind_name(kind).to_string(), blob_bytes: q.blob.len(), eval });
+    }
     let mut groups: Vec<String> = test.iter().filter_map(|&i| ds.sequences[i].group.clone()).collect();
     groups.sort();
     groups.dedup();
@@ -139,6 +207,8 @@ fn run_fold(
         best_epoch: trained.best_epoch,
         seconds_per_epoch: secs / trained.history.len().max(1) as f64,
         eval,
+        blob_bytes,
+        fixed,
     })
 }
 
@@ -199,6 +269,34 @@ pub fn cross_validate(
             beam_macro: col(&|r| r.eval.steps[s].beam_macro_f1),
         })
         .collect();
+    let fixed = cfg
+        .fixed
+        .iter()
+        .enumerate()
+        .map(|(i, &kind)| {
+            fn fx(r: &FoldResult, i: usize) -> &Evaluation {
+                &r.fixed[i].eval
+            }
+            let blob_bytes = per_fold.first().map_or(0, |r| r.fixed[i].blob_bytes);
+            let float_bytes = per_fold.first().map_or(0, |r| r.blob_bytes);
+            FixedSummary {
+                weights: weight_kind_name(kind).to_string(),
+                blob_bytes,
+                size_ratio: float_bytes as f64 / blob_bytes.max(1) as f64,
+                steps: (0..horizon)
+                    .map(|s| FixedStep {
+                        step: s + 1,
+                        greedy: col(&|r| fx(r, i).steps[s].greedy_f1),
+                        beam: col(&|r| fx(r, i).steps[s].beam_f1),
+                        oracle: col(&|r| fx(r, i).steps[s].oracle_f1),
+                        greedy_drop: col(&|r| r.eval.steps[s].greedy_f1 - fx(r, i).steps[s].greedy_f1),
+                        beam_drop: col(&|r| r.eval.steps[s].beam_f1 - fx(r, i).steps[s].beam_f1),
+                    })
+                    .collect(),
+                beam_mass: col(&|r| fx(r, i).beam_mass),
+            }
+        })
+        .collect();
     Ok(CvReport {
         dataset: ds.name.clone(),
         folds: per_fold.len(),
@@ -208,6 +306,7 @@ pub fn cross_validate(
         seed: cfg.train.seed,
         steps,
         beam_mass: col(&|r| r.eval.beam_mass),
+        fixed,
         per_fold,
         seconds: start.elapsed().as_secs_f64(),
     })
@@ -243,6 +342,30 @@ impl CvReport {
             "\nprobability mass of the {} beams: {:.3} ± {:.3}\n",
             self.beams, self.beam_mass.mean, self.beam_mass.std
         );
+        for fx in &self.fixed {
+            s += &format!(
+                "\nfixed point, {} weights ({} bytes, {:.2}x smaller than f32): F1 and drop against f32 on the same folds\n",
+                fx.weights, fx.blob_bytes, fx.size_ratio
+            );
+            s += &format!(
+                "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}\n",
+                "step", "greedy F1", "greedy drop", "best beam F1", "best beam drop"
+            );
+            for st in &fx.steps {
+                let c = |m: MeanStd| format!("{:.3} ± {:.3}", m.mean, m.std);
+                let d = |m: MeanStd| format!("{:+.3} ± {:.3}", m.mean, m.std);
+                s += &format!(
+                    "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}\n",
+                    st.step,
+                    c(st.greedy),
+                    d(st.greedy_drop),
+                    c(st.beam),
+                    d(st.beam_drop)
+                );
+            }
+            s += &format!("probability mass of the beams: {:.3} ± {:.3}\n", fx.beam_mass.mean, fx.beam_mass.std);
+        }
+        s += "\n";
         for f in &self.per_fold {
             s += &format!(
                 "fold {}: test {} ({} sequences, {} windows), {} training windows, {} epochs (best {}), {:.1} ms/epoch\n",

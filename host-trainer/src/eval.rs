@@ -11,7 +11,8 @@
 
 use crate::data::Dataset;
 use crate::train::Windows;
-use predictor_core::{Anticipator, ContextMode, Error as CoreError, IntentionTracker, Model, ModelKind};
+use predictor_core::fixed::{QAnticipator, QIntentionTracker, QModel};
+use predictor_core::{Anticipator, ContextMode, Dims, Error as CoreError, IntentionTracker, Model, ModelKind};
 use serde::Serialize;
 use std::fmt;
 
@@ -24,6 +25,101 @@ pub const HOST_HORIZON: usize = 16;
 
 /// The anticipator the host runs: the core's, with capacities for any request the CLI accepts.
 pub type HostAnticipator<'m> = Anticipator<'m, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>;
+/// The fixed-point anticipator the host runs, with the same capacities.
+pub type HostQAnticipator<'m> = QAnticipator<'m, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>;
+
+/// A model as the core runs it: the float path or the fixed-point path.
+// A borrowed view made once per evaluation: its size does not matter, boxing it would only add an allocation.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Copy, Debug)]
+pub enum CoreModel<'a> {
+    /// f32 weights.
+    F32(Model<'a>),
+    /// int8 or int16 weights, integer arithmetic.
+    Fixed(QModel<'a>),
+}
+
+impl CoreModel<'_> {
+    /// The model's dimensions.
+    pub fn dims(&self) -> &Dims {
+        match self {
+            CoreModel::F32(m) => m.dims(),
+            CoreModel::Fixed(m) => m.dims(),
+        }
+    }
+}
+
+/// A prediction as the evaluation reads it: the beams' actions, most probable first, and their probabilities.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostPrediction {
+    /// The beams' action sequences.
+    pub beams: Vec<Vec<u8>>,
+    /// Each beam's probability (Q30 converted to a real number on the fixed-point path).
+    pub probs: Vec<f64>,
+    /// Total probability of the beams.
+    pub mass: f64,
+}
+
+/// An anticipator of either path, fed float frames (the fixed-point path quantizes each frame to its input format,
+/// as the controller's sensor front end would).
+pub enum HostRunner<'m> {
+    /// The float anticipator.
+    F32(Box<HostAnticipator<'m>>),
+    /// The fixed-point anticipator and a frame buffer.
+    Fixed(Box<HostQAnticipator<'m>>, Vec<i16>),
+}
+
+impl<'m> HostRunner<'m> {
+    /// An anticipator in its reset state.
+    pub fn new(model: CoreModel<'m>) -> Result<Self, CoreError> {
+        Ok(match model {
+            CoreModel::F32(m) => HostRunner::F32(Box::new(HostAnticipator::new(m)?)),
+            CoreModel::Fixed(m) => HostRunner::Fixed(Box::new(HostQAnticipator::new(m)?), Vec::new()),
+        })
+    }
+
+    /// Forgets every frame.
+    pub fn reset(&mut self) {
+        match self {
+            HostRunner::F32(a) => a.reset(),
+            HostRunner::Fixed(a, _) => a.reset(),
+        }
+    }
+
+    /// Takes one frame.
+    pub fn step(&mut self, frame: &[f32]) -> Result<(), CoreError> {
+        match self {
+            HostRunner::F32(a) => a.step(frame),
+            HostRunner::Fixed(a, buf) => {
+                crate::quant::quantize_frame(frame, a.encoder().model().frac_in(), buf);
+                a.step(buf)
+            }
+        }
+    }
+
+    /// The `width` most probable futures of `horizon` steps.
+    pub fn predict(&mut self, horizon: usize, width: usize, last: Option<u8>) -> Result<HostPrediction, CoreError> {
+        Ok(match self {
+            HostRunner::F32(a) => {
+                let p = a.predict(horizon, width, last)?;
+                HostPrediction {
+                    beams: p.beams.iter().map(|b| b.actions.to_vec()).collect(),
+                    probs: p.beams.iter().map(|b| f64::from(b.prob)).collect(),
+                    mass: f64::from(p.mass),
+                }
+            }
+            HostRunner::Fixed(a, _) => {
+                let q30 = f64::from(1u32 << predictor_core::fixed::arith::P_FRAC);
+                let p = a.predict(horizon, width, last)?;
+                HostPrediction {
+                    beams: p.beams.iter().map(|b| b.actions.to_vec()).collect(),
+                    probs: p.beams.iter().map(|b| f64::from(b.prob) / q30).collect(),
+                    mass: f64::from(p.mass) / q30,
+                }
+            }
+        })
+    }
+}
 
 /// Why an evaluation could not run.
 #[derive(Debug)]
@@ -134,8 +230,7 @@ pub struct Evaluation {
 }
 
 /// Checks that an anticipation model reads this data set.
-fn check_model(model: &Model<'_>, ds: &Dataset, kind: ModelKind) -> Result<(), EvalError> {
-    let d = model.dims();
+fn check_model(d: &Dims, ds: &Dataset, kind: ModelKind) -> Result<(), EvalError> {
     if d.kind != kind {
         return Err(EvalError::Mismatch(format!("expected an {kind:?} model, found {:?}", d.kind)));
     }
@@ -167,7 +262,18 @@ pub fn evaluate_anticipation(
     beams: usize,
     horizon: usize,
 ) -> Result<Evaluation, EvalError> {
-    check_model(model, ds, ModelKind::Anticipation)?;
+    evaluate_anticipation_core(CoreModel::F32(*model), ds, seqs, beams, horizon)
+}
+
+/// [`evaluate_anticipation`] for a model of either path.
+pub fn evaluate_anticipation_core(
+    model: CoreModel<'_>,
+    ds: &Dataset,
+    seqs: &[usize],
+    beams: usize,
+    horizon: usize,
+) -> Result<Evaluation, EvalError> {
+    check_model(model.dims(), ds, ModelKind::Anticipation)?;
     let window = match model.dims().context {
         ContextMode::Window(w) => usize::from(w),
         // A streaming model is evaluated on the same windows, with its state encoded from the sequence start.
@@ -186,7 +292,7 @@ pub fn evaluate_anticipation(
     let mut support = vec![0u64; horizon];
     let mut mass = 0.0f64;
     let mut agree = 0usize;
-    let mut ant = Box::new(HostAnticipator::new(*model)?);
+    let mut ant = HostRunner::new(model)?;
     let streaming = model.dims().context == ContextMode::Streaming;
     for (k, w) in wins.items.iter().enumerate() {
         let seq = &ds.sequences[w.seq];
@@ -198,8 +304,8 @@ pub fn evaluate_anticipation(
         let last_action = u8::try_from(seq.labels[w.last]).ok();
         let g = ant.predict(horizon, 1, last_action)?;
         let p = ant.predict(horizon, beams, last_action)?;
-        mass += f64::from(p.mass);
-        if g.beams[0].actions == p.beams[0].actions {
+        mass += p.mass;
+        if g.beams[0] == p.beams[0] {
             agree += 1;
         }
         let targets = &wins.targets[k * horizon..(k + 1) * horizon];
@@ -209,9 +315,9 @@ pub fn evaluate_anticipation(
                 continue;
             }
             support[s] += 1;
-            greedy[s].add(truth, usize::from(g.beams[0].actions[s]));
-            best[s].add(truth, usize::from(p.beams[0].actions[s]));
-            if p.beams.iter().any(|b| usize::from(b.actions[s]) == truth) {
+            greedy[s].add(truth, usize::from(g.beams[0][s]));
+            best[s].add(truth, usize::from(p.beams[0][s]));
+            if p.beams.iter().any(|b| usize::from(b[s]) == truth) {
                 oracle_hits[s] += 1;
             }
         }
@@ -252,9 +358,48 @@ pub struct IntentionEvaluation {
 
 /// Streams every sequence of `seqs` through the intention model from a reset state and scores each frame.
 pub fn evaluate_intention(model: &Model<'_>, ds: &Dataset, seqs: &[usize]) -> Result<IntentionEvaluation, EvalError> {
-    check_model(model, ds, ModelKind::Intention)?;
+    evaluate_intention_core(CoreModel::F32(*model), ds, seqs)
+}
+
+/// An intention tracker of either path, fed float frames.
+enum Tracker<'m> {
+    F32(Box<IntentionTracker<'m, HOST_WINDOW>>),
+    Fixed(Box<QIntentionTracker<'m, HOST_WINDOW>>, Vec<i16>),
+}
+
+impl Tracker<'_> {
+    fn reset(&mut self) {
+        match self {
+            Tracker::F32(t) => t.reset(),
+            Tracker::Fixed(t, _) => t.reset(),
+        }
+    }
+
+    /// Takes a frame and returns the most probable intention (lowest id on ties).
+    fn step(&mut self, frame: &[f32], frac_in: u32) -> Result<Option<usize>, CoreError> {
+        match self {
+            Tracker::F32(t) => Ok(predictor_core::argmax(t.step(frame)?)),
+            Tracker::Fixed(t, buf) => {
+                crate::quant::quantize_frame(frame, frac_in, buf);
+                t.step(buf)?;
+                Ok(t.argmax())
+            }
+        }
+    }
+}
+
+/// [`evaluate_intention`] for a model of either path.
+pub fn evaluate_intention_core(
+    model: CoreModel<'_>,
+    ds: &Dataset,
+    seqs: &[usize],
+) -> Result<IntentionEvaluation, EvalError> {
+    check_model(model.dims(), ds, ModelKind::Intention)?;
     let f = ds.feature_names.len();
-    let mut tracker = Box::new(IntentionTracker::<'_, HOST_WINDOW>::new(*model)?);
+    let (mut tracker, frac_in) = match model {
+        CoreModel::F32(m) => (Tracker::F32(Box::new(IntentionTracker::new(m)?)), 0),
+        CoreModel::Fixed(m) => (Tracker::Fixed(Box::new(QIntentionTracker::new(m)?), Vec::new()), m.frac_in()),
+    };
     let (mut right, mut frames, mut final_right) = (0usize, 0usize, 0usize);
     let mut by_frame: Vec<(u64, u64)> = Vec::new();
     for &s in seqs {
@@ -262,8 +407,7 @@ pub fn evaluate_intention(model: &Model<'_>, ds: &Dataset, seqs: &[usize]) -> Re
         tracker.reset();
         let mut last_ok = false;
         for t in 0..seq.len() {
-            let probs = tracker.step(seq.frame(t, f))?;
-            let ok = predictor_core::argmax(probs) == Some(usize::from(seq.labels[t]));
+            let ok = tracker.step(seq.frame(t, f), frac_in)? == Some(usize::from(seq.labels[t]));
             if by_frame.len() <= t {
                 by_frame.push((0, 0));
             }

@@ -125,6 +125,11 @@ pub enum LoadError {
         /// Present.
         got: usize,
     },
+    /// A fixed-point bias shift beyond 24.
+    BadBiasShift {
+        /// The bias vector, in payload order (see `fixed::model::BIAS_NAMES`).
+        block: u8,
+    },
     /// A fixed-point requantization record out of its documented range.
     BadRequant {
         /// The matrix, in payload order (see `fixed::model::MATRIX_NAMES`).
@@ -163,6 +168,10 @@ impl fmt::Display for LoadError {
             }
             LoadError::PayloadLength { expected, got } => {
                 write!(f, "fixed-point payload is {got} bytes, dimensions imply {expected}")
+            }
+            LoadError::BadBiasShift { block } => {
+                let name = crate::fixed::model::BIAS_NAMES.get(usize::from(block)).copied().unwrap_or("?");
+                write!(f, "shift of {name} is beyond 24")
             }
             LoadError::BadRequant { block, row } => {
                 let name = crate::fixed::MATRIX_NAMES.get(usize::from(block)).copied().unwrap_or("?");

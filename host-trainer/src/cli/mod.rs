@@ -330,7 +330,7 @@ fn print_json<T: Serialize>(v: &T) {
 }
 
 fn run_cv(ds: &Dataset, cfg: &TrainConfig, folds: usize, beams: usize, quiet: bool) -> Result<CvReport, AppError> {
-    let cv = CvConfig { folds, beams, train: cfg.clone(), threads: 2 };
+    let cv = CvConfig { folds, beams, train: cfg.clone(), threads: 2, ..CvConfig::default() };
     let progress = Progress::new(folds, cfg.max_epochs, quiet, "fold");
     let report = cross_validate(ds, &cv, &|f, s| progress.update(f, s));
     progress.finish();

@@ -35,7 +35,7 @@ impl Default for QState {
 pub enum QInput<'x> {
     /// A dense vector in the format `w_ih` was requantized for.
     Dense(&'x [i16]),
-    /// A one-hot vector (the integer 1 at this index): a column gather.
+    /// A one-hot vector (1.0 in Q15 at this index): a column gather.
     OneHot(usize),
 }
 
@@ -49,7 +49,7 @@ pub fn qlstm_step(w: &QLstm<'_>, input: QInput<'_>, state: &mut QState) {
     let xs = x.get_mut(..4 * h).unwrap_or(&mut []);
     match input {
         QInput::Dense(v) => w.w_ih.matvec(v, xs),
-        QInput::OneHot(k) => w.w_ih.add_column(k, xs),
+        QInput::OneHot(k) => w.w_ih.column(k, xs),
     }
     let mut g = [0i32; 4 * MAX_HIDDEN];
     for (r, ((gr, &zr), &xr)) in g.iter_mut().zip(zs.iter()).zip(xs.iter()).enumerate() {

@@ -5,9 +5,9 @@
 //!
 //! | bytes | content |
 //! |---|---|
-//! | 4 | `frac_in` (u8, fractional bits of the input frame, 0..=15), `frac_emb` (u8, of the embedding, 0..=15), two zero bytes |
-//! | per matrix | `rows` requantization factors of 4 bytes (`m` as i16, `shift` as u8, a zero byte; see [`Requant`]), then `rows * cols` weights (1 byte for int8, 2 for int16), row-major |
-//! | per bias | `rows` i32 values in the format of the layer's output |
+//! | 4 | `frac_in` (u8, fractional bits of the input frame, 0..=15), `frac_emb` (u8, of the embedding, 0..=15), scale granularity (u8: 0 = one scale per row, 1 = one per matrix), a zero byte |
+//! | per matrix | `rows` requantization factors (one with per-matrix scales) of 3 bytes (`m` as i16, `shift` as u8; see [`Requant`]), then `rows * cols` weights (1 byte for int8, 2 for int16), row-major |
+//! | per bias | a shift `s` (u8, 0..=24), then `rows` i16 values `b`: the bias in the layer's output format is `b * 2^s` |
 //!
 //! Blocks in the order of the float layout ([`crate::model`]): `embed.weight`, `embed.bias`, `encoder.weight_ih`,
 //! `encoder.weight_hh`, `encoder.bias`, then for the anticipation model `decoder.weight_ih`, `decoder.weight_hh`,
@@ -16,8 +16,8 @@
 //! Each matrix's requantization factor maps its integer dot product to the layer's output format: for row `r` with
 //! weight scale `s_r` (real weight = `s_r * q`), input format `2^-f_in` and output format `2^-f_out`,
 //! `m_r * 2^-shift_r ~= s_r * 2^(f_out - f_in)`. Input formats: `frac_in` for `embed.weight`, `frac_emb` for
-//! `encoder.weight_ih`, 15 for every `weight_hh` and `proj.weight`, 0 for `decoder.weight_ih` (a one-hot input is the
-//! integer 1). Output formats: `frac_emb` for the embedding, 24 for gates and logits.
+//! `encoder.weight_ih`, 15 for every `weight_hh`, `proj.weight` and `decoder.weight_ih` (a one-hot input is 1.0 in
+//! Q15, `2^15`). Output formats: `frac_emb` for the embedding, 24 for gates and logits.
 
 use super::arith::Requant;
 use crate::error::LoadError;
@@ -55,16 +55,23 @@ impl WeightKind {
 #[derive(Clone, Copy, Debug)]
 pub struct QMatrix<'a> {
     kind: WeightKind,
+    per_matrix: bool,
     rows: usize,
     cols: usize,
     requant: &'a [u8],
     weights: &'a [u8],
 }
 
-/// Reads the 4-byte requantization record at `bytes`.
+/// Bytes of one requantization record.
+pub const REQUANT_BYTES: usize = 3;
+/// Largest bias shift.
+pub const MAX_BIAS_SHIFT: u8 = 24;
+
+/// Reads the requantization record of `row`.
 fn requant_at(bytes: &[u8], row: usize) -> Requant {
-    match bytes.get(4 * row..4 * row + 4) {
-        Some(&[lo, hi, shift, _]) => Requant { m: i32::from(i16::from_le_bytes([lo, hi])), shift: u32::from(shift) },
+    let at = REQUANT_BYTES * row;
+    match bytes.get(at..at + REQUANT_BYTES) {
+        Some(&[lo, hi, shift]) => Requant { m: i32::from(i16::from_le_bytes([lo, hi])), shift: u32::from(shift) },
         _ => Requant { m: 0, shift: 1 },
     }
 }
@@ -82,7 +89,7 @@ impl<'a> QMatrix<'a> {
 
     /// The requantization factor of row `r`.
     pub fn requant(&self, r: usize) -> Requant {
-        requant_at(self.requant, r)
+        requant_at(self.requant, if self.per_matrix { 0 } else { r })
     }
 
     /// The stored integer weight at (`r`, `c`) (0 out of range).
@@ -127,24 +134,25 @@ impl<'a> QMatrix<'a> {
         }
     }
 
-    /// `out[r] += requant_r(w[r][k])`: the product with the one-hot input `k` (the integer 1), a column gather.
-    pub fn add_column(&self, k: usize, out: &mut [i64]) {
+    /// `out[r] = requant_r(w[r][k] * 2^15)`: the product with the one-hot input `k` (1.0 in Q15), a column gather.
+    pub fn column(&self, k: usize, out: &mut [i64]) {
         for (r, o) in out.iter_mut().enumerate().take(self.rows) {
             let w = if k < self.cols { self.weight(r, k) } else { 0 };
-            *o += self.requant(r).apply(i64::from(w));
+            *o = self.requant(r).apply(i64::from(w) << 15);
         }
     }
 }
 
-/// A bias vector of i32 values borrowed from the blob.
+/// A bias vector borrowed from the blob: a shift byte, then i16 values.
 #[derive(Clone, Copy, Debug)]
 pub struct QBias<'a>(&'a [u8]);
 
 impl QBias<'_> {
-    /// The value at `r` (0 out of range).
+    /// The value at `r` in the layer's output format (0 out of range).
     pub fn get(&self, r: usize) -> i64 {
-        match self.0.get(4 * r..4 * r + 4) {
-            Some(&[a, b, c, d]) => i64::from(i32::from_le_bytes([a, b, c, d])),
+        let shift = u32::from(self.0.first().copied().unwrap_or(0));
+        match self.0.get(1 + 2 * r..3 + 2 * r) {
+            Some(&[lo, hi]) => i64::from(i16::from_le_bytes([lo, hi])) << shift,
             _ => 0,
         }
     }
@@ -178,11 +186,21 @@ pub struct QModel<'a> {
     pub(crate) proj_b: QBias<'a>,
 }
 
-/// Byte length of the fixed-point payload for these dimensions and weight width (the dimensions validated).
-pub fn payload_len(dims: &Dims, kind: WeightKind) -> usize {
+/// How many requantization records a matrix of `rows` rows carries.
+pub const fn requant_records(rows: usize, per_matrix: bool) -> usize {
+    if per_matrix && rows > 0 { 1 } else { rows }
+}
+
+/// Byte length of the fixed-point payload for these dimensions, weight width and scale granularity (the dimensions
+/// validated).
+pub fn payload_len(dims: &Dims, kind: WeightKind, per_matrix: bool) -> usize {
     let mut total = 4;
     for (rows, cols, is_matrix) in blocks(dims) {
-        total += if is_matrix { rows * (4 + cols * kind.bytes()) } else { 4 * rows };
+        total += if is_matrix {
+            REQUANT_BYTES * requant_records(rows, per_matrix) + rows * cols * kind.bytes()
+        } else {
+            1 + 2 * rows
+        };
     }
     total
 }
@@ -219,39 +237,44 @@ pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
     };
     let dims = header.dims;
     let payload = blob.get(HEADER_LEN..).unwrap_or(&[]);
-    let expected = payload_len(&dims, kind);
+    let (frac_in, frac_emb, per_matrix) = match payload.get(..4) {
+        Some(&[fi, fe, g, 0]) if fi <= 15 && fe <= 15 && g <= 1 => (u32::from(fi), u32::from(fe), g == 1),
+        _ => return Err(LoadError::Payload),
+    };
+    let expected = payload_len(&dims, kind, per_matrix);
     if payload.len() != expected {
         return Err(LoadError::PayloadLength { expected, got: payload.len() });
     }
-    let (frac_in, frac_emb) = match payload.get(..4) {
-        Some(&[fi, fe, 0, 0]) if fi <= 15 && fe <= 15 => (u32::from(fi), u32::from(fe)),
-        _ => return Err(LoadError::Payload),
-    };
     let mut at = 4usize;
-    let mut mats = [QMatrix { kind, rows: 0, cols: 0, requant: &[], weights: &[] }; 6];
+    let mut mats = [QMatrix { kind, per_matrix, rows: 0, cols: 0, requant: &[], weights: &[] }; 6];
     let mut biases = [QBias(&[]); 4];
     let (mut mi, mut bi) = (0usize, 0usize);
     for (rows, cols, is_matrix) in blocks(&dims) {
         if is_matrix {
-            let requant = payload.get(at..at + 4 * rows).unwrap_or(&[]);
-            at += 4 * rows;
+            let records = requant_records(rows, per_matrix);
+            let requant = payload.get(at..at + REQUANT_BYTES * records).unwrap_or(&[]);
+            at += REQUANT_BYTES * records;
             let weights = payload.get(at..at + rows * cols * kind.bytes()).unwrap_or(&[]);
             at += rows * cols * kind.bytes();
-            for r in 0..rows {
+            for r in 0..records {
                 let q = requant_at(requant, r);
-                if !q.is_valid() || requant.get(4 * r + 3) != Some(&0) {
+                if !q.is_valid() {
                     return Err(LoadError::BadRequant { block: mi as u8, row: r });
                 }
             }
             if let Some(m) = mats.get_mut(mi) {
-                *m = QMatrix { kind, rows, cols, requant, weights };
+                *m = QMatrix { kind, per_matrix, rows, cols, requant, weights };
             }
             mi += 1;
         } else {
-            if let Some(b) = biases.get_mut(bi) {
-                *b = QBias(payload.get(at..at + 4 * rows).unwrap_or(&[]));
+            let bytes = payload.get(at..at + 1 + 2 * rows).unwrap_or(&[]);
+            if bytes.first().is_none_or(|&s| s > MAX_BIAS_SHIFT) {
+                return Err(LoadError::BadBiasShift { block: bi as u8 });
             }
-            at += 4 * rows;
+            if let Some(b) = biases.get_mut(bi) {
+                *b = QBias(bytes);
+            }
+            at += 1 + 2 * rows;
             bi += 1;
         }
     }
@@ -294,8 +317,9 @@ impl QModel<'_> {
     }
 }
 
-/// The field a fixed-point load error names: the block index in payload order of matrices (0 = `embed.weight`,
-/// 1 = `encoder.weight_ih`, 2 = `encoder.weight_hh`, 3 = `decoder.weight_ih`, 4 = `decoder.weight_hh`,
-/// 5 = `proj.weight`).
+/// The matrices in payload order, as fixed-point load errors number them.
 pub const MATRIX_NAMES: [&str; 6] =
     ["embed.weight", "encoder.weight_ih", "encoder.weight_hh", "decoder.weight_ih", "decoder.weight_hh", "proj.weight"];
+/// The bias vectors in payload order, as fixed-point load errors number them (an intention model's second is
+/// `proj.bias`, its decoder bias being absent).
+pub const BIAS_NAMES: [&str; 4] = ["embed.bias", "encoder.bias", "decoder.bias", "proj.bias"];

@@ -156,6 +156,10 @@ pub fn load_error_code(e: &LoadError) -> u32 {
         LoadError::NonFinite { .. } => 11,
         LoadError::BufferTooSmall { .. } => 12,
         LoadError::TrailingBytes => 13,
+        LoadError::ScalarKindMismatch { .. } => 14,
+        LoadError::PayloadLength { .. } => 15,
+        LoadError::BadBiasShift { .. } => 16,
+        LoadError::BadRequant { .. } => 17,
     }
 }
 
