@@ -9,6 +9,8 @@
 //! | per matrix | `rows` requantization factors (one with per-matrix scales) of 3 bytes (`m` as i16, `shift` as u8; see [`Requant`]), then `rows * cols` weights (1 byte for int8, 2 for int16), row-major |
 //! | per bias | a shift `s` (u8, 0..=24), then `rows` i16 values `b`: the bias in the layer's output format is `b * 2^s` |
 //!
+//! The intention model has no decoder blocks: they take no bytes.
+//!
 //! Blocks in the order of the float layout ([`crate::model`]): `embed.weight`, `embed.bias`, `encoder.weight_ih`,
 //! `encoder.weight_hh`, `encoder.bias`, then for the anticipation model `decoder.weight_ih`, `decoder.weight_hh`,
 //! `decoder.bias`, then `proj.weight`, `proj.bias`.
@@ -198,6 +200,9 @@ pub fn payload_len(dims: &Dims, kind: WeightKind, per_matrix: bool) -> usize {
     for (rows, cols, is_matrix) in blocks(dims) {
         total += if is_matrix {
             REQUANT_BYTES * requant_records(rows, per_matrix) + rows * cols * kind.bytes()
+        } else if rows == 0 {
+            // The intention model's absent decoder bias takes no bytes.
+            0
         } else {
             1 + 2 * rows
         };
@@ -266,6 +271,8 @@ pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
                 *m = QMatrix { kind, per_matrix, rows, cols, requant, weights };
             }
             mi += 1;
+        } else if rows == 0 {
+            bi += 1;
         } else {
             let bytes = payload.get(at..at + 1 + 2 * rows).unwrap_or(&[]);
             if bytes.first().is_none_or(|&s| s > MAX_BIAS_SHIFT) {
@@ -320,6 +327,5 @@ impl QModel<'_> {
 /// The matrices in payload order, as fixed-point load errors number them.
 pub const MATRIX_NAMES: [&str; 6] =
     ["embed.weight", "encoder.weight_ih", "encoder.weight_hh", "decoder.weight_ih", "decoder.weight_hh", "proj.weight"];
-/// The bias vectors in payload order, as fixed-point load errors number them (an intention model's second is
-/// `proj.bias`, its decoder bias being absent).
+/// The bias vectors in payload order, as fixed-point load errors number them.
 pub const BIAS_NAMES: [&str; 4] = ["embed.bias", "encoder.bias", "decoder.bias", "proj.bias"];

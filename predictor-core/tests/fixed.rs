@@ -1,0 +1,530 @@
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic,
+    clippy::cast_possible_truncation
+)]
+//! The fixed-point path against a plain model of its arithmetic written here from the documented formats
+//! (i128 integers, tables computed from their f64 formulas, its own blob writer): the core must agree exactly, on
+//! random models, on models driven into saturation, and for both weight widths, both scale granularities and both
+//! context modes.
+
+use predictor_core::fixed::{self, QAnticipator, QIntentionTracker, WeightKind};
+use predictor_core::{Activation, ContextMode, DecoderStart, Dims, ModelKind, encode_raw, format::HEADER_LEN};
+
+/// A small deterministic generator (xorshift64*).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn range(&mut self, lo: i64, hi: i64) -> i64 {
+        lo + (self.next() % (hi - lo + 1) as u64) as i64
+    }
+}
+
+// ---- the reference arithmetic ----
+
+/// Round to nearest, ties toward +infinity, by floor division.
+fn rs(v: i128, s: u32) -> i128 {
+    if s == 0 { v } else { (v + (1i128 << (s - 1))).div_euclid(1i128 << s) }
+}
+thread_local! {
+    /// How many results the reference has clamped (saturated) so far on this thread.
+    static CLAMPED: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+fn clamp(v: i128, lo: i128, hi: i128) -> i128 {
+    let c = v.max(lo).min(hi);
+    if c != v {
+        CLAMPED.with(|n| n.set(n.get() + 1));
+    }
+    c
+}
+fn s16(v: i128) -> i128 {
+    clamp(v, -32768, 32767)
+}
+fn s32(v: i128) -> i128 {
+    clamp(v, i128::from(i32::MIN), i128::from(i32::MAX))
+}
+
+struct Tables {
+    tanh: Vec<i128>,
+    exp2: Vec<i128>,
+    log2: Vec<i128>,
+}
+impl Tables {
+    fn new() -> Self {
+        Tables {
+            tanh: (0..=512).map(|k| ((k as f64 / 64.0).tanh() * 32768.0).round().min(32767.0) as i128).collect(),
+            exp2: (0..=64).map(|j| ((-(j as f64) / 64.0).exp2() * 1073741824.0).round() as i128).collect(),
+            log2: (0..=64).map(|j| ((1.0 + j as f64 / 64.0).log2() * 16777216.0).round() as i128).collect(),
+        }
+    }
+    fn interp(t: &[i128], x: i128, bits: u32) -> i128 {
+        let i = (x >> bits) as usize;
+        let rem = x & ((1 << bits) - 1);
+        t[i] + rs((t[i + 1] - t[i]) * rem, bits)
+    }
+    /// tanh of Q24, Q15 result.
+    fn tanh(&self, z: i128) -> i128 {
+        let a = z.abs();
+        let y = if a >= 512 << 18 { 32767 } else { Self::interp(&self.tanh, a, 18) };
+        if z < 0 { -y } else { y }
+    }
+    fn sigmoid(&self, z: i128) -> i128 {
+        (32768 + self.tanh(z.div_euclid(2))).div_euclid(2)
+    }
+    /// exp of a non-positive Q24 value, Q30.
+    fn exp(&self, d: i128) -> i128 {
+        if d >= 0 {
+            return 1 << 30;
+        }
+        if d < -(24 << 24) {
+            return 0;
+        }
+        let t = rs(-d * 1_549_082_005, 30);
+        let k = (t >> 24) as u32;
+        let f = t & ((1 << 24) - 1);
+        s32(rs(Self::interp(&self.exp2, f, 18), k))
+    }
+    /// ln of a Q30 sum >= 1, Q24.
+    fn ln(&self, s: i128) -> i128 {
+        let msb = 127 - s.leading_zeros() as i128;
+        let frac24 = (s >> (msb - 24)) & ((1 << 24) - 1);
+        let log2 = ((msb - 30) << 24) + Self::interp(&self.log2, frac24, 18);
+        rs(log2 * 744_261_118, 30)
+    }
+    /// Q24 logits to Q16 log-probabilities.
+    fn log_softmax(&self, z: &[i128]) -> Vec<i128> {
+        let max = *z.iter().max().unwrap();
+        let sum: i128 = z.iter().map(|&x| self.exp(x - max)).sum();
+        let ln = self.ln(sum);
+        z.iter().map(|&x| s32(rs(x - max - ln, 8))).collect()
+    }
+}
+
+/// A quantized matrix as plain integers.
+#[derive(Clone)]
+struct Mat {
+    rows: usize,
+    cols: usize,
+    w: Vec<i128>,
+    /// (m, shift) per row (all equal with per-matrix scales).
+    rq: Vec<(i128, u32)>,
+}
+impl Mat {
+    fn random(rng: &mut Rng, rows: usize, cols: usize, kind: WeightKind, per_matrix: bool, shifts: (i64, i64)) -> Self {
+        let wmax = if kind == WeightKind::I8 { 127 } else { 32767 };
+        let w = (0..rows * cols).map(|_| i128::from(rng.range(-wmax, wmax))).collect();
+        let mut one = || {
+            let m = if rng.range(0, 15) == 0 { 0 } else { rng.range(1 << 14, (1 << 15) - 1) };
+            (i128::from(m), rng.range(shifts.0, shifts.1) as u32)
+        };
+        let rq = if per_matrix {
+            let r = one();
+            vec![r; rows]
+        } else {
+            (0..rows).map(|_| one()).collect()
+        };
+        Mat { rows, cols, w, rq }
+    }
+    fn row_acc(&self, r: usize, x: &[i128]) -> i128 {
+        let acc: i128 = (0..self.cols).map(|c| self.w[r * self.cols + c] * x[c]).sum();
+        let (m, s) = self.rq[r];
+        rs(acc * m, s)
+    }
+}
+
+#[derive(Clone)]
+struct Bias {
+    shift: u32,
+    b: Vec<i128>,
+}
+impl Bias {
+    /// Random values with a random shift of at most `max_shift`.
+    fn random(rng: &mut Rng, rows: usize, max_shift: i64) -> Self {
+        let shift = rng.range(0, max_shift) as u32;
+        Bias { shift, b: (0..rows).map(|_| i128::from(rng.range(-32768, 32767))).collect() }
+    }
+    fn get(&self, r: usize) -> i128 {
+        self.b[r] << self.shift
+    }
+}
+
+struct RefModel {
+    dims: Dims,
+    kind: WeightKind,
+    per_matrix: bool,
+    frac_in: u8,
+    frac_emb: u8,
+    embed: (Mat, Bias),
+    enc: (Mat, Mat, Bias),
+    dec: Option<(Mat, Mat, Bias)>,
+    proj: (Mat, Bias),
+}
+
+impl RefModel {
+    /// A random model; `hot` picks requantization shifts small enough to drive gates and states into saturation.
+    fn random(seed: u64, dims: Dims, kind: WeightKind, per_matrix: bool, hot: bool) -> Self {
+        let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+        let (f, e, h, v) =
+            (usize::from(dims.features), usize::from(dims.embed), usize::from(dims.hidden), usize::from(dims.vocab));
+        // Shifts that keep a typical row sum in range: int8 sums are 2^8 smaller than int16 ones.
+        let base: i64 = if kind == WeightKind::I8 { 14 } else { 22 };
+        let sh = |lo: i64, hi: i64| if hot { (1, 8) } else { (lo + base, hi + base) };
+        let frac_in = rng.range(8, 14) as u8;
+        let frac_emb = rng.range(10, 14) as u8;
+        let embed = (Mat::random(&mut rng, e, f, kind, per_matrix, sh(4, 8)), Bias::random(&mut rng, e, 0));
+        let enc = (
+            Mat::random(&mut rng, 4 * h, e, kind, per_matrix, sh(-4, 0)),
+            Mat::random(&mut rng, 4 * h, h, kind, per_matrix, sh(-3, 1)),
+            Bias::random(&mut rng, 4 * h, 10),
+        );
+        let dec = (dims.kind == ModelKind::Anticipation).then(|| {
+            (
+                Mat::random(&mut rng, 4 * h, v + 1, kind, per_matrix, sh(-3, 1)),
+                Mat::random(&mut rng, 4 * h, h, kind, per_matrix, sh(-3, 1)),
+                Bias::random(&mut rng, 4 * h, 10),
+            )
+        });
+        let proj = (Mat::random(&mut rng, v, h, kind, per_matrix, sh(-3, 1)), Bias::random(&mut rng, v, 8));
+        RefModel { dims, kind, per_matrix, frac_in, frac_emb, embed, enc, dec, proj }
+    }
+
+    /// The blob, written from the documented layout.
+    fn blob(&self) -> Vec<u8> {
+        let mut p = vec![self.frac_in, self.frac_emb, u8::from(self.per_matrix), 0];
+        let mat = |p: &mut Vec<u8>, m: &Mat| {
+            let records = if self.per_matrix { 1 } else { m.rows };
+            for &(mm, s) in m.rq.iter().take(records) {
+                p.extend_from_slice(&(mm as i16).to_le_bytes());
+                p.push(s as u8);
+            }
+            for &w in &m.w {
+                match self.kind {
+                    WeightKind::I8 => p.push(w as i8 as u8),
+                    WeightKind::I16 => p.extend_from_slice(&(w as i16).to_le_bytes()),
+                }
+            }
+        };
+        let bias = |p: &mut Vec<u8>, b: &Bias| {
+            p.push(b.shift as u8);
+            for &x in &b.b {
+                p.extend_from_slice(&(x as i16).to_le_bytes());
+            }
+        };
+        mat(&mut p, &self.embed.0);
+        bias(&mut p, &self.embed.1);
+        mat(&mut p, &self.enc.0);
+        mat(&mut p, &self.enc.1);
+        bias(&mut p, &self.enc.2);
+        if let Some(d) = &self.dec {
+            mat(&mut p, &d.0);
+            mat(&mut p, &d.1);
+            bias(&mut p, &d.2);
+        }
+        mat(&mut p, &self.proj.0);
+        bias(&mut p, &self.proj.1);
+        let mut out = vec![0u8; HEADER_LEN + p.len()];
+        let scalar = self.kind.scalar();
+        let n = encode_raw(&self.dims, scalar, &p, &mut out).unwrap();
+        assert_eq!(n, out.len());
+        out
+    }
+
+    fn embed(&self, t: &Tables, x: &[i128]) -> Vec<i128> {
+        let (w, b) = &self.embed;
+        (0..w.rows)
+            .map(|r| {
+                let pre = w.row_acc(r, x) + b.get(r);
+                match self.dims.activation {
+                    Activation::Identity => s16(pre),
+                    Activation::Relu => s16(pre.max(0)),
+                    Activation::Tanh => {
+                        let q24 = s32(pre * (1 << (24 - u32::from(self.frac_emb))));
+                        s16(rs(t.tanh(q24), 15 - u32::from(self.frac_emb)))
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// One LSTM step; `x` is the dense input, or `None` with the one-hot index `k`.
+    fn lstm(t: &Tables, cell: &(Mat, Mat, Bias), x: Option<&[i128]>, k: usize, h: &mut [i128], c: &mut [i128]) {
+        let (w_ih, w_hh, b) = cell;
+        let n = h.len();
+        let z: Vec<i128> = (0..4 * n)
+            .map(|r| {
+                let xr = match x {
+                    Some(x) => w_ih.row_acc(r, x),
+                    None => {
+                        let (m, s) = w_ih.rq[r];
+                        let w = if k < w_ih.cols { w_ih.w[r * w_ih.cols + k] } else { 0 };
+                        rs(w * 32768 * m, s)
+                    }
+                };
+                s32(w_hh.row_acc(r, h) + xr + b.get(r))
+            })
+            .collect();
+        for j in 0..n {
+            let (i, f, g, o) = (t.sigmoid(z[j]), t.sigmoid(z[n + j]), t.tanh(z[2 * n + j]), t.sigmoid(z[3 * n + j]));
+            let cn = s32(rs(f * c[j], 15) + rs(i * g, 6));
+            c[j] = cn;
+            h[j] = s16(rs(o * t.tanh(cn), 15));
+        }
+    }
+
+    fn logits(&self, h: &[i128]) -> Vec<i128> {
+        let (w, b) = &self.proj;
+        (0..w.rows).map(|r| s32(w.row_acc(r, h) + b.get(r))).collect()
+    }
+
+    /// The context (h, c) after the frames, for the model's context mode.
+    fn context(&self, t: &Tables, frames: &[Vec<i128>]) -> (Vec<i128>, Vec<i128>) {
+        let n = usize::from(self.dims.hidden);
+        let (mut h, mut c) = (vec![0; n], vec![0; n]);
+        let start = match self.dims.context {
+            ContextMode::Streaming => 0,
+            ContextMode::Window(w) => frames.len().saturating_sub(usize::from(w)),
+        };
+        for x in &frames[start..] {
+            let e = self.embed(t, x);
+            Self::lstm(t, &self.enc, Some(&e), 0, &mut h, &mut c);
+        }
+        (h, c)
+    }
+
+    /// Every decoded sequence of `horizon` steps with its Q16 score (END absorbing), depth first.
+    fn enumerate(&self, t: &Tables, h: &[i128], c: &[i128], input: usize, horizon: usize) -> Vec<(Vec<u8>, i128)> {
+        let v = usize::from(self.dims.vocab);
+        let end = self.dims.end_action().map(usize::from);
+        let dec = self.dec.as_ref().unwrap();
+        let mut out = Vec::new();
+        let mut stack = vec![(h.to_vec(), c.to_vec(), input, Vec::<u8>::new(), 0i128)];
+        while let Some((h, c, input, prefix, score)) = stack.pop() {
+            if prefix.len() == horizon {
+                out.push((prefix, score));
+                continue;
+            }
+            if let (Some(e), Some(&last)) = (end, prefix.last())
+                && usize::from(last) == e
+            {
+                let mut p = prefix.clone();
+                p.push(e as u8);
+                stack.push((h, c, e, p, score));
+                continue;
+            }
+            let (mut h2, mut c2) = (h.clone(), c.clone());
+            Self::lstm(t, dec, None, input, &mut h2, &mut c2);
+            let lp = t.log_softmax(&self.logits(&h2));
+            for a in 0..v {
+                let mut p = prefix.clone();
+                p.push(a as u8);
+                stack.push((h2.clone(), c2.clone(), a, p, s32(score + lp[a])));
+            }
+        }
+        out
+    }
+}
+
+fn dims(kind: ModelKind, context: ContextMode, activation: Activation) -> Dims {
+    let anticipation = kind == ModelKind::Anticipation;
+    Dims {
+        kind,
+        features: 5,
+        embed: 6,
+        hidden: 4,
+        vocab: if anticipation { 4 } else { 3 },
+        activation,
+        has_end: anticipation,
+        decoder_start: DecoderStart::StartToken,
+        context,
+    }
+}
+
+fn frames(seed: u64, n: usize, f: usize, wide: bool) -> Vec<Vec<i128>> {
+    let mut rng = Rng(seed ^ 0xDEAD_BEEF);
+    let lim = if wide { 32767 } else { 4000 };
+    (0..n)
+        .map(|k| {
+            (0..f)
+                .map(|_| match (wide, k % 5) {
+                    (true, 0) => 32767,
+                    (true, 1) => -32768,
+                    _ => i128::from(rng.range(-lim, lim)),
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn as_i16(x: &[i128]) -> Vec<i16> {
+    x.iter().map(|&v| v as i16).collect()
+}
+
+/// Runs one configuration: beam search with K >= V^N against the reference's enumeration (same sequences, same
+/// scores, best first), greedy against the reference's step-wise argmax, probabilities against the reference's exp.
+fn check_anticipation(seed: u64, kind: WeightKind, per_matrix: bool, context: ContextMode, act: Activation, hot: bool) {
+    let t = Tables::new();
+    let d = dims(ModelKind::Anticipation, context, act);
+    let r = RefModel::random(seed, d, kind, per_matrix, hot);
+    let blob = r.blob();
+    let model = fixed::load(&blob).unwrap();
+    let mut ant: QAnticipator<'_, 4, 64, 3> = QAnticipator::new(model).unwrap();
+    let fs = frames(seed, 6, 5, hot);
+    for (k, x) in fs.iter().enumerate() {
+        ant.step(&as_i16(x)).unwrap();
+        let (h, c) = r.context(&t, &fs[..=k]);
+        let ctx = ant.encoder().context();
+        assert_eq!(ctx.h[..4].iter().map(|&v| i128::from(v)).collect::<Vec<_>>(), h, "seed {seed} frame {k}: h");
+        assert_eq!(ctx.c[..4].iter().map(|&v| i128::from(v)).collect::<Vec<_>>(), c, "seed {seed} frame {k}: c");
+        let mut all = r.enumerate(&t, &h, &c, 4, 3);
+        let p = ant.predict(3, 64, None).unwrap();
+        assert_eq!(p.beams.len(), all.len(), "seed {seed}: every sequence is a beam when K >= V^N");
+        for w in p.beams.windows(2) {
+            assert!(w[0].log_prob >= w[1].log_prob, "seed {seed}: beams best first");
+        }
+        let mut got: Vec<(Vec<u8>, i128)> =
+            p.beams.iter().map(|b| (b.actions.to_vec(), i128::from(b.log_prob))).collect();
+        for b in &p.beams {
+            assert_eq!(i128::from(b.prob), t.exp(i128::from(b.log_prob) << 8), "seed {seed}: Q30 probability");
+        }
+        got.sort();
+        all.sort();
+        assert_eq!(got, all, "seed {seed} frame {k}: sequences and scores");
+        // Greedy: the argmax (lowest id on ties) at each step, fed back.
+        let g = ant.predict(3, 1, None).unwrap();
+        let dec = r.dec.as_ref().unwrap();
+        let (mut hh, mut cc) = (h.clone(), c.clone());
+        let mut input = 4usize;
+        let mut seq = Vec::new();
+        for _ in 0..3 {
+            if seq.last() == Some(&3u8) {
+                seq.push(3);
+                continue;
+            }
+            RefModel::lstm(&t, dec, None, input, &mut hh, &mut cc);
+            let lp = t.log_softmax(&r.logits(&hh));
+            let best = (0..4).fold(0, |b, a| if lp[a] > lp[b] { a } else { b });
+            seq.push(best as u8);
+            input = best;
+        }
+        assert_eq!(g.beams[0].actions.to_vec(), seq, "seed {seed} frame {k}: greedy");
+    }
+}
+
+#[test]
+fn anticipation_matches_the_reference_exactly() {
+    let mut runs = 0;
+    for seed in 0..12u64 {
+        let kind = if seed % 2 == 0 { WeightKind::I8 } else { WeightKind::I16 };
+        let per_matrix = seed % 4 >= 2;
+        let context = if seed % 3 == 0 { ContextMode::Streaming } else { ContextMode::Window(3) };
+        let act = [Activation::Relu, Activation::Identity, Activation::Tanh][(seed % 3) as usize];
+        check_anticipation(seed, kind, per_matrix, context, act, false);
+        runs += 1;
+    }
+    assert_eq!(runs, 12);
+}
+
+/// Requantization shifts of 1..8 and inputs at the i16 limits drive embeddings, gates and logits past their ranges;
+/// the core must saturate exactly where the reference does.
+#[test]
+fn saturated_models_match_the_reference_exactly() {
+    let before = CLAMPED.with(|n| n.get());
+    for seed in 100..108u64 {
+        let kind = if seed % 2 == 0 { WeightKind::I8 } else { WeightKind::I16 };
+        let context = if seed % 3 == 0 { ContextMode::Streaming } else { ContextMode::Window(3) };
+        check_anticipation(seed, kind, seed % 4 >= 2, context, Activation::Identity, true);
+    }
+    let clamped = CLAMPED.with(|n| n.get()) - before;
+    assert!(clamped > 1000, "the hot models saturated only {clamped} times");
+}
+
+#[test]
+fn intention_matches_the_reference_exactly() {
+    let t = Tables::new();
+    for seed in 0..8u64 {
+        let kind = if seed % 2 == 0 { WeightKind::I8 } else { WeightKind::I16 };
+        let context = if seed % 2 == 0 { ContextMode::Streaming } else { ContextMode::Window(2) };
+        let d = dims(ModelKind::Intention, context, Activation::Relu);
+        let r = RefModel::random(seed + 50, d, kind, seed % 4 >= 2, seed >= 6);
+        let blob = r.blob();
+        let mut tr: QIntentionTracker<'_, 4> = QIntentionTracker::new(fixed::load(&blob).unwrap()).unwrap();
+        let fs = frames(seed, 7, 5, seed >= 6);
+        for k in 0..fs.len() {
+            let got: Vec<i128> = tr.step(&as_i16(&fs[k])).unwrap().iter().map(|&p| i128::from(p)).collect();
+            let (h, _) = r.context(&t, &fs[..=k]);
+            let want: Vec<i128> = t.log_softmax(&r.logits(&h)).iter().map(|&lp| t.exp(lp << 8)).collect();
+            assert_eq!(got, want, "seed {seed} frame {k}");
+            let best = (0..3).fold(0, |b, a| if want[a] > want[b] { a } else { b });
+            assert_eq!(tr.argmax(), Some(best));
+        }
+    }
+}
+
+#[test]
+fn every_truncation_and_bit_flip_of_a_fixed_blob_is_rejected() {
+    for kind in [WeightKind::I8, WeightKind::I16] {
+        let d = dims(ModelKind::Anticipation, ContextMode::Window(3), Activation::Relu);
+        let blob = RefModel::random(3, d, kind, false, false).blob();
+        assert!(fixed::load(&blob).is_ok());
+        for n in 0..blob.len() {
+            assert!(fixed::load(&blob[..n]).is_err(), "truncation to {n} bytes accepted");
+        }
+        for i in 0..blob.len() {
+            for bit in 0..8 {
+                let mut b = blob.clone();
+                b[i] ^= 1 << bit;
+                assert!(fixed::load(&b).is_err(), "flip of byte {i} bit {bit} accepted");
+            }
+        }
+        // The float loader refuses a fixed-point blob by name, and the fixed loader a float one.
+        let mut buf = vec![0f32; d.param_count()];
+        assert_eq!(
+            predictor_core::load(&blob, &mut buf).unwrap_err(),
+            predictor_core::LoadError::ScalarKindMismatch { found: kind.scalar() }
+        );
+    }
+}
+
+#[test]
+fn malformed_fixed_payloads_name_their_fault() {
+    use predictor_core::LoadError;
+    let d = dims(ModelKind::Anticipation, ContextMode::Window(3), Activation::Relu);
+    let r = RefModel::random(9, d, WeightKind::I8, false, false);
+    let good = r.blob();
+    // Rewrite the payload and re-seal the header so only the payload check can fail.
+    let reseal = |payload: &[u8]| {
+        let mut out = vec![0u8; HEADER_LEN + payload.len()];
+        encode_raw(&d, WeightKind::I8.scalar(), payload, &mut out).unwrap();
+        out
+    };
+    let payload = &good[HEADER_LEN..];
+    let mut bad = payload.to_vec();
+    bad[0] = 16; // frac_in beyond 15
+    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::Payload);
+    let mut bad = payload.to_vec();
+    bad[2] = 2; // unknown scale granularity
+    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::Payload);
+    let mut bad = payload.to_vec();
+    bad[4 + 2] = 0; // embed row 0 shift 0
+    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadRequant { block: 0, row: 0 });
+    let mut bad = payload.to_vec();
+    bad[4 + 1] = 0x80; // embed row 0 m negative
+    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadRequant { block: 0, row: 0 });
+    let embed_len = 6 * 3 + 6 * 5;
+    let mut bad = payload.to_vec();
+    bad[4 + embed_len] = 25; // embed.bias shift beyond 24
+    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadBiasShift { block: 0 });
+    let short = &payload[..payload.len() - 1];
+    assert_eq!(
+        fixed::load(&reseal(short)).unwrap_err(),
+        LoadError::PayloadLength { expected: payload.len(), got: payload.len() - 1 }
+    );
+    assert_eq!(fixed::payload_len(&d, WeightKind::I8, false), payload.len());
+}
