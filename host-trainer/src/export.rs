@@ -54,6 +54,41 @@ impl OwnedModel {
     }
 }
 
+/// A model blob of either path, as read from a file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum AnyModel {
+    /// f32 weights.
+    F32(OwnedModel),
+    /// A fixed-point blob (int8 or int16 weights).
+    Fixed(crate::quant::QuantizedModel),
+}
+
+impl AnyModel {
+    /// Reads a blob file of any scalar kind, with errors naming the file.
+    pub fn read(path: &Path) -> Result<Self, AppError> {
+        let bytes = std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })?;
+        let header =
+            predictor_core::read_header(&bytes).map_err(|error| AppError::Model { path: path.to_path_buf(), error })?;
+        match header.scalar {
+            predictor_core::ScalarKind::F32 => Ok(AnyModel::F32(OwnedModel::from_blob(&bytes, path)?)),
+            _ => {
+                predictor_core::fixed::load(&bytes)
+                    .map_err(|error| AppError::Model { path: path.to_path_buf(), error })?;
+                Ok(AnyModel::Fixed(crate::quant::QuantizedModel { blob: bytes }))
+            }
+        }
+    }
+
+    /// The core's view (`path` is named in errors).
+    pub fn core(&self, path: &Path) -> Result<crate::eval::CoreModel<'_>, AppError> {
+        let err = |error| AppError::Model { path: path.to_path_buf(), error };
+        Ok(match self {
+            AnyModel::F32(m) => crate::eval::CoreModel::F32(m.model().map_err(err)?),
+            AnyModel::Fixed(q) => crate::eval::CoreModel::Fixed(q.model().map_err(err)?),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

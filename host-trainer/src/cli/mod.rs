@@ -1,6 +1,7 @@
 //! The `anticipate` command line: one binary for the whole host workflow.
 
 mod data_args;
+mod quantize;
 mod train_args;
 
 pub use data_args::{Builtin, DataArgs, builtin};
@@ -9,8 +10,8 @@ pub use train_args::TrainArgs;
 use crate::crossval::{CvConfig, CvReport, cross_validate};
 use crate::data::{self, Dataset};
 use crate::error::AppError;
-use crate::eval::{HostAnticipator, evaluate_anticipation, evaluate_intention};
-use crate::export::OwnedModel;
+use crate::eval::{HostRunner, evaluate_anticipation_core, evaluate_intention_core};
+use crate::export::{AnyModel, OwnedModel};
 use crate::train::{self, EpochStats, TrainConfig};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -149,6 +150,21 @@ pub enum Command {
         #[arg(long, default_value_t = 8)]
         horizon: usize,
     },
+    /// Quantize a float model blob to fixed point (int8 or int16 weights), calibrated on the data.
+    Quantize {
+        /// The float model blob.
+        #[arg(long)]
+        model: PathBuf,
+        /// Calibration data (the training data; default: built-in CAD-120-like).
+        #[command(flatten)]
+        data: DataArgs,
+        /// Weight width: int8 or int16.
+        #[arg(long, default_value = "int8")]
+        weights: String,
+        /// Output fixed-point blob.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Show a model blob's dimensions, parameter counts, size and checksum.
     Inspect {
         /// The model blob.
@@ -258,13 +274,13 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             Ok(())
         }
         Some(Command::Evaluate { model, data, beams, horizon, json }) => {
-            let owned = OwnedModel::read(&model)?;
+            let any = AnyModel::read(&model)?;
             let ds = data.load()?;
-            let m = owned.model().map_err(|error| AppError::Model { path: model.clone(), error })?;
+            let m = any.core(&model)?;
             let all: Vec<usize> = (0..ds.sequences.len()).collect();
-            match owned.dims.kind {
+            match m.dims().kind {
                 ModelKind::Anticipation => {
-                    let e = evaluate_anticipation(&m, &ds, &all, beams, horizon)?;
+                    let e = evaluate_anticipation_core(m, &ds, &all, beams, horizon)?;
                     if json {
                         print_json(&e);
                     } else {
@@ -280,7 +296,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                     }
                 }
                 ModelKind::Intention => {
-                    let e = evaluate_intention(&m, &ds, &all)?;
+                    let e = evaluate_intention_core(m, &ds, &all)?;
                     if json {
                         print_json(&e);
                     } else {
@@ -296,6 +312,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::Predict { model, data, sequence, frame, beams, horizon }) => {
             predict(&model, &data, sequence.as_deref(), frame, beams, horizon)
         }
+        Some(Command::Quantize { model, data, weights, out }) => quantize::run(&model, &data, &weights, &out),
         Some(Command::Inspect { model, json }) => inspect(&model, json),
         Some(Command::Bench { json, epochs }) => crate::bench::run(json, epochs),
     }
@@ -382,15 +399,21 @@ fn main_job(
     let owned = OwnedModel { dims: trained.dims, params: trained.params };
     let model_path = out.join(format!("{}.model", ds.name));
     let bytes = owned.save(&model_path)?;
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    let int8 = crate::quant::quantize(&owned, &ds, &all, predictor_core::fixed::WeightKind::I8)?;
+    let int8_path = out.join(format!("{}.int8.model", ds.name));
+    let int8_bytes = int8.save(&int8_path)?;
     let json = serde_json::to_vec_pretty(&report).map_err(|e| AppError::Usage(format!("report: {e}")))?;
     let report_path = out.join(format!("{}-cv.json", ds.name));
     data::write_atomic(&report_path, &json)?;
     println!(
-        "\nfinal model on all {} sequences: {} epochs (kept {}), wrote {} ({bytes} bytes) and {}",
+        "\nfinal model on all {} sequences: {} epochs (kept {}), wrote {} ({bytes} bytes), its int8 fixed-point \
+         version {} ({int8_bytes} bytes) and {}",
         ds.sequences.len(),
         trained.history.len(),
         trained.best_epoch,
         model_path.display(),
+        int8_path.display(),
         report_path.display()
     );
     println!("done in {:.1} s", start.elapsed().as_secs_f64());
@@ -405,10 +428,11 @@ fn predict(
     beams: usize,
     horizon: usize,
 ) -> Result<(), AppError> {
-    let owned = OwnedModel::read(model_path)?;
+    let any = AnyModel::read(model_path)?;
     let ds = data.load()?;
-    let model = owned.model().map_err(|error| AppError::Model { path: model_path.to_path_buf(), error })?;
-    if owned.dims.kind != ModelKind::Anticipation {
+    let model = any.core(model_path)?;
+    let dims = *model.dims();
+    if dims.kind != ModelKind::Anticipation {
         return Err(AppError::Usage("predict needs an anticipation model".into()));
     }
     let seq = match sequence {
@@ -424,11 +448,11 @@ fn predict(
         return Err(AppError::Usage(format!("frame {t} is beyond sequence `{}` ({} frames)", seq.id, seq.len())));
     }
     let f = ds.feature_names.len();
-    if usize::from(owned.dims.features) != f {
-        return Err(AppError::Usage(format!("the model reads {} features, the data has {f}", owned.dims.features)));
+    if usize::from(dims.features) != f {
+        return Err(AppError::Usage(format!("the model reads {} features, the data has {f}", dims.features)));
     }
-    let mut ant = Box::new(HostAnticipator::new(model).map_err(crate::eval::EvalError::Core)?);
-    let first = match owned.dims.context {
+    let mut ant = HostRunner::new(model).map_err(crate::eval::EvalError::Core)?;
+    let first = match dims.context {
         predictor_core::ContextMode::Window(w) => (t + 1).saturating_sub(usize::from(w)),
         predictor_core::ContextMode::Streaming => 0,
     };
@@ -442,9 +466,9 @@ fn predict(
     let truth: Vec<&str> =
         (1..=horizon).map(|k| seq.labels.get(t + k).map(|&l| name(l as u8)).unwrap_or("END")).collect();
     println!("  truth            {}", truth.join(" "));
-    for (i, b) in p.beams.iter().enumerate() {
-        let acts: Vec<&str> = b.actions.iter().map(|&a| name(a)).collect();
-        println!("  beam {:>2}  p={:.4}  {}", i + 1, b.prob, acts.join(" "));
+    for (i, (b, prob)) in p.beams.iter().zip(&p.probs).enumerate() {
+        let acts: Vec<&str> = b.iter().map(|&a| name(a)).collect();
+        println!("  beam {:>2}  p={prob:.4}  {}", i + 1, acts.join(" "));
     }
     println!("  mass of the {} beams: {:.4}", p.beams.len(), p.mass);
     Ok(())
@@ -454,6 +478,7 @@ fn predict(
 #[derive(Serialize)]
 struct Inspection {
     kind: String,
+    scalar: String,
     features: u16,
     embed: u16,
     hidden: u16,
@@ -467,14 +492,28 @@ struct Inspection {
     bytes: usize,
     payload_bytes: usize,
     crc32: String,
+    /// Fixed point only: fractional bits of the input frame and of the embedding, and the scale granularity.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fixed: Option<FixedInfo>,
+}
+
+/// The fixed-point formats of a blob.
+#[derive(Serialize)]
+struct FixedInfo {
+    frac_in: u32,
+    frac_emb: u32,
 }
 
 fn inspect(path: &Path, json: bool) -> Result<(), AppError> {
     let bytes = std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })?;
-    let owned = OwnedModel::from_blob(&bytes, path)?;
+    let any = AnyModel::read(path)?;
     let header = predictor_core::read_header(&bytes).map_err(|error| AppError::Model { path: path.into(), error })?;
-    let d = owned.dims;
+    let d = header.dims;
     let l = d.layout();
+    let fixed = match any.core(path)? {
+        crate::eval::CoreModel::Fixed(q) => Some(FixedInfo { frac_in: q.frac_in(), frac_emb: q.frac_emb() }),
+        crate::eval::CoreModel::F32(_) => None,
+    };
     let blocks: Vec<(String, usize)> = [
         ("embed.weight", l.embed_w),
         ("embed.bias", l.embed_b),
@@ -491,8 +530,14 @@ fn inspect(path: &Path, json: bool) -> Result<(), AppError> {
     .filter(|(_, r)| r.1 > r.0)
     .map(|(n, r)| (n.to_string(), r.1 - r.0))
     .collect();
+    let scalar = match header.scalar {
+        predictor_core::ScalarKind::F32 => "f32",
+        predictor_core::ScalarKind::I8 => "int8",
+        predictor_core::ScalarKind::I16 => "int16",
+    };
     let info = Inspection {
         kind: format!("{:?}", d.kind),
+        scalar: scalar.to_string(),
         features: d.features,
         embed: d.embed,
         hidden: d.hidden,
@@ -506,12 +551,19 @@ fn inspect(path: &Path, json: bool) -> Result<(), AppError> {
         bytes: bytes.len(),
         payload_bytes: bytes.len() - HEADER_LEN,
         crc32: format!("{:08x}", header.crc),
+        fixed,
     };
     if json {
         print_json(&info);
         return Ok(());
     }
-    println!("{}: {} model, format v{}", path.display(), info.kind, predictor_core::format::FORMAT_VERSION);
+    println!(
+        "{}: {} model, {} weights, format v{}",
+        path.display(),
+        info.kind,
+        info.scalar,
+        predictor_core::format::FORMAT_VERSION
+    );
     println!(
         "  F = {}, E = {}, H = {}, V = {}{}, activation {}, decoder start {}, context {}",
         d.features,
@@ -523,6 +575,9 @@ fn inspect(path: &Path, json: bool) -> Result<(), AppError> {
         info.decoder_start,
         info.context
     );
+    if let Some(fx) = &info.fixed {
+        println!("  fixed point: input Q{}, embedding Q{}, states Q15/Q24, scores Q16", fx.frac_in, fx.frac_emb);
+    }
     for (n, c) in &info.blocks {
         println!("  {n:<20} {c:>7}");
     }

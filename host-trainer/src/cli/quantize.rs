@@ -1,0 +1,40 @@
+//! `anticipate quantize`: a float blob to a fixed-point one, calibrated on data.
+
+use super::DataArgs;
+use crate::error::AppError;
+use crate::export::OwnedModel;
+use crate::quant::{parse_weight_kind, quantize, weight_kind_name};
+use std::path::Path;
+
+/// Quantizes the float model at `model` with `weights` (int8 or int16) and writes the blob to `out` atomically.
+pub fn run(model: &Path, data: &DataArgs, weights: &str, out: &Path) -> Result<(), AppError> {
+    let kind = parse_weight_kind(weights)?;
+    let owned = OwnedModel::read(model)?;
+    let ds = data.load()?;
+    if usize::from(owned.dims.features) != ds.feature_names.len() {
+        return Err(AppError::Usage(format!(
+            "{}: the model reads {} features, the calibration data {} has {}",
+            model.display(),
+            owned.dims.features,
+            ds.name,
+            ds.feature_names.len()
+        )));
+    }
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    let q = quantize(&owned, &ds, &all, kind)?;
+    let qm = q.model().map_err(|error| AppError::Model { path: out.to_path_buf(), error })?;
+    let float_bytes = owned.to_blob()?.len();
+    let bytes = q.save(out)?;
+    println!(
+        "wrote {} ({} weights, {bytes} bytes, {:.2}x smaller than the {float_bytes}-byte f32 blob; input Q{}, \
+         embedding Q{}, calibrated on {} frames of {})",
+        out.display(),
+        weight_kind_name(kind),
+        float_bytes as f64 / bytes as f64,
+        qm.frac_in(),
+        qm.frac_emb(),
+        ds.num_frames(),
+        ds.name
+    );
+    Ok(())
+}
