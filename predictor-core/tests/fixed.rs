@@ -3,7 +3,8 @@
     clippy::expect_used,
     clippy::indexing_slicing,
     clippy::panic,
-    clippy::cast_possible_truncation
+    clippy::cast_possible_truncation,
+    clippy::needless_range_loop
 )]
 //! The fixed-point path against a plain model of its arithmetic written here from the documented formats
 //! (i128 integers, tables computed from their f64 formulas, its own blob writer): the core must agree exactly, on
