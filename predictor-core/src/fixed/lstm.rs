@@ -39,21 +39,17 @@ pub enum QInput<'x> {
     OneHot(usize),
 }
 
-/// Advances `state` by one step of the cell `w`.
+/// Advances `state` by one step of the cell `w`. Gate rows are computed one at a time into one i32 buffer, so the
+/// step needs `16 * MAX_HIDDEN` bytes of stack for its gates.
 pub fn qlstm_step(w: &QLstm<'_>, input: QInput<'_>, state: &mut QState) {
     let h = w.hidden;
-    let mut z = [0i64; 4 * MAX_HIDDEN];
-    let zs = z.get_mut(..4 * h).unwrap_or(&mut []);
-    w.w_hh.matvec(&state.h, zs);
-    let mut x = [0i64; 4 * MAX_HIDDEN];
-    let xs = x.get_mut(..4 * h).unwrap_or(&mut []);
-    match input {
-        QInput::Dense(v) => w.w_ih.matvec(v, xs),
-        QInput::OneHot(k) => w.w_ih.column(k, xs),
-    }
     let mut g = [0i32; 4 * MAX_HIDDEN];
-    for (r, ((gr, &zr), &xr)) in g.iter_mut().zip(zs.iter()).zip(xs.iter()).enumerate() {
-        *gr = sat_i32(zr + xr + w.bias.get(r));
+    for (r, gr) in g.iter_mut().enumerate().take(4 * h) {
+        let x = match input {
+            QInput::Dense(v) => w.w_ih.row(r, v),
+            QInput::OneHot(k) => w.w_ih.column_entry(r, k),
+        };
+        *gr = sat_i32(w.w_hh.row(r, &state.h) + x + w.bias.get(r));
     }
     let mut gates = g.chunks_exact(h.max(1));
     let (Some(zi), Some(zf), Some(zg), Some(zo)) = (gates.next(), gates.next(), gates.next(), gates.next()) else {
@@ -74,11 +70,8 @@ pub fn qlstm_step(w: &QLstm<'_>, input: QInput<'_>, state: &mut QState) {
 /// The embedding layer: `out[r] = act(requant_r(w[r] . x) + b[r])` in the embedding format `frac` (i16, saturated).
 /// tanh is taken of the pre-activation moved to Q24 and its Q15 result rounded to `frac`.
 pub fn qembed(w: &QMatrix<'_>, b: &QBias<'_>, x: &[i16], act: Activation, frac: u32, out: &mut [i16]) {
-    let mut acc = [0i64; crate::capacity::MAX_EMBED];
-    let accs = acc.get_mut(..out.len()).unwrap_or(&mut []);
-    w.matvec(x, accs);
-    for (r, (o, &a)) in out.iter_mut().zip(accs.iter()).enumerate() {
-        let pre = a + b.get(r);
+    for (r, o) in out.iter_mut().enumerate() {
+        let pre = w.row(r, x) + b.get(r);
         *o = match act {
             Activation::Identity => sat_i16(pre),
             Activation::Relu => sat_i16(pre.max(0)),
@@ -92,10 +85,7 @@ pub fn qembed(w: &QMatrix<'_>, b: &QBias<'_>, x: &[i16], act: Activation, frac: 
 
 /// The projection to logits: `out[r] = sat32(requant_r(w[r] . h) + b[r])`, Q24.
 pub fn qlogits(w: &QMatrix<'_>, b: &QBias<'_>, h: &[i16], out: &mut [i32]) {
-    let mut acc = [0i64; crate::capacity::MAX_VOCAB];
-    let accs = acc.get_mut(..out.len()).unwrap_or(&mut []);
-    w.matvec(h, accs);
-    for (r, (o, &a)) in out.iter_mut().zip(accs.iter()).enumerate() {
-        *o = sat_i32(a + b.get(r));
+    for (r, o) in out.iter_mut().enumerate() {
+        *o = sat_i32(w.row(r, h) + b.get(r));
     }
 }

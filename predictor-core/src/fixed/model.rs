@@ -106,42 +106,38 @@ impl<'a> QMatrix<'a> {
         }
     }
 
-    /// `out[r] = requant_r(sum_c w[r][c] * x[c])` for the first `out.len()` rows; the sum is exact in i64 (each
-    /// product fits i32, at most [`crate::capacity::MAX_FEATURES`] of them). A shorter `x` reads as zero-padded.
-    pub fn matvec(&self, x: &[i16], out: &mut [i64]) {
-        let cols = self.cols.max(1);
+    /// `requant_r(sum_c w[r][c] * x[c])` for row `r`; the sum is exact in i64 (each product fits i32, at most
+    /// [`crate::capacity::MAX_FEATURES`] of them). A shorter `x` reads as zero-padded; a row out of range is 0.
+    #[inline]
+    pub fn row(&self, r: usize, x: &[i16]) -> i64 {
+        let cols = self.cols;
+        let mut acc = 0i64;
         match self.kind {
             WeightKind::I8 => {
-                for (r, (o, row)) in out.iter_mut().zip(self.weights.chunks_exact(cols)).enumerate() {
-                    let mut acc = 0i64;
-                    for (&w, &xi) in row.iter().zip(x) {
-                        acc += i64::from(i32::from(w as i8) * i32::from(xi));
-                    }
-                    *o = self.requant(r).apply(acc);
+                let row = self.weights.get(r * cols..(r + 1) * cols).unwrap_or(&[]);
+                for (&w, &xi) in row.iter().zip(x) {
+                    acc += i64::from(i32::from(w as i8) * i32::from(xi));
                 }
             }
             WeightKind::I16 => {
-                for (r, (o, row)) in out.iter_mut().zip(self.weights.chunks_exact(2 * cols)).enumerate() {
-                    let mut acc = 0i64;
-                    for (w, &xi) in row.chunks_exact(2).zip(x) {
-                        let w = match *w {
-                            [lo, hi] => i16::from_le_bytes([lo, hi]),
-                            _ => 0,
-                        };
-                        acc += i64::from(i32::from(w) * i32::from(xi));
-                    }
-                    *o = self.requant(r).apply(acc);
+                let row = self.weights.get(2 * r * cols..2 * (r + 1) * cols).unwrap_or(&[]);
+                for (w, &xi) in row.chunks_exact(2).zip(x) {
+                    let w = match *w {
+                        [lo, hi] => i16::from_le_bytes([lo, hi]),
+                        _ => 0,
+                    };
+                    acc += i64::from(i32::from(w) * i32::from(xi));
                 }
             }
         }
+        self.requant(r).apply(acc)
     }
 
-    /// `out[r] = requant_r(w[r][k] * 2^15)`: the product with the one-hot input `k` (1.0 in Q15), a column gather.
-    pub fn column(&self, k: usize, out: &mut [i64]) {
-        for (r, o) in out.iter_mut().enumerate().take(self.rows) {
-            let w = if k < self.cols { self.weight(r, k) } else { 0 };
-            *o = self.requant(r).apply(i64::from(w) << 15);
-        }
+    /// `requant_r(w[r][k] * 2^15)`: row `r`'s product with the one-hot input `k` (1.0 in Q15), a column gather.
+    #[inline]
+    pub fn column_entry(&self, r: usize, k: usize) -> i64 {
+        let w = if k < self.cols { self.weight(r, k) } else { 0 };
+        self.requant(r).apply(i64::from(w) << 15)
     }
 }
 
