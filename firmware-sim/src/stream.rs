@@ -207,9 +207,21 @@ pub fn encode_suite_with(streams: &[Stream], flags: u32) -> Result<Vec<u8>, Stre
         body.extend_from_slice(&h);
         body.extend_from_slice(&s.blob);
         body.resize(body.len() + fw_common::input::padding(s.blob.len()), 0);
+        // A fixed-point model reads i16 readings in its input format (sign-extended to i32 in the suite).
+        let frac_in = match read_header(&s.blob) {
+            Ok(h) if h.scalar != predictor_core::ScalarKind::F32 => {
+                predictor_core::fixed::load(&s.blob).ok().map(|m| m.frac_in()).or(Some(0))
+            }
+            _ => None,
+        };
         for fr in &s.frames {
-            for v in fr {
-                body.extend_from_slice(&v.to_le_bytes());
+            for &v in fr {
+                match frac_in {
+                    Some(fi) => {
+                        body.extend_from_slice(&i32::from(predictor_core::fixed::quantize_input(v, fi)).to_le_bytes())
+                    }
+                    None => body.extend_from_slice(&v.to_le_bytes()),
+                }
             }
         }
     }

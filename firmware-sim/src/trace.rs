@@ -15,7 +15,8 @@ pub struct Line {
 }
 
 /// Tags of the lines that carry outputs (compared); the others carry costs.
-pub const COMPARED_TAGS: &[&str] = &["U", "R", "S", "E", "P", "B", "X", "Y", "I", "Z", "F", "D"];
+pub const COMPARED_TAGS: &[&str] =
+    &["U", "R", "S", "E", "P", "B", "X", "Y", "I", "Z", "F", "D", "p", "b", "x", "y", "i"];
 
 /// Splits a trace into lines.
 pub fn parse(trace: &str) -> Vec<Line> {
@@ -102,15 +103,21 @@ pub fn field_name(tag: &str, fields: &[String], i: usize) -> String {
         ("F", _) => "suite error",
         ("E", 1) => "failing call",
         ("E", 2) => "error code",
-        ("P", 1) => "number of beams",
+        ("P" | "p", 1) => "number of beams",
         ("P", 2) => "mass",
-        ("B", 1) => "beam index",
-        ("B", 2) => return format!("beam[{}].actions", beam()),
+        ("p", 2) => "mass (Q30)",
+        ("B" | "b", 1) => "beam index",
+        ("B" | "b", 2) => return format!("beam[{}].actions", beam()),
         ("B", 3) => return format!("beam[{}].log_prob", beam()),
         ("B", 4) => return format!("beam[{}].prob", beam()),
+        ("b", 3) => return format!("beam[{}].log_prob (Q16)", beam()),
+        ("b", 4) => return format!("beam[{}].prob (Q30)", beam()),
         ("X", n) => return format!("context.h[{}]", n - 1),
         ("Y", n) => return format!("context.c[{}]", n - 1),
         ("I", n) => return format!("intention[{}]", n - 1),
+        ("x", n) => return format!("context.h[{}] (Q15)", n - 1),
+        ("y", n) => return format!("context.c[{}] (Q24)", n - 1),
+        ("i", n) => return format!("intention[{}] (Q30)", n - 1),
         _ => "field",
     };
     name.to_string()
@@ -130,6 +137,11 @@ fn kind_name(tag: &str) -> &'static str {
         "Z" => "scenario end",
         "F" => "suite error",
         "D" => "end of run",
+        "p" => "fixed-point prediction",
+        "b" => "fixed-point beam",
+        "x" => "fixed-point context h",
+        "y" => "fixed-point context c",
+        "i" => "fixed-point intention distribution",
         _ => "?",
     }
 }

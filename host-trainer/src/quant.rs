@@ -71,11 +71,10 @@ fn frac_bits_for(max_abs: f64) -> u8 {
     f
 }
 
-/// A frame in the model's input format: `round(x * 2^frac_in)`, saturated to i16.
+/// A frame in the model's input format ([`predictor_core::fixed::quantize_input`] of each value).
 pub fn quantize_frame(frame: &[f32], frac_in: u32, out: &mut Vec<i16>) {
     out.clear();
-    let scale = f64::from(1u32 << frac_in.min(15));
-    out.extend(frame.iter().map(|&x| (f64::from(x) * scale).round().clamp(-32768.0, 32767.0) as i16));
+    out.extend(frame.iter().map(|&x| fixed::quantize_input(x, frac_in)));
 }
 
 /// One matrix to quantize: its name (for errors), weights, shape, and input and output formats.
@@ -163,31 +162,27 @@ fn push_bias(out: &mut Vec<u8>, b: &[f32], f_out: i32) {
     }
 }
 
-/// The largest `|x|` and `|act(W x + b)|` over the calibration frames.
-fn calibrate(model: &OwnedModel, ds: &Dataset, seqs: &[usize]) -> (f64, f64) {
+/// The largest `|x|` and `|act(W x + b)|` over the calibration frames (each of F features).
+fn calibrate<'f>(model: &OwnedModel, frames: impl Iterator<Item = &'f [f32]>) -> (f64, f64) {
     let d = model.dims;
     let (f, e) = (usize::from(d.features), usize::from(d.embed));
     let layout = d.layout();
     let w = &model.params[layout.embed_w.0..layout.embed_w.1];
     let b = &model.params[layout.embed_b.0..layout.embed_b.1];
     let (mut max_x, mut max_e) = (0f64, 0f64);
-    for &s in seqs {
-        let seq = &ds.sequences[s];
-        for t in 0..seq.len() {
-            let x = seq.frame(t, f);
-            max_x = x.iter().fold(max_x, |m, &v| m.max(f64::from(v).abs()));
-            for r in 0..e {
-                let mut z = f64::from(b[r]);
-                for (wc, xc) in w[r * f..(r + 1) * f].iter().zip(x) {
-                    z += f64::from(*wc) * f64::from(*xc);
-                }
-                let a = match d.activation {
-                    Activation::Identity => z,
-                    Activation::Relu => z.max(0.0),
-                    Activation::Tanh => z.tanh(),
-                };
-                max_e = max_e.max(a.abs());
+    for x in frames {
+        max_x = x.iter().fold(max_x, |m, &v| m.max(f64::from(v).abs()));
+        for r in 0..e {
+            let mut z = f64::from(b[r]);
+            for (wc, xc) in w[r * f..(r + 1) * f].iter().zip(x) {
+                z += f64::from(*wc) * f64::from(*xc);
             }
+            let a = match d.activation {
+                Activation::Identity => z,
+                Activation::Relu => z.max(0.0),
+                Activation::Tanh => z.tanh(),
+            };
+            max_e = max_e.max(a.abs());
         }
     }
     (max_x, max_e)
@@ -208,11 +203,25 @@ pub fn quantize(
     calib: &[usize],
     kind: WeightKind,
 ) -> Result<QuantizedModel, AppError> {
+    let f = ds.feature_names.len();
+    let frames = calib.iter().flat_map(|&s| {
+        let seq = &ds.sequences[s];
+        (0..seq.len()).map(move |t| seq.frame(t, f))
+    });
+    quantize_with_frames(model, frames, kind)
+}
+
+/// [`quantize`] calibrated on any frames (each of the model's F features).
+pub fn quantize_with_frames<'f>(
+    model: &OwnedModel,
+    frames: impl Iterator<Item = &'f [f32]>,
+    kind: WeightKind,
+) -> Result<QuantizedModel, AppError> {
     model
         .model()
         .map_err(|e| AppError::Capacity(format!("the model does not fit the controller's capacities: {e}")))?;
     let d = model.dims;
-    let (max_x, max_e) = calibrate(model, ds, calib);
+    let (max_x, max_e) = calibrate(model, frames);
     let frac_in = frac_bits_for(max_x);
     let frac_emb = if d.activation == Activation::Tanh { 15 } else { frac_bits_for(max_e) };
     let (fi, fe) = (i32::from(frac_in), i32::from(frac_emb));

@@ -309,7 +309,8 @@ impl QModel<'_> {
         self.kind
     }
 
-    /// Fractional bits of the input frame: a feature `x` is passed as `round(x * 2^frac_in)`, saturated to i16.
+    /// Fractional bits of the input frame: a feature `x` is passed as `round(x * 2^frac_in)`, saturated to i16
+    /// (see [`quantize_input`]).
     pub fn frac_in(&self) -> u32 {
         self.frac_in
     }
@@ -325,3 +326,12 @@ pub const MATRIX_NAMES: [&str; 6] =
     ["embed.weight", "encoder.weight_ih", "encoder.weight_hh", "decoder.weight_ih", "decoder.weight_hh", "proj.weight"];
 /// The bias vectors in payload order, as fixed-point load errors number them.
 pub const BIAS_NAMES: [&str; 4] = ["embed.bias", "encoder.bias", "decoder.bias", "proj.bias"];
+
+/// A sensor value in a model's input format: `round(x * 2^frac_in)` (ties away from zero), saturated to i16, NaN to 0.
+/// This is the controller's front end, where readings arrive as floats; the fixed-point path itself never executes a
+/// float operation, and a controller without an FPU produces its i16 readings directly.
+pub fn quantize_input(x: f32, frac_in: u32) -> i16 {
+    // Scaling by a power of two is exact in f32 (short of overflow, which saturates below).
+    let scaled = x * (1u32 << frac_in.min(15)) as f32;
+    libm::roundf(scaled) as i16
+}

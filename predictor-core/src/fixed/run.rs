@@ -218,6 +218,11 @@ impl<'m, const W: usize> QIntentionTracker<'m, W> {
         self.probs.get(..v).unwrap_or(&[])
     }
 
+    /// The encoder.
+    pub fn encoder(&self) -> &QEncoder<'m, W> {
+        &self.encoder
+    }
+
     /// The most probable intention after the last frame (lowest id on ties), or `None` before the first frame.
     pub fn argmax(&self) -> Option<usize> {
         if self.encoder.frames_seen() == 0 {

@@ -12,7 +12,8 @@
 //! | 12 | 4 | flags: bit 0 = run the kernel microbenchmarks first ([`SUITE_FLAG_KERNELS`]) |
 //!
 //! Then each scenario: a header of [`SCENARIO_HEADER_LEN`] bytes, the model blob, zero padding to a multiple of 4,
-//! and `frames * features` f32 values, frame after frame.
+//! and `frames * features` values of 4 bytes, frame after frame: f32 for a float model, and for a fixed-point model
+//! (the blob's scalar kind) the i16 readings in the model's input format, sign-extended to i32.
 //!
 //! | offset | size | field |
 //! |---:|---:|---|
@@ -209,6 +210,20 @@ impl<'a> Scenario<'a> {
         let s =
             Scenario { tick_hz, predict_every, width, horizon, last_action, features, frames, id, blob, frame_bytes };
         Ok((s, end))
+    }
+
+    /// Copies frame `i` of a fixed-point scenario into `out` (each i32 saturated to i16) and returns it; `None` past
+    /// the last frame.
+    pub fn frame_i16<'o>(&self, i: usize, out: &'o mut [i16; crate::FRAME_CAP]) -> Option<&'o [i16]> {
+        let f = usize::from(self.features);
+        let bytes = self.frame_bytes.get(i.checked_mul(4 * f)?..(i + 1).checked_mul(4 * f)?)?;
+        for (o, c) in out.iter_mut().zip(bytes.chunks_exact(4)) {
+            if let &[a, b, c, d] = c {
+                let v = i32::from_le_bytes([a, b, c, d]);
+                *o = v.clamp(i32::from(i16::MIN), i32::from(i16::MAX)) as i16;
+            }
+        }
+        out.get(..f)
     }
 
     /// Copies frame `i` into `out` and returns it (`features` values); `None` past the last frame.

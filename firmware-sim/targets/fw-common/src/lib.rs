@@ -16,6 +16,7 @@
 
 pub mod bench;
 pub mod calls;
+pub mod fixed;
 pub mod input;
 pub mod run;
 pub mod trace;

@@ -80,6 +80,9 @@ fn window(d: &Dims) -> u32 {
 }
 
 fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, params: &mut [f32], w: &mut Writer<'_, P>, clock: Clock) {
+    if predictor_core::read_header(sc.blob).is_ok_and(|h| h.scalar != predictor_core::ScalarKind::F32) {
+        return crate::fixed::run_scenario(idx, sc, w, clock);
+    }
     let t0 = w.platform().counter();
     let loaded = calls::load(sc.blob, params);
     let t1 = w.platform().counter();
@@ -123,7 +126,8 @@ fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, params: &mut [f32], w:
     w.end();
 }
 
-fn error_line<P: Platform>(w: &mut Writer<'_, P>, tick: u32, call: &str, e: &predictor_core::Error) {
+/// An `E` line: a core call failed.
+pub(crate) fn error_line<P: Platform>(w: &mut Writer<'_, P>, tick: u32, call: &str, e: &predictor_core::Error) {
     w.start("E", tick);
     w.byte(b' ');
     w.text(call);
@@ -136,7 +140,8 @@ fn context_lines<P: Platform>(w: &mut Writer<'_, P>, tick: u32, hidden: usize, c
     w.floats("Y", tick, ctx.c.get(..hidden).unwrap_or(&[]));
 }
 
-fn cost_line<P: Platform>(w: &mut Writer<'_, P>, tick: u32, costs: [u32; 3], stack: u32) {
+/// A `K` line: the costs of one tick.
+pub(crate) fn cost_line<P: Platform>(w: &mut Writer<'_, P>, tick: u32, costs: [u32; 3], stack: u32) {
     w.start("K", tick);
     for c in costs {
         w.dec(c);

@@ -12,6 +12,8 @@
 //! | `S <idx> <id> a <F> <E> <H> <V> <W> <K> <N> <M>` | an anticipation scenario starts (W = 0: streaming) | yes |
 //! | `S <idx> <id> i <F> <E> <H> <V> <W> 0 0 1` | an intention scenario starts | yes |
 //! | `S <idx> <id> load <code>` | the scenario's blob did not load ([`load_error_code`]) | yes |
+//! | `S <idx> <id> qa\|qi ...` | a fixed-point anticipation or intention scenario starts (settings as above) | yes |
+//! | `p`, `b`, `x`, `y`, `i` | the fixed-point path's `P`, `B`, `X`, `Y`, `I`, values as 8 hex digits of their bits ([`crate::fixed`]) | yes |
 //! | `L <idx> <n>` | instructions spent in `predictor_core::load` | no |
 //! | `E <tick> <step\|predict\|context\|new> <code>` | a core call failed ([`error_code`]) | yes |
 //! | `P <tick> <beams> <mass f>` | a prediction after frame `tick` | yes |
@@ -92,8 +94,12 @@ impl<'p, P: Platform> Writer<'p, P> {
 
     /// Writes a space and the raw bits of `x` as 8 hex digits.
     pub fn f32(&mut self, x: f32) {
+        self.word(x.to_bits());
+    }
+
+    /// Writes a space and `bits` as 8 hex digits (fixed-point values as their two's-complement bits).
+    pub fn word(&mut self, bits: u32) {
         self.byte(b' ');
-        let bits = x.to_bits();
         for shift in (0..8).rev() {
             self.byte(HEX.get(((bits >> (4 * shift)) & 0xF) as usize).copied().unwrap_or(b'?'));
         }

@@ -1,0 +1,216 @@
+//! The loop for fixed-point models (scalar kind int8 or int16): the same ticks, predictions and trace as the float
+//! loop, on integers. The model is read in place from the blob (no weight buffer) and the frames of a fixed-point
+//! scenario are i16 readings in the model's input format, stored in the suite as sign-extended i32
+//! ([`crate::input`]).
+//!
+//! Trace lines (compared, every value as 8 hex digits of its two's-complement bits): `p <tick> <beams> <mass>`
+//! (Q30), `b <tick> <i> <actions> <log_prob> <prob>` (Q16, Q30), `x <tick> <h>...` (Q15), `y <tick> <c>...` (Q24),
+//! `i <tick> <p>...` (Q30). The scenario line's kind is `qa` or `qi`.
+//!
+//! Nothing here executes a float operation: with the `fixed-only` feature the image holds no float code at all,
+//! which the cross-target tests check on the RV32 image's symbols.
+
+use crate::input::Scenario;
+use crate::run::{Clock, cost_line, error_line};
+use crate::trace::{Writer, load_error_code};
+use crate::{FRAME_CAP, Platform};
+use predictor_core::capacity::MAX_VOCAB;
+use predictor_core::fixed::{QModel, QState};
+use predictor_core::{ContextMode, Error, LoadError, ModelKind};
+
+/// The fixed-point anticipator the firmware runs.
+pub type FwQAnticipator<'m> =
+    predictor_core::fixed::QAnticipator<'m, { crate::WINDOW_CAP }, { crate::BEAMS_CAP }, { crate::HORIZON_CAP }>;
+/// The fixed-point intention tracker the firmware runs.
+pub type FwQTracker<'m> = predictor_core::fixed::QIntentionTracker<'m, { crate::WINDOW_CAP }>;
+
+/// The calls into the core's fixed-point path, each behind one non-inlined function (as [`crate::calls`]).
+pub mod calls {
+    use super::{FwQAnticipator, FwQTracker};
+    use predictor_core::fixed::{QModel, QState};
+    use predictor_core::{Error, LoadError, Prediction};
+
+    /// `predictor_core::fixed::load`.
+    #[inline(never)]
+    pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
+        predictor_core::fixed::load(blob)
+    }
+
+    /// `QAnticipator::step`.
+    #[inline(never)]
+    pub fn step(a: &mut FwQAnticipator<'_>, frame: &[i16]) -> Result<(), Error> {
+        a.step(frame)
+    }
+
+    /// `QAnticipator::predict`.
+    #[inline(never)]
+    pub fn predict(
+        a: &mut FwQAnticipator<'_>,
+        horizon: usize,
+        width: usize,
+        last_action: Option<u8>,
+    ) -> Result<Prediction<{ crate::BEAMS_CAP }, { crate::HORIZON_CAP }, i32>, Error> {
+        a.predict(horizon, width, last_action)
+    }
+
+    /// `QEncoder::context`.
+    #[inline(never)]
+    pub fn context(a: &FwQAnticipator<'_>) -> QState {
+        a.encoder().context()
+    }
+
+    /// `QIntentionTracker::step`, copying the distribution into `out`; returns V.
+    #[inline(never)]
+    pub fn intention_step(t: &mut FwQTracker<'_>, frame: &[i16], out: &mut [i32]) -> Result<usize, Error> {
+        let p = t.step(frame)?;
+        for (o, &x) in out.iter_mut().zip(p) {
+            *o = x;
+        }
+        Ok(p.len())
+    }
+
+    /// The tracker's context.
+    #[inline(never)]
+    pub fn intention_context(t: &FwQTracker<'_>) -> QState {
+        t.encoder().context()
+    }
+}
+
+fn words<P: Platform>(w: &mut Writer<'_, P>, tag: &str, tick: u32, values: impl Iterator<Item = u32>) {
+    w.start(tag, tick);
+    for v in values {
+        w.word(v);
+    }
+    w.end();
+}
+
+fn context_lines<P: Platform>(w: &mut Writer<'_, P>, tick: u32, hidden: usize, ctx: &QState) {
+    words(w, "x", tick, ctx.h.iter().take(hidden).map(|&v| i32::from(v) as u32));
+    words(w, "y", tick, ctx.c.iter().take(hidden).map(|&v| v as u32));
+}
+
+/// Runs one fixed-point scenario (the blob's header names a fixed-point scalar kind).
+pub fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, w: &mut Writer<'_, P>, clock: Clock) {
+    let t0 = w.platform().counter();
+    let loaded: Result<QModel<'_>, LoadError> = calls::load(sc.blob);
+    let t1 = w.platform().counter();
+    w.start("S", idx);
+    w.dec(sc.id);
+    let model = match loaded {
+        Ok(m) => m,
+        Err(e) => {
+            w.text(" load");
+            w.dec(load_error_code(&e));
+            w.end();
+            w.start("Z", idx);
+            w.end();
+            return;
+        }
+    };
+    let d = *model.dims();
+    let anticipation = d.kind == ModelKind::Anticipation;
+    w.text(if anticipation { " qa" } else { " qi" });
+    for v in [d.features, d.embed, d.hidden, d.vocab] {
+        w.dec(u32::from(v));
+    }
+    w.dec(match d.context {
+        ContextMode::Streaming => 0,
+        ContextMode::Window(n) => u32::from(n),
+    });
+    if anticipation {
+        w.dec(u32::from(sc.width));
+        w.dec(u32::from(sc.horizon));
+        w.dec(u32::from(sc.predict_every));
+    } else {
+        w.text(" 0 0 1");
+    }
+    w.end();
+    w.start("L", idx);
+    w.dec(clock.instructions(t0, t1));
+    w.end();
+    if anticipation {
+        anticipate(sc, model, w, clock);
+    } else {
+        intention(sc, model, w, clock);
+    }
+    w.start("Z", idx);
+    w.end();
+}
+
+fn anticipate<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<'_, P>, clock: Clock) {
+    let hidden = usize::from(model.dims().hidden);
+    let mut a = match FwQAnticipator::new(model) {
+        Ok(a) => a,
+        Err(e) => return error_line(w, 0, "new", &e),
+    };
+    let mut buf = [0i16; FRAME_CAP];
+    let every = u32::from(sc.predict_every);
+    let (horizon, width) = (usize::from(sc.horizon), usize::from(sc.width));
+    for tick in 0..sc.frames {
+        let Some(frame) = sc.frame_i16(tick as usize, &mut buf) else { break };
+        let due = (tick + 1) % every == 0;
+        w.platform().paint_stack();
+        let t0 = w.platform().counter();
+        let stepped: Result<(), Error> = calls::step(&mut a, frame);
+        let t1 = w.platform().counter();
+        let predicted = if due { Some(calls::predict(&mut a, horizon, width, sc.last_action)) } else { None };
+        let t2 = w.platform().counter();
+        let stack = w.platform().stack_used();
+        let t3 = w.platform().counter();
+        let ctx = if due { Some(calls::context(&a)) } else { None };
+        let t4 = w.platform().counter();
+        if let Err(e) = stepped {
+            error_line(w, tick, "step", &e);
+        }
+        match predicted {
+            Some(Ok(pred)) => {
+                w.start("p", tick);
+                w.dec(pred.beams.len() as u32);
+                w.word(pred.mass as u32);
+                w.end();
+                for (i, beam) in pred.beams.iter().enumerate() {
+                    w.start("b", tick);
+                    w.dec(i as u32);
+                    w.hex_bytes(&beam.actions);
+                    w.word(beam.log_prob as u32);
+                    w.word(beam.prob as u32);
+                    w.end();
+                }
+            }
+            Some(Err(e)) => error_line(w, tick, "predict", &e),
+            None => {}
+        }
+        if let Some(ctx) = ctx {
+            context_lines(w, tick, hidden, &ctx);
+        }
+        let (p, c) = if due { (clock.instructions(t1, t2), clock.instructions(t3, t4)) } else { (0, 0) };
+        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack);
+    }
+}
+
+fn intention<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<'_, P>, clock: Clock) {
+    let hidden = usize::from(model.dims().hidden);
+    let mut t = match FwQTracker::new(model) {
+        Ok(t) => t,
+        Err(e) => return error_line(w, 0, "new", &e),
+    };
+    let mut buf = [0i16; FRAME_CAP];
+    let mut probs = [0i32; MAX_VOCAB];
+    for tick in 0..sc.frames {
+        let Some(frame) = sc.frame_i16(tick as usize, &mut buf) else { break };
+        w.platform().paint_stack();
+        let t0 = w.platform().counter();
+        let stepped = calls::intention_step(&mut t, frame, &mut probs);
+        let t1 = w.platform().counter();
+        let stack = w.platform().stack_used();
+        let t2 = w.platform().counter();
+        let ctx = calls::intention_context(&t);
+        let t3 = w.platform().counter();
+        match stepped {
+            Ok(v) => words(w, "i", tick, probs.iter().take(v).map(|&p| p as u32)),
+            Err(e) => error_line(w, tick, "step", &e),
+        }
+        context_lines(w, tick, hidden, &ctx);
+        cost_line(w, tick, [clock.instructions(t0, t1), 0, clock.instructions(t2, t3)], stack);
+    }
+}
