@@ -7,9 +7,12 @@
 
 use crate::cross::{CrossError, TargetRun, compare, prepare_with, run_target};
 use crate::stream::{LoopSettings, Stream};
-use crate::synth::{SplitMix, blob, paper_dims, paper_intention_stream, paper_stream, random_frames, random_params};
+use crate::synth::{
+    SplitMix, blob, fixed_stream, paper_dims, paper_intention_stream, paper_stream, random_frames, random_params,
+};
 use crate::target::Target;
 use crate::trace::TickCost;
+use predictor_core::fixed::WeightKind;
 use predictor_core::{ContextMode, Dims, blob_len};
 use serde_json::{Value, json};
 use std::path::Path;
@@ -20,12 +23,16 @@ const WINDOW: usize = 0;
 const STREAMING: usize = 1;
 const NO_END: usize = 2;
 const INTENTION: usize = 3;
+const FIXED8_STREAMING: usize = 4;
+const FIXED8_WINDOW: usize = 5;
+const FIXED16_STREAMING: usize = 6;
 /// Frames per cost scenario.
 const TICKS: usize = 6;
 
 /// The cost suite: the paper-size model (F = 32, E = 50, H = 20, V = 11) in window mode (W = 3) and in streaming
-/// mode, the window model without END (every beam decodes every step: the worst case), and the paper-size intention
-/// model, each with a prediction after every frame at K = 11, N = 8.
+/// mode, the window model without END (every beam decodes every step: the worst case), the paper-size intention
+/// model, and the fixed-point path (int8 streaming and window, int16 streaming), each with a prediction after every
+/// frame at K = 11, N = 8.
 pub fn cost_streams() -> Vec<Stream> {
     let s = LoopSettings::CAD120;
     let mut no_end = {
@@ -36,11 +43,19 @@ pub fn cost_streams() -> Vec<Stream> {
         Stream { name: String::new(), blob: blob(dims, &params), frames, settings: s }
     };
     no_end.name = "paper, no END".into();
+    let window = paper_stream(1, s, TICKS, ContextMode::Window(3));
+    let streaming = paper_stream(2, s, TICKS, ContextMode::Streaming);
+    let fixed8_streaming = fixed_stream(&streaming, WeightKind::I8);
+    let fixed8_window = fixed_stream(&window, WeightKind::I8);
+    let fixed16_streaming = fixed_stream(&streaming, WeightKind::I16);
     vec![
-        paper_stream(1, s, TICKS, ContextMode::Window(3)),
-        paper_stream(2, s, TICKS, ContextMode::Streaming),
+        window,
+        streaming,
         no_end,
         paper_intention_stream(4, TICKS),
+        fixed8_streaming,
+        fixed8_window,
+        fixed16_streaming,
     ]
 }
 
@@ -108,6 +123,9 @@ pub fn llvm_tool(name: &str) -> Option<std::path::PathBuf> {
 fn crate_of(symbol: &str) -> &'static str {
     if symbol.contains("fw_common::calls::") {
         return "predictor_core";
+    }
+    if symbol.contains("fw_common::fixed::calls::") {
+        return "predictor_core_fixed";
     }
     const CRATES: [&str; 9] = [
         "predictor_core",
@@ -198,6 +216,12 @@ pub struct TargetCost {
     pub predict_no_end: u64,
     /// Intention model step with its distribution.
     pub intention_step: u64,
+    /// Fixed point, int8 weights: streaming encoder step (median).
+    pub fixed8_encoder_step: u64,
+    /// Fixed point, int8: full predict in window mode, worst tick.
+    pub fixed8_predict_max: u64,
+    /// Fixed point, int16 weights: streaming encoder step (median).
+    pub fixed16_encoder_step: u64,
     /// Blob load.
     pub load: u64,
     /// Peak stack of step + predict.
@@ -216,6 +240,12 @@ impl TargetCost {
     /// Instructions per MAC of the streaming encoder step.
     pub fn per_mac(&self) -> f64 {
         self.encoder_step as f64 / self.encoder_step_macs.max(1) as f64
+    }
+
+    /// Instructions per MAC of the fixed-point (int8, int16) streaming encoder steps.
+    pub fn fixed_per_mac(&self) -> (f64, f64) {
+        let macs = self.encoder_step_macs.max(1) as f64;
+        (self.fixed8_encoder_step as f64 / macs, self.fixed16_encoder_step as f64 / macs)
     }
 }
 
@@ -238,6 +268,9 @@ fn from_run(run: &TargetRun, footprint: Footprint) -> TargetCost {
         beam_no_end: max(&ne, |t| t.predict.saturating_sub(t.context)),
         predict_no_end: max(&ne, |t| t.predict),
         intention_step: median(sc(INTENTION).iter().map(|t| t.step).collect()),
+        fixed8_encoder_step: median(sc(FIXED8_STREAMING).iter().map(|t| t.step).collect()),
+        fixed8_predict_max: max(&full(FIXED8_WINDOW), |t| t.predict),
+        fixed16_encoder_step: median(sc(FIXED16_STREAMING).iter().map(|t| t.step).collect()),
         load: run.costs.scenarios.first().map_or(0, |s| s.load),
         stack_core: run.costs.scenarios.iter().flat_map(|s| s.ticks.iter().map(|t| t.stack)).max().unwrap_or(0),
         stack_total: run.costs.peak_stack.unwrap_or(0),
@@ -332,6 +365,11 @@ impl CostReport {
                         "predict_full_no_end": t.predict_no_end,
                         "beam_search_no_end": t.beam_no_end,
                         "intention_step": t.intention_step,
+                        "fixed_int8_encoder_step_streaming": t.fixed8_encoder_step,
+                        "fixed_int8_instructions_per_mac": t.fixed_per_mac().0,
+                        "fixed_int8_predict_full_window3_max": t.fixed8_predict_max,
+                        "fixed_int16_encoder_step_streaming": t.fixed16_encoder_step,
+                        "fixed_int16_instructions_per_mac": t.fixed_per_mac().1,
                         "load": t.load,
                         "kernels_per_call": t.kernels.iter().map(|(k, v)| json!([k, v])).collect::<Vec<_>>(),
                     },
@@ -342,6 +380,7 @@ impl CostReport {
                     "footprint": {
                         "code": f.code,
                         "code_core": f.core_code(),
+                        "code_core_fixed_point": f.code_of("predictor_core_fixed"),
                         "vector_table": f.vector_table,
                         "code_by_crate": f.code_by_crate.iter().map(|(k, v)| json!([k, v])).collect::<Vec<_>>(),
                         "rodata": f.rodata,
@@ -360,6 +399,7 @@ impl CostReport {
                     "targets_met": {
                         "instructions_per_mac_le_2": t.per_mac() <= TARGET_PER_MAC,
                         "predict_le_400000": t.predict_max <= TARGET_PREDICT,
+                        "fixed_int8_fewer_instructions_per_step_than_f32": t.fixed8_encoder_step < t.encoder_step,
                         "code_le_16k": f.code <= TARGET_CODE,
                         "core_code_le_16k": f.core_code() <= TARGET_CODE,
                         "ram_excluding_weights_with_state_le_4k": f.ram_excluding_weights() + t.state_bytes.0 <= TARGET_RAM,
@@ -405,6 +445,14 @@ impl CostReport {
         row("    beam search alone, 78 decoder steps", &|t| t.beam_no_end.to_string());
         row("    per decoder step (1820 MACs + gates)", &|t| (t.beam_no_end / 78).to_string());
         row("  intention step (stream, with distribution)", &|t| t.intention_step.to_string());
+        row("  fixed point, int8: encoder step, streaming", &|t| {
+            let ok = if t.fixed8_encoder_step < t.encoder_step { "< f32" } else { "MISS" };
+            format!("{} {ok}", t.fixed8_encoder_step)
+        });
+        row("    per MAC", &|t| format!("{:.2}", t.fixed_per_mac().0));
+        row("    full predict, W=3 K=11 N=8, worst", &|t| t.fixed8_predict_max.to_string());
+        row("  fixed point, int16: encoder step, streaming", &|t| t.fixed16_encoder_step.to_string());
+        row("    per MAC", &|t| format!("{:.2}", t.fixed_per_mac().1));
         row("  blob load (40 KB, CRC + decode)", &|t| t.load.to_string());
         row("kernels (instructions per call)", &|_| String::new());
         let names: Vec<String> =
@@ -438,8 +486,12 @@ impl CostReport {
         row("      predictor_core (via fw_common::calls)", &|t| t.footprint.code_of("predictor_core").to_string());
         row("      libm", &|t| t.footprint.code_of("libm").to_string());
         row("      compiler_builtins (soft float, memcpy)", &|t| t.footprint.code_of("compiler_builtins").to_string());
+        row("    fixed-point path (fw_common::fixed::calls)", &|t| {
+            t.footprint.code_of("predictor_core_fixed").to_string()
+        });
         row("    harness: loop, trace, semihosting, runtime", &|t| {
-            (t.footprint.code - t.footprint.core_code() - t.footprint.vector_table).to_string()
+            let f = &t.footprint;
+            (f.code - f.core_code() - f.code_of("predictor_core_fixed") - f.vector_table).to_string()
         });
         row("    vector table", &|t| t.footprint.vector_table.to_string());
         row("  weights in flash: the blob", &|t| t.footprint.blob.to_string());

@@ -335,3 +335,20 @@ pub fn edge_streams() -> Vec<Stream> {
     });
     out
 }
+
+/// A fixed-point copy of a float stream: its model quantized to `kind` (host-trainer's quantizer) and calibrated on
+/// the stream's own frames; the frames are the same (the suite carries them in the model's input format).
+pub fn fixed_stream(s: &Stream, kind: predictor_core::fixed::WeightKind) -> Stream {
+    let header = predictor_core::read_header(&s.blob).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+    let mut params = vec![0.0f32; header.dims.param_count()];
+    let dims = *predictor_core::load(&s.blob, &mut params).unwrap_or_else(|e| panic!("{}: {e}", s.name)).dims();
+    let owned = host_trainer::export::OwnedModel { dims, params };
+    let q = host_trainer::quant::quantize_with_frames(&owned, s.frames.iter().map(Vec::as_slice), kind)
+        .unwrap_or_else(|e| panic!("{}: {e}", s.name));
+    Stream {
+        name: format!("{} {}", s.name, host_trainer::quant::weight_kind_name(kind)),
+        blob: q.blob,
+        frames: s.frames.clone(),
+        settings: s.settings,
+    }
+}

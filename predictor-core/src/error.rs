@@ -125,7 +125,7 @@ pub enum LoadError {
         /// Present.
         got: usize,
     },
-    /// A fixed-point bias shift beyond 24.
+    /// A fixed-point bias shift beyond 16.
     BadBiasShift {
         /// The bias vector, in payload order (see `fixed::model::BIAS_NAMES`).
         block: u8,
@@ -171,7 +171,7 @@ impl fmt::Display for LoadError {
             }
             LoadError::BadBiasShift { block } => {
                 let name = crate::fixed::model::BIAS_NAMES.get(usize::from(block)).copied().unwrap_or("?");
-                write!(f, "shift of {name} is beyond 24")
+                write!(f, "shift of {name} is beyond 16")
             }
             LoadError::BadRequant { block, row } => {
                 let name = crate::fixed::MATRIX_NAMES.get(usize::from(block)).copied().unwrap_or("?");

@@ -520,7 +520,7 @@ fn malformed_fixed_payloads_name_their_fault() {
     assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadRequant { block: 0, row: 0 });
     let embed_len = 6 * 3 + 6 * 5;
     let mut bad = payload.to_vec();
-    bad[4 + embed_len] = 25; // embed.bias shift beyond 24
+    bad[4 + embed_len] = 17; // embed.bias shift beyond 16
     assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadBiasShift { block: 0 });
     let short = &payload[..payload.len() - 1];
     assert_eq!(

@@ -61,10 +61,14 @@ impl Requant {
         (self.m == 0 || (1 << 14..1 << 15).contains(&self.m)) && (1..=Self::MAX_SHIFT).contains(&self.shift)
     }
 
-    /// `round_shift(acc * m, shift)`.
-    #[inline]
+    /// `round_shift(acc * m, shift)` for `|acc| < 2^42`, the bound every dot product of the core's capacities
+    /// keeps (then `|acc * m| < 2^57` and the rounding addend cannot overflow, so plain wrapping arithmetic is exact
+    /// and saves the overflow checks of saturating 64-bit arithmetic on 32-bit targets).
+    #[inline(always)]
     pub fn apply(&self, acc: i64) -> i64 {
-        round_shift(acc.saturating_mul(i64::from(self.m)), self.shift)
+        // The shift is in 1..=62 (checked at load); the wrapping forms only spare the range checks.
+        let v = acc.wrapping_mul(i64::from(self.m));
+        v.wrapping_add(1i64.wrapping_shl(self.shift.wrapping_sub(1))).wrapping_shr(self.shift)
     }
 }
 

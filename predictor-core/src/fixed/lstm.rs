@@ -44,12 +44,14 @@ pub enum QInput<'x> {
 pub fn qlstm_step(w: &QLstm<'_>, input: QInput<'_>, state: &mut QState) {
     let h = w.hidden;
     let mut g = [0i32; 4 * MAX_HIDDEN];
+    let mut hh = w.w_hh.cursor();
+    let mut ih = w.w_ih.cursor();
     for (r, gr) in g.iter_mut().enumerate().take(4 * h) {
         let x = match input {
-            QInput::Dense(v) => w.w_ih.row(r, v),
+            QInput::Dense(v) => ih.next_row(v),
             QInput::OneHot(k) => w.w_ih.column_entry(r, k),
         };
-        *gr = sat_i32(w.w_hh.row(r, &state.h) + x + w.bias.get(r));
+        *gr = sat_i32(hh.next_row(&state.h) + x + w.bias.get(r));
     }
     let mut gates = g.chunks_exact(h.max(1));
     let (Some(zi), Some(zf), Some(zg), Some(zo)) = (gates.next(), gates.next(), gates.next(), gates.next()) else {
@@ -70,8 +72,9 @@ pub fn qlstm_step(w: &QLstm<'_>, input: QInput<'_>, state: &mut QState) {
 /// The embedding layer: `out[r] = act(requant_r(w[r] . x) + b[r])` in the embedding format `frac` (i16, saturated).
 /// tanh is taken of the pre-activation moved to Q24 and its Q15 result rounded to `frac`.
 pub fn qembed(w: &QMatrix<'_>, b: &QBias<'_>, x: &[i16], act: Activation, frac: u32, out: &mut [i16]) {
+    let mut rows = w.cursor();
     for (r, o) in out.iter_mut().enumerate() {
-        let pre = w.row(r, x) + b.get(r);
+        let pre = rows.next_row(x) + b.get(r);
         *o = match act {
             Activation::Identity => sat_i16(pre),
             Activation::Relu => sat_i16(pre.max(0)),
@@ -85,7 +88,8 @@ pub fn qembed(w: &QMatrix<'_>, b: &QBias<'_>, x: &[i16], act: Activation, frac: 
 
 /// The projection to logits: `out[r] = sat32(requant_r(w[r] . h) + b[r])`, Q24.
 pub fn qlogits(w: &QMatrix<'_>, b: &QBias<'_>, h: &[i16], out: &mut [i32]) {
+    let mut rows = w.cursor();
     for (r, o) in out.iter_mut().enumerate() {
-        *o = sat_i32(w.row(r, h) + b.get(r));
+        *o = sat_i32(rows.next_row(h) + b.get(r));
     }
 }

@@ -28,5 +28,5 @@ mod tables;
 
 pub use arith::Requant;
 pub use lstm::{QInput, QState, qlstm_step};
-pub use model::{MATRIX_NAMES, QMatrix, QModel, WeightKind, load, payload_len, quantize_input};
+pub use model::{MATRIX_NAMES, QMatrix, QModel, RowCursor, WeightKind, load, payload_len, quantize_input};
 pub use run::{QAnticipator, QEncoder, QIntentionTracker};

@@ -7,7 +7,7 @@
 //! |---|---|
 //! | 4 | `frac_in` (u8, fractional bits of the input frame, 0..=15), `frac_emb` (u8, of the embedding, 0..=15), scale granularity (u8: 0 = one scale per row, 1 = one per matrix), a zero byte |
 //! | per matrix | `rows` requantization factors (one with per-matrix scales) of 3 bytes (`m` as i16, `shift` as u8; see [`Requant`]), then `rows * cols` weights (1 byte for int8, 2 for int16), row-major |
-//! | per bias | a shift `s` (u8, 0..=24), then `rows` i16 values `b`: the bias in the layer's output format is `b * 2^s` |
+//! | per bias | a shift `s` (u8, 0..=16), then `rows` i16 values `b`: the bias in the layer's output format is `b * 2^s` |
 //!
 //! The intention model has no decoder blocks: they take no bytes.
 //!
@@ -66,8 +66,8 @@ pub struct QMatrix<'a> {
 
 /// Bytes of one requantization record.
 pub const REQUANT_BYTES: usize = 3;
-/// Largest bias shift.
-pub const MAX_BIAS_SHIFT: u8 = 24;
+/// Largest bias shift: an i16 shifted by at most 16 fits i32, so a bias is applied with one 32-bit shift.
+pub const MAX_BIAS_SHIFT: u8 = 16;
 
 /// Reads the requantization record of `row`.
 fn requant_at(bytes: &[u8], row: usize) -> Requant {
@@ -106,39 +106,140 @@ impl<'a> QMatrix<'a> {
         }
     }
 
-    /// `requant_r(sum_c w[r][c] * x[c])` for row `r`; the sum is exact in i64 (each product fits i32, at most
-    /// [`crate::capacity::MAX_FEATURES`] of them). A shorter `x` reads as zero-padded; a row out of range is 0.
-    #[inline]
+    /// `requant_r(sum_c w[r][c] * x[c])` for row `r` (see [`RowCursor::next_row`]; 0 for a row out of range).
     pub fn row(&self, r: usize, x: &[i16]) -> i64 {
-        let cols = self.cols;
-        let mut acc = 0i64;
-        match self.kind {
-            WeightKind::I8 => {
-                let row = self.weights.get(r * cols..(r + 1) * cols).unwrap_or(&[]);
-                for (&w, &xi) in row.iter().zip(x) {
-                    acc += i64::from(i32::from(w as i8) * i32::from(xi));
-                }
-            }
-            WeightKind::I16 => {
-                let row = self.weights.get(2 * r * cols..2 * (r + 1) * cols).unwrap_or(&[]);
-                for (w, &xi) in row.chunks_exact(2).zip(x) {
-                    let w = match *w {
-                        [lo, hi] => i16::from_le_bytes([lo, hi]),
-                        _ => 0,
-                    };
-                    acc += i64::from(i32::from(w) * i32::from(xi));
-                }
-            }
+        let mut c = self.cursor();
+        for _ in 0..r {
+            c.skip_row();
         }
-        self.requant(r).apply(acc)
+        c.next_row(x)
     }
 
+    /// A cursor over the rows, first row first: the loops of the LSTM step and the dense layers walk the weights with
+    /// it, so a row costs a few pointer bumps besides its multiply-accumulates.
+    #[inline]
+    pub fn cursor(&self) -> RowCursor<'a> {
+        RowCursor {
+            kind: self.kind,
+            per_matrix: self.per_matrix,
+            cols: self.cols,
+            weights: self.weights,
+            requant: self.requant,
+            first: requant_at(self.requant, 0),
+        }
+    }
     /// `requant_r(w[r][k] * 2^15)`: row `r`'s product with the one-hot input `k` (1.0 in Q15), a column gather.
     #[inline]
     pub fn column_entry(&self, r: usize, k: usize) -> i64 {
         let w = if k < self.cols { self.weight(r, k) } else { 0 };
         self.requant(r).apply(i64::from(w) << 15)
     }
+}
+
+/// Walks a [`QMatrix`] row by row.
+#[derive(Clone, Copy, Debug)]
+pub struct RowCursor<'a> {
+    kind: WeightKind,
+    per_matrix: bool,
+    cols: usize,
+    weights: &'a [u8],
+    requant: &'a [u8],
+    first: Requant,
+}
+
+impl RowCursor<'_> {
+    /// Takes the next row's weights and requantization factor (empty and zero past the last row).
+    #[inline]
+    fn take(&mut self) -> (&[u8], Requant) {
+        let n = self.cols * self.kind.bytes();
+        let (row, rest) = self.weights.split_at(n.min(self.weights.len()));
+        self.weights = rest;
+        let q = if self.per_matrix {
+            self.first
+        } else {
+            let q = requant_at(self.requant, 0);
+            self.requant = self.requant.get(REQUANT_BYTES..).unwrap_or(&[]);
+            q
+        };
+        (row, q)
+    }
+
+    /// Skips a row.
+    pub fn skip_row(&mut self) {
+        let _ = self.take();
+    }
+
+    /// `requant(sum_c w[c] * x[c])` of the next row. The sum is exact: int8 products (below 2^22) accumulate in
+    /// i32 over runs of at most 512 columns, one multiply-accumulate each on a 32-bit core, widened to i64 between
+    /// runs; int16 products (at most 2^30) accumulate in i64. A shorter `x` reads as zero-padded.
+    #[inline(always)]
+    pub fn next_row(&mut self, x: &[i16]) -> i64 {
+        let kind = self.kind;
+        let (row, q) = self.take();
+        let mut acc = 0i64;
+        match kind {
+            WeightKind::I8 => {
+                if row.len() <= 512 {
+                    acc = i64::from(dot_i8(row, x));
+                } else {
+                    for (wc, xc) in row.chunks(512).zip(x.chunks(512)) {
+                        acc += i64::from(dot_i8(wc, xc));
+                    }
+                }
+            }
+            WeightKind::I16 => {
+                // Two products a step (each fits i32, the sum is taken in i64): the shape of a dual 16-bit
+                // multiply-accumulate.
+                let n = (row.len() / 4 * 4).min(2 * (x.len() / 2));
+                let (wh, wt) = row.split_at(n);
+                let (xh, xt) = x.split_at(n / 2);
+                for (w4, x2) in wh.chunks_exact(4).zip(xh.chunks_exact(2)) {
+                    if let (&[a, b, c, d], &[x0, x1]) = (w4, x2) {
+                        let w0 = i32::from(i16::from_le_bytes([a, b]));
+                        let w1 = i32::from(i16::from_le_bytes([c, d]));
+                        acc += i64::from(w0 * i32::from(x0)) + i64::from(w1 * i32::from(x1));
+                    }
+                }
+                for (w, &xi) in wt.chunks_exact(2).zip(xt) {
+                    if let &[lo, hi] = w {
+                        acc += i64::from(i32::from(i16::from_le_bytes([lo, hi])) * i32::from(xi));
+                    }
+                }
+            }
+        }
+        q.apply(acc)
+    }
+}
+
+/// `sum w[c] * x[c]` over at most 512 int8 weights (the sum fits i32: each product is below 2^22). Four weights are
+/// read at a time and sign-extended from one 32-bit word; the order of the additions does not matter, integer
+/// addition being exact.
+#[inline(always)]
+fn dot_i8(w: &[u8], x: &[i16]) -> i32 {
+    let mut part = 0i32;
+    if x.len() < w.len() {
+        // A shorter input reads as zero-padded.
+        for (&wi, &xi) in w.iter().zip(x) {
+            part += i32::from(wi as i8) * i32::from(xi);
+        }
+        return part;
+    }
+    let n4 = w.len() / 4 * 4;
+    let (wh, wt) = w.split_at(n4);
+    let (xh, xt) = x.split_at(n4);
+    for (w4, x4) in wh.chunks_exact(4).zip(xh.chunks_exact(4)) {
+        if let (&[a, b, c, d], &[x0, x1, x2, x3]) = (w4, x4) {
+            let word = i32::from_le_bytes([a, b, c, d]);
+            part += ((word << 24) >> 24) * i32::from(x0)
+                + ((word << 16) >> 24) * i32::from(x1)
+                + ((word << 8) >> 24) * i32::from(x2)
+                + (word >> 24) * i32::from(x3);
+        }
+    }
+    for (&wi, &xi) in wt.iter().zip(xt) {
+        part += i32::from(wi as i8) * i32::from(xi);
+    }
+    part
 }
 
 /// A bias vector borrowed from the blob: a shift byte, then i16 values.
@@ -148,9 +249,10 @@ pub struct QBias<'a>(&'a [u8]);
 impl QBias<'_> {
     /// The value at `r` in the layer's output format (0 out of range).
     pub fn get(&self, r: usize) -> i64 {
-        let shift = u32::from(self.0.first().copied().unwrap_or(0));
+        // The shift is at most 16 (checked at load): the result fits i32.
+        let shift = u32::from(self.0.first().copied().unwrap_or(0)).min(u32::from(MAX_BIAS_SHIFT));
         match self.0.get(1 + 2 * r..3 + 2 * r) {
-            Some(&[lo, hi]) => i64::from(i16::from_le_bytes([lo, hi])) << shift,
+            Some(&[lo, hi]) => i64::from(i32::from(i16::from_le_bytes([lo, hi])) << shift),
             _ => 0,
         }
     }
