@@ -8,7 +8,10 @@
 //! - encoder: one state `S` plus gate scratch `4 * MAX_HIDDEN * 4` and an embedding `MAX_EMBED * 4`;
 //! - window: `W * MAX_EMBED * 4` (the window keeps each frame's embedding, so a frame is embedded once);
 //! - beam search: `K` decoder states `K * S`, two prefix tables `2 * K * N` bytes and `K` scores;
-//! - the weights live in a caller-provided `&[f32]` of exactly [`crate::Dims::param_count`] values.
+//! - the weights live in a caller-provided `&[f32]` of exactly [`crate::Dims::param_count`] values;
+//! - planner: a [`crate::Plan`] (`MAX_PLAN_HORIZON` bytes, a value, an index) and `MAX_PLAN_HORIZON` bytes of
+//!   enumeration; the cooperation model's tables live in caller-provided buffers of S x V x R bytes and S x V x R
+//!   f32 ([`crate::CoopDims::table_len`]).
 //!
 //! The figures for a given build are printed by `firmware-sim` (`footprint`).
 
@@ -26,3 +29,12 @@ pub const MAX_VOCAB: usize = 16;
 pub const MAX_WINDOW: usize = 64;
 /// Largest exhaustive-enumeration horizon (the enumeration keeps one decoder state per step on the stack).
 pub const MAX_EXHAUSTIVE_HORIZON: usize = 8;
+/// Largest number of world states of a cooperation model ([`crate::planner`]).
+pub const MAX_COOP_STATES: usize = 64;
+/// Largest number of robot actions of a cooperation model.
+pub const MAX_ROBOT_ACTIONS: usize = 8;
+/// Largest plan horizon H (robot actions per candidate sequence).
+pub const MAX_PLAN_HORIZON: usize = 8;
+/// Largest number of candidate robot sequences one plan evaluates (R^H when enumerating every sequence): bounds
+/// the planner's time, K x H x this many table lookups.
+pub const MAX_PLAN_CANDIDATES: usize = 256;

@@ -12,6 +12,8 @@
 //! documented in [`math`] and [`lstm`], holds on every target, which is what makes host and controller outputs
 //! bit-identical.
 //!
+//! The [`planner`] chooses the robot's actions by their expected reward over the predicted futures.
+//!
 //! ```
 //! use predictor_core::{Anticipator, Dims, Model};
 //! let dims = Dims::paper_anticipation(4, 3);
@@ -33,6 +35,7 @@ pub mod intention;
 pub mod lstm;
 pub mod math;
 pub mod model;
+pub mod planner;
 
 pub use beam::{Anticipator, Beam, Prediction, argmax, beam_search, exhaustive};
 pub use encoder::{Encoder, Window};
@@ -41,3 +44,4 @@ pub use format::{Header, ScalarKind, blob_len, encode, load, read_header};
 pub use intention::IntentionTracker;
 pub use lstm::{CellInput, LstmState, lstm_step};
 pub use model::{Activation, ContextMode, DecoderStart, Dims, Layout, LstmWeights, Model, ModelKind};
+pub use planner::{Candidates, CoopDims, CoopLoadError, CoopModel, Plan, PlanError, WeightedFuture, plan};

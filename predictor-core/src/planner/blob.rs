@@ -1,0 +1,242 @@
+//! The cooperation-model blob: a fixed little-endian header and a postcard payload of the two tables, in the style
+//! of the model blob ([`crate::format`]).
+//!
+//! | offset | size | field |
+//! |---:|---:|---|
+//! | 0 | 4 | magic `b"ANTC"` |
+//! | 4 | 2 | format version, [`COOP_FORMAT_VERSION`] |
+//! | 6 | 1 | S, world states |
+//! | 7 | 1 | V, human actions |
+//! | 8 | 1 | R, robot actions |
+//! | 9 | 1 | initial state |
+//! | 10 | 2 | reserved, 0 |
+//! | 12 | 4 | payload length in bytes |
+//! | 16 | 4 | CRC-32 (IEEE 802.3) of bytes 0..16 followed by the payload |
+//! | 20 | .. | payload: postcard tuple of two sequences, the transition table (varint count, then one byte per next state) and the reward table (varint count, then each f32 as 4 little-endian bytes), both in the layout of [`super::model`] |
+//!
+//! Loading validates in this order: length, magic, version, checksum, reserved bytes, dimensions against the
+//! capacities, initial state, payload decoding (each table's count checked before its entries are read), trailing
+//! bytes, next states, rewards' finiteness. Every truncation and every single-bit flip of a valid blob is rejected.
+
+use super::error::{CoopLoadError, PlanError};
+use super::model::{CoopDims, CoopModel};
+use crate::format::crc32;
+use serde::de::{DeserializeSeed, SeqAccess, Visitor};
+
+/// The first four bytes of every cooperation blob.
+pub const COOP_MAGIC: [u8; 4] = *b"ANTC";
+/// The format version this core writes and reads.
+pub const COOP_FORMAT_VERSION: u16 = 1;
+/// Header length in bytes.
+pub const COOP_HEADER_LEN: usize = 20;
+
+fn u16_at(b: &[u8], at: usize) -> u16 {
+    match b.get(at..at + 2) {
+        Some(&[x, y]) => u16::from_le_bytes([x, y]),
+        _ => 0,
+    }
+}
+
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    match b.get(at..at + 4) {
+        Some(&[a, b1, c, d]) => u32::from_le_bytes([a, b1, c, d]),
+        _ => 0,
+    }
+}
+
+fn byte_at(b: &[u8], at: usize) -> u8 {
+    b.get(at).copied().unwrap_or(0)
+}
+
+/// Reads and checks the header (and the checksum over header and payload) without decoding the tables.
+pub fn read_coop_header(blob: &[u8]) -> Result<CoopDims, CoopLoadError> {
+    if blob.len() < COOP_HEADER_LEN {
+        return Err(CoopLoadError::Truncated { needed: COOP_HEADER_LEN, got: blob.len() });
+    }
+    if blob.get(0..4) != Some(&COOP_MAGIC[..]) {
+        return Err(CoopLoadError::BadMagic);
+    }
+    let version = u16_at(blob, 4);
+    if version != COOP_FORMAT_VERSION {
+        return Err(CoopLoadError::UnsupportedVersion(version));
+    }
+    let payload_len = u32_at(blob, 12) as usize;
+    let total = COOP_HEADER_LEN.saturating_add(payload_len);
+    if blob.len() < total {
+        return Err(CoopLoadError::Truncated { needed: total, got: blob.len() });
+    }
+    if blob.len() > total {
+        return Err(CoopLoadError::TrailingBytes);
+    }
+    let stored = u32_at(blob, 16);
+    let computed = crc32(crc32(0, blob.get(..16).unwrap_or(&[])), blob.get(COOP_HEADER_LEN..).unwrap_or(&[]));
+    if stored != computed {
+        return Err(CoopLoadError::Checksum { stored, computed });
+    }
+    let reserved = u16_at(blob, 10);
+    if reserved != 0 {
+        return Err(CoopLoadError::Reserved(reserved));
+    }
+    let dims = CoopDims {
+        states: byte_at(blob, 6),
+        human: byte_at(blob, 7),
+        robot: byte_at(blob, 8),
+        initial: byte_at(blob, 9),
+    };
+    dims.validate()?;
+    Ok(dims)
+}
+
+/// Fills a caller's buffer from a postcard sequence whose count must be exactly the buffer's length.
+struct FillSeed<'b, T> {
+    out: &'b mut [T],
+}
+
+impl<'de, T: serde::Deserialize<'de>> DeserializeSeed<'de> for FillSeed<'_, T> {
+    type Value = Result<(), CoopLoadError>;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de, T: serde::Deserialize<'de>> Visitor<'de> for FillSeed<'_, T> {
+    type Value = Result<(), CoopLoadError>;
+    fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("a table")
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        // postcard announces the count first: refuse a wrong one before reading an entry.
+        let expected = self.out.len();
+        match seq.size_hint() {
+            Some(n) if n == expected => {}
+            got => return Ok(Err(CoopLoadError::TableLength { expected, got: got.unwrap_or(0) })),
+        }
+        for slot in self.out.iter_mut() {
+            match seq.next_element::<T>()? {
+                Some(x) => *slot = x,
+                None => return Ok(Err(CoopLoadError::Payload)),
+            }
+        }
+        Ok(Ok(()))
+    }
+}
+
+/// Both tables, as a postcard tuple.
+struct TablesSeed<'b> {
+    next: &'b mut [u8],
+    reward: &'b mut [f32],
+}
+
+impl<'de> DeserializeSeed<'de> for TablesSeed<'_> {
+    type Value = Result<(), CoopLoadError>;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        d.deserialize_tuple(2, self)
+    }
+}
+
+impl<'de> Visitor<'de> for TablesSeed<'_> {
+    type Value = Result<(), CoopLoadError>;
+    fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("the transition and reward tables")
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        match seq.next_element_seed(FillSeed { out: self.next })? {
+            Some(Ok(())) => {}
+            Some(Err(e)) => return Ok(Err(e)),
+            None => return Ok(Err(CoopLoadError::Payload)),
+        }
+        match seq.next_element_seed(FillSeed { out: self.reward })? {
+            Some(r) => Ok(r),
+            None => Ok(Err(CoopLoadError::Payload)),
+        }
+    }
+}
+
+/// Loads a blob into the caller's tables (each at least S x V x R entries; see [`read_coop_header`] and
+/// [`CoopDims::table_len`]) and returns the validated model borrowing them.
+pub fn load_coop<'a>(blob: &[u8], next: &'a mut [u8], reward: &'a mut [f32]) -> Result<CoopModel<'a>, CoopLoadError> {
+    let dims = read_coop_header(blob)?;
+    let needed = dims.table_len();
+    let got = next.len().min(reward.len());
+    let (Some(next), Some(reward)) = (next.get_mut(..needed), reward.get_mut(..needed)) else {
+        return Err(CoopLoadError::BufferTooSmall { needed, got });
+    };
+    let payload = blob.get(COOP_HEADER_LEN..).unwrap_or(&[]);
+    let mut de = postcard::Deserializer::from_bytes(payload);
+    TablesSeed { next: &mut *next, reward: &mut *reward }
+        .deserialize(&mut de)
+        .map_err(|_| CoopLoadError::Payload)??;
+    let rest = de.finalize().map_err(|_| CoopLoadError::Payload)?;
+    if !rest.is_empty() {
+        return Err(CoopLoadError::TrailingBytes);
+    }
+    CoopModel::new(dims, next, reward)
+}
+
+/// Bytes of a postcard varint holding `n`.
+fn varint_len(mut n: usize) -> usize {
+    let mut len = 1;
+    while n >= 0x80 {
+        n >>= 7;
+        len += 1;
+    }
+    len
+}
+
+/// Length of the blob of a cooperation model with these dimensions.
+pub fn coop_blob_len(dims: &CoopDims) -> usize {
+    let n = dims.table_len();
+    COOP_HEADER_LEN + 2 * varint_len(n) + n + 4 * n
+}
+
+/// Writes the blob of `model` into `out` and returns its length.
+pub fn encode_coop(model: &CoopModel<'_>, out: &mut [u8]) -> Result<usize, PlanError> {
+    let dims = *model.dims();
+    let needed = coop_blob_len(&dims);
+    let got = out.len();
+    let Some(out) = out.get_mut(..needed) else {
+        return Err(PlanError::BufferTooSmall { needed, got });
+    };
+    let (head, payload) = out.split_at_mut(COOP_HEADER_LEN);
+    let written = postcard::to_slice(&(model.next_table(), model.reward_table()), payload)
+        .map_err(|_| PlanError::BufferTooSmall { needed, got })?
+        .len();
+    let mut h = [0u8; COOP_HEADER_LEN];
+    let fields: [(usize, &[u8]); 6] = [
+        (0, &COOP_MAGIC),
+        (4, &COOP_FORMAT_VERSION.to_le_bytes()),
+        (6, &[dims.states, dims.human, dims.robot, dims.initial]),
+        (10, &[0, 0]),
+        (12, &(written as u32).to_le_bytes()),
+        (16, &[0, 0, 0, 0]),
+    ];
+    for (at, bytes) in fields {
+        if let Some(dst) = h.get_mut(at..at + bytes.len()) {
+            dst.copy_from_slice(bytes);
+        }
+    }
+    let crc = crc32(crc32(0, h.get(..16).unwrap_or(&[])), payload.get(..written).unwrap_or(&[]));
+    if let Some(dst) = h.get_mut(16..20) {
+        dst.copy_from_slice(&crc.to_le_bytes());
+    }
+    head.copy_from_slice(&h);
+    Ok(COOP_HEADER_LEN + written)
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blob_len_matches_postcard() {
+        let dims = CoopDims { states: 2, human: 3, robot: 2, initial: 1 };
+        let next = [0u8, 1, 1, 0, 0, 0, 1, 1, 1, 1, 0, 1];
+        let reward = [0.5f32; 12];
+        let m = CoopModel::new(dims, &next, &reward).unwrap();
+        let mut out = [0u8; 128];
+        assert_eq!(encode_coop(&m, &mut out).unwrap(), coop_blob_len(&dims));
+        // 20 header + (1 + 12) transitions + (1 + 48) rewards.
+        assert_eq!(coop_blob_len(&dims), 82);
+    }
+}
