@@ -1,9 +1,11 @@
 //! The `anticipate` command line: one binary for the whole host workflow.
 
 mod data_args;
+mod plan;
 mod train_args;
 
 pub use data_args::{Builtin, DataArgs, builtin};
+pub use plan::{CoopArgs, PlanArgs, PlanBeamsArgs};
 pub use train_args::TrainArgs;
 
 use crate::crossval::{CvConfig, CvReport, cross_validate};
@@ -158,6 +160,12 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Choose the robot's plan by expected reward over the predicted futures after one frame.
+    Plan(PlanArgs),
+    /// The planner's beam estimate against the exact expectation over all human sequences, K = 1..=V.
+    PlanBeams(PlanBeamsArgs),
+    /// Validate a cooperation-model file and write the controller's blob.
+    Coop(CoopArgs),
     /// Measure the core on this machine (encoder step, full predict) and the training speed.
     Bench {
         /// Print JSON.
@@ -298,6 +306,9 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         }
         Some(Command::Inspect { model, json }) => inspect(&model, json),
         Some(Command::Bench { json, epochs }) => crate::bench::run(json, epochs),
+        Some(Command::Plan(a)) => plan::plan(&a),
+        Some(Command::PlanBeams(a)) => plan::plan_beams(&a),
+        Some(Command::Coop(a)) => plan::coop(&a),
     }
 }
 

@@ -1,0 +1,244 @@
+//! The planning commands: `plan` (one plan after a frame), `plan-beams` (beam estimate against the exact
+//! expectation) and `coop` (cooperation file to controller blob).
+
+use super::DataArgs;
+use crate::data::{Dataset, write_atomic};
+use crate::error::AppError;
+use crate::export::OwnedModel;
+use crate::planning::{BeamErrorConfig, CoopSpec, PlanRequest, beam_error_table, human_vocabulary, plan_at, read_coop};
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+/// `plan`: the beams after one frame, every candidate robot sequence's expected reward, the chosen plan.
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// The anticipation model blob.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The cooperation model (JSON; README "Cooperation-model file").
+    #[arg(long)]
+    pub coop: PathBuf,
+    /// Data source.
+    #[command(flatten)]
+    pub data: DataArgs,
+    /// Sequence id (default: the first).
+    #[arg(long)]
+    pub sequence: Option<String>,
+    /// The last observed frame, 0-based (default: the middle of the sequence).
+    #[arg(long)]
+    pub frame: Option<usize>,
+    /// Beam width K.
+    #[arg(long, default_value_t = 11)]
+    pub beams: usize,
+    /// Prediction horizon N.
+    #[arg(long, default_value_t = 8)]
+    pub horizon: usize,
+    /// Plan horizon H (robot actions per candidate; at most N).
+    #[arg(long, default_value_t = 3)]
+    pub plan_horizon: usize,
+    /// Start state by name (default: the file's initial state).
+    #[arg(long)]
+    pub state: Option<String>,
+    /// Candidate robot sequences instead of all: `wait,fetch,hold;hold,hold,wait` (H actions each).
+    #[arg(long)]
+    pub candidates: Option<String>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `plan-beams`: the beam estimate of every candidate's expected reward against the exact expectation over all
+/// V^N human sequences, for K = 1..=max.
+#[derive(Args, Debug)]
+pub struct PlanBeamsArgs {
+    /// The anticipation model blob.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The cooperation model (JSON).
+    #[arg(long)]
+    pub coop: PathBuf,
+    /// Data source.
+    #[command(flatten)]
+    pub data: DataArgs,
+    /// Horizon N of the futures and the plans (V^N sequences are enumerated).
+    #[arg(long, default_value_t = 3)]
+    pub horizon: usize,
+    /// Largest beam width (default: the vocabulary size V).
+    #[arg(long)]
+    pub max_beams: Option<usize>,
+    /// Windows of the data, evenly spaced.
+    #[arg(long, default_value_t = 40)]
+    pub windows: usize,
+    /// Start state by name (default: the file's initial state).
+    #[arg(long)]
+    pub state: Option<String>,
+    /// Also write the table as CSV.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Also write the table as JSON.
+    #[arg(long)]
+    pub json_out: Option<PathBuf>,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `coop`: validates a cooperation file and writes the controller blob.
+#[derive(Args, Debug)]
+pub struct CoopArgs {
+    /// The cooperation model (JSON).
+    #[arg(long)]
+    pub coop: PathBuf,
+    /// Data source (its labels are the human actions).
+    #[command(flatten)]
+    pub data: DataArgs,
+    /// An anticipation model blob: END is a human action when it has one (default: it has, as trained models do).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Output blob.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn load_model(path: &Path) -> Result<OwnedModel, AppError> {
+    let owned = OwnedModel::read(path)?;
+    if owned.dims.kind != predictor_core::ModelKind::Anticipation {
+        return Err(AppError::Usage(format!("{}: planning needs an anticipation model", path.display())));
+    }
+    Ok(owned)
+}
+
+fn coop_for(path: &Path, ds: &Dataset, has_end: bool) -> Result<CoopSpec, AppError> {
+    Ok(read_coop(path, &human_vocabulary(&ds.label_names, has_end))?)
+}
+
+fn state_of(coop: &CoopSpec, name: Option<&str>) -> Result<u8, AppError> {
+    match name {
+        None => Ok(coop.initial),
+        Some(n) => coop.state_id(n).ok_or_else(|| {
+            AppError::Usage(format!("--state: unknown state `{n}` (known: {})", coop.states.join(", ")))
+        }),
+    }
+}
+
+fn print_json<T: serde::Serialize>(v: &T) -> Result<(), AppError> {
+    let s = serde_json::to_string_pretty(v).map_err(|e| AppError::Usage(format!("cannot serialise: {e}")))?;
+    println!("{s}");
+    Ok(())
+}
+
+/// Parses `--candidates`: sequences separated by `;`, actions by `,`, each by robot action name.
+fn parse_candidates(text: &str, coop: &CoopSpec, horizon: usize) -> Result<Vec<u8>, AppError> {
+    let mut out = Vec::new();
+    for (i, seq) in text.split(';').enumerate() {
+        let names: Vec<&str> = seq.split(',').map(str::trim).collect();
+        if names.len() != horizon {
+            return Err(AppError::Usage(format!(
+                "--candidates: sequence {} has {} actions, the plan horizon is {horizon}",
+                i + 1,
+                names.len()
+            )));
+        }
+        for n in names {
+            out.push(coop.robot_id(n).ok_or_else(|| {
+                AppError::Usage(format!("--candidates: unknown robot action `{n}` (known: {})", coop.robot.join(", ")))
+            })?);
+        }
+    }
+    Ok(out)
+}
+
+/// Runs `plan`.
+pub fn plan(a: &PlanArgs) -> Result<(), AppError> {
+    let owned = load_model(&a.model)?;
+    let ds = a.data.load()?;
+    let model = owned.model().map_err(|error| AppError::Model { path: a.model.clone(), error })?;
+    let coop = coop_for(&a.coop, &ds, owned.dims.has_end)?;
+    let sequence = match &a.sequence {
+        Some(id) => ds
+            .sequences
+            .iter()
+            .position(|s| &s.id == id)
+            .ok_or_else(|| AppError::Usage(format!("no sequence `{id}` in {}", ds.name)))?,
+        None => 0,
+    };
+    let len = ds.sequences.get(sequence).map_or(0, |s| s.len());
+    if len == 0 {
+        return Err(AppError::Usage("the data set is empty".into()));
+    }
+    let candidates = a.candidates.as_deref().map(|c| parse_candidates(c, &coop, a.plan_horizon)).transpose()?;
+    let req = PlanRequest {
+        sequence,
+        frame: a.frame.unwrap_or(len / 2),
+        beams: a.beams,
+        horizon: a.horizon,
+        plan_horizon: a.plan_horizon,
+        state: state_of(&coop, a.state.as_deref())?,
+        candidates,
+    };
+    let r = plan_at(&model, &ds, &coop, &req)?;
+    if a.json {
+        return print_json(&r);
+    }
+    println!("sequence {} after frame {} (observed: {}), state {}:", r.sequence, r.frame, r.observed, r.state);
+    println!("  truth            {}", r.truth.join(" "));
+    for (i, b) in r.beams.iter().enumerate() {
+        println!("  beam {:>2}  p={:.4}  {}", i + 1, b.prob, b.actions.join(" "));
+    }
+    println!("  mass of the {} beams: {:.4}", r.beams.len(), r.mass);
+    println!("expected reward of each robot sequence ({} candidates):", r.candidates.len());
+    for (i, c) in r.candidates.iter().enumerate() {
+        let mark = if i == r.candidate { "  <- plan" } else { "" };
+        println!("  {:>9.4}  {}{mark}", c.value, c.actions.join(" "));
+    }
+    println!("plan: {} (expected reward {:.4}); the robot does now: {}", r.plan.join(" "), r.value, r.first_action);
+    Ok(())
+}
+
+/// Runs `plan-beams`.
+pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
+    let owned = load_model(&a.model)?;
+    let ds = a.data.load()?;
+    let model = owned.model().map_err(|error| AppError::Model { path: a.model.clone(), error })?;
+    let coop = coop_for(&a.coop, &ds, owned.dims.has_end)?;
+    let cfg = BeamErrorConfig {
+        horizon: a.horizon,
+        max_beams: a.max_beams.unwrap_or(usize::from(owned.dims.vocab)),
+        windows: a.windows,
+        state: state_of(&coop, a.state.as_deref())?,
+    };
+    let table = beam_error_table(&model, &ds, &coop, &cfg)?;
+    if let Some(p) = &a.csv {
+        write_atomic(p, table.to_csv().as_bytes())?;
+    }
+    if let Some(p) = &a.json_out {
+        let bytes = serde_json::to_vec_pretty(&table).map_err(|e| AppError::Usage(format!("cannot serialise: {e}")))?;
+        write_atomic(p, &bytes)?;
+    }
+    if a.json {
+        return print_json(&table);
+    }
+    print!("{}", table.to_text());
+    Ok(())
+}
+
+/// Runs `coop`.
+pub fn coop(a: &CoopArgs) -> Result<(), AppError> {
+    let ds = a.data.load()?;
+    let has_end = match &a.model {
+        Some(p) => load_model(p)?.dims.has_end,
+        None => true,
+    };
+    let coop = coop_for(&a.coop, &ds, has_end)?;
+    let bytes = coop.save(&a.out)?;
+    println!(
+        "{}: {} states, {} human actions, {} robot actions, initial state {}; wrote {} ({bytes} bytes)",
+        coop.name,
+        coop.states.len(),
+        coop.human.len(),
+        coop.robot.len(),
+        coop.states.get(usize::from(coop.initial)).map_or("?", String::as_str),
+        a.out.display()
+    );
+    Ok(())
+}
