@@ -7,7 +7,9 @@
 
 use crate::cross::{CrossError, TargetRun, compare, prepare_with, run_target};
 use crate::stream::{LoopSettings, Stream};
-use crate::synth::{SplitMix, blob, paper_dims, paper_intention_stream, paper_stream, random_frames, random_params};
+use crate::synth::{
+    SplitMix, blob, paper_dims, paper_intention_stream, paper_stream, random_coop, random_frames, random_params,
+};
 use crate::target::Target;
 use crate::trace::TickCost;
 use predictor_core::{ContextMode, Dims, blob_len};
@@ -23,9 +25,14 @@ const INTENTION: usize = 3;
 /// Frames per cost scenario.
 const TICKS: usize = 6;
 
+/// Shape of the cost suite's cooperation model: that of `examples/coop-assembly.json` (2 states, the 11 actions,
+/// 3 robot actions), plans of 3 steps (27 candidates).
+pub const COST_COOP: (u8, u8, u8) = (2, 11, 3);
+
 /// The cost suite: the paper-size model (F = 32, E = 50, H = 20, V = 11) in window mode (W = 3) and in streaming
 /// mode, the window model without END (every beam decodes every step: the worst case), and the paper-size intention
-/// model, each with a prediction after every frame at K = 11, N = 8.
+/// model, each with a prediction after every frame at K = 11, N = 8; the two window-mode models plan after every
+/// prediction ([`COST_COOP`], H = 3).
 pub fn cost_streams() -> Vec<Stream> {
     let s = LoopSettings::CAD120;
     let mut no_end = {
@@ -33,13 +40,16 @@ pub fn cost_streams() -> Vec<Stream> {
         let dims = Dims { has_end: false, ..paper_dims() };
         let params = random_params(&dims, &mut rng, 1.0);
         let frames = random_frames(32, TICKS, &mut rng, 1.0);
-        Stream { name: String::new(), blob: blob(dims, &params), frames, settings: s }
+        Stream { name: String::new(), blob: blob(dims, &params), coop: Vec::new(), frames, settings: s }
     };
     no_end.name = "paper, no END".into();
+    let mut rng = SplitMix::new(5);
+    let (states, human, robot) = COST_COOP;
+    let coop = random_coop(&mut rng, states, human, robot, 3.0);
     vec![
-        paper_stream(1, s, TICKS, ContextMode::Window(3)),
+        paper_stream(1, s, TICKS, ContextMode::Window(3)).with_coop(coop.clone()),
         paper_stream(2, s, TICKS, ContextMode::Streaming),
-        no_end,
+        no_end.with_coop(coop),
         paper_intention_stream(4, TICKS),
     ]
 }
@@ -57,6 +67,8 @@ pub struct Footprint {
     pub bss: u64,
     /// The weight buffer `predictor_core::load` fills (part of `.bss`).
     pub weights_ram: u64,
+    /// The cooperation-model tables `load_coop` fills (part of `.bss`; model data, like the weights).
+    pub coop_ram: u64,
     /// The built-in suite (part of `.rodata`): blob and frames.
     pub suite: u64,
     /// The model blob alone (what a product keeps in flash).
@@ -69,9 +81,9 @@ pub struct Footprint {
 }
 
 impl Footprint {
-    /// RAM of the image excluding the weight buffer.
+    /// RAM of the image excluding the weight buffer and the cooperation tables.
     pub fn ram_excluding_weights(&self) -> u64 {
-        (self.data + self.bss).saturating_sub(self.weights_ram)
+        (self.data + self.bss).saturating_sub(self.weights_ram + self.coop_ram)
     }
 
     /// Code bytes of a crate (see `code_by_crate`).
@@ -158,6 +170,9 @@ pub fn footprint(elf: &Path, suite_bytes: u64, blob_bytes: u64) -> Result<Footpr
         if name.contains("::PARAMS") {
             f.weights_ram = size;
         }
+        if name.contains("::COOP_NEXT") || name.contains("::COOP_REWARD") {
+            f.coop_ram += size;
+        }
         if matches!(kind, "t" | "T") {
             *by.entry(crate_of(name)).or_default() += size;
         }
@@ -198,9 +213,13 @@ pub struct TargetCost {
     pub predict_no_end: u64,
     /// Intention model step with its distribution.
     pub intention_step: u64,
+    /// One plan (K = 11 beams, H = 3, 27 candidates), worst tick.
+    pub plan_max: u64,
+    /// Its median.
+    pub plan_median: u64,
     /// Blob load.
     pub load: u64,
-    /// Peak stack of step + predict.
+    /// Peak stack of step + predict + plan.
     pub stack_core: u64,
     /// Peak stack of the whole run.
     pub stack_total: u64,
@@ -238,6 +257,10 @@ fn from_run(run: &TargetRun, footprint: Footprint) -> TargetCost {
         beam_no_end: max(&ne, |t| t.predict.saturating_sub(t.context)),
         predict_no_end: max(&ne, |t| t.predict),
         intention_step: median(sc(INTENTION).iter().map(|t| t.step).collect()),
+        plan_max: [WINDOW, NO_END].iter().flat_map(|&i| sc(i).iter().map(|t| t.plan)).max().unwrap_or(0),
+        plan_median: median(
+            [WINDOW, NO_END].iter().flat_map(|&i| sc(i).iter().map(|t| t.plan)).filter(|&p| p > 0).collect(),
+        ),
         load: run.costs.scenarios.first().map_or(0, |s| s.load),
         stack_core: run.costs.scenarios.iter().flat_map(|s| s.ticks.iter().map(|t| t.stack)).max().unwrap_or(0),
         stack_total: run.costs.peak_stack.unwrap_or(0),
@@ -296,8 +319,8 @@ pub const TARGET_STACK: u64 = 2 * 1024;
 /// A rate's deadline: per-tick budget in cycles and the worst tick.
 fn deadline(r: &CostReport, t: &TargetCost, settings: LoopSettings) -> Value {
     let budget = r.clock_hz / f64::from(settings.tick_hz);
-    let worst = t.embed_step + t.predict_max;
-    let worst_no_end = t.embed_step + t.predict_no_end;
+    let worst = t.embed_step + t.predict_max + t.plan_max;
+    let worst_no_end = t.embed_step + t.predict_no_end + t.plan_max;
     json!({
         "tick_hz": settings.tick_hz,
         "predict_every": settings.predict_every,
@@ -332,6 +355,8 @@ impl CostReport {
                         "predict_full_no_end": t.predict_no_end,
                         "beam_search_no_end": t.beam_no_end,
                         "intention_step": t.intention_step,
+                        "plan_k11_h3_max": t.plan_max,
+                        "plan_k11_h3_median": t.plan_median,
                         "load": t.load,
                         "kernels_per_call": t.kernels.iter().map(|(k, v)| json!([k, v])).collect::<Vec<_>>(),
                     },
@@ -351,6 +376,7 @@ impl CostReport {
                         "data": f.data,
                         "bss": f.bss,
                         "weights_ram": f.weights_ram,
+                        "coop_tables_ram": f.coop_ram,
                         "ram_excluding_weights": f.ram_excluding_weights(),
                         "anticipator_state": t.state_bytes.0,
                         "intention_state": t.state_bytes.1,
@@ -405,6 +431,8 @@ impl CostReport {
         row("    beam search alone, 78 decoder steps", &|t| t.beam_no_end.to_string());
         row("    per decoder step (1820 MACs + gates)", &|t| (t.beam_no_end / 78).to_string());
         row("  intention step (stream, with distribution)", &|t| t.intention_step.to_string());
+        row("  plan: K=11 beams, H=3, 27 candidates, worst", &|t| t.plan_max.to_string());
+        row("    median", &|t| t.plan_median.to_string());
         row("  blob load (40 KB, CRC + decode)", &|t| t.load.to_string());
         row("kernels (instructions per call)", &|_| String::new());
         let names: Vec<String> =
@@ -421,13 +449,10 @@ impl CostReport {
         ] {
             let budget = self.clock_hz / f64::from(st.tick_hz);
             row(&format!("  {name}: budget {:.0} cycles/tick", budget), &|_| String::new());
-            row("    worst tick (step + predict, no END)", &|t| (t.embed_step + t.predict_no_end).to_string());
-            row("    utilisation", &|t| {
-                format!("{:.2}%", 100.0 * (t.embed_step + t.predict_no_end) as f64 * self.cpi / budget)
-            });
-            row("    largest CPI meeting the deadline", &|t| {
-                format!("{:.1}", budget / (t.embed_step + t.predict_no_end).max(1) as f64)
-            });
+            let worst = |t: &TargetCost| t.embed_step + t.predict_no_end + t.plan_max;
+            row("    worst tick (step + predict no END + plan)", &|t| worst(t).to_string());
+            row("    utilisation", &|t| format!("{:.2}%", 100.0 * worst(t) as f64 * self.cpi / budget));
+            row("    largest CPI meeting the deadline", &|t| format!("{:.1}", budget / worst(t).max(1) as f64));
         }
         row("footprint (bytes; paper model built in)", &|_| String::new());
         row("  code, whole image: .vector_table + .text", &|t| t.footprint.code.to_string());
@@ -447,13 +472,14 @@ impl CostReport {
         row("  .rodata: built-in suite (blobs + frames, test input)", &|t| t.footprint.suite.to_string());
         row("  RAM .data + .bss", &|t| (t.footprint.data + t.footprint.bss).to_string());
         row("    weights buffer (load target)", &|t| t.footprint.weights_ram.to_string());
-        row("    excluding weights", &|t| t.footprint.ram_excluding_weights().to_string());
+        row("    cooperation tables (load_coop target)", &|t| t.footprint.coop_ram.to_string());
+        row("    excluding weights and cooperation tables", &|t| t.footprint.ram_excluding_weights().to_string());
         row("  loop state: Anticipator<3,11,8> (on stack here)", &|t| t.state_bytes.0.to_string());
         row("    static RAM excl. weights + state (target 4 KiB)", &|t| {
             let v = t.footprint.ram_excluding_weights() + t.state_bytes.0;
             format!("{v} {}", if v <= TARGET_RAM { "ok" } else { "MISS" })
         });
-        row("  peak stack of step + predict (target 2 KiB)", &|t| {
+        row("  peak stack of step + predict + plan (target 2 KiB)", &|t| {
             format!("{} {}", t.stack_core, if t.stack_core <= TARGET_STACK { "ok" } else { "MISS" })
         });
         row("  peak stack of the whole run (state included)", &|t| t.stack_total.to_string());

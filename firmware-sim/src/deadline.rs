@@ -14,7 +14,7 @@ pub struct DeadlineCheck {
     pub cpi: f64,
     /// Ticks checked.
     pub ticks: usize,
-    /// The most expensive tick and its instructions (step + predict).
+    /// The most expensive tick and its instructions (step + predict + plan).
     pub worst: Option<(u64, u64)>,
     /// Ticks whose estimated cycles exceed the budget.
     pub misses: Vec<u64>,
@@ -27,13 +27,13 @@ impl DeadlineCheck {
     }
 }
 
-/// Checks every tick of `costs` (instructions of step + predict) at `tick_hz` on a `clock_hz` clock, assuming `cpi`.
+/// Checks every tick of `costs` (instructions of step + predict + plan) at `tick_hz` on a `clock_hz` clock, assuming `cpi`.
 pub fn check(costs: &ScenarioCost, tick_hz: u16, clock_hz: f64, cpi: f64) -> DeadlineCheck {
     let budget_cycles = clock_hz / f64::from(tick_hz.max(1));
     let mut worst: Option<(u64, u64)> = None;
     let mut misses = Vec::new();
     for t in &costs.ticks {
-        let instr = t.step + t.predict;
+        let instr = t.step + t.predict + t.plan;
         if worst.is_none_or(|(_, w)| instr > w) {
             worst = Some((t.tick, instr));
         }

@@ -1,7 +1,8 @@
 //! Input streams: a model blob, its frames and the loop's settings; suites of them as the firmware reads them.
 //!
 //! A stream is what a controller sees: the model it was flashed with ([`Stream::blob`], the `predictor_core`
-//! format, e.g. exported by `host-trainer`) and the frames that arrive, one per tick. On disk a stream is two files:
+//! format, e.g. exported by `host-trainer`), optionally a cooperation model for the planner ([`Stream::coop`],
+//! e.g. written by `anticipate coop`), and the frames that arrive, one per tick. On disk a stream is two files:
 //! the blob, and the frames as text (one frame per line, values separated by spaces or commas, each a decimal float
 //! or `0x` and the 8 hex digits of its bits; `#` starts a comment) or as raw little-endian f32 (`.f32`).
 
@@ -23,15 +24,18 @@ pub struct LoopSettings {
     pub horizon: u8,
     /// The last observed action, for models that decode from it.
     pub last_action: Option<u8>,
+    /// Plan horizon H of the planner (used when the stream has a cooperation model; at most
+    /// `predictor_core::capacity::MAX_PLAN_HORIZON` and N).
+    pub plan_horizon: u8,
 }
 
 impl LoopSettings {
     /// CAD-120-like: 5 Hz frames, a prediction after every frame, K = 11, N = 8.
     pub const CAD120: LoopSettings =
-        LoopSettings { tick_hz: 5, predict_every: 1, width: 11, horizon: 8, last_action: None };
+        LoopSettings { tick_hz: 5, predict_every: 1, width: 11, horizon: 8, last_action: None, plan_horizon: 3 };
     /// ACTICIPATE-like: 120 Hz frames, a prediction every 12 frames (10 Hz), K = 11, N = 8.
     pub const ACTICIPATE: LoopSettings =
-        LoopSettings { tick_hz: 120, predict_every: 12, width: 11, horizon: 8, last_action: None };
+        LoopSettings { tick_hz: 120, predict_every: 12, width: 11, horizon: 8, last_action: None, plan_horizon: 3 };
 
     /// A preset by name: `cad120` or `acticipate`.
     pub fn preset(name: &str) -> Option<LoopSettings> {
@@ -50,6 +54,8 @@ pub struct Stream {
     pub name: String,
     /// The model blob (`predictor_core::format`).
     pub blob: Vec<u8>,
+    /// The cooperation-model blob (`predictor_core::planner`; empty: no planner).
+    pub coop: Vec<u8>,
     /// The frames, each of the model's F features.
     pub frames: Vec<Vec<f32>>,
     /// How the loop runs it.
@@ -111,6 +117,12 @@ impl Stream {
         Ok(())
     }
 
+    /// The stream with a cooperation model for the planner.
+    pub fn with_coop(mut self, coop: Vec<u8>) -> Stream {
+        self.coop = coop;
+        self
+    }
+
     /// Reads a stream from a blob file and a frames file (text, or raw little-endian f32 when it ends in `.f32`).
     pub fn from_files(blob: &Path, frames: &Path, settings: LoopSettings) -> Result<Stream, StreamError> {
         let blob_bytes = std::fs::read(blob).map_err(|e| StreamError::Io(blob.display().to_string(), e))?;
@@ -128,6 +140,7 @@ impl Stream {
         let stream = Stream {
             name,
             blob: blob_bytes,
+            coop: Vec::new(),
             frames: values.chunks(usize::from(f)).map(<[f32]>::to_vec).collect(),
             settings,
         };
@@ -182,11 +195,15 @@ pub fn encode_suite(streams: &[Stream]) -> Result<Vec<u8>, StreamError> {
 /// [`encode_suite`] with suite flags (e.g. [`fw_common::input::SUITE_FLAG_KERNELS`]).
 pub fn encode_suite_with(streams: &[Stream], flags: u32) -> Result<Vec<u8>, StreamError> {
     let mut max_params = 1usize;
+    let mut max_coop = 1usize;
     let mut body = Vec::new();
     for (id, s) in streams.iter().enumerate() {
         s.check()?;
         if let Ok(h) = read_header(&s.blob) {
             max_params = max_params.max(h.dims.param_count());
+        }
+        if let Ok(d) = predictor_core::planner::read_coop_header(&s.coop) {
+            max_coop = max_coop.max(d.table_len());
         }
         let f = s.frames.first().map_or_else(|| s.dims().map_or(0, |d| usize::from(d.features)), Vec::len);
         let st = &s.settings;
@@ -199,14 +216,18 @@ pub fn encode_suite_with(streams: &[Stream], flags: u32) -> Result<Vec<u8>, Stre
         h.push(if st.last_action.is_some() { FLAG_LAST_ACTION } else { 0 });
         h.push(st.last_action.unwrap_or(0));
         h.extend_from_slice(&(f as u16).to_le_bytes());
-        h.extend_from_slice(&0u16.to_le_bytes());
+        h.push(st.plan_horizon);
+        h.push(0);
         h.extend_from_slice(&(s.frames.len() as u32).to_le_bytes());
         h.extend_from_slice(&(s.blob.len() as u32).to_le_bytes());
         h.extend_from_slice(&(id as u32).to_le_bytes());
+        h.extend_from_slice(&(s.coop.len() as u32).to_le_bytes());
         debug_assert_eq!(h.len(), SCENARIO_HEADER_LEN);
         body.extend_from_slice(&h);
         body.extend_from_slice(&s.blob);
         body.resize(body.len() + fw_common::input::padding(s.blob.len()), 0);
+        body.extend_from_slice(&s.coop);
+        body.resize(body.len() + fw_common::input::padding(s.coop.len()), 0);
         for fr in &s.frames {
             for v in fr {
                 body.extend_from_slice(&v.to_le_bytes());
@@ -219,6 +240,7 @@ pub fn encode_suite_with(streams: &[Stream], flags: u32) -> Result<Vec<u8>, Stre
     out.extend_from_slice(&(streams.len() as u16).to_le_bytes());
     out.extend_from_slice(&(max_params as u32).to_le_bytes());
     out.extend_from_slice(&flags.to_le_bytes());
+    out.extend_from_slice(&(max_coop as u32).to_le_bytes());
     debug_assert_eq!(out.len(), SUITE_HEADER_LEN);
     out.extend_from_slice(&body);
     Ok(out)

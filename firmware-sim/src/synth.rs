@@ -2,7 +2,10 @@
 //! frames, and the edge cases the cross-target comparison must survive.
 
 use crate::stream::{LoopSettings, Stream};
-use predictor_core::{Activation, ContextMode, DecoderStart, Dims, Model, ModelKind, blob_len, encode};
+use predictor_core::planner::{coop_blob_len, encode_coop};
+use predictor_core::{
+    Activation, ContextMode, CoopDims, CoopModel, DecoderStart, Dims, Model, ModelKind, blob_len, encode,
+};
 
 /// SplitMix64: a tiny seeded generator, identical on every machine.
 #[derive(Clone, Debug)]
@@ -97,6 +100,25 @@ pub fn blob(dims: Dims, params: &[f32]) -> Vec<u8> {
     out
 }
 
+/// The blob of a cooperation model (panics on tables the core rejects: synthetic inputs are built valid).
+pub fn coop_blob(dims: CoopDims, next: &[u8], reward: &[f32]) -> Vec<u8> {
+    let model = CoopModel::new(dims, next, reward).unwrap_or_else(|e| panic!("synthetic cooperation model: {e}"));
+    let mut out = vec![0u8; coop_blob_len(&dims)];
+    let n = encode_coop(&model, &mut out).unwrap_or_else(|e| panic!("encode: {e}"));
+    out.truncate(n);
+    out
+}
+
+/// A random cooperation model over `human` human actions: `states` states, `robot` robot actions, random
+/// transitions, rewards uniform in `[-scale, scale)`; returns its blob.
+pub fn random_coop(rng: &mut SplitMix, states: u8, human: u8, robot: u8, scale: f32) -> Vec<u8> {
+    let dims = CoopDims { states, human, robot, initial: rng.range(0, u64::from(states) - 1) as u8 };
+    let n = dims.table_len();
+    let next: Vec<u8> = (0..n).map(|_| rng.range(0, u64::from(states) - 1) as u8).collect();
+    let reward: Vec<f32> = (0..n).map(|_| rng.sym(scale)).collect();
+    coop_blob(dims, &next, &reward)
+}
+
 /// `n` random frames of `f` features uniform in `[-scale, scale)`.
 pub fn random_frames(f: usize, n: usize, rng: &mut SplitMix, scale: f32) -> Vec<Vec<f32>> {
     (0..n).map(|_| (0..f).map(|_| rng.sym(scale)).collect()).collect()
@@ -147,8 +169,24 @@ pub fn random_stream(seed: u64) -> Stream {
         horizon: rng.range(1, fw_common::HORIZON_CAP as u64) as u8,
         last_action: (dims.decoder_start == DecoderStart::LastObserved)
             .then(|| rng.range(0, u64::from(dims.vocab) - 1) as u8),
+        plan_horizon: 0,
     };
-    Stream { name: format!("random seed {seed} ({})", describe(&dims)), blob: blob(dims, &params), frames, settings }
+    let mut stream = Stream {
+        name: format!("random seed {seed} ({})", describe(&dims)),
+        blob: blob(dims, &params),
+        coop: Vec::new(),
+        frames,
+        settings,
+    };
+    // A planner on every anticipation stream: 1 to 6 states, 1 to 4 robot actions, a plan horizon up to 4 and N.
+    if kind == ModelKind::Anticipation {
+        let (states, robot) = (rng.range(1, 6) as u8, rng.range(1, 4) as u8);
+        let h = rng.range(1, u64::from(settings.horizon).min(4)) as u8;
+        stream.coop = random_coop(&mut rng, states, dims.vocab as u8, robot, 4.0);
+        stream.settings.plan_horizon = h;
+        stream.name.push_str(&format!(", planner S={states} R={robot} H={h}"));
+    }
+    stream
 }
 
 /// A short description of dimensions for reports.
@@ -167,7 +205,13 @@ pub fn paper_stream(seed: u64, settings: LoopSettings, ticks: usize, context: Co
     let dims = Dims { context, ..paper_dims() };
     let params = random_params(&dims, &mut rng, 1.0);
     let frames = random_frames(usize::from(dims.features), ticks, &mut rng, 1.0);
-    Stream { name: format!("paper {} {:?}", describe(&dims), settings), blob: blob(dims, &params), frames, settings }
+    Stream {
+        name: format!("paper {} {:?}", describe(&dims), settings),
+        blob: blob(dims, &params),
+        coop: Vec::new(),
+        frames,
+        settings,
+    }
 }
 
 /// The paper-size intention stream (streaming context), `ticks` frames.
@@ -177,7 +221,69 @@ pub fn paper_intention_stream(seed: u64, ticks: usize) -> Stream {
     let params = random_params(&dims, &mut rng, 1.0);
     let frames = random_frames(usize::from(dims.features), ticks, &mut rng, 1.0);
     let settings = LoopSettings { predict_every: 1, width: 0, horizon: 0, ..LoopSettings::CAD120 };
-    Stream { name: format!("paper {}", describe(&dims)), blob: blob(dims, &params), frames, settings }
+    Stream { name: format!("paper {}", describe(&dims)), blob: blob(dims, &params), coop: Vec::new(), frames, settings }
+}
+
+/// The planner's edge cases on the edge model `base` (V = 5 with END): tied beams and tied plans (all-zero
+/// projection and rewards: candidate 0 every time), two tied best plans, rewards that overflow (an error value),
+/// more candidates than the capacity, a plan horizon beyond the prediction's, a cooperation model over another
+/// vocabulary, and a corrupted cooperation blob.
+fn planner_edge_streams(base: Dims, p: &[f32], frames: &[Vec<f32>], s: LoopSettings) -> Vec<Stream> {
+    let v = base.vocab as u8;
+    let mut out = Vec::new();
+    let mut add = |name: &str, params: Vec<f32>, coop: Vec<u8>, settings: LoopSettings| {
+        out.push(Stream {
+            name: format!("edge: planner, {name}"),
+            blob: blob(base, &params),
+            coop,
+            frames: frames.to_vec(),
+            settings,
+        });
+    };
+    let mut tie = p.to_vec();
+    let l = base.layout();
+    tie[l.proj_w.0..l.proj_b.1].fill(0.0);
+    let zero = |states: u8, robot: u8| {
+        let d = CoopDims { states, human: v, robot, initial: 0 };
+        coop_blob(d, &vec![0; d.table_len()], &vec![0.0; d.table_len()])
+    };
+    add("ties: tied beams, zero rewards", tie.clone(), zero(1, 3), s);
+    // Helping (robot action 1) once earns 1 whatever the person does, twice costs 5: [0,1] and [1,0] tie at the top
+    // (1 each) over two steps, and the tie-break picks [0,1].
+    let d = CoopDims { states: 2, human: v, robot: 2, initial: 0 };
+    let next: Vec<u8> = (0..d.table_len()).map(|i| if i % 2 == 1 || i >= d.table_len() / 2 { 1 } else { 0 }).collect();
+    let reward: Vec<f32> = (0..d.table_len())
+        .map(|i| match (i >= d.table_len() / 2, i % 2 == 1) {
+            (false, true) => 1.0,
+            (true, true) => -5.0,
+            _ => 0.0,
+        })
+        .collect();
+    add("two tied best plans", p.to_vec(), coop_blob(d, &next, &reward), LoopSettings { plan_horizon: 2, ..s });
+    let d = CoopDims { states: 1, human: v, robot: 2, initial: 0 };
+    let huge: Vec<f32> = (0..d.table_len()).map(|i| if i % 2 == 1 { f32::MAX } else { 0.0 }).collect();
+    add("rewards overflow", p.to_vec(), coop_blob(d, &vec![0; d.table_len()], &huge), s);
+    add("too many candidates (8^3)", p.to_vec(), zero(2, 8), s);
+    add(
+        "plan horizon beyond the prediction",
+        p.to_vec(),
+        zero(2, 2),
+        LoopSettings { horizon: 2, plan_horizon: 4, ..s },
+    );
+    let other = CoopDims { states: 2, human: v - 1, robot: 2, initial: 1 };
+    add(
+        "another vocabulary",
+        p.to_vec(),
+        coop_blob(other, &vec![1; other.table_len()], &vec![1.0; other.table_len()]),
+        s,
+    );
+    let mut corrupt = zero(3, 3);
+    let mid = corrupt.len() / 2;
+    corrupt[mid] ^= 0x08;
+    add("corrupted cooperation blob", p.to_vec(), corrupt, s);
+    let mut rng = SplitMix::new(0x9A4);
+    add("random model, M = 2", p.to_vec(), random_coop(&mut rng, 5, v, 3, 2.0), LoopSettings { predict_every: 2, ..s });
+    out
 }
 
 /// The edge cases, each a small model and stream:
@@ -198,11 +304,12 @@ pub fn edge_streams() -> Vec<Stream> {
         decoder_start: DecoderStart::StartToken,
         context: ContextMode::Window(3),
     };
-    let s = LoopSettings { tick_hz: 5, predict_every: 1, width: 11, horizon: 8, last_action: None };
+    let s = LoopSettings { tick_hz: 5, predict_every: 1, width: 11, horizon: 8, last_action: None, plan_horizon: 3 };
     let mut add = |name: &str, dims: Dims, params: Vec<f32>, frames: Vec<Vec<f32>>, settings: LoopSettings| {
         out.push(Stream {
             name: format!("edge: {name} ({})", describe(&dims)),
             blob: blob(dims, &params),
+            coop: Vec::new(),
             frames,
             settings,
         });
@@ -306,6 +413,7 @@ pub fn edge_streams() -> Vec<Stream> {
     out.push(Stream {
         name: "edge: corrupted blob (checksum)".into(),
         blob: corrupt,
+        coop: Vec::new(),
         frames: frames.clone(),
         settings: s,
     });
@@ -321,6 +429,7 @@ pub fn edge_streams() -> Vec<Stream> {
     out.push(Stream {
         name: format!("edge: intention on edge frames ({})", describe(&idims)),
         blob: blob(idims, &ip),
+        coop: Vec::new(),
         frames: iframes.clone(),
         settings: is,
     });
@@ -330,8 +439,10 @@ pub fn edge_streams() -> Vec<Stream> {
     out.push(Stream {
         name: "edge: intention ties (zero projection)".into(),
         blob: blob(idims, &itie),
+        coop: Vec::new(),
         frames: iframes,
         settings: is,
     });
+    out.extend(planner_edge_streams(base, &p, &frames, s));
     out
 }

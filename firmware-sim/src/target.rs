@@ -28,10 +28,14 @@ impl Platform for HostPlatform {
 /// Runs a suite on the host through the same `fw_common::run_suite` the firmware runs; returns the trace and the
 /// exit status.
 pub fn run_host(suite: &[u8]) -> (String, u8) {
-    let cap = fw_common::input::Suite::parse(suite).map_or(0, |s| s.max_params as usize);
+    let parsed = fw_common::input::Suite::parse(suite);
+    let cap = parsed.map_or(0, |s| s.max_params as usize);
+    let coop_cap = parsed.map_or(0, |s| s.max_coop as usize);
     let mut params = vec![0.0f32; cap];
+    let (mut next, mut reward) = (vec![0u8; coop_cap], vec![0.0f32; coop_cap]);
     let mut p = HostPlatform::default();
-    let status = fw_common::run_suite(suite, &mut params, &mut p);
+    let coop = fw_common::CoopBuffers { next: &mut next, reward: &mut reward };
+    let status = fw_common::run_suite(suite, &mut params, coop, &mut p);
     (String::from_utf8_lossy(&p.out).into_owned(), status)
 }
 

@@ -15,7 +15,7 @@ pub struct Line {
 }
 
 /// Tags of the lines that carry outputs (compared); the others carry costs.
-pub const COMPARED_TAGS: &[&str] = &["U", "R", "S", "E", "P", "B", "X", "Y", "I", "Z", "F", "D"];
+pub const COMPARED_TAGS: &[&str] = &["U", "R", "S", "C", "E", "P", "B", "A", "X", "Y", "I", "Z", "F", "D"];
 
 /// Splits a trace into lines.
 pub fn parse(trace: &str) -> Vec<Line> {
@@ -68,6 +68,7 @@ fn is_float_field(tag: &str, i: usize) -> bool {
     match tag {
         "P" => i == 2,
         "B" => i >= 3,
+        "A" => i == 4,
         "X" | "Y" | "I" | "R" => i >= 1,
         _ => false,
     }
@@ -87,7 +88,18 @@ fn show(tag: &str, i: usize, v: &str) -> String {
 pub fn field_name(tag: &str, fields: &[String], i: usize) -> String {
     let beam = || fields.get(1).cloned().unwrap_or_default();
     let name: &str = match (tag, i) {
-        (_, 0) if !matches!(tag, "S" | "U" | "D" | "F" | "Z" | "R") => "tick",
+        (_, 0) if !matches!(tag, "S" | "U" | "D" | "F" | "Z" | "R" | "C") => "tick",
+        ("C", 0) => "scenario",
+        ("C", n) => {
+            let names =
+                ["states S (or load failure)", "human actions V", "robot actions R", "initial state", "plan horizon H"];
+            return format!("cooperation model: {}", names.get(n - 1).copied().unwrap_or("?"));
+        }
+        ("A", 1) => "plan.state",
+        ("A", 2) => "plan.first_action",
+        ("A", 3) => "plan.actions",
+        ("A", 4) => "plan.value",
+        ("A", 5) => "plan.candidate",
         ("S", 0) | ("Z", 0) => "scenario",
         ("S", 1) => "scenario id",
         ("S", 2) => "model kind (or load failure)",
@@ -124,6 +136,8 @@ fn kind_name(tag: &str) -> &'static str {
         "E" => "core error",
         "P" => "prediction",
         "B" => "beam",
+        "A" => "plan",
+        "C" => "cooperation model",
         "X" => "context h",
         "Y" => "context c",
         "I" => "intention distribution",
@@ -192,7 +206,7 @@ pub fn compare_lines(h: &[Line], t: &[Line]) -> Result<usize, Mismatch> {
         if a.tag == "S" {
             scenario = a.fields.first().and_then(|s| s.parse().ok());
         }
-        let tick = if matches!(a.tag.as_str(), "E" | "P" | "B" | "X" | "Y" | "I") {
+        let tick = if matches!(a.tag.as_str(), "E" | "P" | "B" | "A" | "X" | "Y" | "I") {
             a.fields.first().and_then(|s| s.parse().ok())
         } else {
             None
@@ -232,8 +246,10 @@ pub struct TickCost {
     pub predict: u64,
     /// Instructions of a separate `context()` call (0 when not made).
     pub context: u64,
-    /// Peak stack bytes during step and predict.
+    /// Peak stack bytes during step, predict and plan.
     pub stack: u64,
+    /// Instructions of the plan (0 on ticks without one).
+    pub plan: u64,
 }
 
 /// The costs of one scenario.
@@ -296,6 +312,7 @@ pub fn costs(trace: &str) -> Costs {
                         predict: num(&l, 2),
                         context: num(&l, 3),
                         stack: num(&l, 4),
+                        plan: num(&l, 5),
                     });
                 }
             }

@@ -7,6 +7,10 @@
 //! run once; each test checks its part. Without QEMU the tests print a skip message, unless `CI=true`, where they
 //! fail (`bash firmware-sim/ci.sh --install` installs it).
 //!
+//! The planner runs after every prediction of an anticipation scenario that has a cooperation model (the random
+//! streams, the planner's edge cases, and the paper-size model with `examples/coop-assembly.json`); its plans (world
+//! state, actions, value bits, candidate) are compared like every other output.
+//!
 //! Trained models: add `Stream::from_files(blob, frames, settings)` to [`streams`] (see [`recorded_stream`]) or
 //! call `firmware_sim::check_streams` with any blobs and frames.
 
@@ -29,6 +33,25 @@ struct Parts {
     edge: Range<usize>,
     paper: Range<usize>,
     recorded: Range<usize>,
+    planner: Range<usize>,
+}
+
+/// The example scenario's cooperation model, read through host-trainer's file format, as the controller's blob.
+fn assembly_coop() -> (host_trainer::planning::CoopSpec, Vec<u8>) {
+    let ds = host_trainer::cli::builtin(host_trainer::cli::Builtin::Cad120Like, 0);
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/coop-assembly.json");
+    let spec =
+        host_trainer::planning::read_coop(&path, &host_trainer::planning::human_vocabulary(&ds.label_names, true))
+            .unwrap();
+    let blob = spec.to_blob().unwrap();
+    (spec, blob)
+}
+
+/// The paper-size model at 5 Hz planning with the assembly scenario after every prediction.
+fn assembly_stream() -> Stream {
+    let mut s = synth::paper_stream(13, LoopSettings::CAD120, 12, ContextMode::Window(3)).with_coop(assembly_coop().1);
+    s.name = format!("{} with coop-assembly", s.name);
+    s
 }
 
 /// A stream read back from files, as a trained model and a recorded stream will be: the blob and a frames text
@@ -62,7 +85,9 @@ fn streams() -> (Vec<Stream>, Parts) {
     let paper = edge.end..v.len();
     v.push(recorded_stream());
     let recorded = paper.end..v.len();
-    (v, Parts { random, edge, paper, recorded })
+    v.push(assembly_stream());
+    let planner = recorded.end..v.len();
+    (v, Parts { random, edge, paper, recorded, planner })
 }
 
 struct Runs {
@@ -149,6 +174,23 @@ fn cross_target_recorded_stream_from_files_bit_for_bit() {
 }
 
 #[test]
+fn cross_target_planner_bit_for_bit() {
+    let Some(runs) = runs() else { return };
+    check_range(runs, runs.parts.planner.clone());
+    // Plans were made and compared: in the assembly scenario, after every prediction.
+    let lines = trace::scenario_lines(&runs.prepared.host_trace, runs.parts.planner.start);
+    let (p, a) = (lines.iter().filter(|l| l.tag == "P").count(), lines.iter().filter(|l| l.tag == "A").count());
+    assert_eq!((p, a), (12, 12));
+    let random_plans: usize = runs
+        .parts
+        .random
+        .clone()
+        .map(|i| trace::scenario_lines(&runs.prepared.host_trace, i).iter().filter(|l| l.tag == "A").count())
+        .sum();
+    assert!(random_plans > 50, "random scenarios made {random_plans} plans");
+}
+
+#[test]
 fn cross_target_whole_traces_identical() {
     let Some(runs) = runs() else { return };
     for run in &runs.targets {
@@ -206,4 +248,82 @@ fn edge_cases_exercise_what_they_claim() {
     assert!(d.frames.iter().flatten().all(|x| x.is_subnormal()));
     // ±1e30 frames give finite outputs.
     assert!(lines("frames of ±1e30").iter().any(|l| l.tag == "P"));
+}
+
+fn hex_actions(field: &str) -> Vec<u8> {
+    if field == "-" {
+        return Vec::new();
+    }
+    (0..field.len()).step_by(2).map(|i| u8::from_str_radix(&field[i..i + 2], 16).unwrap()).collect()
+}
+
+/// Host only: the loop's plans are what `predictor_core::plan` makes of the traced beams, from the traced state, and
+/// the state follows the most probable beam's first action and the plan's first action.
+#[test]
+fn traced_plans_are_the_planner_on_the_traced_beams() {
+    let (spec, _) = assembly_coop();
+    let coop = spec.model().unwrap();
+    let stream = assembly_stream();
+    let suite = firmware_sim::stream::encode_suite(std::slice::from_ref(&stream)).unwrap();
+    let (host, status) = run_host(&suite);
+    assert_eq!(status, 0);
+    let lines = trace::scenario_lines(&host, 0);
+    assert_eq!(lines[1].tag, "C");
+    assert_eq!(lines[1].fields, ["0", "2", "11", "3", "0", "3"]);
+    let mut state = spec.initial;
+    let mut firsts = Vec::new();
+    for a in lines.iter().filter(|l| l.tag == "A") {
+        let tick = &a.fields[0];
+        let beams: Vec<(Vec<u8>, f32)> = lines
+            .iter()
+            .filter(|b| b.tag == "B" && &b.fields[0] == tick)
+            .map(|b| (hex_actions(&b.fields[2]), f32::from_bits(u32::from_str_radix(&b.fields[4], 16).unwrap())))
+            .collect();
+        assert_eq!(beams.len(), 11);
+        assert_eq!(a.fields[1], state.to_string(), "tick {tick}: world state");
+        let p = predictor_core::plan(&coop, state, &beams, predictor_core::Candidates::All { horizon: 3 }).unwrap();
+        assert_eq!(a.fields[2], p.first().to_string(), "tick {tick}");
+        assert_eq!(hex_actions(&a.fields[3]), p.actions(), "tick {tick}");
+        assert_eq!(a.fields[4], format!("{:08x}", p.value.to_bits()), "tick {tick}");
+        assert_eq!(a.fields[5], p.candidate.to_string(), "tick {tick}");
+        state = coop.step(state, beams[0].0[0], p.first()).unwrap().0;
+        firsts.push(p.first());
+    }
+    assert_eq!(firsts.len(), 12);
+}
+
+/// Host only: the planner's edge cases produce what they claim.
+#[test]
+fn planner_edge_cases_exercise_what_they_claim() {
+    let edges = synth::edge_streams();
+    let suite = firmware_sim::stream::encode_suite(&edges).unwrap();
+    let (host, status) = run_host(&suite);
+    assert_eq!(status, 0);
+    let find = |name: &str| edges.iter().position(|s| s.name.contains(name)).unwrap_or_else(|| panic!("no {name}"));
+    let lines = |name: &str| trace::scenario_lines(&host, find(name));
+    let plans = |name: &str| lines(name).into_iter().filter(|l| l.tag == "A").collect::<Vec<_>>();
+    // Zero rewards: every plan is candidate 0 (all waits) with value +0.
+    let tied = plans("ties: tied beams, zero rewards");
+    assert!(!tied.is_empty());
+    assert!(tied.iter().all(|a| a.fields[2..] == ["0", "000000", "00000000", "0"]), "{tied:?}");
+    // [0,1] and [1,0] tie at 1.0: the tie-break picks [0,1], candidate 1; the state stays 0 (first action 0).
+    let two = plans("two tied best plans");
+    assert!(!two.is_empty());
+    assert!(two.iter().all(|a| a.fields[1..] == ["0", "0", "0001", "3f800000", "1"]), "{two:?}");
+    for (name, call, code) in [
+        ("rewards overflow", "plan", "210"),
+        ("too many candidates", "plan", "208"),
+        ("plan horizon beyond", "plan", "203"),
+        ("another vocabulary", "coop", "211"),
+    ] {
+        let l = lines(name);
+        assert!(l.iter().any(|e| e.tag == "E" && e.fields[1] == call && e.fields[2] == code), "{name}: {l:?}");
+        assert!(l.iter().all(|e| e.tag != "A"), "{name}");
+    }
+    let corrupt = lines("corrupted cooperation blob");
+    assert!(corrupt.iter().any(|c| c.tag == "C" && c.fields[1..] == ["load", "8"]), "{corrupt:?}");
+    // Every second tick predicts, and plans.
+    let m2 = lines("random model, M = 2");
+    assert_eq!(m2.iter().filter(|l| l.tag == "A").count(), m2.iter().filter(|l| l.tag == "P").count());
+    assert!(m2.iter().any(|l| l.tag == "A"));
 }

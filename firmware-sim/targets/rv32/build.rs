@@ -16,7 +16,8 @@ fn main() {
     suite(&manifest, &out);
 }
 
-/// Writes `suite.rs`: the weight buffer's capacity (read from the suite header) and the suite's bytes.
+/// Writes `suite.rs`: the weight and cooperation-table buffers' capacities (read from the suite header) and the
+/// suite's bytes.
 fn suite(manifest: &std::path::Path, out: &std::path::Path) {
     println!("cargo:rerun-if-env-changed=FW_SUITE");
     let path = match env::var_os("FW_SUITE") {
@@ -32,8 +33,13 @@ fn suite(manifest: &std::path::Path, out: &std::path::Path) {
         Some(&[a, b, c, d]) if bytes.starts_with(b"FWSU") => u32::from_le_bytes([a, b, c, d]),
         _ => panic!("{} is not a firmware-sim suite", path.display()),
     };
+    let coop = match bytes.get(16..20) {
+        Some(&[a, b, c, d]) => u32::from_le_bytes([a, b, c, d]),
+        _ => panic!("{} is not a firmware-sim suite", path.display()),
+    };
     let code = format!(
         "/// Weights of the largest model in the suite.\npub const PARAM_CAP: usize = {cap};\n\
+         /// Entries of the largest cooperation-model table in the suite.\npub const COOP_CAP: usize = {coop};\n\
          /// The suite built into the image.\npub static SUITE: &[u8] = include_bytes!({:?});\n",
         path.display().to_string()
     );

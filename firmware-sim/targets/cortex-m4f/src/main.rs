@@ -12,6 +12,10 @@ include!(concat!(env!("OUT_DIR"), "/suite.rs"));
 
 /// The weight buffer `predictor_core::load` fills for each scenario.
 static mut PARAMS: [f32; PARAM_CAP] = [0.0; PARAM_CAP];
+/// The transition table `predictor_core::planner::load_coop` fills for each scenario.
+static mut COOP_NEXT: [u8; COOP_CAP] = [0; COOP_CAP];
+/// The reward table.
+static mut COOP_REWARD: [f32; COOP_CAP] = [0.0; COOP_CAP];
 
 /// CMSDK APB timer0 of the MPS2 boards: a 32-bit down-counter at 25 MHz.
 const TIMER0: usize = 0x4000_0000;
@@ -115,7 +119,11 @@ fn main() -> ! {
         M4 { out: semihosting::io::stdout().ok(), last: u32::MAX, total: 0, painted_top: 0, painted_bottom: 0 };
     // SAFETY: the only reference to PARAMS, taken once.
     let params: &'static mut [f32] = unsafe { &mut *addr_of_mut!(PARAMS) };
-    let status = fw_common::run_suite(SUITE, params, &mut m4);
+    // SAFETY: the only references to the cooperation tables, taken once.
+    let coop = unsafe {
+        fw_common::CoopBuffers { next: &mut *addr_of_mut!(COOP_NEXT), reward: &mut *addr_of_mut!(COOP_REWARD) }
+    };
+    let status = fw_common::run_suite(SUITE, params, coop, &mut m4);
     let peak = used(bottom, top) + 64;
     let mut w = fw_common::trace::Writer::new(&mut m4);
     w.start("T", peak as u32);

@@ -3,7 +3,10 @@
 //! edges. Every function only forwards its arguments.
 
 use crate::{FwAnticipator, FwTracker};
-use predictor_core::{Error, LoadError, LstmState, Model, Prediction};
+use predictor_core::planner::load_coop as core_load_coop;
+use predictor_core::{
+    Candidates, CoopLoadError, CoopModel, Error, LoadError, LstmState, Model, Plan, PlanError, Prediction,
+};
 
 /// `predictor_core::load`.
 #[inline(never)]
@@ -48,4 +51,21 @@ pub fn intention_step(t: &mut FwTracker<'_>, frame: &[f32], out: &mut [f32]) -> 
 #[inline(never)]
 pub fn intention_context(t: &FwTracker<'_>) -> Result<LstmState, Error> {
     t.encoder().context()
+}
+
+/// `predictor_core::planner::load_coop`.
+#[inline(never)]
+pub fn load_coop<'a>(blob: &[u8], next: &'a mut [u8], reward: &'a mut [f32]) -> Result<CoopModel<'a>, CoopLoadError> {
+    core_load_coop(blob, next, reward)
+}
+
+/// `predictor_core::plan` over the beams of a prediction, every robot sequence of `horizon` actions.
+#[inline(never)]
+pub fn plan(
+    coop: &CoopModel<'_>,
+    state: u8,
+    prediction: &Prediction<{ crate::BEAMS_CAP }, { crate::HORIZON_CAP }>,
+    horizon: usize,
+) -> Result<Plan, PlanError> {
+    predictor_core::plan(coop, state, &prediction.beams, Candidates::All { horizon })
 }

@@ -10,9 +10,11 @@
 //! | 6 | 2 | number of scenarios |
 //! | 8 | 4 | largest weight count of any scenario's model (sizes the firmware's weight buffer) |
 //! | 12 | 4 | flags: bit 0 = run the kernel microbenchmarks first ([`SUITE_FLAG_KERNELS`]) |
+//! | 16 | 4 | largest cooperation-model table of any scenario, S x V x R entries (sizes the firmware's table buffers) |
 //!
 //! Then each scenario: a header of [`SCENARIO_HEADER_LEN`] bytes, the model blob, zero padding to a multiple of 4,
-//! and `frames * features` f32 values, frame after frame.
+//! the cooperation-model blob (`predictor_core::planner`, may be empty), zero padding to a multiple of 4, and
+//! `frames * features` f32 values, frame after frame.
 //!
 //! | offset | size | field |
 //! |---:|---:|---|
@@ -24,21 +26,23 @@
 //! | 10 | 1 | flags: bit 0 = `last_action` is given |
 //! | 11 | 1 | the last observed action passed to `predict` |
 //! | 12 | 2 | F: features per frame |
-//! | 14 | 2 | reserved, 0 |
+//! | 14 | 1 | H: plan horizon of the planner (0 = no planner) |
+//! | 15 | 1 | reserved, 0 |
 //! | 16 | 4 | number of frames |
 //! | 20 | 4 | blob length in bytes |
 //! | 24 | 4 | scenario id (free for the host; echoed in the trace) |
+//! | 28 | 4 | cooperation-model blob length in bytes (0 = no planner) |
 
 /// First bytes of a suite.
 pub const SUITE_MAGIC: [u8; 4] = *b"FWSU";
 /// First bytes of each scenario.
 pub const SCENARIO_MAGIC: [u8; 4] = *b"FWSC";
 /// The suite format version.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Bytes of the suite header.
-pub const SUITE_HEADER_LEN: usize = 16;
+pub const SUITE_HEADER_LEN: usize = 20;
 /// Bytes of a scenario header.
-pub const SCENARIO_HEADER_LEN: usize = 28;
+pub const SCENARIO_HEADER_LEN: usize = 32;
 /// Suite flag: run the kernel microbenchmarks ([`crate::bench`]) before the scenarios.
 pub const SUITE_FLAG_KERNELS: u32 = 1;
 /// Scenario flag: the last observed action is given.
@@ -96,6 +100,8 @@ pub struct Suite<'a> {
     pub max_params: u32,
     /// Suite flags ([`SUITE_FLAG_KERNELS`]).
     pub flags: u32,
+    /// Largest cooperation-model table (S x V x R) of any scenario.
+    pub max_coop: u32,
     body: &'a [u8],
 }
 
@@ -111,8 +117,9 @@ impl<'a> Suite<'a> {
         let count = u16_at(bytes, 6)?;
         let max_params = u32_at(bytes, 8)?;
         let flags = u32_at(bytes, 12)?;
+        let max_coop = u32_at(bytes, 16)?;
         let body = bytes.get(SUITE_HEADER_LEN..).ok_or(InputError::Truncated)?;
-        Ok(Suite { count, max_params, flags, body })
+        Ok(Suite { count, max_params, flags, max_coop, body })
     }
 
     /// The scenarios in order. After an error the iterator ends.
@@ -169,6 +176,10 @@ pub struct Scenario<'a> {
     pub id: u32,
     /// The model blob.
     pub blob: &'a [u8],
+    /// Plan horizon H of the planner (0: no planner).
+    pub plan_horizon: u8,
+    /// The cooperation-model blob (empty: no planner).
+    pub coop: &'a [u8],
     frame_bytes: &'a [u8],
 }
 
@@ -190,24 +201,41 @@ impl<'a> Scenario<'a> {
         let flags = byte_at(b, 10)?;
         let action = byte_at(b, 11)?;
         let features = u16_at(b, 12)?;
+        let plan_horizon = byte_at(b, 14)?;
         let frames = u32_at(b, 16)?;
         let blob_len = u32_at(b, 20)? as usize;
         let id = u32_at(b, 24)?;
-        if tick_hz == 0 || predict_every == 0 || usize::from(features) > crate::FRAME_CAP {
+        let coop_len = u32_at(b, 28)? as usize;
+        if tick_hz == 0 || predict_every == 0 || usize::from(features) > crate::FRAME_CAP || byte_at(b, 15)? != 0 {
             return Err(InputError::BadSettings);
         }
         let blob_end = SCENARIO_HEADER_LEN.checked_add(blob_len).ok_or(InputError::Truncated)?;
-        let frames_at = blob_end + padding(blob_len);
+        let coop_at = blob_end.checked_add(padding(blob_len)).ok_or(InputError::Truncated)?;
+        let coop_end = coop_at.checked_add(coop_len).ok_or(InputError::Truncated)?;
+        let frames_at = coop_end.checked_add(padding(coop_len)).ok_or(InputError::Truncated)?;
         let frames_len = (frames as usize)
             .checked_mul(usize::from(features))
             .and_then(|n| n.checked_mul(4))
             .ok_or(InputError::Truncated)?;
         let end = frames_at.checked_add(frames_len).ok_or(InputError::Truncated)?;
         let blob = b.get(SCENARIO_HEADER_LEN..blob_end).ok_or(InputError::Truncated)?;
+        let coop = b.get(coop_at..coop_end).ok_or(InputError::Truncated)?;
         let frame_bytes = b.get(frames_at..end).ok_or(InputError::Truncated)?;
         let last_action = if flags & FLAG_LAST_ACTION != 0 { Some(action) } else { None };
-        let s =
-            Scenario { tick_hz, predict_every, width, horizon, last_action, features, frames, id, blob, frame_bytes };
+        let s = Scenario {
+            tick_hz,
+            predict_every,
+            width,
+            horizon,
+            last_action,
+            features,
+            frames,
+            id,
+            blob,
+            plan_horizon,
+            coop,
+            frame_bytes,
+        };
         Ok((s, end))
     }
 

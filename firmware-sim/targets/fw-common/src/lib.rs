@@ -9,7 +9,10 @@
 //!
 //! - anticipation model: one `Anticipator::step` per frame; every M ticks a `predict(N, K, last_action)` and the
 //!   context (h, c) it decoded from;
-//! - intention model: one `IntentionTracker::step` per frame, its distribution and the context after every frame.
+//! - intention model: one `IntentionTracker::step` per frame, its distribution and the context after every frame;
+//! - planner (when the scenario has a cooperation model): after every prediction, the robot plan of best
+//!   beam-weighted expected reward (`predictor_core::plan`, every robot sequence of H actions) from the loop's world
+//!   state, which then advances by the most probable beam's first human action and the plan's first robot action.
 //!
 //! Every output goes to the trace ([`trace`]) with the raw bits of every float, and every tick's cost (instructions of
 //! the step and of the prediction, peak stack of those calls) as a separate, uncompared line.
@@ -32,6 +35,15 @@ pub const HORIZON_CAP: usize = 8;
 pub const FRAME_CAP: usize = 64;
 /// Units of [`Platform::counter`] per executed instruction.
 pub const COUNTER_UNITS_PER_INSTRUCTION: u64 = 1024;
+
+/// The caller-owned buffers a scenario's cooperation model loads into (each at least the suite's largest
+/// S x V x R table).
+pub struct CoopBuffers<'a> {
+    /// The transition table.
+    pub next: &'a mut [u8],
+    /// The reward table.
+    pub reward: &'a mut [f32],
+}
 
 /// What the loop needs from the machine it runs on.
 pub trait Platform {

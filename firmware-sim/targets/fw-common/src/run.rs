@@ -1,10 +1,10 @@
-//! The loop: one encoder step per frame, a prediction every M ticks, everything traced.
+//! The loop: one encoder step per frame, a prediction every M ticks and a plan after it, everything traced.
 
 use crate::calls;
 use crate::input::{Scenario, Suite};
-use crate::trace::{Writer, error_code, load_error_code};
-use crate::{COUNTER_UNITS_PER_INSTRUCTION, FRAME_CAP, FwAnticipator, FwTracker, Platform};
-use predictor_core::{ContextMode, Dims, LstmState, Model, ModelKind};
+use crate::trace::{Writer, coop_load_error_code, error_code, load_error_code, plan_error_code};
+use crate::{COUNTER_UNITS_PER_INSTRUCTION, CoopBuffers, FRAME_CAP, FwAnticipator, FwTracker, Platform};
+use predictor_core::{ContextMode, CoopModel, Dims, LstmState, Model, ModelKind};
 
 /// Exit status: every scenario ran (core errors are outputs and recorded, not failures).
 pub const STATUS_OK: u8 = 0;
@@ -27,9 +27,10 @@ impl Clock {
     }
 }
 
-/// Runs every scenario of `suite`, loading each model into `params` (at least the suite's largest weight count),
-/// and writes the trace to the platform. Returns the exit status.
-pub fn run_suite<P: Platform>(suite: &[u8], params: &mut [f32], p: &mut P) -> u8 {
+/// Runs every scenario of `suite`, loading each model into `params` (at least the suite's largest weight count)
+/// and each cooperation model into `coop`, and writes the trace to the platform. Returns the exit status.
+pub fn run_suite<P: Platform>(suite: &[u8], params: &mut [f32], coop: CoopBuffers<'_>, p: &mut P) -> u8 {
+    let mut coop = coop;
     let mut w = Writer::new(p);
     let a = w.platform().counter();
     let b = w.platform().counter();
@@ -49,7 +50,7 @@ pub fn run_suite<P: Platform>(suite: &[u8], params: &mut [f32], p: &mut P) -> u8
             let mut status = STATUS_OK;
             for (idx, sc) in s.scenarios().enumerate() {
                 match sc {
-                    Ok(sc) => run_scenario(idx as u32, &sc, params, &mut w, clock),
+                    Ok(sc) => run_scenario(idx as u32, &sc, params, &mut coop, &mut w, clock),
                     Err(e) => {
                         w.start("F", e.code());
                         w.end();
@@ -79,7 +80,53 @@ fn window(d: &Dims) -> u32 {
     }
 }
 
-fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, params: &mut [f32], w: &mut Writer<'_, P>, clock: Clock) {
+/// The planner of a scenario: its cooperation model and plan horizon.
+type Planner<'c> = Option<(CoopModel<'c>, usize)>;
+
+/// Loads the scenario's cooperation model (traced as a `C` line) and checks it against the anticipation model.
+fn planner<'c, P: Platform>(
+    idx: u32,
+    sc: &Scenario<'_>,
+    dims: &Dims,
+    coop: &'c mut CoopBuffers<'_>,
+    w: &mut Writer<'_, P>,
+) -> Planner<'c> {
+    if sc.coop.is_empty() {
+        return None;
+    }
+    w.start("C", idx);
+    let m = match calls::load_coop(sc.coop, &mut *coop.next, &mut *coop.reward) {
+        Ok(m) => m,
+        Err(e) => {
+            w.text(" load");
+            w.dec(coop_load_error_code(&e));
+            w.end();
+            return None;
+        }
+    };
+    let d = *m.dims();
+    for v in [d.states, d.human, d.robot, d.initial, sc.plan_horizon] {
+        w.dec(u32::from(v));
+    }
+    w.end();
+    if let Err(e) = m.check_vocabulary(dims) {
+        w.start("E", 0);
+        w.text(" coop");
+        w.dec(plan_error_code(&e));
+        w.end();
+        return None;
+    }
+    (sc.plan_horizon > 0).then_some((m, usize::from(sc.plan_horizon)))
+}
+
+fn run_scenario<P: Platform>(
+    idx: u32,
+    sc: &Scenario<'_>,
+    params: &mut [f32],
+    coop: &mut CoopBuffers<'_>,
+    w: &mut Writer<'_, P>,
+    clock: Clock,
+) {
     let t0 = w.platform().counter();
     let loaded = calls::load(sc.blob, params);
     let t1 = w.platform().counter();
@@ -115,7 +162,8 @@ fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, params: &mut [f32], w:
     w.dec(clock.instructions(t0, t1));
     w.end();
     if anticipation {
-        anticipate(sc, model, w, clock);
+        let planner = planner(idx, sc, &d, coop, w);
+        anticipate(sc, model, planner, w, clock);
     } else {
         intention(sc, model, w, clock);
     }
@@ -136,16 +184,23 @@ fn context_lines<P: Platform>(w: &mut Writer<'_, P>, tick: u32, hidden: usize, c
     w.floats("Y", tick, ctx.c.get(..hidden).unwrap_or(&[]));
 }
 
-fn cost_line<P: Platform>(w: &mut Writer<'_, P>, tick: u32, costs: [u32; 3], stack: u32) {
+fn cost_line<P: Platform>(w: &mut Writer<'_, P>, tick: u32, costs: [u32; 3], stack: u32, plan: u32) {
     w.start("K", tick);
     for c in costs {
         w.dec(c);
     }
     w.dec(stack);
+    w.dec(plan);
     w.end();
 }
 
-fn anticipate<P: Platform>(sc: &Scenario<'_>, model: Model<'_>, w: &mut Writer<'_, P>, clock: Clock) {
+fn anticipate<P: Platform>(
+    sc: &Scenario<'_>,
+    model: Model<'_>,
+    planner: Planner<'_>,
+    w: &mut Writer<'_, P>,
+    clock: Clock,
+) {
     let hidden = usize::from(model.dims().hidden);
     let mut a = match FwAnticipator::new(model) {
         Ok(a) => a,
@@ -154,6 +209,8 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: Model<'_>, w: &mut Writer<'
     let mut buf = [0.0f32; FRAME_CAP];
     let every = u32::from(sc.predict_every);
     let (horizon, width) = (usize::from(sc.horizon), usize::from(sc.width));
+    // The world state the planner plans from.
+    let mut state = planner.as_ref().map_or(0, |(c, _)| c.dims().initial);
     for tick in 0..sc.frames {
         let Some(frame) = sc.frame(tick as usize, &mut buf) else { break };
         let due = (tick + 1) % every == 0;
@@ -163,6 +220,11 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: Model<'_>, w: &mut Writer<'
         let t1 = w.platform().counter();
         let predicted = if due { Some(calls::predict(&mut a, horizon, width, sc.last_action)) } else { None };
         let t2 = w.platform().counter();
+        let planned = match (&predicted, &planner) {
+            (Some(Ok(pred)), Some((coop, h))) => Some(calls::plan(coop, state, pred, *h)),
+            _ => None,
+        };
+        let t2p = w.platform().counter();
         let stack = w.platform().stack_used();
         let t3 = w.platform().counter();
         let ctx = if due { Some(calls::context(&a)) } else { None };
@@ -184,6 +246,29 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: Model<'_>, w: &mut Writer<'
                     w.f32(beam.prob);
                     w.end();
                 }
+                match (&planned, &planner) {
+                    (Some(Ok(plan)), Some((coop, _))) => {
+                        w.start("A", tick);
+                        w.dec(u32::from(state));
+                        w.dec(u32::from(plan.first()));
+                        w.hex_bytes(plan.actions());
+                        w.f32(plan.value);
+                        w.dec(plan.candidate as u32);
+                        w.end();
+                        // The world moves by the most probable human action and the robot's first action.
+                        let human = pred.beams.first().and_then(|b| b.actions.first().copied());
+                        if let Some((next, _)) = human.and_then(|h| coop.step(state, h, plan.first())) {
+                            state = next;
+                        }
+                    }
+                    (Some(Err(e)), _) => {
+                        w.start("E", tick);
+                        w.text(" plan");
+                        w.dec(plan_error_code(e));
+                        w.end();
+                    }
+                    _ => {}
+                }
             }
             Some(Err(e)) => error_line(w, tick, "predict", &e),
             None => {}
@@ -194,7 +279,8 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: Model<'_>, w: &mut Writer<'
             None => {}
         }
         let (p, c) = if due { (clock.instructions(t1, t2), clock.instructions(t3, t4)) } else { (0, 0) };
-        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack);
+        let pl = if planned.is_some() { clock.instructions(t2, t2p) } else { 0 };
+        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack, pl);
     }
 }
 
@@ -224,6 +310,6 @@ fn intention<P: Platform>(sc: &Scenario<'_>, model: Model<'_>, w: &mut Writer<'_
             Ok(ctx) => context_lines(w, tick, hidden, &ctx),
             Err(e) => error_line(w, tick, "context", &e),
         }
-        cost_line(w, tick, [clock.instructions(t0, t1), 0, clock.instructions(t2, t3)], stack);
+        cost_line(w, tick, [clock.instructions(t0, t1), 0, clock.instructions(t2, t3)], stack, 0);
     }
 }

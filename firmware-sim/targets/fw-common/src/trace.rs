@@ -13,13 +13,17 @@
 //! | `S <idx> <id> i <F> <E> <H> <V> <W> 0 0 1` | an intention scenario starts | yes |
 //! | `S <idx> <id> load <code>` | the scenario's blob did not load ([`load_error_code`]) | yes |
 //! | `L <idx> <n>` | instructions spent in `predictor_core::load` | no |
+//! | `C <idx> <S> <V> <R> <initial> <H>` | the scenario's cooperation model loaded: the planner runs with horizon H | yes |
+//! | `C <idx> load <code>` | the cooperation blob did not load ([`coop_load_error_code`]) | yes |
 //! | `E <tick> <step\|predict\|context\|new> <code>` | a core call failed ([`error_code`]) | yes |
+//! | `E <tick> <plan\|coop> <code>` | the planner failed, or the cooperation model does not fit the anticipation model (tick 0) ([`plan_error_code`]) | yes |
+//! | `A <tick> <state> <first> <actions> <value f> <candidate>` | the plan after the prediction of frame `tick`: the world state it planned from, the first robot action, the H robot actions (two hex digits each), the expected reward, the candidate index | yes |
 //! | `P <tick> <beams> <mass f>` | a prediction after frame `tick` | yes |
 //! | `B <tick> <i> <actions> <log_prob f> <prob f>` | beam i; actions as two hex digits each | yes |
 //! | `X <tick> <f>...` | context h (H values) | yes |
 //! | `Y <tick> <f>...` | context c (H values) | yes |
 //! | `I <tick> <f>...` | intention probabilities (V values) | yes |
-//! | `K <tick> <step n> <predict n> <context n> <stack n>` | instructions of step, predict (0: none) and a separate `context()`; peak stack bytes of step + predict | no |
+//! | `K <tick> <step n> <predict n> <context n> <stack n> <plan n>` | instructions of step, predict (0: none) and a separate `context()`; peak stack bytes of step + predict + plan; instructions of the plan (0: none) | no |
 //! | `Z <idx>` | the scenario ends | yes |
 //! | `F <code>` | the suite is malformed ([`crate::input::InputError::code`]) | yes |
 //! | `T <n>` | peak stack bytes of the whole run (firmware only) | no |
@@ -30,7 +34,7 @@
 //! Ticks count frames from 0.
 
 use crate::Platform;
-use predictor_core::{Error, LoadError};
+use predictor_core::{CoopLoadError, Error, LoadError, PlanError};
 
 /// Buffers trace bytes and hands them to the platform in chunks.
 pub struct Writer<'p, P: Platform> {
@@ -171,5 +175,44 @@ pub fn error_code(e: &Error) -> u32 {
         Error::NonFiniteState => 16,
         Error::BufferTooSmall { .. } => 17,
         Error::Load(l) => 100 + load_error_code(l),
+    }
+}
+
+/// A stable code for a cooperation-model load error.
+pub fn coop_load_error_code(e: &CoopLoadError) -> u32 {
+    match e {
+        CoopLoadError::Truncated { .. } => 1,
+        CoopLoadError::BadMagic => 2,
+        CoopLoadError::UnsupportedVersion(_) => 3,
+        CoopLoadError::Reserved(_) => 4,
+        CoopLoadError::ZeroDimension(_) => 5,
+        CoopLoadError::DimensionTooLarge { .. } => 6,
+        CoopLoadError::InitialState { .. } => 7,
+        CoopLoadError::Checksum { .. } => 8,
+        CoopLoadError::Payload => 9,
+        CoopLoadError::TableLength { .. } => 10,
+        CoopLoadError::NextState { .. } => 11,
+        CoopLoadError::NonFiniteReward { .. } => 12,
+        CoopLoadError::BufferTooSmall { .. } => 13,
+        CoopLoadError::TrailingBytes => 14,
+    }
+}
+
+/// A stable code for a planner error (200 and up, apart from the core's other codes).
+pub fn plan_error_code(e: &PlanError) -> u32 {
+    match e {
+        PlanError::StateOutOfRange { .. } => 200,
+        PlanError::HorizonOutOfRange { .. } => 201,
+        PlanError::NoFutures => 202,
+        PlanError::FutureTooShort { .. } => 203,
+        PlanError::HumanActionOutOfRange { .. } => 204,
+        PlanError::RobotActionOutOfRange { .. } => 205,
+        PlanError::BadProbability { .. } => 206,
+        PlanError::ZeroTotalProbability => 207,
+        PlanError::TooManyCandidates { .. } => 208,
+        PlanError::CandidateList { .. } => 209,
+        PlanError::NonFiniteValue { .. } => 210,
+        PlanError::VocabularyMismatch { .. } => 211,
+        PlanError::BufferTooSmall { .. } => 212,
     }
 }

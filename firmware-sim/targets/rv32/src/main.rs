@@ -12,6 +12,10 @@ include!(concat!(env!("OUT_DIR"), "/suite.rs"));
 
 /// The weight buffer `predictor_core::load` fills for each scenario.
 static mut PARAMS: [f32; PARAM_CAP] = [0.0; PARAM_CAP];
+/// The transition table `predictor_core::planner::load_coop` fills for each scenario.
+static mut COOP_NEXT: [u8; COOP_CAP] = [0; COOP_CAP];
+/// The reward table.
+static mut COOP_REWARD: [f32; COOP_CAP] = [0.0; COOP_CAP];
 
 /// Paint pattern for the stack measurements.
 const PAINT: u32 = 0xCCCC_CCCC;
@@ -94,7 +98,11 @@ fn main() -> ! {
     let mut rv = Rv32 { out: semihosting::io::stdout().ok(), painted_top: 0, painted_bottom: 0 };
     // SAFETY: the only reference to PARAMS, taken once.
     let params: &'static mut [f32] = unsafe { &mut *addr_of_mut!(PARAMS) };
-    let status = fw_common::run_suite(SUITE, params, &mut rv);
+    // SAFETY: the only references to the cooperation tables, taken once.
+    let coop = unsafe {
+        fw_common::CoopBuffers { next: &mut *addr_of_mut!(COOP_NEXT), reward: &mut *addr_of_mut!(COOP_REWARD) }
+    };
+    let status = fw_common::run_suite(SUITE, params, coop, &mut rv);
     let peak = used(bottom, top) + 64;
     let mut w = fw_common::trace::Writer::new(&mut rv);
     w.start("T", peak as u32);
