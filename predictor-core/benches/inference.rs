@@ -1,10 +1,11 @@
-//! Encoder step and full predict at the paper's sizes: F = 32, E = 50, H = 20, V = 11 (10 actions + END).
+//! Encoder step and full predict at the paper's sizes: F = 32, E = 50, H = 20, V = 11 (10 actions + END), and
+//! one plan over the 11 beams with the example assembly scenario's shape (2 states, 3 robot actions, H = 3).
 //! `cargo bench -p predictor-core`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
-use predictor_core::{Anticipator, ContextMode, Dims, Model};
+use predictor_core::{Anticipator, Candidates, ContextMode, CoopDims, CoopModel, Dims, Model, plan};
 
 fn dims(context: ContextMode) -> Dims {
     Dims { context, ..Dims::paper_anticipation(32, 11) }
@@ -51,6 +52,18 @@ fn bench(c: &mut Criterion) {
             }
             black_box(ant.predict(8, 1, None).unwrap())
         })
+    });
+    ant.reset();
+    for f in &frames {
+        ant.step(f).unwrap();
+    }
+    let pred = ant.predict(8, 11, None).unwrap();
+    let cd = CoopDims { states: 2, human: 11, robot: 3, initial: 0 };
+    let next: Vec<u8> = (0..cd.table_len()).map(|i| (i % 2) as u8).collect();
+    let reward: Vec<f32> = params(cd.table_len());
+    let coop = CoopModel::new(cd, &next, &reward).unwrap();
+    c.bench_function("plan (K=11, H=3, 27 candidates)", |b| {
+        b.iter(|| black_box(plan(&coop, 0, black_box(&pred.beams), Candidates::All { horizon: 3 }).unwrap()))
     });
 }
 
