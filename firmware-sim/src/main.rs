@@ -5,7 +5,7 @@
 //! firmware-sim run [INPUT] [--target T]              run the loop, print a summary (and the trace)
 //! firmware-sim compare [INPUT]                       host versus both targets, bit for bit
 //! firmware-sim gen [INPUT] [--out FILE]              write the suite a firmware image builds in
-//! INPUT: --blob B --frames F | --seed N... | --paper | --edge, with --preset cad120|acticipate
+//! INPUT: --blob B --frames F | --seed N... | --paper | --edge, with --preset cad120|acticipate [--coop C]
 //! ```
 
 use clap::{Args, Parser, Subcommand};
@@ -108,6 +108,12 @@ struct Input {
     /// The last observed action (models that decode from it).
     #[arg(long)]
     last_action: Option<u8>,
+    /// A cooperation-model blob (`anticipate coop`): the loop plans after every prediction of --blob or --paper.
+    #[arg(long)]
+    coop: Option<PathBuf>,
+    /// Plan horizon H (overrides the preset's 3).
+    #[arg(long)]
+    plan_horizon: Option<u8>,
 }
 
 impl Input {
@@ -125,21 +131,28 @@ impl Input {
         if self.last_action.is_some() {
             s.last_action = self.last_action;
         }
+        if let Some(h) = self.plan_horizon {
+            s.plan_horizon = h;
+        }
         Ok(s)
     }
 
     fn streams(&self) -> Result<Vec<Stream>, String> {
         let settings = self.settings()?;
+        let coop = match &self.coop {
+            Some(p) => std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
+            None => Vec::new(),
+        };
         let mut out = Vec::new();
         if let (Some(b), Some(f)) = (&self.blob, &self.frames) {
-            out.push(Stream::from_files(b, f, settings).map_err(|e| e.to_string())?);
+            out.push(Stream::from_files(b, f, settings).map_err(|e| e.to_string())?.with_coop(coop.clone()));
         }
         out.extend(self.seed.iter().map(|&s| random_stream(s)));
         if self.edge {
             out.extend(edge_streams());
         }
         if self.paper || out.is_empty() {
-            out.push(paper_stream(1, settings, self.ticks, ContextMode::Window(3)));
+            out.push(paper_stream(1, settings, self.ticks, ContextMode::Window(3)).with_coop(coop));
         }
         Ok(out)
     }

@@ -47,11 +47,30 @@ fn assembly_coop() -> (host_trainer::planning::CoopSpec, Vec<u8>) {
     (spec, blob)
 }
 
-/// The paper-size model at 5 Hz planning with the assembly scenario after every prediction.
+/// A model trained briefly on the built-in CAD-120-like data, its frames of `subject1_stacking_objects_1` at 5 Hz,
+/// planning with the assembly scenario after every prediction: the plans fetch, hold and wait as the predicted
+/// futures change.
 fn assembly_stream() -> Stream {
-    let mut s = synth::paper_stream(13, LoopSettings::CAD120, 12, ContextMode::Window(3)).with_coop(assembly_coop().1);
-    s.name = format!("{} with coop-assembly", s.name);
-    s
+    static STREAM: OnceLock<Stream> = OnceLock::new();
+    STREAM
+        .get_or_init(|| {
+            let ds = host_trainer::cli::builtin(host_trainer::cli::Builtin::Cad120Like, 0);
+            let all: Vec<usize> = (0..ds.sequences.len()).collect();
+            let cfg = host_trainer::train::TrainConfig { max_epochs: 8, ..Default::default() };
+            let trained = host_trainer::train::train_anticipation(&ds, &all, &cfg, &mut |_| {}).unwrap();
+            let blob = synth::blob(trained.dims, &trained.params);
+            let seq = ds.sequences.iter().find(|s| s.id == "subject1_stacking_objects_1").unwrap();
+            let f = ds.feature_names.len();
+            let frames: Vec<Vec<f32>> = (0..24).map(|t| seq.frame(t, f).to_vec()).collect();
+            Stream {
+                name: "trained model, subject1_stacking_objects_1, coop-assembly".into(),
+                blob,
+                coop: assembly_coop().1,
+                frames,
+                settings: LoopSettings::CAD120,
+            }
+        })
+        .clone()
 }
 
 /// A stream read back from files, as a trained model and a recorded stream will be: the blob and a frames text
@@ -180,7 +199,11 @@ fn cross_target_planner_bit_for_bit() {
     // Plans were made and compared: in the assembly scenario, after every prediction.
     let lines = trace::scenario_lines(&runs.prepared.host_trace, runs.parts.planner.start);
     let (p, a) = (lines.iter().filter(|l| l.tag == "P").count(), lines.iter().filter(|l| l.tag == "A").count());
-    assert_eq!((p, a), (12, 12));
+    assert_eq!((p, a), (24, 24));
+    // The plans differ as the futures do: the robot waits, fetches and holds along the sequence.
+    let firsts: std::collections::BTreeSet<&str> =
+        lines.iter().filter(|l| l.tag == "A").map(|l| l.fields[2].as_str()).collect();
+    assert_eq!(firsts.len(), 3, "first actions {firsts:?}");
     let random_plans: usize = runs
         .parts
         .random
@@ -289,7 +312,7 @@ fn traced_plans_are_the_planner_on_the_traced_beams() {
         state = coop.step(state, beams[0].0[0], p.first()).unwrap().0;
         firsts.push(p.first());
     }
-    assert_eq!(firsts.len(), 12);
+    assert_eq!(firsts.len(), 24);
 }
 
 /// Host only: the planner's edge cases produce what they claim.
