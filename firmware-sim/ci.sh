@@ -76,9 +76,8 @@ if [ "${1:-}" = "--install" ]; then exit 0; fi
 # Lint the crates outside the workspace (the loop shared with the images, and both images).
 log "clippy: fw-common (host) and both firmware images"
 (cd firmware-sim/targets/fw-common && cargo clippy --quiet --target-dir ../target --all-targets -- -D warnings)
-if [ ! -f firmware-sim/targets/generated/suite.bin ]; then
-    cargo run --quiet -p firmware-sim --release -- gen
-fi
+# The suite the images lint with (written again every time: its format follows the loop's).
+cargo run --quiet -p firmware-sim --release -- gen
 for t in cortex-m4f rv32; do
     (cd "firmware-sim/targets/$t" && cargo clippy --quiet --release -- -D warnings)
 done

@@ -32,6 +32,13 @@ fn suite(manifest: &std::path::Path, out: &std::path::Path) {
         Some(&[a, b, c, d]) if bytes.starts_with(b"FWSU") => u32::from_le_bytes([a, b, c, d]),
         _ => panic!("{} is not a firmware-sim suite", path.display()),
     };
+    // Version 2 added the cooperation-table capacity at 16..20; an older suite file must be regenerated.
+    if bytes.get(4..6) != Some(&[2, 0][..]) {
+        panic!(
+            "suite {} has another format version; write it again with `cargo run -p firmware-sim --release -- gen`",
+            path.display()
+        );
+    }
     let coop = match bytes.get(16..20) {
         Some(&[a, b, c, d]) => u32::from_le_bytes([a, b, c, d]),
         _ => panic!("{} is not a firmware-sim suite", path.display()),
