@@ -38,9 +38,9 @@
 //!
 //! Nothing else is computed in floating point, so host, Cortex-M4F and RV32 give the same bits.
 
-mod blob;
+pub mod blob;
 mod error;
-mod model;
+pub mod model;
 
 pub use blob::{
     COOP_FORMAT_VERSION, COOP_HEADER_LEN, COOP_MAGIC, coop_blob_len, encode_coop, load_coop, read_coop_header,
