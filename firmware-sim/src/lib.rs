@@ -13,11 +13,13 @@
 //! - [`cross`]: host versus targets, bit for bit; [`cross::check_streams`] is the hook for any blob and frames.
 //! - [`cost`]: instruction counts, deadline budgets and footprint.
 //! - [`deadline`]: the per-tick deadline check of a run.
+//! - [`symbols`]: the static call graph of an image (the fixed-point path calls no float routine on RV32).
 
 pub mod cost;
 pub mod cross;
 pub mod deadline;
 pub mod stream;
+pub mod symbols;
 pub mod synth;
 pub mod target;
 pub mod trace;

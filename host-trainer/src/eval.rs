@@ -54,8 +54,10 @@ impl CoreModel<'_> {
 pub struct HostPrediction {
     /// The beams' action sequences.
     pub beams: Vec<Vec<u8>>,
-    /// Each beam's probability (Q30 converted to a real number on the fixed-point path).
+    /// Each beam's probability (Q30 converted to a real number on the fixed-point path; both conversions exact).
     pub probs: Vec<f64>,
+    /// Each beam's log-probability (Q16 converted on the fixed-point path; exact).
+    pub log_probs: Vec<f64>,
     /// Total probability of the beams.
     pub mass: f64,
 }
@@ -105,6 +107,7 @@ impl<'m> HostRunner<'m> {
                 HostPrediction {
                     beams: p.beams.iter().map(|b| b.actions.to_vec()).collect(),
                     probs: p.beams.iter().map(|b| f64::from(b.prob)).collect(),
+                    log_probs: p.beams.iter().map(|b| f64::from(b.log_prob)).collect(),
                     mass: f64::from(p.mass),
                 }
             }
@@ -114,6 +117,7 @@ impl<'m> HostRunner<'m> {
                 HostPrediction {
                     beams: p.beams.iter().map(|b| b.actions.to_vec()).collect(),
                     probs: p.beams.iter().map(|b| f64::from(b.prob) / q30).collect(),
+                    log_probs: p.beams.iter().map(|b| f64::from(b.log_prob) / 65536.0).collect(),
                     mass: f64::from(p.mass) / q30,
                 }
             }

@@ -12,6 +12,8 @@
 //! documented in [`math`] and [`lstm`], holds on every target, which is what makes host and controller outputs
 //! bit-identical.
 //!
+//! The [`planner`] chooses the robot's actions by their expected reward over the predicted futures.
+//!
 //! ```
 //! use predictor_core::{Anticipator, Dims, Model};
 //! let dims = Dims::paper_anticipation(4, 3);
@@ -34,6 +36,7 @@ pub mod intention;
 pub mod lstm;
 pub mod math;
 pub mod model;
+pub mod planner;
 
 pub use beam::{Anticipator, Beam, Decoder, Prediction, Score, argmax, beam_search, exhaustive};
 pub use encoder::{Encoder, Window};
@@ -42,3 +45,4 @@ pub use format::{Header, ScalarKind, blob_len, encode, encode_raw, load, read_he
 pub use intention::IntentionTracker;
 pub use lstm::{CellInput, LstmState, lstm_step};
 pub use model::{Activation, ContextMode, DecoderStart, Dims, Layout, LstmWeights, Model, ModelKind};
+pub use planner::{Candidates, CoopDims, CoopLoadError, CoopModel, Plan, PlanError, WeightedFuture, plan};

@@ -184,7 +184,7 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<
             context_lines(w, tick, hidden, &ctx);
         }
         let (p, c) = if due { (clock.instructions(t1, t2), clock.instructions(t3, t4)) } else { (0, 0) };
-        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack);
+        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack, 0);
     }
 }
 
@@ -211,6 +211,6 @@ fn intention<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<'
             Err(e) => error_line(w, tick, "step", &e),
         }
         context_lines(w, tick, hidden, &ctx);
-        cost_line(w, tick, [clock.instructions(t0, t1), 0, clock.instructions(t2, t3)], stack);
+        cost_line(w, tick, [clock.instructions(t0, t1), 0, clock.instructions(t2, t3)], stack, 0);
     }
 }
