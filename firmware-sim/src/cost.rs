@@ -134,7 +134,7 @@ fn crate_of(symbol: &str) -> &'static str {
     if symbol.contains("fw_common::calls::") {
         return "predictor_core";
     }
-    if symbol.contains("fw_common::fixed::calls::") {
+    if symbol.contains("fw_common::fixed::calls::") || symbol.contains("predictor_core::fixed::") {
         return "predictor_core_fixed";
     }
     const CRATES: [&str; 9] = [

@@ -157,14 +157,15 @@ impl<'m, const W: usize, const K: usize, const N: usize> QAnticipator<'m, W, K, 
         width: usize,
         last_action: Option<u8>,
     ) -> Result<Prediction<K, N, i32>, Error> {
-        let model = *self.encoder.model();
+        // The model is borrowed, not copied: a copy would cost its size in stack on the controller.
+        let model = self.encoder.model();
         let first = first_input_for(model.dims(), last_action)?;
         check_request::<K, N>(horizon, width)?;
         let Some(slot0) = self.slots.first_mut() else {
             return Err(Error::OutOfRange { field: Field::Beams, value: width, max: K });
         };
         self.encoder.context_into(slot0);
-        search_from_slot0(&model, first, horizon, width, &mut self.slots)
+        search_from_slot0(model, first, horizon, width, &mut self.slots)
     }
 
     /// The encoder.
