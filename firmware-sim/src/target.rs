@@ -32,9 +32,9 @@ pub fn run_host(suite: &[u8]) -> (String, u8) {
     let cap = parsed.map_or(0, |s| s.max_params as usize);
     let coop_cap = parsed.map_or(0, |s| s.max_coop as usize);
     let mut params = vec![0.0f32; cap];
-    let (mut next, mut reward) = (vec![0u8; coop_cap], vec![0.0f32; coop_cap]);
+    let (mut next, mut reward, mut reward_q16) = (vec![0u8; coop_cap], vec![0.0f32; coop_cap], vec![0i32; coop_cap]);
     let mut p = HostPlatform::default();
-    let coop = fw_common::CoopBuffers { next: &mut next, reward: &mut reward };
+    let coop = fw_common::CoopBuffers { next: &mut next, reward: &mut reward, reward_q16: &mut reward_q16 };
     let status = fw_common::run_suite(suite, &mut params, coop, &mut p);
     (String::from_utf8_lossy(&p.out).into_owned(), status)
 }

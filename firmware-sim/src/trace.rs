@@ -16,7 +16,7 @@ pub struct Line {
 
 /// Tags of the lines that carry outputs (compared); the others carry costs.
 pub const COMPARED_TAGS: &[&str] =
-    &["U", "R", "S", "C", "E", "P", "B", "A", "X", "Y", "I", "Z", "F", "D", "p", "b", "x", "y", "i"];
+    &["U", "R", "S", "C", "E", "P", "B", "A", "X", "Y", "I", "Z", "F", "D", "p", "b", "x", "y", "i", "a"];
 
 /// Splits a trace into lines.
 pub fn parse(trace: &str) -> Vec<Line> {
@@ -96,11 +96,12 @@ pub fn field_name(tag: &str, fields: &[String], i: usize) -> String {
                 ["states S (or load failure)", "human actions V", "robot actions R", "initial state", "plan horizon H"];
             return format!("cooperation model: {}", names.get(n - 1).copied().unwrap_or("?"));
         }
-        ("A", 1) => "plan.state",
-        ("A", 2) => "plan.first_action",
-        ("A", 3) => "plan.actions",
+        ("A" | "a", 1) => "plan.state",
+        ("A" | "a", 2) => "plan.first_action",
+        ("A" | "a", 3) => "plan.actions",
         ("A", 4) => "plan.value",
-        ("A", 5) => "plan.candidate",
+        ("a", 4) => "plan.value (Q16)",
+        ("A" | "a", 5) => "plan.candidate",
         ("S", 0) | ("Z", 0) => "scenario",
         ("S", 1) => "scenario id",
         ("S", 2) => "model kind (or load failure)",
@@ -144,6 +145,7 @@ fn kind_name(tag: &str) -> &'static str {
         "P" => "prediction",
         "B" => "beam",
         "A" => "plan",
+        "a" => "fixed-point plan",
         "C" => "cooperation model",
         "X" => "context h",
         "Y" => "context c",

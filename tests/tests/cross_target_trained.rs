@@ -9,6 +9,9 @@
 //!    with a full window; and the same intention distributions.
 //! 3. On the RV32 image (software float), nothing the fixed-point path calls is a float routine, while the float
 //!    path does call them (the check sees what it claims to).
+//! 4. The anticipation streams carry `examples/coop-assembly.json`: the float and the fixed-point planners run after
+//!    every prediction, their plans are part of the comparison, and each traced fixed-point plan is what
+//!    `predictor_core::fixed::plan` makes of the traced beams.
 
 use firmware_sim::cross::{QemuPolicy, prepare, qemu_policy, run_target};
 use firmware_sim::stream::{LoopSettings, Stream};
@@ -59,10 +62,18 @@ fn trained(kind: ModelKind) -> Trained {
     Trained { ds, blobs }
 }
 
+/// The example scenario's cooperation model as the controller's blob.
+fn assembly_coop(ds: &Dataset) -> Vec<u8> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/coop-assembly.json");
+    let human = host_trainer::planning::human_vocabulary(&ds.label_names, true);
+    host_trainer::planning::read_coop(&path, &human).unwrap().to_blob().unwrap()
+}
+
 /// The streams: for each model encoding, two sequences of each data set.
 fn streams(ant: &Trained, int: &Trained) -> Vec<(Stream, ModelKind, usize)> {
     let mut out = Vec::new();
-    let settings = LoopSettings { predict_every: 1, ..LoopSettings::CAD120 };
+    let settings = LoopSettings { predict_every: 1, plan_horizon: 3, ..LoopSettings::CAD120 };
+    let coop = assembly_coop(&ant.ds);
     let intention = LoopSettings { predict_every: 1, width: 0, horizon: 0, ..LoopSettings::ACTICIPATE };
     for (t, kind, ticks, st) in [
         (ant, ModelKind::Anticipation, ANTICIPATION_TICKS, settings),
@@ -76,7 +87,7 @@ fn streams(ant: &Trained, int: &Trained) -> Vec<(Stream, ModelKind, usize)> {
                 let s = Stream {
                     name: format!("trained {kind:?} {name} on {} {}", t.ds.name, seq.id),
                     blob: blob.clone(),
-                    coop: Vec::new(),
+                    coop: if kind == ModelKind::Anticipation { coop.clone() } else { Vec::new() },
                     frames,
                     settings: st,
                 };
@@ -254,4 +265,60 @@ fn fixed_point_path_is_integer_only_on_rv32() {
     let float_path = reachable(&graph, |n| n == "fw_common::calls::step" || n == "fw_common::calls::predict");
     assert!(float_path.iter().any(|n| n == "__mulsf3"), "the float path's soft-float calls are seen");
     assert!(float_path.iter().any(|n| n == "__addsf3"));
+}
+
+/// Every traced fixed-point plan is the fixed-point planner's choice over the traced beams from the traced state, and
+/// the plans follow the predictions (the robot's first action changes along a sequence).
+#[test]
+fn fixed_point_plans_follow_the_traced_beams() {
+    let Some(r) = runs() else { return };
+    let coop_blob = assembly_coop(&r.ant.ds);
+    let dims = predictor_core::planner::read_coop_header(&coop_blob).unwrap();
+    let (mut next, mut reward) = (vec![0u8; dims.table_len()], vec![0i32; dims.table_len()]);
+    let coop = predictor_core::planner::load_coop_q16(&coop_blob, &mut next, &mut reward).unwrap();
+    let mut plans = 0usize;
+    let mut firsts = std::collections::BTreeSet::new();
+    for (i, (s, kind, _)) in r.streams.iter().enumerate() {
+        let fixed = predictor_core::read_header(&s.blob).unwrap().scalar != predictor_core::ScalarKind::F32;
+        if *kind != ModelKind::Anticipation {
+            continue;
+        }
+        let sc = trace::scenario_lines(&r.host, i);
+        let plan_tag = if fixed { "a" } else { "A" };
+        assert_eq!(sc.iter().filter(|l| l.tag == plan_tag).count(), s.frames.len(), "{}: a plan per tick", s.name);
+        if !fixed {
+            continue;
+        }
+        for t in 0..s.frames.len() {
+            let beams: Vec<predictor_core::Beam<8, i32>> = lines(&sc, "b", t)
+                .iter()
+                .map(|l| {
+                    let acts: Vec<u8> = (0..l.fields[2].len() / 2)
+                        .map(|k| u8::from_str_radix(&l.fields[2][2 * k..2 * k + 2], 16).unwrap())
+                        .collect();
+                    predictor_core::Beam {
+                        actions: heapless::Vec::from_slice(&acts).unwrap(),
+                        log_prob: hex(&l.fields[3]) as i32,
+                        prob: hex(&l.fields[4]) as i32,
+                    }
+                })
+                .collect();
+            let a = &lines(&sc, "a", t)[0];
+            let state: u8 = a.fields[1].parse().unwrap();
+            let p = predictor_core::fixed::plan::plan(
+                &coop,
+                state,
+                &beams,
+                predictor_core::planner::Candidates::All { horizon: 3 },
+            )
+            .unwrap();
+            assert_eq!(a.fields[2], p.first().to_string(), "{}: tick {t}: first action", s.name);
+            assert_eq!(hex(&a.fields[4]) as i32, p.value, "{}: tick {t}: value", s.name);
+            assert_eq!(a.fields[5], p.candidate.to_string(), "{}: tick {t}: candidate", s.name);
+            firsts.insert(p.first());
+            plans += 1;
+        }
+    }
+    assert_eq!(plans, 2 * 2 * ANTICIPATION_TICKS);
+    assert!(firsts.len() >= 2, "the robot's first action never changes: {firsts:?}");
 }

@@ -1,5 +1,6 @@
 //! The fixed-point path: integer-only inference for controllers without an FPU (and smaller, faster code on those
-//! with one). Same models, same streaming API, same beam search and tie-break, same blob header (scalar kind 1 or 2).
+//! with one). Same models, same streaming API, same beam search and tie-break, same blob header (scalar kind 1 or 2),
+//! and the expected-reward planner on integers ([`plan`]).
 //!
 //! # Formats
 //! | quantity | type | format | range |
@@ -23,10 +24,12 @@
 pub mod arith;
 pub mod lstm;
 pub mod model;
+pub mod plan;
 pub mod run;
 mod tables;
 
 pub use arith::Requant;
 pub use lstm::{QInput, QState, qlstm_step};
 pub use model::{MATRIX_NAMES, QMatrix, QModel, RowCursor, WeightKind, load, payload_len, quantize_input};
+pub use plan::{QCoopModel, QPlan};
 pub use run::{QAnticipator, QEncoder, QIntentionTracker};

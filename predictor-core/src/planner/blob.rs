@@ -121,20 +121,117 @@ impl<'de, T: serde::Deserialize<'de>> Visitor<'de> for FillSeed<'_, T> {
     }
 }
 
-/// Both tables, as a postcard tuple.
-struct TablesSeed<'b> {
-    next: &'b mut [u8],
-    reward: &'b mut [f32],
+/// Where the reward table goes: f32 as stored, or Q16 integers for the fixed-point planner.
+trait RewardOut {
+    /// Entries.
+    fn len(&self) -> usize;
+    /// Stores entry `index`, read as `value`.
+    fn set(&mut self, index: usize, value: f32) -> Result<(), CoopLoadError>;
 }
 
-impl<'de> DeserializeSeed<'de> for TablesSeed<'_> {
+impl RewardOut for [f32] {
+    fn len(&self) -> usize {
+        <[f32]>::len(self)
+    }
+    fn set(&mut self, index: usize, value: f32) -> Result<(), CoopLoadError> {
+        if let Some(slot) = self.get_mut(index) {
+            *slot = value;
+        }
+        Ok(())
+    }
+}
+
+impl RewardOut for [i32] {
+    fn len(&self) -> usize {
+        <[i32]>::len(self)
+    }
+    fn set(&mut self, index: usize, value: f32) -> Result<(), CoopLoadError> {
+        let q = q16_from_f32_bits(value.to_bits()).ok_or(CoopLoadError::NonFiniteReward { index })?;
+        if let Some(slot) = self.get_mut(index) {
+            *slot = q;
+        }
+        Ok(())
+    }
+}
+
+/// `round(x * 2^16)` of the f32 with these bits, from its sign, exponent and mantissa by integer operations only
+/// (no float operation runs: the fixed-point path's loader uses it): round to nearest, ties away from zero,
+/// saturated to i32; subnormals give 0; `None` for an infinity or NaN.
+pub fn q16_from_f32_bits(bits: u32) -> Option<i32> {
+    let exp = (bits >> 23) & 0xFF;
+    if exp == 0xFF {
+        return None;
+    }
+    if exp == 0 {
+        // |x| < 2^-126: far below half a Q16 step.
+        return Some(0);
+    }
+    let mant = i64::from((bits & 0x7F_FFFF) | 0x80_0000);
+    // x = mant * 2^(exp - 150), so x * 2^16 = mant * 2^(exp - 134).
+    let shift = exp as i32 - 134;
+    let mag = if shift >= 0 {
+        if shift >= 8 { i64::from(i32::MAX) + 1 } else { mant << shift }
+    } else if shift <= -25 {
+        0
+    } else {
+        let s = (-shift) as u32;
+        (mant + (1 << (s - 1))) >> s
+    };
+    let v = if bits >> 31 == 1 { -mag } else { mag };
+    Some(v.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32)
+}
+
+/// Fills the reward table from its postcard sequence (count checked first).
+struct RewardSeed<'b, O: ?Sized> {
+    out: &'b mut O,
+}
+
+impl<'de, O: RewardOut + ?Sized> DeserializeSeed<'de> for RewardSeed<'_, O> {
+    type Value = Result<(), CoopLoadError>;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de, O: RewardOut + ?Sized> Visitor<'de> for RewardSeed<'_, O> {
+    type Value = Result<(), CoopLoadError>;
+    fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("a reward table")
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let expected = self.out.len();
+        match seq.size_hint() {
+            Some(n) if n == expected => {}
+            got => return Ok(Err(CoopLoadError::TableLength { expected, got: got.unwrap_or(0) })),
+        }
+        for index in 0..expected {
+            match seq.next_element::<f32>()? {
+                Some(x) => {
+                    if let Err(e) = self.out.set(index, x) {
+                        return Ok(Err(e));
+                    }
+                }
+                None => return Ok(Err(CoopLoadError::Payload)),
+            }
+        }
+        Ok(Ok(()))
+    }
+}
+
+/// Both tables, as a postcard tuple.
+struct TablesSeed<'b, O: ?Sized> {
+    next: &'b mut [u8],
+    reward: &'b mut O,
+}
+
+impl<'de, O: RewardOut + ?Sized> DeserializeSeed<'de> for TablesSeed<'_, O> {
     type Value = Result<(), CoopLoadError>;
     fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
         d.deserialize_tuple(2, self)
     }
 }
 
-impl<'de> Visitor<'de> for TablesSeed<'_> {
+impl<'de, O: RewardOut + ?Sized> Visitor<'de> for TablesSeed<'_, O> {
     type Value = Result<(), CoopLoadError>;
     fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str("the transition and reward tables")
@@ -145,11 +242,40 @@ impl<'de> Visitor<'de> for TablesSeed<'_> {
             Some(Err(e)) => return Ok(Err(e)),
             None => return Ok(Err(CoopLoadError::Payload)),
         }
-        match seq.next_element_seed(FillSeed { out: self.reward })? {
+        match seq.next_element_seed(RewardSeed { out: self.reward })? {
             Some(r) => Ok(r),
             None => Ok(Err(CoopLoadError::Payload)),
         }
     }
+}
+
+/// Decodes the payload of a checked blob into the tables.
+fn decode_tables<O: RewardOut + ?Sized>(blob: &[u8], next: &mut [u8], reward: &mut O) -> Result<(), CoopLoadError> {
+    let payload = blob.get(COOP_HEADER_LEN..).unwrap_or(&[]);
+    let mut de = postcard::Deserializer::from_bytes(payload);
+    TablesSeed { next, reward }.deserialize(&mut de).map_err(|_| CoopLoadError::Payload)??;
+    let rest = de.finalize().map_err(|_| CoopLoadError::Payload)?;
+    if !rest.is_empty() {
+        return Err(CoopLoadError::TrailingBytes);
+    }
+    Ok(())
+}
+
+/// Loads a blob for the fixed-point planner: the same blob as [`load_coop`], its rewards converted to Q16
+/// ([`q16_from_f32_bits`], integer operations only) into the caller's `reward` table.
+pub fn load_coop_q16<'a>(
+    blob: &[u8],
+    next: &'a mut [u8],
+    reward: &'a mut [i32],
+) -> Result<crate::fixed::QCoopModel<'a>, CoopLoadError> {
+    let dims = read_coop_header(blob)?;
+    let needed = dims.table_len();
+    let got = next.len().min(reward.len());
+    let (Some(next), Some(reward)) = (next.get_mut(..needed), reward.get_mut(..needed)) else {
+        return Err(CoopLoadError::BufferTooSmall { needed, got });
+    };
+    decode_tables(blob, &mut *next, &mut *reward)?;
+    crate::fixed::QCoopModel::new(dims, next, reward)
 }
 
 /// Loads a blob into the caller's tables (each at least S x V x R entries; see [`read_coop_header`] and
@@ -161,15 +287,7 @@ pub fn load_coop<'a>(blob: &[u8], next: &'a mut [u8], reward: &'a mut [f32]) -> 
     let (Some(next), Some(reward)) = (next.get_mut(..needed), reward.get_mut(..needed)) else {
         return Err(CoopLoadError::BufferTooSmall { needed, got });
     };
-    let payload = blob.get(COOP_HEADER_LEN..).unwrap_or(&[]);
-    let mut de = postcard::Deserializer::from_bytes(payload);
-    TablesSeed { next: &mut *next, reward: &mut *reward }
-        .deserialize(&mut de)
-        .map_err(|_| CoopLoadError::Payload)??;
-    let rest = de.finalize().map_err(|_| CoopLoadError::Payload)?;
-    if !rest.is_empty() {
-        return Err(CoopLoadError::TrailingBytes);
-    }
+    decode_tables(blob, &mut *next, &mut *reward)?;
     CoopModel::new(dims, next, reward)
 }
 
@@ -227,6 +345,32 @@ pub fn encode_coop(model: &CoopModel<'_>, out: &mut [u8]) -> Result<usize, PlanE
 #[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn q16_conversion_by_hand() {
+        let q = |x: f32| q16_from_f32_bits(x.to_bits());
+        assert_eq!(q(1.0), Some(65536));
+        assert_eq!(q(-2.5), Some(-163840));
+        assert_eq!(q(0.0), Some(0));
+        assert_eq!(q(-0.0), Some(0));
+        assert_eq!(q(1.0 / 131072.0), Some(1)); // half a step rounds away from zero
+        assert_eq!(q(-1.0 / 131072.0), Some(-1));
+        assert_eq!(q(1.0 / 262144.0), Some(0));
+        assert_eq!(q(3.0e-40), Some(0)); // subnormal
+        assert_eq!(q(40000.0), Some(i32::MAX));
+        assert_eq!(q(-1.0e30), Some(i32::MIN));
+        assert_eq!(q(f32::INFINITY), None);
+        assert_eq!(q(f32::NAN), None);
+        // Every value round(x * 2^16) for x a multiple of 2^-20 in [-8, 8], against f64.
+        for k in -(8 << 20)..=(8 << 20) {
+            if k % 97 != 0 {
+                continue;
+            }
+            let x = k as f32 / 1_048_576.0;
+            let want = (f64::from(x) * 65536.0).round() as i32;
+            assert_eq!(q(x), Some(want), "{x}");
+        }
+    }
 
     #[test]
     fn blob_len_matches_postcard() {

@@ -43,7 +43,8 @@ mod error;
 pub mod model;
 
 pub use blob::{
-    COOP_FORMAT_VERSION, COOP_HEADER_LEN, COOP_MAGIC, coop_blob_len, encode_coop, load_coop, read_coop_header,
+    COOP_FORMAT_VERSION, COOP_HEADER_LEN, COOP_MAGIC, coop_blob_len, encode_coop, load_coop, load_coop_q16,
+    q16_from_f32_bits, read_coop_header,
 };
 pub use error::{CoopField, CoopLoadError, PlanError};
 pub use model::{CoopDims, CoopModel};
@@ -268,41 +269,64 @@ pub fn plan_visit<F: WeightedFuture>(
     visit: &mut dyn FnMut(usize, &[u8], f32),
 ) -> Result<Plan, PlanError> {
     let d = *model.dims();
-    if state >= d.states {
-        return Err(PlanError::StateOutOfRange { state, states: d.states });
-    }
-    let count = candidates.count(d.robot)?;
+    let count = check_request(&d, state, candidates)?;
     let horizon = candidates.horizon();
-    if let Candidates::List { actions, .. } = candidates
-        && let Some((i, &action)) = actions.iter().enumerate().find(|(_, a)| **a >= d.robot)
-    {
-        return Err(PlanError::RobotActionOutOfRange { candidate: i / horizon, action, actions: d.robot });
-    }
     let den = check_futures(model, futures, horizon)?;
-    let mut current = [0u8; MAX_PLAN_HORIZON];
-    let mut best: Option<Plan> = None;
-    for index in 0..count {
-        let seq: &[u8] = match candidates {
-            Candidates::All { .. } => current.get(..horizon).unwrap_or(&[]),
-            Candidates::List { actions, .. } => actions.get(index * horizon..(index + 1) * horizon).unwrap_or(&[]),
-        };
+    let (actions, candidate, value) = choose(d.robot, candidates, count, |index, seq| {
         let value = value_of(model, state, futures, seq, den);
         if !value.is_finite() {
             return Err(PlanError::NonFiniteValue { candidate: index });
         }
         visit(index, seq, value);
-        if best.is_none_or(|b| value > b.value) {
+        Ok(value)
+    })?;
+    Ok(Plan { actions, len: horizon as u8, value, candidate })
+}
+
+/// Checks a state and a candidate set against a cooperation model's dimensions; returns the candidate count.
+pub(crate) fn check_request(dims: &CoopDims, state: u8, candidates: Candidates<'_>) -> Result<usize, PlanError> {
+    if state >= dims.states {
+        return Err(PlanError::StateOutOfRange { state, states: dims.states });
+    }
+    let count = candidates.count(dims.robot)?;
+    let horizon = candidates.horizon();
+    if let Candidates::List { actions, .. } = candidates
+        && let Some((i, &action)) = actions.iter().enumerate().find(|(_, a)| **a >= dims.robot)
+    {
+        return Err(PlanError::RobotActionOutOfRange { candidate: i / horizon, action, actions: dims.robot });
+    }
+    Ok(count)
+}
+
+/// Walks the `count` candidates in candidate order, scoring each with `value`, and returns the first one with the
+/// largest score (the module's tie-break), its index and its score. The float and the fixed-point planners share it.
+pub(crate) fn choose<V: PartialOrd + Copy>(
+    robot: u8,
+    candidates: Candidates<'_>,
+    count: usize,
+    mut value: impl FnMut(usize, &[u8]) -> Result<V, PlanError>,
+) -> Result<([u8; MAX_PLAN_HORIZON], usize, V), PlanError> {
+    let horizon = candidates.horizon();
+    let mut current = [0u8; MAX_PLAN_HORIZON];
+    let mut best: Option<([u8; MAX_PLAN_HORIZON], usize, V)> = None;
+    for index in 0..count {
+        let seq: &[u8] = match candidates {
+            Candidates::All { .. } => current.get(..horizon).unwrap_or(&[]),
+            Candidates::List { actions, .. } => actions.get(index * horizon..(index + 1) * horizon).unwrap_or(&[]),
+        };
+        let v = value(index, seq)?;
+        if best.as_ref().is_none_or(|b| v > b.2) {
             let mut actions = [0u8; MAX_PLAN_HORIZON];
             if let Some(dst) = actions.get_mut(..horizon) {
                 dst.copy_from_slice(seq);
             }
-            best = Some(Plan { actions, len: horizon as u8, value, candidate: index });
+            best = Some((actions, index, v));
         }
         if let Candidates::All { .. } = candidates {
             // Next sequence in lexicographic order: the last action is the least significant digit.
             for digit in current.iter_mut().take(horizon).rev() {
                 *digit += 1;
-                if *digit < d.robot {
+                if *digit < robot {
                     break;
                 }
                 *digit = 0;

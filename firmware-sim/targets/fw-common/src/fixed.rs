@@ -5,18 +5,21 @@
 //!
 //! Trace lines (compared, every value as 8 hex digits of its two's-complement bits): `p <tick> <beams> <mass>`
 //! (Q30), `b <tick> <i> <actions> <log_prob> <prob>` (Q16, Q30), `x <tick> <h>...` (Q15), `y <tick> <c>...` (Q24),
-//! `i <tick> <p>...` (Q30). The scenario line's kind is `qa` or `qi`.
+//! `i <tick> <p>...` (Q30), and with a cooperation model `a <tick> <state> <first> <actions> <value> <candidate>`
+//! (the value Q16; `predictor_core::fixed::plan`, rewards loaded to Q16 by integer operations). The scenario line's
+//! kind is `qa` or `qi`; the cooperation model's `C` line is the float loop's.
 //!
 //! Nothing here executes a float operation: with the `fixed-only` feature the image holds no float code at all,
 //! which the cross-target tests check on the RV32 image's symbols.
 
 use crate::input::Scenario;
 use crate::run::{Clock, cost_line, error_line};
-use crate::trace::{Writer, load_error_code};
-use crate::{FRAME_CAP, Platform};
+use crate::trace::{Writer, coop_load_error_code, load_error_code, plan_error_code};
+use crate::{CoopBuffers, FRAME_CAP, Platform};
 use predictor_core::capacity::MAX_VOCAB;
-use predictor_core::fixed::{QModel, QState};
-use predictor_core::{ContextMode, Error, LoadError, ModelKind};
+use predictor_core::fixed::{QCoopModel, QModel, QState};
+use predictor_core::planner::PlanError;
+use predictor_core::{ContextMode, Dims, Error, LoadError, ModelKind};
 
 /// The fixed-point anticipator the firmware runs.
 pub type FwQAnticipator<'m> =
@@ -74,6 +77,68 @@ pub mod calls {
     pub fn intention_context(t: &FwQTracker<'_>) -> QState {
         t.encoder().context()
     }
+
+    /// `predictor_core::planner::load_coop_q16`.
+    #[inline(never)]
+    pub fn load_coop<'a>(
+        blob: &[u8],
+        next: &'a mut [u8],
+        reward: &'a mut [i32],
+    ) -> Result<predictor_core::fixed::QCoopModel<'a>, predictor_core::planner::CoopLoadError> {
+        predictor_core::planner::load_coop_q16(blob, next, reward)
+    }
+
+    /// `predictor_core::fixed::plan::plan` over the beams of a prediction, every robot sequence of `horizon` actions.
+    #[inline(never)]
+    pub fn plan(
+        coop: &predictor_core::fixed::QCoopModel<'_>,
+        state: u8,
+        prediction: &Prediction<{ crate::BEAMS_CAP }, { crate::HORIZON_CAP }, i32>,
+        horizon: usize,
+    ) -> Result<predictor_core::fixed::QPlan, predictor_core::planner::PlanError> {
+        let all = predictor_core::planner::Candidates::All { horizon };
+        predictor_core::fixed::plan::plan(coop, state, &prediction.beams, all)
+    }
+}
+
+/// The fixed-point planner of a scenario: its cooperation model (rewards in Q16) and plan horizon.
+type QPlanner<'c> = Option<(QCoopModel<'c>, usize)>;
+
+/// Loads the scenario's cooperation model for the fixed-point planner (traced as the float loop's `C` line).
+fn planner<'c, P: Platform>(
+    idx: u32,
+    sc: &Scenario<'_>,
+    dims: &Dims,
+    coop: &'c mut CoopBuffers<'_>,
+    w: &mut Writer<'_, P>,
+) -> QPlanner<'c> {
+    if sc.coop.is_empty() {
+        return None;
+    }
+    w.start("C", idx);
+    let m = match calls::load_coop(sc.coop, &mut *coop.next, &mut *coop.reward_q16) {
+        Ok(m) => m,
+        Err(e) => {
+            w.text(" load");
+            w.dec(coop_load_error_code(&e));
+            w.end();
+            return None;
+        }
+    };
+    let d = *m.dims();
+    for v in [d.states, d.human, d.robot, d.initial, sc.plan_horizon] {
+        w.dec(u32::from(v));
+    }
+    w.end();
+    let (model, coop_v) = (usize::from(dims.vocab), usize::from(d.human));
+    if model != coop_v {
+        w.start("E", 0);
+        w.text(" coop");
+        w.dec(plan_error_code(&PlanError::VocabularyMismatch { model, coop: coop_v }));
+        w.end();
+        return None;
+    }
+    (sc.plan_horizon > 0).then_some((m, usize::from(sc.plan_horizon)))
 }
 
 fn words<P: Platform>(w: &mut Writer<'_, P>, tag: &str, tick: u32, values: impl Iterator<Item = u32>) {
@@ -90,7 +155,13 @@ fn context_lines<P: Platform>(w: &mut Writer<'_, P>, tick: u32, hidden: usize, c
 }
 
 /// Runs one fixed-point scenario (the blob's header names a fixed-point scalar kind).
-pub fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, w: &mut Writer<'_, P>, clock: Clock) {
+pub fn run_scenario<P: Platform>(
+    idx: u32,
+    sc: &Scenario<'_>,
+    coop: &mut CoopBuffers<'_>,
+    w: &mut Writer<'_, P>,
+    clock: Clock,
+) {
     let t0 = w.platform().counter();
     let loaded: Result<QModel<'_>, LoadError> = calls::load(sc.blob);
     let t1 = w.platform().counter();
@@ -129,7 +200,8 @@ pub fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, w: &mut Writer<'_,
     w.dec(clock.instructions(t0, t1));
     w.end();
     if anticipation {
-        anticipate(sc, model, w, clock);
+        let planner = planner(idx, sc, &d, coop, w);
+        anticipate(sc, model, planner, w, clock);
     } else {
         intention(sc, model, w, clock);
     }
@@ -137,7 +209,13 @@ pub fn run_scenario<P: Platform>(idx: u32, sc: &Scenario<'_>, w: &mut Writer<'_,
     w.end();
 }
 
-fn anticipate<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<'_, P>, clock: Clock) {
+fn anticipate<P: Platform>(
+    sc: &Scenario<'_>,
+    model: QModel<'_>,
+    planner: QPlanner<'_>,
+    w: &mut Writer<'_, P>,
+    clock: Clock,
+) {
     let hidden = usize::from(model.dims().hidden);
     let mut a = match FwQAnticipator::new(model) {
         Ok(a) => a,
@@ -146,6 +224,8 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<
     let mut buf = [0i16; FRAME_CAP];
     let every = u32::from(sc.predict_every);
     let (horizon, width) = (usize::from(sc.horizon), usize::from(sc.width));
+    // The world state the planner plans from.
+    let mut state = planner.as_ref().map_or(0, |(c, _)| c.dims().initial);
     for tick in 0..sc.frames {
         let Some(frame) = sc.frame_i16(tick as usize, &mut buf) else { break };
         let due = (tick + 1) % every == 0;
@@ -155,6 +235,11 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<
         let t1 = w.platform().counter();
         let predicted = if due { Some(calls::predict(&mut a, horizon, width, sc.last_action)) } else { None };
         let t2 = w.platform().counter();
+        let planned = match (&predicted, &planner) {
+            (Some(Ok(pred)), Some((coop, h))) => Some(calls::plan(coop, state, pred, *h)),
+            _ => None,
+        };
+        let t2p = w.platform().counter();
         let stack = w.platform().stack_used();
         let t3 = w.platform().counter();
         let ctx = if due { Some(calls::context(&a)) } else { None };
@@ -176,6 +261,29 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<
                     w.word(beam.prob as u32);
                     w.end();
                 }
+                match (&planned, &planner) {
+                    (Some(Ok(plan)), Some((coop, _))) => {
+                        w.start("a", tick);
+                        w.dec(u32::from(state));
+                        w.dec(u32::from(plan.first()));
+                        w.hex_bytes(plan.actions());
+                        w.word(plan.value as u32);
+                        w.dec(plan.candidate as u32);
+                        w.end();
+                        // The world moves by the most probable human action and the robot's first action.
+                        let human = pred.beams.first().and_then(|b| b.actions.first().copied());
+                        if let Some((next, _)) = human.and_then(|h| coop.step(state, h, plan.first())) {
+                            state = next;
+                        }
+                    }
+                    (Some(Err(e)), _) => {
+                        w.start("E", tick);
+                        w.text(" plan");
+                        w.dec(plan_error_code(e));
+                        w.end();
+                    }
+                    _ => {}
+                }
             }
             Some(Err(e)) => error_line(w, tick, "predict", &e),
             None => {}
@@ -184,7 +292,8 @@ fn anticipate<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<
             context_lines(w, tick, hidden, &ctx);
         }
         let (p, c) = if due { (clock.instructions(t1, t2), clock.instructions(t3, t4)) } else { (0, 0) };
-        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack, 0);
+        let pl = if planned.is_some() { clock.instructions(t2, t2p) } else { 0 };
+        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack, pl);
     }
 }
 

@@ -44,6 +44,8 @@ pub struct CoopBuffers<'a> {
     pub next: &'a mut [u8],
     /// The reward table.
     pub reward: &'a mut [f32],
+    /// The reward table in Q16, for the fixed-point planner (`predictor_core::planner::load_coop_q16`).
+    pub reward_q16: &'a mut [i32],
 }
 
 /// What the loop needs from the machine it runs on.

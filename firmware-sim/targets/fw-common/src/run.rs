@@ -128,7 +128,7 @@ fn run_scenario<P: Platform>(
     clock: Clock,
 ) {
     if predictor_core::read_header(sc.blob).is_ok_and(|h| h.scalar != predictor_core::ScalarKind::F32) {
-        return crate::fixed::run_scenario(idx, sc, w, clock);
+        return crate::fixed::run_scenario(idx, sc, coop, w, clock);
     }
     let t0 = w.platform().counter();
     let loaded = calls::load(sc.blob, params);

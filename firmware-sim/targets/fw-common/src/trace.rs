@@ -13,7 +13,7 @@
 //! | `S <idx> <id> i <F> <E> <H> <V> <W> 0 0 1` | an intention scenario starts | yes |
 //! | `S <idx> <id> load <code>` | the scenario's blob did not load ([`load_error_code`]) | yes |
 //! | `S <idx> <id> qa\|qi ...` | a fixed-point anticipation or intention scenario starts (settings as above) | yes |
-//! | `p`, `b`, `x`, `y`, `i` | the fixed-point path's `P`, `B`, `X`, `Y`, `I`, values as 8 hex digits of their bits ([`crate::fixed`]) | yes |
+//! | `p`, `b`, `x`, `y`, `i`, `a` | the fixed-point path's `P`, `B`, `X`, `Y`, `I`, `A`, values as 8 hex digits of their bits ([`crate::fixed`]) | yes |
 //! | `L <idx> <n>` | instructions spent in `predictor_core::load` | no |
 //! | `C <idx> <S> <V> <R> <initial> <H>` | the scenario's cooperation model loaded: the planner runs with horizon H | yes |
 //! | `C <idx> load <code>` | the cooperation blob did not load ([`coop_load_error_code`]) | yes |

@@ -16,6 +16,8 @@ static mut PARAMS: [f32; PARAM_CAP] = [0.0; PARAM_CAP];
 static mut COOP_NEXT: [u8; COOP_CAP] = [0; COOP_CAP];
 /// The reward table.
 static mut COOP_REWARD: [f32; COOP_CAP] = [0.0; COOP_CAP];
+/// The reward table in Q16 (fixed-point scenarios).
+static mut COOP_REWARD_Q16: [i32; COOP_CAP] = [0; COOP_CAP];
 
 /// Paint pattern for the stack measurements.
 const PAINT: u32 = 0xCCCC_CCCC;
@@ -100,7 +102,11 @@ fn main() -> ! {
     let params: &'static mut [f32] = unsafe { &mut *addr_of_mut!(PARAMS) };
     // SAFETY: the only references to the cooperation tables, taken once.
     let coop = unsafe {
-        fw_common::CoopBuffers { next: &mut *addr_of_mut!(COOP_NEXT), reward: &mut *addr_of_mut!(COOP_REWARD) }
+        fw_common::CoopBuffers {
+            next: &mut *addr_of_mut!(COOP_NEXT),
+            reward: &mut *addr_of_mut!(COOP_REWARD),
+            reward_q16: &mut *addr_of_mut!(COOP_REWARD_Q16),
+        }
     };
     let status = fw_common::run_suite(SUITE, params, coop, &mut rv);
     let peak = used(bottom, top) + 64;
