@@ -61,19 +61,29 @@ pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmStat
     for (zr, b) in zs.iter_mut().zip(w.bias) {
         *zr += b;
     }
+    // The gate functions in place, block by block (i, f: sigmoid; g: tanh; o: sigmoid): loops over one function
+    // each, which a vector unit runs several units at a time (element by element the same operations, so the same
+    // bits on every target).
+    let (if_, rest) = zs.split_at_mut((2 * h).min(zs.len()));
+    let (g_, o_) = rest.split_at_mut(h.min(rest.len()));
+    for v in if_.iter_mut() {
+        *v = sigmoid(*v);
+    }
+    for v in o_.iter_mut() {
+        *v = sigmoid(*v);
+    }
+    for v in g_.iter_mut() {
+        *v = tanh(*v);
+    }
     let mut gates = z.chunks_exact(h.max(1));
-    let (Some(zi), Some(zf), Some(zg), Some(zo)) = (gates.next(), gates.next(), gates.next(), gates.next()) else {
+    let (Some(gi), Some(gf), Some(gg), Some(go)) = (gates.next(), gates.next(), gates.next(), gates.next()) else {
         return;
     };
-    let units = state.h.iter_mut().zip(state.c.iter_mut());
-    for ((((hj, cj), &zi), &zf), (&zg, &zo)) in units.zip(zi).zip(zf).zip(zg.iter().zip(zo)) {
-        let i = sigmoid(zi);
-        let f = sigmoid(zf);
-        let g = tanh(zg);
-        let o = sigmoid(zo);
-        let c = (f * *cj) + (i * g);
-        *cj = c;
-        *hj = o * tanh(c);
+    for (((cj, &i), &f), &g) in state.c.iter_mut().zip(gi).zip(gf).zip(gg) {
+        *cj = (f * *cj) + (i * g);
+    }
+    for ((hj, &cj), &o) in state.h.iter_mut().zip(state.c.iter()).zip(go) {
+        *hj = o * tanh(cj);
     }
 }
 

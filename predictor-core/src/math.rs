@@ -126,11 +126,15 @@ pub fn exp(x: f32) -> f32 {
     const LN2_LO: f32 = -2.121_944_4e-4;
     const SHIFT: f32 = 12_582_912.0; // 1.5 * 2^23: adding and subtracting it rounds to an integer.
     let x = x.clamp(EXP_MIN_ARG, EXP_MAX_ARG);
-    let n = (x * LOG2E + SHIFT) - SHIFT;
+    let t = x * LOG2E + SHIFT;
+    let n = t - SHIFT;
     let r = (x - n * LN2_HI) - n * LN2_LO;
     let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    // n is an integer in [-126, 127]: the biased exponent n + 127 is in [1, 254].
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    // n is an integer in [-126, 127], held in the low mantissa bits of t = 1.5 * 2^23 + n: the difference of the bit
+    // patterns is n itself (an integer operation, where a float-to-int conversion would not vectorise), and the
+    // biased exponent n + 127 is in [1, 254].
+    let n_int = t.to_bits().wrapping_sub(SHIFT.to_bits()) as i32;
+    let scale = f32::from_bits((n_int.wrapping_add(127) as u32) << 23);
     p * scale
 }
 
