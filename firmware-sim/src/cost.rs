@@ -37,7 +37,8 @@ pub const COST_COOP: (u8, u8, u8) = (2, 11, 3);
 /// The cost suite: the paper-size model (F = 32, E = 50, H = 20, V = 11) in window mode (W = 3) and in streaming
 /// mode, the window model without END (every beam decodes every step: the worst case), the paper-size intention
 /// model, and the fixed-point path (int8 streaming and window, int16 streaming), each with a prediction after every
-/// frame at K = 11, N = 8; the two float window-mode models plan after every prediction ([`COST_COOP`], H = 3).
+/// frame at K = 11, N = 8; the window-mode models (float with and without END, int8) plan after every prediction
+/// ([`COST_COOP`], H = 3).
 pub fn cost_streams() -> Vec<Stream> {
     let s = LoopSettings::CAD120;
     let mut no_end = {
@@ -59,10 +60,10 @@ pub fn cost_streams() -> Vec<Stream> {
     vec![
         window.with_coop(coop.clone()),
         streaming,
-        no_end.with_coop(coop),
+        no_end.with_coop(coop.clone()),
         paper_intention_stream(4, TICKS),
         fixed8_streaming,
-        fixed8_window,
+        fixed8_window.with_coop(coop),
         fixed16_streaming,
     ]
 }
@@ -235,6 +236,8 @@ pub struct TargetCost {
     pub fixed8_predict_max: u64,
     /// Fixed point, int16 weights: streaming encoder step (median).
     pub fixed16_encoder_step: u64,
+    /// Fixed point, int8: one plan (K = 11 beams, H = 3, 27 candidates), worst tick.
+    pub fixed8_plan_max: u64,
     /// One plan (K = 11 beams, H = 3, 27 candidates), worst tick.
     pub plan_max: u64,
     /// Its median.
@@ -288,6 +291,7 @@ fn from_run(run: &TargetRun, footprint: Footprint) -> TargetCost {
         fixed8_encoder_step: median(sc(FIXED8_STREAMING).iter().map(|t| t.step).collect()),
         fixed8_predict_max: max(&full(FIXED8_WINDOW), |t| t.predict),
         fixed16_encoder_step: median(sc(FIXED16_STREAMING).iter().map(|t| t.step).collect()),
+        fixed8_plan_max: sc(FIXED8_WINDOW).iter().map(|t| t.plan).max().unwrap_or(0),
         plan_max: [WINDOW, NO_END].iter().flat_map(|&i| sc(i).iter().map(|t| t.plan)).max().unwrap_or(0),
         plan_median: median(
             [WINDOW, NO_END].iter().flat_map(|&i| sc(i).iter().map(|t| t.plan)).filter(|&p| p > 0).collect(),
@@ -391,6 +395,7 @@ impl CostReport {
                         "fixed_int8_predict_full_window3_max": t.fixed8_predict_max,
                         "fixed_int16_encoder_step_streaming": t.fixed16_encoder_step,
                         "fixed_int16_instructions_per_mac": t.fixed_per_mac().1,
+                        "fixed_int8_plan_k11_h3_max": t.fixed8_plan_max,
                         "plan_k11_h3_max": t.plan_max,
                         "plan_k11_h3_median": t.plan_median,
                         "load": t.load,
@@ -475,6 +480,7 @@ impl CostReport {
         });
         row("    per MAC", &|t| format!("{:.2}", t.fixed_per_mac().0));
         row("    full predict, W=3 K=11 N=8, worst", &|t| t.fixed8_predict_max.to_string());
+        row("    plan, K=11 H=3, 27 candidates, worst", &|t| t.fixed8_plan_max.to_string());
         row("  fixed point, int16: encoder step, streaming", &|t| t.fixed16_encoder_step.to_string());
         row("    per MAC", &|t| format!("{:.2}", t.fixed_per_mac().1));
         row("  plan: K=11 beams, H=3, 27 candidates, worst", &|t| t.plan_max.to_string());
