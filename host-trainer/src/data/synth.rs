@@ -543,12 +543,15 @@ pub struct ActicipateLikeConfig {
     pub gaze_lead_frames: usize,
     /// Duration range of the reach in frames (default 72..=96, 0.6 to 0.8 s).
     pub reach_frames: (usize, usize),
-    /// Duration of the gaze shift in frames (default 10, about 83 ms).
+    /// Duration of the gaze shift in frames; 0 (the default) gives it the trial's reach duration, so that the gaze
+    /// follows the hand's time course shifted `gaze_lead_frames` earlier (see [`acticipate_like_with_truth`]).
     pub gaze_shift_frames: usize,
     /// Standard deviation of the joint position noise in metres (default 0.004); head angles get the same number in
     /// radians.
     pub joint_noise: f32,
-    /// Standard deviation of the gaze angle noise in radians (default 0.015, about 0.9 degrees).
+    /// Standard deviation of the gaze angle noise in radians (default 0.008, about 0.46 degrees). With it, and the
+    /// default gaze time course, an intention model on the gaze alone decides as many frames after the gaze onset
+    /// as one on the body alone after the hand onset, so the decision lead it measures is the planted lead.
     pub gaze_noise: f32,
 }
 
@@ -563,9 +566,9 @@ impl Default for ActicipateLikeConfig {
             onset: (40, 80),
             gaze_lead_frames: 11,
             reach_frames: (72, 96),
-            gaze_shift_frames: 10,
+            gaze_shift_frames: 0,
             joint_noise: 0.004,
-            gaze_noise: 0.015,
+            gaze_noise: 0.008,
         }
     }
 }
@@ -669,13 +672,16 @@ pub fn acticipate_like(cfg: &ActicipateLikeConfig) -> Dataset {
 /// How the lead is planted, exactly: the hand onset `h` is uniform in `onset` and the gaze onset is
 /// `g = h - gaze_lead_frames`. Up to and including frame `g` the gaze points at the held object (the wrist's rest
 /// position); from `g` it turns to the action's gaze target (the place on the table, or the receiver's face) along a
-/// minimum-jerk profile over `gaze_shift_frames` frames, so its noise-free value first differs from rest at frame
-/// `g + 1`. Likewise the wrist moves from its rest position to the action's hand target along a minimum-jerk
+/// minimum-jerk profile over `gaze_shift_frames` frames (by default the trial's reach duration), so its noise-free
+/// value first differs from rest at frame `g + 1`. Likewise the wrist moves from its rest position to the action's hand target along a minimum-jerk
 /// profile over the trial's reach duration starting at frame `h` (plus a lift of the object that is the same for
 /// every action), and the elbow, shoulder and head (which turns 40 % of the way toward the gaze target) move
 /// with it from `h`. The noise-free lead between first departures is therefore exactly `gaze_lead_frames`. The
 /// minimum-jerk start makes early hand motion small against the noise, so the direction is discernible only
-/// gradually. Targets are jittered per trial (2 cm, about 1 degree) and scaled by a per-subject body size (0.9 to
+/// gradually. The gaze follows the same time course by default, so what a recogniser can read from it becomes
+/// available exactly `gaze_lead_frames` earlier than the same information in the hand: a fast gaze shift (a few
+/// frames) would be read almost at once while the reach is read only about 15 frames after its onset, and the
+/// decision lead would then exceed the planted onset lead by that difference. Targets are jittered per trial (2 cm, about 1 degree) and scaled by a per-subject body size (0.9 to
 /// 1.1); Gaussian noise (`joint_noise`, `gaze_noise`) is added to every frame.
 pub fn acticipate_like_with_truth(cfg: &ActicipateLikeConfig) -> (Dataset, Vec<TrialTruth>) {
     let root = Rng::new(cfg.seed);
@@ -683,7 +689,6 @@ pub fn acticipate_like_with_truth(cfg: &ActicipateLikeConfig) -> (Dataset, Vec<T
     let lead = cfg.gaze_lead_frames;
     let onset = (cfg.onset.0.min(cfg.onset.1).max(lead), cfg.onset.0.max(cfg.onset.1).max(lead));
     let reach = (cfg.reach_frames.0.min(cfg.reach_frames.1).max(1), cfg.reach_frames.0.max(cfg.reach_frames.1).max(1));
-    let shift = cfg.gaze_shift_frames.max(1) as f64;
     let sizes: Vec<f64> = (0..subjects).map(|k| 0.9 + 0.2 * root.fork(0x100 + k as u64).next_f64()).collect();
     let f = ACTICIPATE_FEATURES.len();
     let mut sequences = Vec::with_capacity(cfg.trials);
@@ -701,6 +706,7 @@ pub fn acticipate_like_with_truth(cfg: &ActicipateLikeConfig) -> (Dataset, Vec<T
         let hand_onset = between(&mut rng, onset.0, onset.1);
         let gaze_onset = hand_onset - lead;
         let reach_frames = between(&mut rng, reach.0, reach.1);
+        let shift = if cfg.gaze_shift_frames == 0 { reach_frames } else { cfg.gaze_shift_frames } as f64;
         // Make room for the whole reach even if the configured lengths are too short for it.
         let len = between(&mut rng, cfg.frames.0, cfg.frames.1).max(hand_onset + reach_frames + 1);
         let rest_gaze = angles(head, wrist);
@@ -1033,7 +1039,7 @@ mod tests {
         let col = |name: &str| ds.feature_names.iter().position(|n| n == name).unwrap();
         let (gx, gy, wx, wy, wz) =
             (col("gaze_x"), col("gaze_y"), col("joint_wrist_x"), col("joint_wrist_y"), col("joint_wrist_z"));
-        // Departure: the first frame whose distance from the mean of frames 0..30 exceeds 5 noise sds (0.075 rad
+        // Departure: the first frame whose distance from the mean of frames 0..30 exceeds 5 noise sds (0.04 rad
         // of gaze, 2 cm of wrist), with the distance taken over the listed columns.
         let departure = |s: &Sequence, cols: &[usize], threshold: f32| {
             let rest: Vec<f32> = cols.iter().map(|&c| (0..30).map(|t| s.frame(t, f)[c]).sum::<f32>() / 30.0).collect();
@@ -1047,18 +1053,21 @@ mod tests {
         let mut gaze_ok = 0;
         let mut leads = Vec::new();
         for (s, t) in ds.sequences.iter().zip(&truth) {
-            let g = departure(s, &[gx, gy], 0.075);
+            let g = departure(s, &[gx, gy], 0.04);
             let h = departure(s, &[wx, wy, wz], 0.02);
-            gaze_ok += usize::from((t.gaze_onset..=t.gaze_onset + 10).contains(&g));
+            // The gaze has the reach's time course: it is seen to depart within the first half of it, as the wrist.
+            gaze_ok += usize::from((t.gaze_onset..=t.gaze_onset + t.reach_frames / 2).contains(&g));
             assert!(h > t.hand_onset && h <= t.hand_onset + t.reach_frames / 2, "{}: wrist departs at {h}", s.id);
             leads.push(h as i64 - g as i64);
         }
         assert!(gaze_ok >= 114, "gaze departure found within the shift in only {gaze_ok} of 120 trials");
         leads.sort_unstable();
         let median = leads[leads.len() / 2];
-        // Threshold detection sees the slow-starting reach late, so the measured lead exceeds the planted one.
-        assert!(median >= 11, "median measured lead {median}");
-        assert!(leads[0] > 0, "the gaze must lead in every trial: {leads:?}");
+        // Both start slowly and are seen a similar number of frames after their onsets: the threshold lead is near
+        // the planted 11 frames.
+        assert!((5..=17).contains(&median), "median measured lead {median}: {leads:?}");
+        // A threshold on single noisy frames can see the slow start of either late: the gaze leads in all but a few.
+        assert!(leads.iter().filter(|&&l| l <= 0).count() <= 3, "the gaze must lead in almost every trial: {leads:?}");
     }
 
     #[test]
