@@ -6,6 +6,7 @@ pub mod crossval;
 pub mod data;
 pub mod error;
 pub mod eval;
+pub mod experiments;
 pub mod export;
 pub mod plot;
 pub mod rng;

@@ -154,3 +154,40 @@ fn main_job_writes_model_and_report() {
     assert!(d.join("cad120-like.model").exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn experiment_prints_its_tables_and_writes_its_files() {
+    let d = scratch("experiment");
+    let out = d.join("exp");
+    let o = run(&[
+        "experiment",
+        "decoding",
+        "--epochs",
+        "2",
+        "--folds",
+        "2",
+        "--decode-horizon",
+        "2",
+        "--beams",
+        "3",
+        "--out",
+        p(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("Agreement of the decoders (N = 2, K = 3"), "{text}");
+    assert!(text.contains("greedy = exhaustive optimum"), "{text}");
+    for f in ["agreement.csv", "f1-by-step.csv", "decoding.json", "f1-by-step.svg", "f1-by-step.png"] {
+        let path = out.join("decoding").join(f);
+        assert!(std::fs::metadata(&path).map(|m| m.len() > 100).unwrap_or(false), "{}", path.display());
+    }
+    // Bad requests: one line naming the problem, exit status 1.
+    let o = run(&["experiment", "decoding", "--decode-horizon", "9", "--out", p(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("horizon must be in 1..=4, not 9"), "{}", stderr(&o));
+    let missing = d.join("missing.csv");
+    let o = run(&["experiment", "beam-mass", "--data", p(&missing), "--out", p(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("missing.csv"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -47,6 +47,27 @@ pub struct DataArgs {
 }
 
 impl DataArgs {
+    /// True when no data source is named (no file, directory or `--builtin`).
+    pub fn names_no_source(&self) -> bool {
+        self.data.is_none()
+            && self.builtin.is_none()
+            && self.cad120_skeleton.is_none()
+            && self.cad120_segments.is_none()
+            && self.acticipate.is_none()
+    }
+
+    /// True when the data is the unmodified built-in `which` (named or by default when `default` is `which`): no
+    /// feature selection, no label one-hot.
+    pub fn is_plain_builtin(&self, which: Builtin, default: Builtin) -> bool {
+        let source = if self.names_no_source() { Some(default) } else { self.builtin };
+        source == Some(which) && self.features.is_empty() && !self.label_onehot
+    }
+
+    /// [`DataArgs::load`], with the built-in `default` when no source is named.
+    pub fn load_or(&self, default: Builtin) -> Result<Dataset, AppError> {
+        if self.names_no_source() { DataArgs { builtin: Some(default), ..self.clone() }.load() } else { self.load() }
+    }
+
     /// Loads, selects and validates the data set.
     pub fn load(&self) -> Result<Dataset, AppError> {
         let ds = if let Some(p) = &self.data {

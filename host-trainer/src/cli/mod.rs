@@ -1,9 +1,11 @@
 //! The `anticipate` command line: one binary for the whole host workflow.
 
 mod data_args;
+mod experiment_args;
 mod train_args;
 
 pub use data_args::{Builtin, DataArgs, builtin};
+pub use experiment_args::{ExpCommon, ExperimentCommand, run_experiment, run_report};
 pub use train_args::TrainArgs;
 
 use crate::crossval::{CvConfig, CvReport, cross_validate};
@@ -158,6 +160,18 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// One of the paper's experiments: prints its table, writes CSV, JSON, and SVG and PNG plots into --out.
+    Experiment {
+        /// Which experiment.
+        #[command(subcommand)]
+        which: ExperimentCommand,
+    },
+    /// Runs every experiment and writes their files and one self-contained HTML page (`report.html`) into --out.
+    Report {
+        /// Shared options (data, training, folds, output folder).
+        #[command(flatten)]
+        common: ExpCommon,
+    },
     /// Measure the core on this machine (encoder step, full predict) and the training speed.
     Bench {
         /// Print JSON.
@@ -298,6 +312,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         }
         Some(Command::Inspect { model, json }) => inspect(&model, json),
         Some(Command::Bench { json, epochs }) => crate::bench::run(json, epochs),
+        Some(Command::Experiment { which }) => run_experiment(which),
+        Some(Command::Report { common }) => run_report(common),
     }
 }
 
