@@ -131,7 +131,7 @@ impl Chart {
         }
     }
 
-    /// A grouped bar chart over `categories` (each series' point x is the category index).
+    /// A grouped bar chart over `categories` (each series' point x is the category index), legend upper right.
     pub fn bars(
         name: impl Into<String>,
         title: impl Into<String>,
@@ -140,7 +140,12 @@ impl Chart {
         categories: Vec<String>,
         series: Vec<Series>,
     ) -> Self {
-        Chart { kind: ChartKind::Bar, categories, ..Chart::line(name, title, x_label, y_label, series) }
+        Chart {
+            kind: ChartKind::Bar,
+            categories,
+            legend: LegendAt::UpperRight,
+            ..Chart::line(name, title, x_label, y_label, series)
+        }
     }
 
     /// The same chart with a fixed y range.
@@ -257,6 +262,7 @@ pub fn render_png(chart: &Chart, size: (u32, u32)) -> Result<Vec<u8>, PlotError>
         let mut enc = png::Encoder::new(&mut png_bytes, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Best);
         let mut writer = enc.write_header().map_err(err)?;
         writer.write_image_data(&rgb).map_err(err)?;
     }
@@ -290,6 +296,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart) -> Res
             .y_desc(&chart.y_label)
             .label_style((FONT_FAMILY, 16))
             .axis_desc_style((FONT_FAMILY, 18))
+            .light_line_style(WHITE)
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
             .draw()
@@ -308,6 +315,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart) -> Res
         .y_desc(&chart.y_label)
         .label_style((FONT_FAMILY, 16))
         .axis_desc_style((FONT_FAMILY, 18))
+        .light_line_style(WHITE)
         .y_label_formatter(&|v| tick(*v));
     if chart.kind == ChartKind::Bar {
         mesh.x_labels(cats.len().max(1)).x_label_formatter(&bar_labels).disable_x_mesh();

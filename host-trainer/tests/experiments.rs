@@ -1,4 +1,4 @@
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
 //! The experiments on small configurations: each asserts values that follow from how it is defined (probabilities
 //! that sum to one, mass that grows with K and reaches 1, beam search equal to enumeration when K >= V^N), that
 //! learning happened (accuracy rises above chance, validation loss falls), that the wrapper method recovers the

@@ -6,7 +6,7 @@ use crate::crossval::{CvConfig, cross_validate};
 use crate::data::Dataset;
 use crate::error::AppError;
 use crate::eval::{EvalError, HOST_BEAMS, HOST_HORIZON, HostAnticipator};
-use crate::plot::{Chart, Series};
+use crate::plot::{Chart, LegendAt, Series};
 use crate::train::{TrainConfig, Trainer, Windows, train_anticipation, validation_loss};
 use predictor_core::{ContextMode, Model, ModelKind};
 
@@ -318,7 +318,8 @@ pub fn context_size(ds: &Dataset, setup: &Setup, params: &ContextSizeParams) -> 
         "training iteration (optimiser steps)",
         "validation loss (summed cross-entropy per window, nats)",
         series,
-    );
+    )
+    .with_legend(LegendAt::UpperRight);
     let mut parameters = setup.params();
     parameters.retain(|p| {
         !matches!(p.name.as_str(), "hidden H" | "max epochs" | "early-stopping patience" | "validation fraction")

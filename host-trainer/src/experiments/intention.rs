@@ -572,6 +572,7 @@ pub fn feature_importance(
             cats,
             series,
         )
+        .with_legend(LegendAt::UpperRight)
     };
     let data = match ds {
         Some(d) => describe(d),

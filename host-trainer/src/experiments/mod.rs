@@ -293,16 +293,18 @@ pub fn param(name: &str, value: impl ToString) -> Param {
     Param { name: name.to_string(), value: value.to_string() }
 }
 
-/// A one-line description of a data set.
+/// A one-line description of a data set (its feature groups named when there are at most 6).
 pub fn describe(ds: &Dataset) -> String {
+    let groups = ds.feature_groups();
+    let groups =
+        if groups.len() <= 6 { format!("groups {}", groups.join(" ")) } else { format!("{} groups", groups.len()) };
     format!(
-        "{}: {} sequences, {} frames at {} Hz, {} features (groups {}), {} labels",
+        "{}: {} sequences, {} frames at {} Hz, {} features ({groups}), {} labels",
         ds.name,
         ds.sequences.len(),
         ds.num_frames(),
         ds.rate_hz,
         ds.num_features(),
-        ds.feature_groups().join(" "),
         ds.label_names.len()
     )
 }
