@@ -55,13 +55,13 @@ pub enum ExperimentCommand {
         #[arg(long, default_value_t = INTENTION_PATIENCE)]
         intention_patience: usize,
     },
-    /// Feature importance by the wrapper method, and the anticipation lead of each feature group (planted against
-    /// measured on the built-in ACTICIPATE-like data).
+    /// Feature importance by the wrapper method, and the anticipation lead of each feature subset over the others
+    /// (planted against measured on the built-in ACTICIPATE-like data).
     FeatureImportance {
         /// Shared options.
         #[command(flatten)]
         common: ExpCommon,
-        /// Seeds of the built-in ACTICIPATE-like data (used when no other data is named).
+        /// Seeds of the built-in ACTICIPATE-like data, in place of --data-seed (used when no other data is named).
         #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
         data_seeds: Vec<u64>,
         /// Mini-batch of the intention model, in sequences.

@@ -324,6 +324,10 @@ pub fn context_size(ds: &Dataset, setup: &Setup, params: &ContextSizeParams) -> 
     parameters.retain(|p| {
         !matches!(p.name.as_str(), "hidden H" | "max epochs" | "early-stopping patience" | "validation fraction")
     });
+    for p in parameters.iter_mut().filter(|p| p.name == "training seed") {
+        // One training per H, all from the same seed (no folds).
+        p.value = setup.train.seed.to_string();
+    }
     parameters.push(param("context sizes H", format!("{:?}", params.hidden)));
     parameters.push(param("epochs", params.epochs));
     parameters.push(param("validation set", format!("fold 0 ({} sequences)", val.len())));
