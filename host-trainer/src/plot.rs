@@ -269,6 +269,18 @@ pub fn render_png(chart: &Chart, size: (u32, u32)) -> Result<Vec<u8>, PlotError>
     Ok(png_bytes)
 }
 
+/// Writes `chart` as `dir/<name>.svg` and `dir/<name>.png` ([`DEFAULT_SIZE`]), each atomically, and returns the
+/// two paths.
+pub fn save(chart: &Chart, dir: &std::path::Path) -> Result<[std::path::PathBuf; 2], crate::error::AppError> {
+    let usage = |e: PlotError| crate::error::AppError::Usage(format!("{}: {e}", chart.name));
+    std::fs::create_dir_all(dir).map_err(|error| crate::error::AppError::Io { path: dir.to_path_buf(), error })?;
+    let svg_path = dir.join(format!("{}.svg", chart.name));
+    crate::data::write_atomic(&svg_path, render_svg(chart, DEFAULT_SIZE).map_err(usage)?.as_bytes())?;
+    let png_path = dir.join(format!("{}.png", chart.name));
+    crate::data::write_atomic(&png_path, &render_png(chart, DEFAULT_SIZE).map_err(usage)?)?;
+    Ok([svg_path, png_path])
+}
+
 fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }

@@ -367,10 +367,7 @@ pub fn write_outputs(exp: &Experiment, dir: &Path) -> Result<Vec<PathBuf>, AppEr
     let json = serde_json::to_vec_pretty(exp).map_err(|e| AppError::Usage(format!("{}: JSON: {e}", exp.id)))?;
     put(format!("{}.json", exp.id), &json)?;
     for c in &exp.charts {
-        let svg = plot::render_svg(c, plot::DEFAULT_SIZE).map_err(|e| AppError::Usage(format!("{}: {e}", c.name)))?;
-        put(format!("{}.svg", c.name), svg.as_bytes())?;
-        let png = plot::render_png(c, plot::DEFAULT_SIZE).map_err(|e| AppError::Usage(format!("{}: {e}", c.name)))?;
-        put(format!("{}.png", c.name), &png)?;
+        written.extend(plot::save(c, &out)?);
     }
     Ok(written)
 }
