@@ -79,8 +79,9 @@ fn the_wrapper_method_recovers_the_planted_gaze_lead() {
     assert!((g[5].num().unwrap() - planted).abs() < 1e-9);
     let measured = g[2].num().unwrap();
     assert!((measured - planted).abs() < 25.0, "measured {measured:.1} ms, planted {planted:.1} ms\n{}", e.to_text());
-    // Adding the gaze to the body decides earlier; adding the body to the gaze has nothing planted.
-    assert!(pair("joint+gaze", "joint")[2].num().unwrap() > 0.0, "{}", e.to_text());
+    // Adding the gaze to the body decides earlier (by at least half the planted lead: the model given both uses the
+    // gaze somewhat later than the model given only the gaze); adding the body to the gaze has nothing planted.
+    assert!(pair("joint+gaze", "joint")[2].num().unwrap() > planted / 2.0, "{}", e.to_text());
     assert_eq!(pair("joint+gaze", "gaze")[5].num(), Some(0.0));
     // Every subset, and per-fold rows for both groups.
     let dec = e.table("decision-times").unwrap();
