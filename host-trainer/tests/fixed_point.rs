@@ -48,7 +48,8 @@ fn quantized_intention_model_keeps_its_accuracy() {
     let n = ds.sequences.len();
     let train: Vec<usize> = (0..n).filter(|i| i % 4 != 0).collect();
     let test: Vec<usize> = (0..n).filter(|i| i % 4 == 0).collect();
-    let cfg = TrainConfig { max_epochs: 30, ..TrainConfig::default() };
+    // The intention experiments' settings: small batches, no early stopping (the best-validation epoch is kept).
+    let cfg = TrainConfig { max_epochs: 40, batch: 8, patience: 0, ..TrainConfig::default() };
     let trained = train_intention(&ds, &train, &cfg, &mut |_| {}).unwrap();
     let owned = OwnedModel { dims: trained.dims, params: trained.params };
     let f32_eval = evaluate_intention(&owned.model().unwrap(), &ds, &test).unwrap();

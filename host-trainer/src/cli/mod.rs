@@ -1,11 +1,13 @@
 //! The `anticipate` command line: one binary for the whole host workflow.
 
 mod data_args;
+mod experiment_args;
 mod plan;
 mod quantize;
 mod train_args;
 
 pub use data_args::{Builtin, DataArgs, builtin};
+pub use experiment_args::{ExpCommon, ExperimentCommand, run_experiment, run_report};
 pub use plan::{CoopArgs, PlanArgs, PlanBeamsArgs};
 pub use train_args::TrainArgs;
 
@@ -182,6 +184,18 @@ pub enum Command {
     PlanBeams(PlanBeamsArgs),
     /// Validate a cooperation-model file and write the controller's blob.
     Coop(CoopArgs),
+    /// One of the paper's experiments: prints its table, writes CSV, JSON, and SVG and PNG plots into --out.
+    Experiment {
+        /// Which experiment.
+        #[command(subcommand)]
+        which: ExperimentCommand,
+    },
+    /// Runs every experiment and writes their files and one self-contained HTML page (`report.html`) into --out.
+    Report {
+        /// Shared options (data, training, folds, output folder).
+        #[command(flatten)]
+        common: ExpCommon,
+    },
     /// Measure the core on this machine (encoder step, full predict) and the training speed.
     Bench {
         /// Print JSON.
@@ -326,6 +340,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::Plan(a)) => plan::plan(&a),
         Some(Command::PlanBeams(a)) => plan::plan_beams(&a),
         Some(Command::Coop(a)) => plan::coop(&a),
+        Some(Command::Experiment { which }) => run_experiment(which),
+        Some(Command::Report { common }) => run_report(common),
     }
 }
 
