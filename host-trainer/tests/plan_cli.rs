@@ -102,8 +102,14 @@ fn coop_plan_and_plan_beams() {
         p(&csv),
         "--json-out",
         p(&json),
+        "--plot",
+        p(&d.join("plots")),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+    let png = std::fs::read(d.join("plots/beam-estimate.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let svg = std::fs::read_to_string(d.join("plots/beam-estimate.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("regret"), "the plot names its curves");
     let csv_text = std::fs::read_to_string(&csv).unwrap();
     assert!(csv_text.starts_with("beams,mean_mass,mean_abs_error,"), "{csv_text}");
     assert_eq!(csv_text.lines().count(), 1 + 11, "K = 1..=V");

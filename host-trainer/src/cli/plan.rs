@@ -78,6 +78,9 @@ pub struct PlanBeamsArgs {
     /// Also write the table as JSON.
     #[arg(long)]
     pub json_out: Option<PathBuf>,
+    /// Also draw the error and the regret against K into this folder (`beam-estimate.svg` and `.png`).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
     /// Print JSON instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -215,6 +218,9 @@ pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
         let bytes = serde_json::to_vec_pretty(&table).map_err(|e| AppError::Usage(format!("cannot serialise: {e}")))?;
         write_atomic(p, &bytes)?;
     }
+    if let Some(dir) = &a.plot {
+        crate::plot::save(&beam_estimate_chart(&table), dir)?;
+    }
     if a.json {
         return print_json(&table);
     }
@@ -241,4 +247,23 @@ pub fn coop(a: &CoopArgs) -> Result<(), AppError> {
         a.out.display()
     );
     Ok(())
+}
+
+/// The beam estimate's error and the planner's regret against the number of beams K.
+pub fn beam_estimate_chart(table: &crate::planning::BeamErrorTable) -> crate::plot::Chart {
+    use crate::plot::{Chart, Series};
+    let pts = |f: fn(&crate::planning::BeamErrorRow) -> f64| -> Vec<(f64, f64)> {
+        table.rows.iter().map(|r| (r.beams as f64, f(r))).collect()
+    };
+    Chart::line(
+        "beam-estimate",
+        format!("Beam estimate against the exact expectation ({}, N = {})", table.coop, table.horizon),
+        "number of beams K",
+        "reward (mean over windows)",
+        vec![
+            Series::new("mean |estimate - exact| over the candidates", pts(|r| r.mean_abs_error)),
+            Series::new("regret of the chosen plan", pts(|r| r.mean_regret)),
+        ],
+    )
+    .with_legend(crate::plot::LegendAt::UpperRight)
 }
