@@ -96,6 +96,23 @@ fn quantize_inspect_evaluate_predict_from_the_cli() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(String::from_utf8_lossy(&o.stdout).matches("  beam ").count(), 3);
     }
+    // evaluate --fixed: the float model's quantized versions beside it, on the same windows.
+    let o = anticipate(&["evaluate", "--model", &p("m.model"), "--fixed", "int8,int16", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let fixed = v["fixed"].as_array().unwrap();
+    assert_eq!(fixed.len(), 2);
+    assert_eq!(fixed[0]["weights"], "int8");
+    assert_eq!(fixed[0]["eval"]["windows"], v["windows"]);
+    for f in fixed {
+        for (a, b) in f["eval"]["steps"].as_array().unwrap().iter().zip(v["steps"].as_array().unwrap()) {
+            let drop = b["greedy_f1"].as_f64().unwrap() - a["greedy_f1"].as_f64().unwrap();
+            assert!(drop.abs() <= 0.05, "{}: step drop {drop}", f["weights"]);
+        }
+    }
+    let o = anticipate(&["evaluate", "--model", &p("m.int8.model"), "--fixed", "int8"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("needs a float model"));
     // A fixed-point blob is not a float model: quantizing it again is refused with the file named.
     let o = anticipate(&["quantize", "--model", &p("m.int8.model"), "--out", &p("again.model")]);
     assert!(!o.status.success());

@@ -1,6 +1,7 @@
 //! The `anticipate` command line: one binary for the whole host workflow.
 
 mod data_args;
+mod evaluate;
 mod experiment_args;
 mod plan;
 mod quantize;
@@ -14,7 +15,7 @@ pub use train_args::TrainArgs;
 use crate::crossval::{CvConfig, CvReport, cross_validate};
 use crate::data::{self, Dataset};
 use crate::error::AppError;
-use crate::eval::{HostRunner, evaluate_anticipation_core, evaluate_intention_core};
+use crate::eval::HostRunner;
 use crate::export::{AnyModel, OwnedModel};
 use crate::train::{self, EpochStats, TrainConfig};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -129,6 +130,10 @@ pub enum Command {
         /// Horizon N.
         #[arg(long, default_value_t = 8)]
         horizon: usize,
+        /// Also quantize a float model to these fixed-point widths (`int8`, `int16`; calibrated on the data) and
+        /// report their F1 (or accuracy) beside the float model's.
+        #[arg(long, value_delimiter = ',')]
+        fixed: Vec<String>,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
@@ -295,41 +300,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             }
             Ok(())
         }
-        Some(Command::Evaluate { model, data, beams, horizon, json }) => {
-            let any = AnyModel::read(&model)?;
-            let ds = data.load()?;
-            let m = any.core(&model)?;
-            let all: Vec<usize> = (0..ds.sequences.len()).collect();
-            match m.dims().kind {
-                ModelKind::Anticipation => {
-                    let e = evaluate_anticipation_core(m, &ds, &all, beams, horizon)?;
-                    if json {
-                        print_json(&e);
-                    } else {
-                        println!("{} windows of {}, K = {beams}, N = {horizon}", e.windows, ds.name);
-                        println!("{:>4}  {:>9}  {:>9}  {:>9}  {:>9}", "step", "greedy", "beam", "oracle", "support");
-                        for s in &e.steps {
-                            println!(
-                                "{:>4}  {:>9.3}  {:>9.3}  {:>9.3}  {:>9}",
-                                s.step, s.greedy_f1, s.beam_f1, s.oracle_f1, s.support
-                            );
-                        }
-                        println!("beam probability mass {:.3}", e.beam_mass);
-                    }
-                }
-                ModelKind::Intention => {
-                    let e = evaluate_intention_core(m, &ds, &all)?;
-                    if json {
-                        print_json(&e);
-                    } else {
-                        println!(
-                            "{} frames: per-frame accuracy {:.3}, after the last frame {:.3}",
-                            e.frames, e.accuracy, e.final_accuracy
-                        );
-                    }
-                }
-            }
-            Ok(())
+        Some(Command::Evaluate { model, data, beams, horizon, fixed, json }) => {
+            evaluate::run(&model, &data, beams, horizon, &fixed, json)
         }
         Some(Command::Predict { model, data, sequence, frame, beams, horizon }) => {
             predict(&model, &data, sequence.as_deref(), frame, beams, horizon)

@@ -1,0 +1,125 @@
+//! `anticipate evaluate`: a saved model (either kind of blob) on data, and optionally its fixed-point versions beside
+//! it.
+
+use super::DataArgs;
+use crate::error::AppError;
+use crate::eval::{CoreModel, evaluate_anticipation_core, evaluate_intention_core};
+use crate::export::AnyModel;
+use crate::quant::{parse_weight_kind, quantize, weight_kind_name};
+use predictor_core::ModelKind;
+use serde::Serialize;
+use std::path::Path;
+
+/// One evaluation and the fixed-point ones beside it (`fixed` empty unless asked for).
+#[derive(Serialize)]
+struct WithFixed<E: Serialize> {
+    #[serde(flatten)]
+    eval: E,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    fixed: Vec<Fixed<E>>,
+}
+
+/// A fixed-point model's evaluation.
+#[derive(Serialize)]
+struct Fixed<E: Serialize> {
+    weights: String,
+    bytes: usize,
+    eval: E,
+}
+
+/// Runs `evaluate`.
+pub fn run(
+    path: &Path,
+    data: &DataArgs,
+    beams: usize,
+    horizon: usize,
+    fixed: &[String],
+    json: bool,
+) -> Result<(), AppError> {
+    let any = AnyModel::read(path)?;
+    let ds = data.load()?;
+    let m = any.core(path)?;
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    let kinds = fixed.iter().map(|w| parse_weight_kind(w)).collect::<Result<Vec<_>, _>>()?;
+    let owned = match (&any, kinds.is_empty()) {
+        (_, true) => None,
+        (AnyModel::F32(o), false) => Some(o),
+        (AnyModel::Fixed(_), false) => {
+            return Err(AppError::Usage(format!("{}: --fixed needs a float model to quantize", path.display())));
+        }
+    };
+    let mut quantized = Vec::new();
+    if let Some(o) = owned {
+        for &k in &kinds {
+            quantized.push((weight_kind_name(k), quantize(o, &ds, &all, k)?));
+        }
+    }
+    let models = quantized
+        .iter()
+        .map(|(name, q)| {
+            let qm = q.model().map_err(|error| AppError::Model { path: path.to_path_buf(), error })?;
+            Ok((*name, q.blob.len(), CoreModel::Fixed(qm)))
+        })
+        .collect::<Result<Vec<_>, AppError>>()?;
+    match m.dims().kind {
+        ModelKind::Anticipation => {
+            let e = evaluate_anticipation_core(m, &ds, &all, beams, horizon)?;
+            let mut fx = Vec::new();
+            for &(name, bytes, qm) in &models {
+                let eval = evaluate_anticipation_core(qm, &ds, &all, beams, horizon)?;
+                fx.push(Fixed { weights: name.to_string(), bytes, eval });
+            }
+            if json {
+                super::print_json(&WithFixed { eval: e, fixed: fx });
+                return Ok(());
+            }
+            println!("{} windows of {}, K = {beams}, N = {horizon}", e.windows, ds.name);
+            let mut head = format!("{:>4}  {:>9}  {:>9}  {:>9}  {:>9}", "step", "greedy", "beam", "oracle", "support");
+            for f in &fx {
+                head += &format!("  {:>12}  {:>10}", format!("greedy {}", f.weights), "drop");
+            }
+            println!("{head}");
+            for (i, s) in e.steps.iter().enumerate() {
+                let mut line = format!(
+                    "{:>4}  {:>9.3}  {:>9.3}  {:>9.3}  {:>9}",
+                    s.step, s.greedy_f1, s.beam_f1, s.oracle_f1, s.support
+                );
+                for f in &fx {
+                    let q = f.eval.steps[i].greedy_f1;
+                    line += &format!("  {:>12.3}  {:>+10.3}", q, s.greedy_f1 - q);
+                }
+                println!("{line}");
+            }
+            println!("beam probability mass {:.3}", e.beam_mass);
+            for f in &fx {
+                println!("{}: {} bytes, beam probability mass {:.3}", f.weights, f.bytes, f.eval.beam_mass);
+            }
+        }
+        ModelKind::Intention => {
+            let e = evaluate_intention_core(m, &ds, &all)?;
+            let mut fx = Vec::new();
+            for &(name, bytes, qm) in &models {
+                fx.push(Fixed { weights: name.to_string(), bytes, eval: evaluate_intention_core(qm, &ds, &all)? });
+            }
+            if json {
+                super::print_json(&WithFixed { eval: e, fixed: fx });
+                return Ok(());
+            }
+            println!(
+                "{} frames: per-frame accuracy {:.3}, after the last frame {:.3}",
+                e.frames, e.accuracy, e.final_accuracy
+            );
+            for f in &fx {
+                println!(
+                    "{} ({} bytes): per-frame accuracy {:.3} ({:+.3} against f32), after the last frame {:.3}",
+                    f.weights,
+                    f.bytes,
+                    f.eval.accuracy,
+                    f.eval.accuracy - e.accuracy,
+                    f.eval.final_accuracy
+                );
+            }
+        }
+    }
+    Ok(())
+}
