@@ -33,6 +33,8 @@ pub enum AppError {
     },
     /// A bad command-line request.
     Usage(String),
+    /// A safetensors file or name map that does not import (carries its own file and tensor).
+    Interop(crate::interop::InteropError),
 }
 
 impl fmt::Display for AppError {
@@ -45,6 +47,7 @@ impl fmt::Display for AppError {
             AppError::Capacity(m) => write!(f, "{m}"),
             AppError::Io { path, error } => write!(f, "{}: {error}", path.display()),
             AppError::Usage(m) => write!(f, "{m}"),
+            AppError::Interop(e) => write!(f, "{e}"),
         }
     }
 }
@@ -64,5 +67,10 @@ impl From<TrainError> for AppError {
 impl From<EvalError> for AppError {
     fn from(e: EvalError) -> Self {
         AppError::Eval(e)
+    }
+}
+impl From<crate::interop::InteropError> for AppError {
+    fn from(e: crate::interop::InteropError) -> Self {
+        AppError::Interop(e)
     }
 }

@@ -7,5 +7,6 @@ pub mod data;
 pub mod error;
 pub mod eval;
 pub mod export;
+pub mod interop;
 pub mod rng;
 pub mod train;

@@ -1,9 +1,11 @@
 //! The `anticipate` command line: one binary for the whole host workflow.
 
 mod data_args;
+mod interop;
 mod train_args;
 
 pub use data_args::{Builtin, DataArgs, builtin};
+pub use interop::{ExportArgs, ImportArgs, KindFlag};
 pub use train_args::TrainArgs;
 
 use crate::crossval::{CvConfig, CvReport, cross_validate};
@@ -149,15 +151,19 @@ pub enum Command {
         #[arg(long, default_value_t = 8)]
         horizon: usize,
     },
-    /// Show a model blob's dimensions, parameter counts, size and checksum.
+    /// Show a model blob's dimensions, parameter counts, size and checksum (or a safetensors file's tensors).
     Inspect {
-        /// The model blob.
+        /// The model blob or safetensors file.
         #[arg(long)]
         model: PathBuf,
         /// Print JSON.
         #[arg(long)]
         json: bool,
     },
+    /// Import a PyTorch model from a safetensors file (nn.Linear / nn.LSTMCell / nn.LSTM names) into a model blob.
+    Import(ImportArgs),
+    /// Export a model blob as a safetensors file with PyTorch's tensor names and layouts.
+    Export(ExportArgs),
     /// Measure the core on this machine (encoder step, full predict) and the training speed.
     Bench {
         /// Print JSON.
@@ -298,6 +304,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         }
         Some(Command::Inspect { model, json }) => inspect(&model, json),
         Some(Command::Bench { json, epochs }) => crate::bench::run(json, epochs),
+        Some(Command::Import(args)) => interop::import(&args),
+        Some(Command::Export(args)) => interop::export(&args),
     }
 }
 
@@ -471,6 +479,9 @@ struct Inspection {
 
 fn inspect(path: &Path, json: bool) -> Result<(), AppError> {
     let bytes = std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })?;
+    if crate::interop::looks_like_safetensors(&bytes) {
+        return interop::inspect(path, &bytes, json);
+    }
     let owned = OwnedModel::from_blob(&bytes, path)?;
     let header = predictor_core::read_header(&bytes).map_err(|error| AppError::Model { path: path.into(), error })?;
     let d = owned.dims;

@@ -1,0 +1,164 @@
+//! `anticipate import` and `anticipate export`: PyTorch weights in `safetensors` files to model blobs and back
+//! (see [`crate::interop`] for the names, layouts and conversions), and `inspect` of a safetensors file.
+
+use crate::error::AppError;
+use crate::export::OwnedModel;
+use crate::interop::{
+    self, ActivationName, KindName, LstmNames, MapFile, ModelOptions, NameMap, StartName, TensorListing,
+};
+use clap::{Args, ValueEnum};
+use std::path::{Path, PathBuf};
+
+/// Model kind on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum KindFlag {
+    /// The encoder-decoder anticipation model.
+    Anticipation,
+    /// The per-frame intention-recognition model.
+    Intention,
+}
+
+/// The options of `import`.
+#[derive(Args, Debug)]
+pub struct ImportArgs {
+    /// The safetensors file (PyTorch tensor names, see the README).
+    #[arg(long)]
+    pub safetensors: PathBuf,
+    /// A JSON name map: module prefixes `embed`, `encoder`, `decoder`, `proj` and any of the options below.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// Output model blob (written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Model kind (default: anticipation when the file has decoder tensors).
+    #[arg(long, value_enum)]
+    pub kind: Option<KindFlag>,
+    /// Embedding activation (default relu).
+    #[arg(long, value_enum)]
+    pub activation: Option<ActivationName>,
+    /// Whether the last action (V - 1) is END (default true for anticipation).
+    #[arg(long)]
+    pub end: Option<bool>,
+    /// The decoder's first input (default start-token).
+    #[arg(long, value_enum)]
+    pub decoder_start: Option<StartName>,
+    /// Context window W in frames, 0 = streaming (default 3).
+    #[arg(long)]
+    pub window: Option<u16>,
+}
+
+impl ImportArgs {
+    fn flag_options(&self) -> ModelOptions {
+        ModelOptions {
+            kind: self.kind.map(|k| match k {
+                KindFlag::Anticipation => KindName::Anticipation,
+                KindFlag::Intention => KindName::Intention,
+            }),
+            activation: self.activation,
+            end: self.end,
+            decoder_start: self.decoder_start,
+            window: self.window,
+        }
+    }
+}
+
+/// The options of `export`.
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// The model blob.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Output safetensors file (written atomically).
+    #[arg(long)]
+    pub safetensors: PathBuf,
+    /// A JSON name map giving the module prefixes (its model options are ignored: the blob has its own).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// LSTM tensor names: `cell` (nn.LSTMCell: weight_ih, ...) or `lstm` (nn.LSTM: weight_ih_l0, ...).
+    #[arg(long, value_enum, default_value_t = LstmNames::Cell)]
+    pub lstm_names: LstmNames,
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, AppError> {
+    std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })
+}
+
+/// Runs `import`.
+pub fn import(args: &ImportArgs) -> Result<(), AppError> {
+    let map = args.map.as_deref().map(MapFile::read).transpose()?.unwrap_or_default();
+    let bytes = read(&args.safetensors)?;
+    let options = args.flag_options().or(map.options);
+    let model = interop::import_safetensors(&bytes, &args.safetensors, &map.names, &options)?;
+    let written = model.save(&args.out)?;
+    let d = model.dims;
+    println!(
+        "imported {}: {:?} model, F = {}, E = {}, H = {}, V = {}, {} weights; wrote {} ({written} bytes)",
+        args.safetensors.display(),
+        d.kind,
+        d.features,
+        d.embed,
+        d.hidden,
+        d.vocab,
+        model.params.len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Runs `export`.
+pub fn export(args: &ExportArgs) -> Result<(), AppError> {
+    let names = match &args.map {
+        Some(p) => MapFile::read(p)?.names,
+        None => NameMap::default(),
+    };
+    let model = OwnedModel::read(&args.model)?;
+    let bytes = interop::export_safetensors(&model, &names, args.lstm_names).map_err(|message| {
+        AppError::Interop(interop::InteropError { path: args.safetensors.clone(), tensor: None, message })
+    })?;
+    crate::data::write_atomic(&args.safetensors, &bytes)?;
+    println!("wrote {} ({} bytes, {} weights)", args.safetensors.display(), bytes.len(), model.params.len());
+    Ok(())
+}
+
+/// `inspect` of a safetensors file: every tensor, the metadata, and the model it imports as with default names.
+pub fn inspect(path: &Path, bytes: &[u8], json: bool) -> Result<(), AppError> {
+    let listing: TensorListing = interop::list_tensors(bytes, path)?;
+    let imported = interop::import_safetensors(bytes, path, &NameMap::default(), &ModelOptions::default());
+    if json {
+        let value = serde_json::json!({
+            "format": "safetensors",
+            "tensors": listing.tensors,
+            "metadata": listing.metadata,
+            "imports_as": imported.as_ref().ok().map(|m| ModelOptions::of(&m.dims)),
+            "import_error": imported.as_ref().err().map(|e| e.to_string()),
+        });
+        match serde_json::to_string_pretty(&value) {
+            Ok(s) => println!("{s}"),
+            Err(e) => eprintln!("cannot serialise the report: {e}"),
+        }
+        return Ok(());
+    }
+    println!("{}: safetensors, {} tensors", path.display(), listing.tensors.len());
+    for t in &listing.tensors {
+        println!("  {:<28} {:<5} {:?}", t.name, t.dtype, t.shape);
+    }
+    for (k, v) in &listing.metadata {
+        println!("  metadata {k}: {v}");
+    }
+    match imported {
+        Ok(m) => {
+            let d = m.dims;
+            println!(
+                "  imports (default names) as a {:?} model: F = {}, E = {}, H = {}, V = {}, {} weights",
+                d.kind,
+                d.features,
+                d.embed,
+                d.hidden,
+                d.vocab,
+                m.params.len()
+            );
+        }
+        Err(e) => println!("  does not import with the default names: {e}"),
+    }
+    Ok(())
+}
