@@ -7,6 +7,7 @@ pub mod data;
 pub mod error;
 pub mod eval;
 pub mod export;
+pub mod fuzz;
 pub mod interop;
 pub mod rng;
 pub mod train;

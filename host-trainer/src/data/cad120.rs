@@ -169,7 +169,11 @@ fn dirs_containing(root: &Path, file: &str) -> Result<Vec<PathBuf>, DataError> {
 /// Parses `labeling.txt`: `video_id,start_frame,end_frame,sub_activity,affordances...`. Returns the videos in order
 /// of first appearance with their segments.
 fn parse_labeling(path: &Path) -> Result<Vec<(String, Vec<Cad120Segment>)>, DataError> {
-    let text = fsutil::read_text(path)?;
+    parse_labeling_text(&fsutil::read_text(path)?, path)
+}
+
+/// [`parse_labeling`] on text already read; `path` names it in errors.
+pub(crate) fn parse_labeling_text(text: &str, path: &Path) -> Result<Vec<(String, Vec<Cad120Segment>)>, DataError> {
     let mut videos: Vec<(String, Vec<Cad120Segment>)> = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let err =
@@ -203,7 +207,15 @@ fn parse_labeling(path: &Path) -> Result<Vec<(String, Vec<Cad120Segment>)>, Data
 
 /// Parses `activityLabel.txt`: `video_id,activity,subject,objects...,`, returning video id -> subject.
 fn parse_activity_labels(path: &Path, into: &mut HashMap<String, String>) -> Result<(), DataError> {
-    let text = fsutil::read_text(path)?;
+    parse_activity_labels_text(&fsutil::read_text(path)?, path, into)
+}
+
+/// [`parse_activity_labels`] on text already read; `path` names it in errors.
+pub(crate) fn parse_activity_labels_text(
+    text: &str,
+    path: &Path,
+    into: &mut HashMap<String, String>,
+) -> Result<(), DataError> {
     for (i, line) in text.lines().enumerate() {
         let f = fields(line);
         if f.is_empty() || f == [""] || f == ["END"] {
@@ -240,16 +252,20 @@ fn subjects_from(path: &Path) -> Result<HashMap<String, String>, DataError> {
 }
 
 /// One skeleton frame: its number, joint positions in mm and the orientations of the first 11 joints.
-struct Pose {
-    frame: u64,
-    positions: [[f64; 3]; JOINTS.len()],
-    orientations: [[f64; 9]; ORIENTED_JOINTS],
+pub(crate) struct Pose {
+    pub(crate) frame: u64,
+    pub(crate) positions: [[f64; 3]; JOINTS.len()],
+    pub(crate) orientations: [[f64; 9]; ORIENTED_JOINTS],
 }
 
 /// Parses a skeleton file (see the module docs of the published format: a frame number, per-joint orientation and
 /// position blocks with confidences, a trailing comma, and a final `END`). Confidences are not used.
 fn parse_skeleton(path: &Path) -> Result<Vec<Pose>, DataError> {
-    let text = fsutil::read_text(path)?;
+    parse_skeleton_text(&fsutil::read_text(path)?, path)
+}
+
+/// [`parse_skeleton`] on text already read; `path` names it in errors.
+pub(crate) fn parse_skeleton_text(text: &str, path: &Path) -> Result<Vec<Pose>, DataError> {
     let mut poses: Vec<Pose> = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let err = |msg: String| DataError::new(msg).at_path(path).at_line(i + 1);
@@ -551,9 +567,9 @@ pub fn write_cad120_skeleton(videos: &[Cad120Video], dir: &Path) -> Result<(), D
 }
 
 /// Number of features in an object-node block.
-const OBJECT_FEATURES: usize = 180;
+pub(crate) const OBJECT_FEATURES: usize = 180;
 /// Number of features in the skeleton-node block.
-const SKELETON_FEATURES: usize = 630;
+pub(crate) const SKELETON_FEATURES: usize = 630;
 /// Number of features in an object-object edge block.
 const OBJECT_OBJECT_FEATURES: usize = 200;
 /// Number of features in a skeleton-object edge block.
@@ -645,16 +661,17 @@ impl<'a> Tokens<'a> {
 }
 
 /// The parts of one segment file that the loader keeps.
-struct SegmentFile {
+pub(crate) struct SegmentFile {
     /// Sub-activity id (0-based) from the skeleton block.
-    label: u16,
-    skeleton: Vec<f32>,
+    pub(crate) label: u16,
+    /// The skeleton-node features.
+    pub(crate) skeleton: Vec<f32>,
     /// (object id, object-node features).
-    objects: Vec<(u64, Vec<f32>)>,
+    pub(crate) objects: Vec<(u64, Vec<f32>)>,
 }
 
 /// Parses one segment feature file (block structure in [`load_cad120_segments`]).
-fn parse_segment_file(text: &str, path: &Path) -> Result<SegmentFile, DataError> {
+pub(crate) fn parse_segment_file(text: &str, path: &Path) -> Result<SegmentFile, DataError> {
     let mut t = Tokens::new(text, path);
     let objects = t.integer("N1 (object count)")?;
     let object_edges = t.integer("E1 (object-object edge count)")?;

@@ -11,6 +11,12 @@ use super::DataError;
 /// Reads a whole UTF-8 text file, dropping a leading byte-order mark (spreadsheet exports often write one).
 pub(crate) fn read_text(path: &Path) -> Result<String, DataError> {
     let bytes = fs::read(path).map_err(|e| DataError::new(format!("cannot read file: {e}")).at_path(path))?;
+    text_from_bytes(bytes, path)
+}
+
+/// The text of a file's bytes as [`read_text`] gives it (UTF-8 checked, byte-order mark dropped); `path` names the
+/// file in errors.
+pub(crate) fn text_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<String, DataError> {
     let mut text = String::from_utf8(bytes).map_err(|e| {
         // Report the line of the first bad byte so the user can find it.
         let good = &e.as_bytes()[..e.utf8_error().valid_up_to()];

@@ -20,7 +20,7 @@ pub mod csv;
 pub mod synth;
 
 mod fsutil;
-pub(crate) use fsutil::write_atomic;
+pub(crate) use fsutil::{text_from_bytes, write_atomic};
 mod ops;
 
 pub use acticipate::{ACTIONS, ActicipateOptions, load_acticipate};
