@@ -29,6 +29,11 @@ pub(crate) fn text_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<String, Dat
     Ok(text)
 }
 
+/// When this environment variable holds a number of milliseconds, [`write_atomic`] prints
+/// `paused before renaming <temporary> over <path>` on standard error once the temporary file is complete and synced,
+/// then waits that long before the rename. It exists for the tests that kill the process inside that window.
+pub(crate) const PAUSE_BEFORE_RENAME_ENV: &str = "ANTICIPATE_PAUSE_BEFORE_RENAME_MS";
+
 /// Writes `contents` to `path` atomically: the bytes go to a fresh temporary file in the same directory (so the
 /// rename cannot cross file systems), are synced, and the file is then renamed over `path`. A reader therefore sees
 /// either the old file or the complete new one, never a truncated one.
@@ -48,6 +53,10 @@ pub(crate) fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), DataError
         let mut file = fs::OpenOptions::new().write(true).create_new(true).open(&tmp)?;
         file.write_all(contents)?;
         file.sync_all()?;
+        if let Some(ms) = std::env::var(PAUSE_BEFORE_RENAME_ENV).ok().and_then(|v| v.parse::<u64>().ok()) {
+            eprintln!("paused before renaming {} over {}", tmp.display(), path.display());
+            std::thread::sleep(std::time::Duration::from_millis(ms));
+        }
         fs::rename(&tmp, path)
     })();
     result.map_err(|e| {
