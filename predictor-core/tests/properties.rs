@@ -108,4 +108,49 @@ proptest! {
         let mut buf = vec![0.0f32; 1024];
         prop_assert!(load(&blob, &mut buf).is_err());
     }
+
+    #[test]
+    fn any_truncation_or_bit_flip_of_any_random_models_blob_is_rejected(
+        d in dims_strategy(),
+        seed in any::<u64>(),
+        cut in any::<prop::sample::Index>(),
+        at in any::<prop::sample::Index>(),
+        bit in 0u8..8,
+    ) {
+        // The fixed-model test in format.rs tries every position; this one draws the model too (both kinds, every
+        // option), so no header value or payload size escapes.
+        let mut g = common::Gen(seed);
+        let params = g.vec(d.param_count(), 1.0);
+        let model = Model::new(d, &params).unwrap();
+        let mut blob = vec![0u8; blob_len(&d)];
+        encode(&model, &mut blob).unwrap();
+        let mut buf = vec![0.0f32; d.param_count()];
+        let n = cut.index(blob.len());
+        prop_assert!(load(&blob[..n], &mut buf).is_err(), "truncation to {} of {} bytes accepted", n, blob.len());
+        let i = at.index(blob.len());
+        blob[i] ^= 1 << bit;
+        prop_assert!(load(&blob, &mut buf).is_err(), "flip of byte {} bit {} accepted", i, bit);
+    }
+
+    #[test]
+    fn any_corruption_within_four_consecutive_bytes_is_rejected(
+        seed in any::<u64>(),
+        at in any::<prop::sample::Index>(),
+        mask in 1u32..,
+    ) {
+        // CRC-32 detects every error burst of at most 32 bits, so a corrupted word anywhere (header, count, weights,
+        // checksum) must never load as another model.
+        let d = anticipation_dims(4, 5, 3, 5, true, ContextMode::Window(3));
+        let mut g = common::Gen(seed);
+        let params = g.vec(d.param_count(), 2.0);
+        let model = Model::new(d, &params).unwrap();
+        let mut blob = vec![0u8; blob_len(&d)];
+        encode(&model, &mut blob).unwrap();
+        let i = at.index(blob.len() - 3);
+        for (k, b) in mask.to_le_bytes().into_iter().enumerate() {
+            blob[i + k] ^= b;
+        }
+        let mut buf = vec![0.0f32; 4096];
+        prop_assert!(load(&blob, &mut buf).is_err(), "corruption {:#x} at byte {} accepted", mask, i);
+    }
 }
