@@ -156,11 +156,11 @@ pub fn cad120_segments(data: &[u8]) {
     }
 }
 
-/// The safetensors importer, with the default names and with top-level names; a model it returns has the weight count
+/// The safetensors importer, with the default names and with top-level embedding names; a model it returns has the weight count
 /// of its dimensions, all finite, and exports and imports back to the same bits.
 pub fn safetensors_import(data: &[u8]) {
     let path = Path::new("fuzz.safetensors");
-    let top = NameMap { embed: String::new(), encoder: String::new(), decoder: String::new(), proj: String::new() };
+    let top = NameMap { embed: String::new(), encoder: "rnn".into(), decoder: "dec".into(), proj: "out".into() };
     let _ = interop::list_tensors(data, path);
     for names in [NameMap::default(), top] {
         let Ok(m) = interop::import_safetensors(data, path, &names, &ModelOptions::default()) else { continue };

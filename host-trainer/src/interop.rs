@@ -92,9 +92,9 @@ impl NameMap {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum KindName {
-    /// [`ModelKind::Anticipation`].
+    /// The encoder-decoder anticipation model.
     Anticipation,
-    /// [`ModelKind::Intention`].
+    /// The per-frame intention-recognition model.
     Intention,
 }
 
@@ -102,11 +102,11 @@ pub enum KindName {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum ActivationName {
-    /// [`Activation::Identity`].
+    /// No activation.
     Identity,
-    /// [`Activation::Relu`].
+    /// max(0, x).
     Relu,
-    /// [`Activation::Tanh`].
+    /// tanh(x).
     Tanh,
 }
 
@@ -114,9 +114,9 @@ pub enum ActivationName {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum StartName {
-    /// [`DecoderStart::StartToken`].
+    /// The START token (decoder input column V).
     StartToken,
-    /// [`DecoderStart::LastObserved`].
+    /// The last observed action, given with each prediction.
     LastObserved,
 }
 
@@ -349,6 +349,10 @@ pub fn import_safetensors(
     options: &ModelOptions,
 ) -> Result<OwnedModel, InteropError> {
     let file_err = |message: String| InteropError { path: path.to_path_buf(), tensor: None, message };
+    let prefixes = [&names.embed, &names.encoder, &names.decoder, &names.proj];
+    if let Some(p) = prefixes.iter().enumerate().find_map(|(i, p)| prefixes[..i].contains(p).then_some(p)) {
+        return Err(file_err(format!("two modules share the prefix `{p}`: each needs its own")));
+    }
     let st = SafeTensors::deserialize(bytes).map_err(|e| file_err(format!("not a safetensors file: {e}")))?;
     let (_, header) =
         SafeTensors::read_metadata(bytes).map_err(|e| file_err(format!("not a safetensors file: {e}")))?;
@@ -394,6 +398,9 @@ pub fn import_safetensors(
         None => ModelKind::Intention,
     };
     let anticipation = kind == ModelKind::Anticipation;
+    if !anticipation && let Some(dec) = &decoder {
+        return Err(r.err(&dec.w_ih.name, "the intention model has no decoder, but the file has one"));
+    }
     if anticipation && decoder.is_none() {
         return Err(r.err(
             &NameMap::name(&names.decoder, "weight_ih"),
@@ -441,19 +448,15 @@ pub fn import_safetensors(
 
     let unused: Vec<String> = r.st.names().into_iter().filter(|n| !r.used.contains(*n)).map(String::from).collect();
     if let Some(first) = unused.first() {
-        let why = if !anticipation && decoder.is_some() {
-            "the intention model has no decoder".to_string()
-        } else {
-            format!(
-                "it is under none of the prefixes embed = `{}`, encoder = `{}`, decoder = `{}`, proj = `{}` \
+        let why = format!(
+            "it is under none of the prefixes embed = `{}`, encoder = `{}`, decoder = `{}`, proj = `{}` \
                  ({} unused tensor(s) in all)",
-                names.embed,
-                names.encoder,
-                names.decoder,
-                names.proj,
-                unused.len()
-            )
-        };
+            names.embed,
+            names.encoder,
+            names.decoder,
+            names.proj,
+            unused.len()
+        );
         return Err(r.err(first, format!("not part of the model: {why}")));
     }
     debug_assert_eq!(params.len(), dims.param_count());

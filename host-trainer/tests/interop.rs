@@ -353,6 +353,21 @@ fn every_bad_file_is_one_error_naming_the_file_and_the_tensor() {
     .unwrap_err()
     .to_string();
     expect(e, &["tensor `decoder.weight_ih`", "needs a decoder"]);
+    // An intention model asked of a file with a decoder: refused, not silently dropped.
+    let st = fixtures().join("anticipation_window.safetensors");
+    let e = import_safetensors(
+        &std::fs::read(&st).unwrap(),
+        &st,
+        &NameMap::default(),
+        &ModelOptions { kind: Some(host_trainer::interop::KindName::Intention), ..ModelOptions::default() },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("tensor `decoder.weight_ih`") && e.contains("no decoder"), "{e}");
+    // Two modules under one prefix.
+    let same = NameMap { proj: "embed".into(), ..NameMap::default() };
+    let e = import_safetensors(&file(&base), Path::new("bad.safetensors"), &same, &ModelOptions::default());
+    expect(e.unwrap_err().to_string(), &["share the prefix `embed`"]);
     // Not a safetensors file at all, and a truncated one.
     expect(import_err(b"ANTM not this"), &["not a safetensors file"]);
     let good = file(&base);
