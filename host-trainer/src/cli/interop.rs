@@ -149,7 +149,7 @@ pub fn inspect(path: &Path, bytes: &[u8], json: bool) -> Result<(), AppError> {
         Ok(m) => {
             let d = m.dims;
             println!(
-                "  imports (default names) as a {:?} model: F = {}, E = {}, H = {}, V = {}, {} weights",
+                "  imports with the default names: {:?} model, F = {}, E = {}, H = {}, V = {}, {} weights",
                 d.kind,
                 d.features,
                 d.embed,
