@@ -166,8 +166,12 @@ pub fn tanh(x: f32) -> f32 {
 /// Bound on `|tanh(x) - libm::tanhf(x)|` over every finite f32.
 pub const TANH_MAX_ABS_ERROR: f32 = 2.4e-7;
 
-/// In-place log-softmax: `z[i] - (m + ln(sum_j exp(z[j] - m)))` with `m = max z`, the crate's [`exp`], sums in
+/// In-place log-softmax: `(z[i] - m) - ln(sum_j exp(z[j] - m))` with `m = max z`, the crate's [`exp`], sums in
 /// index order, and `libm::logf`.
+///
+/// `m` is subtracted before `ln(sum)` (which lies in `[0, ln n]`): folded into one normaliser `m + ln(sum)`, it would
+/// vanish into a large `m` (beyond 2^24 or so), and two tied maxima would each get log-probability 0, a probability
+/// mass of 2.
 ///
 /// Returns the log-normaliser `m + ln(sum)`. An empty slice is left as it is and gives `-inf`.
 pub fn log_softmax(z: &mut [f32]) -> f32 {
@@ -176,11 +180,11 @@ pub fn log_softmax(z: &mut [f32]) -> f32 {
     for &v in z.iter() {
         sum += exp(v - m);
     }
-    let norm = m + libm::logf(sum);
+    let log_sum = libm::logf(sum);
     for v in z.iter_mut() {
-        *v -= norm;
+        *v = (*v - m) - log_sum;
     }
-    norm
+    m + log_sum
 }
 
 /// In-place softmax through [`log_softmax`]: `p[i] = exp(log_softmax(z)[i])`, so a probability and its reported
@@ -297,5 +301,20 @@ mod tests {
         let mut p = [0.0f32, 0.0];
         softmax(&mut p);
         assert_eq!(p, [0.5, 0.5]);
+    }
+
+    #[test]
+    fn log_softmax_of_large_tied_logits_keeps_the_normaliser() {
+        // Found by fuzzing the model loader: with m = 1e26, m + ln 2 rounds to m, so both tied maxima got
+        // log-probability 0 and two beams probability 1 each.
+        let mut z = [1e26f32, 1e26, -3.0];
+        log_softmax(&mut z);
+        assert_eq!(z[0], -core::f32::consts::LN_2);
+        assert_eq!(z[1], -core::f32::consts::LN_2);
+        assert_eq!(z[2], -1e26);
+        let mut p = [-5e30f32, 2e9, 2e9];
+        softmax(&mut p);
+        assert_eq!(p[1..], [0.5, 0.5]);
+        assert!(p[0] < 1e-37, "exp's floor, not a probability: {}", p[0]);
     }
 }

@@ -153,4 +153,19 @@ proptest! {
         let mut buf = vec![0.0f32; 4096];
         prop_assert!(load(&blob, &mut buf).is_err(), "corruption {:#x} at byte {} accepted", mask, i);
     }
+
+    #[test]
+    fn log_softmax_normalises_logits_of_any_magnitude(
+        mut z in prop::collection::vec(-1e30f32..1e30, 1..15),
+        scale in prop_oneof![Just(1.0f32), Just(1e-20), Just(1e8)],
+    ) {
+        // A tied maximum: the case where a normaliser folded into m vanished (found by fuzzing the loader).
+        let top = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        z.push(top);
+        let mut lp: Vec<f32> = z.iter().map(|v| v * scale).collect();
+        predictor_core::math::log_softmax(&mut lp);
+        prop_assume!(lp.iter().all(|x| x.is_finite()));
+        let mass: f64 = lp.iter().map(|&v| f64::from(v).exp()).sum();
+        prop_assert!((mass - 1.0).abs() < 1e-5, "probabilities sum to {}", mass);
+    }
 }
