@@ -77,12 +77,12 @@ fn killed_at_any_moment_the_model_file_is_the_old_one_or_the_complete_new_one() 
     let fresh = d.join("fresh.model");
     train_to_end(&fresh, 4, 3, &[]);
     let new = std::fs::read(&fresh).unwrap();
-    // How long a whole run takes here, to spread the kills over it (and a little past its end).
+    // How long a whole run takes here, to spread the kills over it and past its end (start-up times vary).
     let start = Instant::now();
     train_to_end(&d.join("timing.model"), 4, 3, &[]);
     let span = start.elapsed();
     let (mut saw_old, mut saw_new) = (0, 0);
-    for i in 0..12u32 {
+    for i in 0..16u32 {
         std::fs::write(&model, &old).unwrap();
         let mut child = train(&model, 4, 3, &[]).stderr(Stdio::null()).spawn().unwrap();
         std::thread::sleep(span.mul_f64(f64::from(i) / 10.0));
@@ -105,7 +105,7 @@ fn killed_at_any_moment_the_model_file_is_the_old_one_or_the_complete_new_one() 
 #[test]
 fn a_run_killed_after_checkpointed_epochs_resumes_to_the_uninterrupted_model() {
     let d = scratch("resume");
-    let epochs = 12;
+    let epochs = 40;
     let straight = d.join("straight.model");
     train_to_end(&straight, epochs, 5, &[]);
 
