@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Largest allowed |core - reference| for every probability, log-probability and context value. The reference is
-/// float64 (exact up to 1e-16); the core computes in float32 (unit roundoff 6e-8) through at most 6 recurrent steps
-/// of dot products of length <= 12, its own exp (<= 3 ulp) and logf. The measured worst case over the fixtures is
+/// float64 (exact up to 1e-16); the core computes in float32 (unit roundoff 6e-8) through at most 9 recurrent steps
+/// of dot products of length <= 8, its own exp (<= 3 ulp) and logf. The measured worst case over the fixtures is
 /// printed by the test (5.3e-7); 1e-5 leaves a margin of almost twenty while any wrong weight, gate order or bias (errors of
 /// 1e-2 and more) fails.
 const TOLERANCE: f64 = 1e-5;
