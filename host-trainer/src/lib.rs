@@ -8,6 +8,8 @@ pub mod error;
 pub mod eval;
 pub mod experiments;
 pub mod export;
+pub mod fuzz;
+pub mod interop;
 pub mod planning;
 pub mod plot;
 pub mod quant;

@@ -3,12 +3,14 @@
 mod data_args;
 mod evaluate;
 mod experiment_args;
+mod interop;
 mod plan;
 mod quantize;
 mod train_args;
 
 pub use data_args::{Builtin, DataArgs, builtin};
 pub use experiment_args::{ExpCommon, ExperimentCommand, run_experiment, run_report};
+pub use interop::{ExportArgs, ImportArgs, KindFlag};
 pub use plan::{CoopArgs, PlanArgs, PlanBeamsArgs};
 pub use train_args::TrainArgs;
 
@@ -174,9 +176,9 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Show a model blob's dimensions, parameter counts, size and checksum.
+    /// Show a model blob's dimensions, parameter counts, size and checksum (or a safetensors file's tensors).
     Inspect {
-        /// The model blob.
+        /// The model blob or safetensors file.
         #[arg(long)]
         model: PathBuf,
         /// Print JSON.
@@ -201,6 +203,10 @@ pub enum Command {
         #[command(flatten)]
         common: ExpCommon,
     },
+    /// Import a PyTorch model from a safetensors file (nn.Linear / nn.LSTMCell / nn.LSTM names) into a model blob.
+    Import(ImportArgs),
+    /// Export a model blob as a safetensors file with PyTorch's tensor names and layouts.
+    Export(ExportArgs),
     /// Measure the core on this machine (encoder step, full predict) and the training speed.
     Bench {
         /// Print JSON.
@@ -314,6 +320,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::Coop(a)) => plan::coop(&a),
         Some(Command::Experiment { which }) => run_experiment(which),
         Some(Command::Report { common }) => run_report(common),
+        Some(Command::Import(args)) => interop::import(&args),
+        Some(Command::Export(args)) => interop::export(&args),
     }
 }
 
@@ -505,6 +513,9 @@ struct FixedInfo {
 
 fn inspect(path: &Path, json: bool) -> Result<(), AppError> {
     let bytes = std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })?;
+    if crate::interop::looks_like_safetensors(&bytes) {
+        return interop::inspect(path, &bytes, json);
+    }
     let any = AnyModel::read(path)?;
     let header = predictor_core::read_header(&bytes).map_err(|error| AppError::Model { path: path.into(), error })?;
     let d = header.dims;

@@ -11,6 +11,12 @@ use super::DataError;
 /// Reads a whole UTF-8 text file, dropping a leading byte-order mark (spreadsheet exports often write one).
 pub(crate) fn read_text(path: &Path) -> Result<String, DataError> {
     let bytes = fs::read(path).map_err(|e| DataError::new(format!("cannot read file: {e}")).at_path(path))?;
+    text_from_bytes(bytes, path)
+}
+
+/// The text of a file's bytes as [`read_text`] gives it (UTF-8 checked, byte-order mark dropped); `path` names the
+/// file in errors.
+pub(crate) fn text_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<String, DataError> {
     let mut text = String::from_utf8(bytes).map_err(|e| {
         // Report the line of the first bad byte so the user can find it.
         let good = &e.as_bytes()[..e.utf8_error().valid_up_to()];
@@ -22,6 +28,11 @@ pub(crate) fn read_text(path: &Path) -> Result<String, DataError> {
     }
     Ok(text)
 }
+
+/// When this environment variable holds a number of milliseconds, [`write_atomic`] prints
+/// `paused before renaming <temporary> over <path>` on standard error once the temporary file is complete and synced,
+/// then waits that long before the rename. It exists for the tests that kill the process inside that window.
+pub(crate) const PAUSE_BEFORE_RENAME_ENV: &str = "ANTICIPATE_PAUSE_BEFORE_RENAME_MS";
 
 /// Writes `contents` to `path` atomically: the bytes go to a fresh temporary file in the same directory (so the
 /// rename cannot cross file systems), are synced, and the file is then renamed over `path`. A reader therefore sees
@@ -42,6 +53,10 @@ pub(crate) fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), DataError
         let mut file = fs::OpenOptions::new().write(true).create_new(true).open(&tmp)?;
         file.write_all(contents)?;
         file.sync_all()?;
+        if let Some(ms) = std::env::var(PAUSE_BEFORE_RENAME_ENV).ok().and_then(|v| v.parse::<u64>().ok()) {
+            eprintln!("paused before renaming {} over {}", tmp.display(), path.display());
+            std::thread::sleep(std::time::Duration::from_millis(ms));
+        }
         fs::rename(&tmp, path)
     })();
     result.map_err(|e| {
