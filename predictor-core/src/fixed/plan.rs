@@ -23,16 +23,7 @@ pub struct QCoopModel<'a> {
 impl<'a> QCoopModel<'a> {
     /// Checks the dimensions, the table lengths (exactly S x V x R each) and every next state.
     pub fn new(dims: CoopDims, next: &'a [u8], reward: &'a [i32]) -> Result<Self, CoopLoadError> {
-        dims.validate()?;
-        let expected = dims.table_len();
-        for got in [next.len(), reward.len()] {
-            if got != expected {
-                return Err(CoopLoadError::TableLength { expected, got });
-            }
-        }
-        if let Some((index, &state)) = next.iter().enumerate().find(|(_, s)| **s >= dims.states) {
-            return Err(CoopLoadError::NextState { index, state });
-        }
+        crate::planner::model::check_tables(&dims, next, reward.len())?;
         Ok(QCoopModel { dims, next, reward })
     }
 

@@ -48,6 +48,22 @@ impl CoopDims {
     }
 }
 
+/// Checks the dimensions, the two table lengths (exactly S x V x R each) and every next state; shared by the float
+/// and the fixed-point cooperation models.
+pub(crate) fn check_tables(dims: &CoopDims, next: &[u8], reward_len: usize) -> Result<(), CoopLoadError> {
+    dims.validate()?;
+    let expected = dims.table_len();
+    for got in [next.len(), reward_len] {
+        if got != expected {
+            return Err(CoopLoadError::TableLength { expected, got });
+        }
+    }
+    if let Some((index, &state)) = next.iter().enumerate().find(|(_, s)| **s >= dims.states) {
+        return Err(CoopLoadError::NextState { index, state });
+    }
+    Ok(())
+}
+
 /// A validated cooperation model over borrowed tables.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CoopModel<'a> {
@@ -59,16 +75,7 @@ pub struct CoopModel<'a> {
 impl<'a> CoopModel<'a> {
     /// Checks the dimensions, the table lengths (exactly S x V x R each), every next state and every reward.
     pub fn new(dims: CoopDims, next: &'a [u8], reward: &'a [f32]) -> Result<Self, CoopLoadError> {
-        dims.validate()?;
-        let expected = dims.table_len();
-        for got in [next.len(), reward.len()] {
-            if got != expected {
-                return Err(CoopLoadError::TableLength { expected, got });
-            }
-        }
-        if let Some((index, &state)) = next.iter().enumerate().find(|(_, s)| **s >= dims.states) {
-            return Err(CoopLoadError::NextState { index, state });
-        }
+        check_tables(&dims, next, reward.len())?;
         if let Some(index) = reward.iter().position(|r| !r.is_finite()) {
             return Err(CoopLoadError::NonFiniteReward { index });
         }

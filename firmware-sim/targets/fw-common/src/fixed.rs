@@ -14,11 +14,10 @@
 
 use crate::input::Scenario;
 use crate::run::{Clock, cost_line, error_line};
-use crate::trace::{Writer, coop_load_error_code, load_error_code, plan_error_code};
+use crate::trace::{Writer, load_error_code, plan_error_code};
 use crate::{CoopBuffers, FRAME_CAP, Platform};
 use predictor_core::capacity::MAX_VOCAB;
 use predictor_core::fixed::{QCoopModel, QModel, QState};
-use predictor_core::planner::PlanError;
 use predictor_core::{ContextMode, Dims, Error, LoadError, ModelKind};
 
 /// The fixed-point anticipator the firmware runs.
@@ -112,33 +111,14 @@ fn planner<'c, P: Platform>(
     coop: &'c mut CoopBuffers<'_>,
     w: &mut Writer<'_, P>,
 ) -> QPlanner<'c> {
-    if sc.coop.is_empty() {
-        return None;
-    }
-    w.start("C", idx);
-    let m = match calls::load_coop(sc.coop, &mut *coop.next, &mut *coop.reward_q16) {
-        Ok(m) => m,
-        Err(e) => {
-            w.text(" load");
-            w.dec(coop_load_error_code(&e));
-            w.end();
-            return None;
-        }
-    };
-    let d = *m.dims();
-    for v in [d.states, d.human, d.robot, d.initial, sc.plan_horizon] {
-        w.dec(u32::from(v));
-    }
-    w.end();
-    let (model, coop_v) = (usize::from(dims.vocab), usize::from(d.human));
-    if model != coop_v {
-        w.start("E", 0);
-        w.text(" coop");
-        w.dec(plan_error_code(&PlanError::VocabularyMismatch { model, coop: coop_v }));
-        w.end();
-        return None;
-    }
-    (sc.plan_horizon > 0).then_some((m, usize::from(sc.plan_horizon)))
+    crate::run::load_planner(
+        idx,
+        sc,
+        dims,
+        w,
+        move || calls::load_coop(sc.coop, &mut *coop.next, &mut *coop.reward_q16),
+        |m: &QCoopModel<'_>| *m.dims(),
+    )
 }
 
 fn words<P: Platform>(w: &mut Writer<'_, P>, tag: &str, tick: u32, values: impl Iterator<Item = u32>) {

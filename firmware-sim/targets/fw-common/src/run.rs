@@ -91,11 +91,24 @@ fn planner<'c, P: Platform>(
     coop: &'c mut CoopBuffers<'_>,
     w: &mut Writer<'_, P>,
 ) -> Planner<'c> {
+    load_planner(idx, sc, dims, w, move || calls::load_coop(sc.coop, &mut *coop.next, &mut *coop.reward), |m| *m.dims())
+}
+
+/// The `C` line and the checks of a scenario's cooperation model, for either planner: `load` loads it (only when the
+/// scenario has one), `dims` reads its dimensions.
+pub(crate) fn load_planner<M, P: Platform>(
+    idx: u32,
+    sc: &Scenario<'_>,
+    dims: &Dims,
+    w: &mut Writer<'_, P>,
+    load: impl FnOnce() -> Result<M, predictor_core::planner::CoopLoadError>,
+    coop_dims: impl Fn(&M) -> predictor_core::planner::CoopDims,
+) -> Option<(M, usize)> {
     if sc.coop.is_empty() {
         return None;
     }
     w.start("C", idx);
-    let m = match calls::load_coop(sc.coop, &mut *coop.next, &mut *coop.reward) {
+    let m = match load() {
         Ok(m) => m,
         Err(e) => {
             w.text(" load");
@@ -104,15 +117,16 @@ fn planner<'c, P: Platform>(
             return None;
         }
     };
-    let d = *m.dims();
+    let d = coop_dims(&m);
     for v in [d.states, d.human, d.robot, d.initial, sc.plan_horizon] {
         w.dec(u32::from(v));
     }
     w.end();
-    if let Err(e) = m.check_vocabulary(dims) {
+    let (model, coop) = (usize::from(dims.vocab), usize::from(d.human));
+    if model != coop {
         w.start("E", 0);
         w.text(" coop");
-        w.dec(plan_error_code(&e));
+        w.dec(plan_error_code(&predictor_core::planner::PlanError::VocabularyMismatch { model, coop }));
         w.end();
         return None;
     }
