@@ -160,10 +160,9 @@ impl Target {
 
     /// Builds the image with `suite` built in (release profile) and returns a copy of the ELF next to the suite
     /// (`<suite>.<target>.elf`), so that later builds for other suites do not change it. Builds are serialised by a
-    /// lock file.
+    /// lock file: the firmware crates share one target directory.
     pub fn build(self, suite: &Path) -> Result<PathBuf, TargetError> {
-        // Each image has its own target directory (see its .cargo/config.toml).
-        let target_dir = targets_dir().join("target").join(self.name());
+        let target_dir = targets_dir().join("target");
         std::fs::create_dir_all(&target_dir).map_err(|e| TargetError::Io(target_dir.display().to_string(), e))?;
         let lock_path = target_dir.join(".firmware-sim-build.lock");
         let lock =
