@@ -125,8 +125,10 @@ fn quantize_inspect_evaluate_predict_from_the_cli() {
 /// `anticipate ... | head -1`: the reader goes away; the program exits quietly with status 0 instead of panicking.
 #[test]
 fn a_closed_stdout_is_not_a_crash() {
+    let out = std::env::temp_dir().join(format!("anticipate-pipe-{}.csv", std::process::id()));
     let mut child = Command::new(env!("CARGO_BIN_EXE_anticipate"))
-        .args(["--quiet", "generate", "--dataset", "cad120-like", "--out", "/dev/null"])
+        .args(["--quiet", "generate", "--dataset", "cad120-like", "--out"])
+        .arg(&out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -137,4 +139,16 @@ fn a_closed_stdout_is_not_a_crash() {
     let status = child.wait().unwrap();
     assert!(!err.contains("panicked"), "{err}");
     assert!(status.success(), "{status:?}: {err}");
+    assert!(std::fs::metadata(&out).unwrap().len() > 1000, "the data set was written before the pipe closed");
+    let _ = std::fs::remove_file(&out);
+}
+
+/// `--out /dev/null` discards the output: the device is written to, not replaced by a file.
+#[test]
+fn writing_to_a_device_keeps_the_device() {
+    use std::os::unix::fs::FileTypeExt;
+    let o = anticipate(&["generate", "--dataset", "cad120-like", "--out", "/dev/null"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let meta = std::fs::metadata("/dev/null").unwrap();
+    assert!(meta.file_type().is_char_device(), "/dev/null is no longer a character device");
 }

@@ -37,8 +37,21 @@ pub(crate) const PAUSE_BEFORE_RENAME_ENV: &str = "ANTICIPATE_PAUSE_BEFORE_RENAME
 /// Writes `contents` to `path` atomically: the bytes go to a fresh temporary file in the same directory (so the
 /// rename cannot cross file systems), are synced, and the file is then renamed over `path`. A reader therefore sees
 /// either the old file or the complete new one, never a truncated one.
+///
+/// A path that exists and is not a regular file (`/dev/null`, a named pipe, a terminal) is written to as it is: a
+/// rename would replace the device or pipe itself with a regular file.
 pub(crate) fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), DataError> {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
+    if let Ok(meta) = fs::metadata(path)
+        && !meta.is_file()
+        && !meta.is_dir()
+    {
+        return fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .and_then(|mut f| f.write_all(contents))
+            .map_err(|e| DataError::new(format!("cannot write file: {e}")).at_path(path));
+    }
     let file_name = path
         .file_name()
         .ok_or_else(|| DataError::new("output path has no file name").at_path(path))?
