@@ -98,21 +98,24 @@ pub fn crc32(crc: u32, bytes: &[u8]) -> u32 {
     !c
 }
 
-fn u16_at(b: &[u8], at: usize) -> u16 {
+/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
+pub(crate) fn u16_at(b: &[u8], at: usize) -> u16 {
     match b.get(at..at + 2) {
         Some(&[x, y]) => u16::from_le_bytes([x, y]),
         _ => 0,
     }
 }
 
-fn u32_at(b: &[u8], at: usize) -> u32 {
+/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
+pub(crate) fn u32_at(b: &[u8], at: usize) -> u32 {
     match b.get(at..at + 4) {
         Some(&[a, b1, c, d]) => u32::from_le_bytes([a, b1, c, d]),
         _ => 0,
     }
 }
 
-fn byte_at(b: &[u8], at: usize) -> u8 {
+/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
+pub(crate) fn byte_at(b: &[u8], at: usize) -> u8 {
     b.get(at).copied().unwrap_or(0)
 }
 

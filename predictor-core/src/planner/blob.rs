@@ -20,7 +20,7 @@
 
 use super::error::{CoopLoadError, PlanError};
 use super::model::{CoopDims, CoopModel};
-use crate::format::crc32;
+use crate::format::{byte_at, crc32, u16_at, u32_at};
 use serde::de::{DeserializeSeed, SeqAccess, Visitor};
 
 /// The first four bytes of every cooperation blob.
@@ -29,24 +29,6 @@ pub const COOP_MAGIC: [u8; 4] = *b"ANTC";
 pub const COOP_FORMAT_VERSION: u16 = 1;
 /// Header length in bytes.
 pub const COOP_HEADER_LEN: usize = 20;
-
-fn u16_at(b: &[u8], at: usize) -> u16 {
-    match b.get(at..at + 2) {
-        Some(&[x, y]) => u16::from_le_bytes([x, y]),
-        _ => 0,
-    }
-}
-
-fn u32_at(b: &[u8], at: usize) -> u32 {
-    match b.get(at..at + 4) {
-        Some(&[a, b1, c, d]) => u32::from_le_bytes([a, b1, c, d]),
-        _ => 0,
-    }
-}
-
-fn byte_at(b: &[u8], at: usize) -> u8 {
-    b.get(at).copied().unwrap_or(0)
-}
 
 /// Reads and checks the header (and the checksum over header and payload) without decoding the tables.
 pub fn read_coop_header(blob: &[u8]) -> Result<CoopDims, CoopLoadError> {

@@ -13,12 +13,12 @@
 //! which the cross-target tests check on the RV32 image's symbols.
 
 use crate::input::Scenario;
-use crate::run::{Clock, cost_line, error_line};
-use crate::trace::{Writer, load_error_code, plan_error_code};
+use crate::run::{Clock, cost_line, error_line, load_failed, scenario_start};
+use crate::trace::{Writer, plan_error_code};
 use crate::{CoopBuffers, FRAME_CAP, Platform};
 use predictor_core::capacity::MAX_VOCAB;
 use predictor_core::fixed::{QCoopModel, QModel, QState};
-use predictor_core::{ContextMode, Dims, Error, LoadError, ModelKind};
+use predictor_core::{Dims, Error, LoadError, ModelKind};
 
 /// The fixed-point anticipator the firmware runs.
 pub type FwQAnticipator<'m> =
@@ -145,40 +145,13 @@ pub fn run_scenario<P: Platform>(
     let t0 = w.platform().counter();
     let loaded: Result<QModel<'_>, LoadError> = calls::load(sc.blob);
     let t1 = w.platform().counter();
-    w.start("S", idx);
-    w.dec(sc.id);
     let model = match loaded {
         Ok(m) => m,
-        Err(e) => {
-            w.text(" load");
-            w.dec(load_error_code(&e));
-            w.end();
-            w.start("Z", idx);
-            w.end();
-            return;
-        }
+        Err(e) => return load_failed(idx, sc, &e, w),
     };
     let d = *model.dims();
     let anticipation = d.kind == ModelKind::Anticipation;
-    w.text(if anticipation { " qa" } else { " qi" });
-    for v in [d.features, d.embed, d.hidden, d.vocab] {
-        w.dec(u32::from(v));
-    }
-    w.dec(match d.context {
-        ContextMode::Streaming => 0,
-        ContextMode::Window(n) => u32::from(n),
-    });
-    if anticipation {
-        w.dec(u32::from(sc.width));
-        w.dec(u32::from(sc.horizon));
-        w.dec(u32::from(sc.predict_every));
-    } else {
-        w.text(" 0 0 1");
-    }
-    w.end();
-    w.start("L", idx);
-    w.dec(clock.instructions(t0, t1));
-    w.end();
+    scenario_start(idx, sc, &d, if anticipation { "qa" } else { "qi" }, clock.instructions(t0, t1), w);
     if anticipation {
         let planner = planner(idx, sc, &d, coop, w);
         anticipate(sc, model, planner, w, clock);

@@ -147,27 +147,58 @@ fn run_scenario<P: Platform>(
     let t0 = w.platform().counter();
     let loaded = calls::load(sc.blob, params);
     let t1 = w.platform().counter();
-    w.start("S", idx);
-    w.dec(sc.id);
     let model = match loaded {
         Ok(m) => m,
-        Err(e) => {
-            w.text(" load");
-            w.dec(load_error_code(&e));
-            w.end();
-            w.start("Z", idx);
-            w.end();
-            return;
-        }
+        Err(e) => return load_failed(idx, sc, &e, w),
     };
     let d = *model.dims();
     let anticipation = d.kind == ModelKind::Anticipation;
-    w.text(if anticipation { " a" } else { " i" });
+    scenario_start(idx, sc, &d, if anticipation { "a" } else { "i" }, clock.instructions(t0, t1), w);
+    if anticipation {
+        let planner = planner(idx, sc, &d, coop, w);
+        anticipate(sc, model, planner, w, clock);
+    } else {
+        intention(sc, model, w, clock);
+    }
+    w.start("Z", idx);
+    w.end();
+}
+
+/// The `S ... load <code>` and `Z` lines of a scenario whose blob did not load.
+pub(crate) fn load_failed<P: Platform>(
+    idx: u32,
+    sc: &Scenario<'_>,
+    e: &predictor_core::LoadError,
+    w: &mut Writer<'_, P>,
+) {
+    w.start("S", idx);
+    w.dec(sc.id);
+    w.text(" load");
+    w.dec(load_error_code(e));
+    w.end();
+    w.start("Z", idx);
+    w.end();
+}
+
+/// The `S` line of a scenario whose model loaded (`kind`: `a`, `i`, or the fixed-point `qa`, `qi`) and its `L` line
+/// (`load` instructions spent loading).
+pub(crate) fn scenario_start<P: Platform>(
+    idx: u32,
+    sc: &Scenario<'_>,
+    d: &Dims,
+    kind: &str,
+    load: u32,
+    w: &mut Writer<'_, P>,
+) {
+    w.start("S", idx);
+    w.dec(sc.id);
+    w.byte(b' ');
+    w.text(kind);
     for v in [d.features, d.embed, d.hidden, d.vocab] {
         w.dec(u32::from(v));
     }
-    w.dec(window(&d));
-    if anticipation {
+    w.dec(window(d));
+    if d.kind == ModelKind::Anticipation {
         w.dec(u32::from(sc.width));
         w.dec(u32::from(sc.horizon));
         w.dec(u32::from(sc.predict_every));
@@ -176,15 +207,7 @@ fn run_scenario<P: Platform>(
     }
     w.end();
     w.start("L", idx);
-    w.dec(clock.instructions(t0, t1));
-    w.end();
-    if anticipation {
-        let planner = planner(idx, sc, &d, coop, w);
-        anticipate(sc, model, planner, w, clock);
-    } else {
-        intention(sc, model, w, clock);
-    }
-    w.start("Z", idx);
+    w.dec(load);
     w.end();
 }
 
