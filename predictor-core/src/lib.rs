@@ -7,8 +7,9 @@
 //! horizon chosen at run time (Schydlo et al., "Anticipation in Human-Robot Cooperation", ICRA 2018). The intention
 //! model gives a distribution over intentions after every frame.
 //!
-//! No heap, no `std`, no panics on the API, no `unsafe`: every buffer has a compile-time capacity
-//! ([`capacity`]) and every failure is an [`Error`] or [`LoadError`] value. One order of floating-point operations,
+//! No heap, no `std`, no panics on the API, and no `unsafe` outside one measured kernel (`math`'s four-row dot
+//! product on ARM hard-float targets, in VFP assembly with the same operations as the portable code): every buffer
+//! has a compile-time capacity ([`capacity`]) and every failure is an [`Error`] or [`LoadError`] value. One order of floating-point operations,
 //! documented in [`math`] and [`lstm`], holds on every target, which is what makes host and controller outputs
 //! bit-identical.
 //!

@@ -21,23 +21,18 @@ pub const DOT_LANES: usize = 4;
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     let n = a.len().min(b.len());
     let (a, b) = (a.get(..n).unwrap_or(a), b.get(..n).unwrap_or(b));
+    let ((ca, ta), (cb, tb)) = (a.as_chunks::<DOT_LANES>(), b.as_chunks::<DOT_LANES>());
     let mut acc = [0.0f32; DOT_LANES];
-    let mut ca = a.chunks_exact(DOT_LANES);
-    let mut cb = b.chunks_exact(DOT_LANES);
-    for (xa, xb) in (&mut ca).zip(&mut cb) {
-        for ((s, x), y) in acc.iter_mut().zip(xa).zip(xb) {
-            *s += x * y;
-        }
+    for (w, x) in ca.iter().zip(cb) {
+        mac(&mut acc, w, x);
     }
-    for ((s, x), y) in acc.iter_mut().zip(ca.remainder()).zip(cb.remainder()) {
-        *s += x * y;
-    }
+    tail(&mut acc, ta, tb);
     reduce(acc)
 }
 
 /// `out[r] = dot(w[r], x)` for the rows of the row-major `w` (`cols` columns, `out.len()` rows), each row in exactly
-/// [`dot`]'s order. Rows go four at a time so that each chunk of `x` is loaded once for four rows; a remainder of
-/// rows takes [`dot`].
+/// [`dot`]'s order. Rows go four at a time so that each chunk of `x` is loaded once for four rows; the last one to
+/// three rows go as a block of four with the last row repeated.
 #[inline]
 pub fn matvec(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
     matvec_impl::<false>(w, cols, x, out);
@@ -55,10 +50,25 @@ fn put<const ADD: bool>(o: &mut f32, v: f32) {
     *o = if ADD { *o + v } else { v };
 }
 
+/// One chunk of a row: `acc[l] = acc[l] + w[l] * x[l]`.
+#[inline(always)]
+fn mac(acc: &mut [f32; DOT_LANES], w: &[f32; DOT_LANES], x: &[f32; DOT_LANES]) {
+    for ((s, w), x) in acc.iter_mut().zip(w).zip(x) {
+        *s += w * x;
+    }
+}
+
+/// The elements after the last whole chunk, added to lanes `0..` in order (the end of [`dot`]'s order).
+#[inline(always)]
+fn tail(acc: &mut [f32; DOT_LANES], w: &[f32], x: &[f32]) {
+    for ((s, w), x) in acc.iter_mut().zip(w).zip(x) {
+        *s += w * x;
+    }
+}
+
 #[inline(always)]
 fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
     let cols = cols.max(1);
-    let done = 4 * (out.len() / 4);
     if x.len() < cols {
         // A short input reads as zero-padded: dot over the common prefix, row by row.
         for (o, row) in out.iter_mut().zip(w.chunks(cols)) {
@@ -67,40 +77,68 @@ fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f3
         return;
     }
     let x = x.get(..cols).unwrap_or(x);
-    let (xc, xt) = x.as_chunks::<DOT_LANES>();
     let mut blocks = w.chunks_exact(4 * cols);
     let mut outs = out.chunks_exact_mut(4);
     for (block, o) in (&mut blocks).zip(&mut outs) {
-        let mut rows = block.chunks_exact(cols);
-        let (Some(r0), Some(r1), Some(r2), Some(r3)) = (rows.next(), rows.next(), rows.next(), rows.next()) else {
-            continue;
-        };
-        let ((c0, t0), (c1, t1), (c2, t2), (c3, t3)) =
-            (r0.as_chunks::<DOT_LANES>(), r1.as_chunks::<DOT_LANES>(), r2.as_chunks::<DOT_LANES>(), r3.as_chunks());
-        let mut acc = [[0.0f32; DOT_LANES]; 4];
-        for ((((xv, a0), a1), a2), a3) in xc.iter().zip(c0).zip(c1).zip(c2).zip(c3) {
-            for (k, row) in [a0, a1, a2, a3].into_iter().enumerate() {
-                if let Some(acc) = acc.get_mut(k) {
-                    for ((s, w), x) in acc.iter_mut().zip(row).zip(xv) {
-                        *s += w * x;
-                    }
-                }
-            }
-        }
-        for (acc, t) in acc.iter_mut().zip([t0, t1, t2, t3]) {
-            for ((s, w), x) in acc.iter_mut().zip(t).zip(xt) {
-                *s += w * x;
-            }
-        }
-        for (o, acc) in o.iter_mut().zip(acc) {
-            put::<ADD>(o, reduce(acc));
+        let (r0, rest) = block.split_at(cols);
+        let (r1, rest) = rest.split_at(cols);
+        let (r2, r3) = rest.split_at(cols);
+        for (o, v) in o.iter_mut().zip(kernel::dot4([r0, r1, r2, r3], x)) {
+            put::<ADD>(o, v);
         }
     }
-    for (k, o) in outs.into_remainder().iter_mut().enumerate() {
-        let start = (done + k) * cols;
-        put::<ADD>(o, dot(w.get(start..start + cols).unwrap_or(&[]), x));
+    let rest = outs.into_remainder();
+    if !rest.is_empty() {
+        // One to three rows: a block of four with the last row repeated (its extra results are dropped). A row that
+        // `w` does not hold reads as empty, and the kernel gives zeros.
+        let w = blocks.remainder();
+        let row = |k: usize| w.get(k * cols..(k + 1) * cols).unwrap_or(&[]);
+        let last = rest.len() - 1;
+        let rows = [row(0), row(1.min(last)), row(2.min(last)), row(last)];
+        for (o, v) in rest.iter_mut().zip(kernel::dot4(rows, x)) {
+            put::<ADD>(o, v);
+        }
     }
 }
+
+/// Four rows' dot products with `x`, each in exactly [`dot`]'s order over `x.len()` elements; all four are zero
+/// when a row is shorter than `x` (callers pass rows of `x`'s length). Every implementation computes exactly these
+/// operations, so the choice of implementation never changes a bit.
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+mod kernel {
+    use super::{DOT_LANES, mac, reduce, tail};
+
+    /// Not inlined: on its own, x86-64 compiles the loop to one vector multiply and one vector add per row and
+    /// chunk (the accumulators in four registers); inlined into the LSTM step, the vectoriser interleaved it with
+    /// the surrounding code into shuffles and took twice as long.
+    #[inline(never)]
+    pub(super) fn dot4(rows: [&[f32]; 4], x: &[f32]) -> [f32; 4] {
+        let len = x.len();
+        let [r0, r1, r2, r3] = rows;
+        let (Some(r0), Some(r1), Some(r2), Some(r3)) = (r0.get(..len), r1.get(..len), r2.get(..len), r3.get(..len))
+        else {
+            return [0.0; 4];
+        };
+        let (xc, xt) = x.as_chunks::<DOT_LANES>();
+        let ((c0, t0), (c1, t1), (c2, t2), (c3, t3)) = (r0.as_chunks(), r1.as_chunks(), r2.as_chunks(), r3.as_chunks());
+        let mut acc = [[0.0f32; DOT_LANES]; 4];
+        for ((((x, w0), w1), w2), w3) in xc.iter().zip(c0).zip(c1).zip(c2).zip(c3) {
+            let [a0, a1, a2, a3] = &mut acc;
+            mac(a0, w0, x);
+            mac(a1, w1, x);
+            mac(a2, w2, x);
+            mac(a3, w3, x);
+        }
+        for (a, t) in acc.iter_mut().zip([t0, t1, t2, t3]) {
+            tail(a, t, xt);
+        }
+        acc.map(reduce)
+    }
+}
+
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[path = "math_vfp.rs"]
+mod kernel;
 
 #[inline(always)]
 fn reduce(acc: [f32; DOT_LANES]) -> f32 {
