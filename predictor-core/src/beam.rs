@@ -82,7 +82,7 @@ impl Decoder for Model<'_> {
     }
     fn decode(&self, input: usize, state: &mut LstmState, lp: &mut [f32; MAX_VOCAB]) -> Result<(), Error> {
         decoder_step(self, input, state, lp);
-        if lp.iter().take(self.vocab()).all(|x| x.is_finite()) { Ok(()) } else { Err(Error::NonFiniteState) }
+        if crate::math::all_finite(lp.get(..self.vocab()).unwrap_or(lp)) { Ok(()) } else { Err(Error::NonFiniteState) }
     }
 }
 

@@ -8,6 +8,7 @@
 use crate::capacity::MAX_EMBED;
 use crate::error::{Error, Field};
 use crate::lstm::{CellInput, LstmState, dense, lstm_step};
+use crate::math::all_finite;
 use crate::model::{ContextMode, Model};
 
 /// The last `W` embedded frames, oldest first (`T` is `f32` on the float path, `i16` on the fixed-point path).
@@ -114,13 +115,14 @@ impl<'m, const W: usize> Encoder<'m, W> {
         if frame.len() != f {
             return Err(Error::FrameLength { expected: f, got: frame.len() });
         }
-        if let Some(index) = frame.iter().position(|x| !x.is_finite()) {
+        if !all_finite(frame) {
+            let index = frame.iter().position(|x| !x.is_finite()).unwrap_or(0);
             return Err(Error::NonFiniteFrame { index });
         }
         let mut e = [0.0f32; MAX_EMBED];
         let out = e.get_mut(..usize::from(dims.embed)).unwrap_or(&mut []);
         dense(self.model.embed_w, self.model.embed_b, frame, f, dims.activation, out);
-        if !e.iter().all(|x| x.is_finite()) {
+        if !all_finite(out) {
             return Err(Error::NonFiniteState);
         }
         match dims.context {
@@ -166,5 +168,5 @@ impl<'m, const W: usize> Encoder<'m, W> {
 
 /// True when every entry of h and c is finite.
 pub(crate) fn state_is_finite(s: &LstmState) -> bool {
-    s.h.iter().chain(s.c.iter()).all(|x| x.is_finite())
+    all_finite(&s.h) && all_finite(&s.c)
 }

@@ -41,7 +41,7 @@ impl<'m, const W: usize> IntentionTracker<'m, W> {
         let out = self.probs.get_mut(..v).unwrap_or(&mut []);
         dense(model.proj_w, model.proj_b, &ctx.h, h, Activation::Identity, out);
         softmax(out);
-        if !out.iter().all(|p| p.is_finite()) {
+        if !crate::math::all_finite(out) {
             return Err(Error::NonFiniteState);
         }
         Ok(out)

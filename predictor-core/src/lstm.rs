@@ -8,7 +8,7 @@
 //! `h' = o * tanh(c')`, all with the old `h` and `c` (the state is updated after every gate is computed).
 
 use crate::capacity::MAX_HIDDEN;
-use crate::math::{matvec, matvec_add, sigmoid, tanh};
+use crate::math::{matvec, matvec_add, sigmoid_in_place, tanh_in_place};
 use crate::model::LstmWeights;
 
 /// The hidden and cell state of one LSTM, sized by [`MAX_HIDDEN`]; only the first H entries are used and the rest
@@ -61,29 +61,26 @@ pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmStat
     for (zr, b) in zs.iter_mut().zip(w.bias) {
         *zr += b;
     }
-    // The gate functions in place, block by block (i, f: sigmoid; g: tanh; o: sigmoid): loops over one function
-    // each, which a vector unit runs several units at a time (element by element the same operations, so the same
-    // bits on every target).
+    // The gate functions in place, block by block (i, f: sigmoid; g: tanh; o: sigmoid): one loop per function,
+    // which a vector unit runs several units at a time (element by element the same operations, so the same bits on
+    // every target).
     let (if_, rest) = zs.split_at_mut((2 * h).min(zs.len()));
     let (g_, o_) = rest.split_at_mut(h.min(rest.len()));
-    for v in if_.iter_mut() {
-        *v = sigmoid(*v);
-    }
-    for v in o_.iter_mut() {
-        *v = sigmoid(*v);
-    }
-    for v in g_.iter_mut() {
-        *v = tanh(*v);
-    }
-    let mut gates = z.chunks_exact(h.max(1));
-    let (Some(gi), Some(gf), Some(gg), Some(go)) = (gates.next(), gates.next(), gates.next(), gates.next()) else {
-        return;
-    };
-    for (((cj, &i), &f), &g) in state.c.iter_mut().zip(gi).zip(gf).zip(gg) {
+    sigmoid_in_place(if_);
+    tanh_in_place(g_);
+    sigmoid_in_place(o_);
+    let (gi, gf) = if_.split_at(h.min(if_.len()));
+    let c = state.c.get_mut(..h).unwrap_or(&mut []);
+    for (((cj, &i), &f), &g) in c.iter_mut().zip(gi).zip(gf).zip(g_.iter()) {
         *cj = (f * *cj) + (i * g);
     }
-    for ((hj, &cj), &o) in state.h.iter_mut().zip(state.c.iter()).zip(go) {
-        *hj = o * tanh(cj);
+    // tanh(c') into the g block, which is spent, then h' = o * tanh(c').
+    for (t, &cj) in g_.iter_mut().zip(c.iter()) {
+        *t = cj;
+    }
+    tanh_in_place(g_);
+    for ((hj, &t), &o) in state.h.iter_mut().zip(g_.iter()).zip(o_.iter()) {
+        *hj = o * t;
     }
 }
 
@@ -92,7 +89,15 @@ pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmStat
 pub fn dense(w: &[f32], b: &[f32], x: &[f32], cols: usize, act: crate::model::Activation, out: &mut [f32]) {
     matvec(w, cols, x, out);
     for (o, bias) in out.iter_mut().zip(b) {
-        *o = act.apply(*o + bias);
+        *o += bias;
+    }
+    match act {
+        crate::model::Activation::Tanh => tanh_in_place(out),
+        act => {
+            for o in out.iter_mut() {
+                *o = act.apply(*o);
+            }
+        }
     }
 }
 

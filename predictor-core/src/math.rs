@@ -106,12 +106,11 @@ fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f3
 /// operations, so the choice of implementation never changes a bit.
 #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 mod kernel {
-    use super::{DOT_LANES, mac, reduce, tail};
+    use super::{DOT_LANES, mac, tail};
 
-    /// Not inlined: on its own, x86-64 compiles the loop to one vector multiply and one vector add per row and
-    /// chunk (the accumulators in four registers); inlined into the LSTM step, the vectoriser interleaved it with
-    /// the surrounding code into shuffles and took twice as long.
-    #[inline(never)]
+    type Chunk = [f32; DOT_LANES];
+
+    #[inline(always)]
     pub(super) fn dot4(rows: [&[f32]; 4], x: &[f32]) -> [f32; 4] {
         let len = x.len();
         let [r0, r1, r2, r3] = rows;
@@ -121,18 +120,34 @@ mod kernel {
         };
         let (xc, xt) = x.as_chunks::<DOT_LANES>();
         let ((c0, t0), (c1, t1), (c2, t2), (c3, t3)) = (r0.as_chunks(), r1.as_chunks(), r2.as_chunks(), r3.as_chunks());
+        let mut acc = chunks4([c0, c1, c2, c3], xc);
+        for (a, t) in acc.iter_mut().zip([t0, t1, t2, t3]) {
+            tail(a, t, xt);
+        }
+        // `reduce` of each row, written across the rows so that a vector unit adds the four rows at once.
+        let [a, b, c, d] = acc;
+        let lo = [a[0] + a[1], b[0] + b[1], c[0] + c[1], d[0] + d[1]];
+        let hi = [a[2] + a[3], b[2] + b[3], c[2] + c[3], d[2] + d[3]];
+        [lo[0] + hi[0], lo[1] + hi[1], lo[2] + hi[2], lo[3] + hi[3]]
+    }
+
+    /// The lanes of four rows over the whole chunks.
+    ///
+    /// Not inlined: on its own, x86-64 compiles it to one vector multiply and one vector add per row and chunk (the
+    /// accumulators in four registers); inlined with the tail and the lane sums, the vectoriser transposed the loop
+    /// across rows into shuffles and ran at a third of the speed.
+    #[inline(never)]
+    fn chunks4(rows: [&[Chunk]; 4], x: &[Chunk]) -> [Chunk; 4] {
+        let [r0, r1, r2, r3] = rows;
         let mut acc = [[0.0f32; DOT_LANES]; 4];
-        for ((((x, w0), w1), w2), w3) in xc.iter().zip(c0).zip(c1).zip(c2).zip(c3) {
+        for ((((x, w0), w1), w2), w3) in x.iter().zip(r0).zip(r1).zip(r2).zip(r3) {
             let [a0, a1, a2, a3] = &mut acc;
             mac(a0, w0, x);
             mac(a1, w1, x);
             mac(a2, w2, x);
             mac(a3, w3, x);
         }
-        for (a, t) in acc.iter_mut().zip([t0, t1, t2, t3]) {
-            tail(a, t, xt);
-        }
-        acc.map(reduce)
+        acc
     }
 }
 
@@ -208,6 +223,48 @@ pub fn tanh(x: f32) -> f32 {
 /// Bound on `|tanh(x) - libm::tanhf(x)|` over every finite f32.
 pub const TANH_MAX_ABS_ERROR: f32 = 2.4e-7;
 
+/// `v[i] = sigmoid(v[i])` for every element: [`sigmoid`] in one loop of its own, so the code exists once (the
+/// Cortex-M4F keeps the constants in registers across the loop) and a vector unit runs several elements at a time.
+#[inline(never)]
+pub fn sigmoid_in_place(v: &mut [f32]) {
+    for x in v.iter_mut() {
+        *x = sigmoid(*x);
+    }
+}
+
+/// `v[i] = tanh(v[i])` for every element, as [`sigmoid_in_place`] does for [`sigmoid`].
+#[inline(never)]
+pub fn tanh_in_place(v: &mut [f32]) {
+    for x in v.iter_mut() {
+        *x = tanh(*x);
+    }
+}
+
+/// `v[i] = exp(v[i] - m)` for every element, as [`sigmoid_in_place`] does for [`sigmoid`].
+#[inline(never)]
+pub fn exp_shifted_in_place(v: &mut [f32], m: f32) {
+    for x in v.iter_mut() {
+        *x = exp(*x - m);
+    }
+}
+
+/// Whether every element is finite (neither infinite nor NaN), with one multiply-accumulate per element:
+/// `x * 0.0` is `±0` for a finite `x` and NaN for an infinite or NaN one, and a NaN term makes the sum NaN.
+#[inline]
+pub fn all_finite(v: &[f32]) -> bool {
+    let (chunks, rest) = v.as_chunks::<DOT_LANES>();
+    let mut acc = [0.0f32; DOT_LANES];
+    for c in chunks {
+        for (s, x) in acc.iter_mut().zip(c) {
+            *s += x * 0.0;
+        }
+    }
+    for (s, x) in acc.iter_mut().zip(rest) {
+        *s += x * 0.0;
+    }
+    reduce(acc) == 0.0
+}
+
 /// In-place log-softmax: `(z[i] - m) - ln(sum_j exp(z[j] - m))` with `m = max z`, the crate's [`exp`], sums in
 /// index order, and `libm::logf`.
 ///
@@ -215,12 +272,19 @@ pub const TANH_MAX_ABS_ERROR: f32 = 2.4e-7;
 /// vanish into a large `m` (beyond 2^24 or so), and two tied maxima would each get log-probability 0, a probability
 /// mass of 2.
 ///
-/// Returns the log-normaliser `m + ln(sum)`. An empty slice is left as it is and gives `-inf`.
+/// Returns the log-normaliser `m + ln(sum)`. An empty slice is left as it is and gives `-inf`. At most
+/// [`crate::capacity::MAX_VOCAB`] elements take part (the vocabulary's capacity); the rest are left as they are.
 pub fn log_softmax(z: &mut [f32]) -> f32 {
+    let n = z.len().min(crate::capacity::MAX_VOCAB);
+    let z = z.get_mut(..n).unwrap_or(&mut []);
     let m = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let mut e = [0.0f32; crate::capacity::MAX_VOCAB];
+    let e = e.get_mut(..n).unwrap_or(&mut []);
+    e.copy_from_slice(z);
+    exp_shifted_in_place(e, m);
     let mut sum = 0.0f32;
-    for &v in z.iter() {
-        sum += exp(v - m);
+    for &v in e.iter() {
+        sum += v;
     }
     let log_sum = libm::logf(sum);
     for v in z.iter_mut() {
@@ -230,12 +294,11 @@ pub fn log_softmax(z: &mut [f32]) -> f32 {
 }
 
 /// In-place softmax through [`log_softmax`]: `p[i] = exp(log_softmax(z)[i])`, so a probability and its reported
-/// log-probability always agree.
+/// log-probability always agree. At most [`crate::capacity::MAX_VOCAB`] elements take part, as in [`log_softmax`].
 pub fn softmax(z: &mut [f32]) {
     log_softmax(z);
-    for v in z.iter_mut() {
-        *v = exp(*v);
-    }
+    let n = z.len().min(crate::capacity::MAX_VOCAB);
+    exp_shifted_in_place(z.get_mut(..n).unwrap_or(&mut []), 0.0);
 }
 
 #[cfg(test)]
