@@ -210,6 +210,13 @@ impl<S: Score> Candidate<S> {
 
 /// Inserts `c` into the best-first list `list`, keeping at most `width` entries.
 fn offer<const K: usize, S: Score>(list: &mut Vec<Candidate<S>, K>, c: Candidate<S>, width: usize) {
+    // A full list rejects most candidates: one comparison with its last entry decides.
+    if list.len() >= width
+        && let Some(last) = list.last()
+        && !c.ranks_before(last)
+    {
+        return;
+    }
     let pos = list.iter().position(|x| c.ranks_before(x)).unwrap_or(list.len());
     if pos >= width {
         return;
