@@ -77,25 +77,22 @@ fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f3
         return;
     }
     let x = x.get(..cols).unwrap_or(x);
-    let mut blocks = w.chunks_exact(4 * cols);
-    let mut outs = out.chunks_exact_mut(4);
+    const B: usize = kernel::BLOCK;
+    let mut blocks = w.chunks_exact(B * cols);
+    let mut outs = out.chunks_exact_mut(B);
     for (block, o) in (&mut blocks).zip(&mut outs) {
-        let (r0, rest) = block.split_at(cols);
-        let (r1, rest) = rest.split_at(cols);
-        let (r2, r3) = rest.split_at(cols);
-        for (o, v) in o.iter_mut().zip(kernel::dot4([r0, r1, r2, r3], x)) {
+        for (o, v) in o.iter_mut().zip(kernel::dot_block(block, x)) {
             put::<ADD>(o, v);
         }
     }
-    let rest = outs.into_remainder();
-    if !rest.is_empty() {
-        // One to three rows: a block of four with the last row repeated (its extra results are dropped). A row that
-        // `w` does not hold reads as empty, and the kernel gives zeros.
-        let w = blocks.remainder();
-        let row = |k: usize| w.get(k * cols..(k + 1) * cols).unwrap_or(&[]);
-        let last = rest.len() - 1;
+    // The rows after the last whole block: groups of four, the last one padded by repeating its last row (the extra
+    // results are dropped). A row that `w` does not hold reads as empty, and the kernel gives zeros for its group.
+    let w = blocks.remainder();
+    for (g, group) in outs.into_remainder().chunks_mut(4).enumerate() {
+        let row = |k: usize| w.get((4 * g + k) * cols..(4 * g + k + 1) * cols).unwrap_or(&[]);
+        let last = group.len().saturating_sub(1);
         let rows = [row(0), row(1.min(last)), row(2.min(last)), row(last)];
-        for (o, v) in rest.iter_mut().zip(kernel::dot4(rows, x)) {
+        for (o, v) in group.iter_mut().zip(kernel::dot4(rows, x)) {
             put::<ADD>(o, v);
         }
     }
@@ -109,6 +106,48 @@ mod kernel {
     use super::{DOT_LANES, mac, tail};
 
     type Chunk = [f32; DOT_LANES];
+
+    /// Rows per block of [`dot_block`]: eight accumulator vectors and the input chunk fill ten of x86-64's sixteen
+    /// vector registers.
+    pub(super) const BLOCK: usize = 8;
+
+    /// The dot products with `x` of the eight rows of `x.len()` columns that `block` holds, as [`dot4`].
+    #[inline(always)]
+    pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 8] {
+        let len = x.len();
+        let mut rows = block.chunks_exact(len.max(1));
+        let rows: [&[f32]; 8] = core::array::from_fn(|_| rows.next().unwrap_or(&[]));
+        if rows.iter().any(|r| r.len() < len) {
+            return [0.0; 8];
+        }
+        let (xc, xt) = x.as_chunks::<DOT_LANES>();
+        let parts = rows.map(|r| r.get(..len).unwrap_or(&[]).as_chunks::<DOT_LANES>());
+        let mut acc = chunks8(parts.map(|(c, _)| c), xc);
+        for (a, (_, t)) in acc.iter_mut().zip(parts) {
+            tail(a, t, xt);
+        }
+        acc.map(super::reduce)
+    }
+
+    /// The lanes of eight rows over the whole chunks (not inlined, as [`chunks4`]).
+    #[inline(never)]
+    fn chunks8(rows: [&[Chunk]; 8], x: &[Chunk]) -> [Chunk; 8] {
+        let [r0, r1, r2, r3, r4, r5, r6, r7] = rows;
+        let mut acc = [[0.0f32; DOT_LANES]; 8];
+        let it = x.iter().zip(r0).zip(r1).zip(r2).zip(r3).zip(r4).zip(r5).zip(r6).zip(r7);
+        for ((((((((x, w0), w1), w2), w3), w4), w5), w6), w7) in it {
+            let [a0, a1, a2, a3, a4, a5, a6, a7] = &mut acc;
+            mac(a0, w0, x);
+            mac(a1, w1, x);
+            mac(a2, w2, x);
+            mac(a3, w3, x);
+            mac(a4, w4, x);
+            mac(a5, w5, x);
+            mac(a6, w6, x);
+            mac(a7, w7, x);
+        }
+        acc
+    }
 
     #[inline(always)]
     pub(super) fn dot4(rows: [&[f32]; 4], x: &[f32]) -> [f32; 4] {

@@ -18,6 +18,20 @@ use core::arch::asm;
 /// Sixteen zeros: one `VLDMIA` clears sixteen accumulators.
 static ZEROS: [f32; 16] = [0.0; 16];
 
+/// Rows per block of [`dot_block`]: four accumulator chunks take sixteen of the sixteen-plus-sixteen single registers
+/// the kernel uses.
+pub(super) const BLOCK: usize = 4;
+
+/// The dot products with `x` of the four rows of `x.len()` columns that `block` holds, by [`dot4`].
+#[inline(always)]
+pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 4] {
+    let cols = x.len();
+    let (r0, rest) = block.split_at(cols.min(block.len()));
+    let (r1, rest) = rest.split_at(cols.min(rest.len()));
+    let (r2, r3) = rest.split_at(cols.min(rest.len()));
+    dot4([r0, r1, r2, r3], x)
+}
+
 /// Four rows' dot products with `x` in [`super::dot`]'s order: the lanes over whole chunks, the elements after the last
 /// whole chunk added to lanes `0..` in order, then `(acc[0] + acc[1]) + (acc[2] + acc[3])`. Every row is read over
 /// `x.len()` elements; a row shorter than `x` gives zeros (the caller passes rows of `x`'s length).
