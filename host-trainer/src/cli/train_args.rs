@@ -59,6 +59,9 @@ pub struct TrainArgs {
     /// Gradient clipping by global norm (0 = off).
     #[arg(long, default_value_t = 5.0)]
     pub clip: f32,
+    /// Train each LSTM bias as PyTorch's pair b_ih + b_hh (twice the Adam step, counted twice in the clipping norm)
+    #[arg(long)]
+    pub pytorch_bias_pair: bool,
     /// Maximum epochs.
     #[arg(long, default_value_t = 200)]
     pub epochs: usize,
@@ -100,6 +103,7 @@ impl TrainArgs {
             lr: self.lr,
             l2: self.l2,
             clip: if self.clip > 0.0 { Some(self.clip) } else { None },
+            pytorch_bias_pair: self.pytorch_bias_pair,
             max_epochs: self.epochs,
             patience: self.patience,
             val_fraction: self.val_fraction,

@@ -16,7 +16,8 @@
 //!   and softmax after every frame; the loss of a sequence is its mean per-frame cross-entropy, averaged over the
 //!   batch's sequences. The exported dims use [`ContextMode::Streaming`].
 //!
-//! Training: Adam, optional L2 weight decay, gradient clipping by global norm, mini-batches reshuffled every epoch,
+//! Training: Adam, optional L2 weight decay, gradient clipping by global norm, optionally PyTorch's pair of LSTM biases
+//! ([`TrainConfig::pytorch_bias_pair`]), mini-batches reshuffled every epoch,
 //! early stopping on a validation split of the training sequences (the best-validation parameters are kept),
 //! checkpoints that resume bit-identically. Every random draw (split, initialisation, shuffles, dropout masks,
 //! scheduled sampling) comes from [`crate::rng::Rng`] seeded with [`TrainConfig::seed`].
@@ -90,6 +91,13 @@ pub struct TrainConfig {
     pub l2: f32,
     /// Clip the gradient to this global L2 norm (`Some(5.0)`); `None` disables clipping.
     pub clip: Option<f32>,
+    /// Train each LSTM's bias as PyTorch trains `nn.LSTMCell`'s two, `b_ih + b_hh` (false). The core has one bias
+    /// vector, the sum; PyTorch's Adam updates both halves with the same gradient, which moves the sum twice as far
+    /// per step as Adam on one vector. With this set, the bias takes twice the Adam step and counts twice in the
+    /// clipping norm ([`optim::Adam::step_paired`]), so a run follows PyTorch's (exactly without weight decay). Off by
+    /// default, the paper's single bias; on 10 seeds of the outside reference data it changed no per-step F1 beyond
+    /// seed noise.
+    pub pytorch_bias_pair: bool,
     /// Maximum number of epochs (200).
     pub max_epochs: usize,
     /// Stop after this many epochs without a new best validation loss (20); 0 disables early stopping.
@@ -125,6 +133,7 @@ impl Default for TrainConfig {
             adam_eps: 1e-8,
             l2: 0.0,
             clip: Some(5.0),
+            pytorch_bias_pair: false,
             max_epochs: 200,
             patience: 20,
             val_fraction: 0.15,

@@ -39,7 +39,17 @@ pub fn init_params(dims: &Dims, rng: &mut Rng) -> Vec<f32> {
 /// Scales `grad` so that its global L2 norm is at most `max_norm` (PyTorch's `clip_grad_norm_`: factor
 /// `max_norm / (norm + 1e-6)` when that is below 1). Returns the norm before clipping (summed in f64).
 pub fn clip_grad_norm(grad: &mut [f32], max_norm: f32) -> f64 {
-    let norm = grad.iter().map(|&g| f64::from(g) * f64::from(g)).sum::<f64>().sqrt();
+    clip_grad_norm_paired(grad, max_norm, &[])
+}
+
+/// [`clip_grad_norm`] over a model whose `paired` blocks stand for two PyTorch tensors with the same gradient
+/// (`b_ih` and `b_hh`, see [`Adam::step_paired`]): their squares count twice in the norm, as they do in PyTorch's.
+///
+/// # Panics
+/// If a block is out of range.
+pub fn clip_grad_norm_paired(grad: &mut [f32], max_norm: f32, paired: &[(usize, usize)]) -> f64 {
+    let sq = |g: &[f32]| g.iter().map(|&g| f64::from(g) * f64::from(g)).sum::<f64>();
+    let norm = (sq(grad) + paired.iter().map(|&(a, b)| sq(&grad[a..b])).sum::<f64>()).sqrt();
     let coef = f64::from(max_norm) / (norm + 1e-6);
     if coef < 1.0 {
         let c = coef as f32;
@@ -81,14 +91,41 @@ impl Adam {
     /// One update of `params` with `grad`:
     /// `g += wd p; m = b1 m + (1-b1) g; v = b2 v + (1-b2) g^2; p -= (lr / (1-b1^t)) m / (sqrt(v) / sqrt(1-b2^t) + eps)`.
     pub fn step(&mut self, params: &mut [f32], grad: &[f32]) {
+        self.step_paired(params, grad, &[]);
+    }
+
+    /// [`Adam::step`] where each block `(start, end)` of `paired` (in increasing order, not overlapping) stands for
+    /// a pair of PyTorch tensors whose sum it is, as PyTorch's `nn.LSTMCell` keeps `b_ih` and `b_hh` for the one bias
+    /// the core uses. Both tensors of a pair get the block's gradient, so with equal moments Adam moves each by the
+    /// same amount and their sum by twice it: the block takes twice the step. Weight decay acts on each half, taken
+    /// as `p / 2` (exact when the halves are equal; they start as independent draws).
+    ///
+    /// # Panics
+    /// If a block is out of range or the blocks are not in increasing order.
+    pub fn step_paired(&mut self, params: &mut [f32], grad: &[f32], paired: &[(usize, usize)]) {
         self.t += 1;
         let t = i32::try_from(self.t).unwrap_or(i32::MAX);
         let bc1 = 1.0 - f64::from(self.beta1).powi(t);
         let bc2 = 1.0 - f64::from(self.beta2).powi(t);
         let step = (f64::from(self.lr) / bc1) as f32;
         let bc2_sqrt = bc2.sqrt() as f32;
-        let (b1, b2, eps, wd) = (self.beta1, self.beta2, self.eps, self.weight_decay);
-        for (((p, &g), m), v) in params.iter_mut().zip(grad).zip(&mut self.m).zip(&mut self.v) {
+        let wd = self.weight_decay;
+        let mut at = 0;
+        for &(a, b) in paired {
+            assert!(at <= a && a <= b, "paired blocks out of order");
+            self.update(params, grad, (at, a), step, bc2_sqrt, wd);
+            self.update(params, grad, (a, b), 2.0 * step, bc2_sqrt, 0.5 * wd);
+            at = b;
+        }
+        self.update(params, grad, (at, params.len()), step, bc2_sqrt, wd);
+    }
+
+    /// The update of the entries `r.0..r.1` with step size `step` and weight decay `wd`.
+    fn update(&mut self, params: &mut [f32], grad: &[f32], r: (usize, usize), step: f32, bc2_sqrt: f32, wd: f32) {
+        let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
+        let (p, g) = (&mut params[r.0..r.1], &grad[r.0..r.1]);
+        let (m, v) = (&mut self.m[r.0..r.1], &mut self.v[r.0..r.1]);
+        for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m).zip(v) {
             let g = if wd != 0.0 { g + wd * *p } else { g };
             *m = b1 * *m + (1.0 - b1) * g;
             *v = b2 * *v + (1.0 - b2) * g * g;
@@ -130,6 +167,50 @@ mod tests {
             adam.step(&mut x, &g);
         }
         assert!(x[0].abs() < 1e-2, "{x:?}");
+    }
+
+    /// PyTorch keeps an LSTM bias as two tensors `b_ih`, `b_hh` with the same gradient, each with its own Adam
+    /// moments; a paired block must follow their sum, step for step, while unpaired entries are unchanged.
+    #[test]
+    fn paired_block_follows_the_sum_of_two_adam_tensors() {
+        let (ih, hh) = ([0.3f32, -0.2], [-0.1f32, 0.25]);
+        let mut merged = vec![1.5f32, ih[0] + hh[0], ih[1] + hh[1], -0.7];
+        let mut adam = Adam::new(4, 0.01, 0.9, 0.999, 1e-8, 0.0);
+        let (mut a, mut b) = (ih.to_vec(), hh.to_vec());
+        let (mut adam_a, mut adam_b) =
+            (Adam::new(2, 0.01, 0.9, 0.999, 1e-8, 0.0), Adam::new(2, 0.01, 0.9, 0.999, 1e-8, 0.0));
+        let mut plain = vec![1.5f32, -0.7];
+        let mut adam_plain = Adam::new(2, 0.01, 0.9, 0.999, 1e-8, 0.0);
+        for k in 0..50 {
+            let x = k as f32;
+            let g = [0.5 - 0.03 * x, (0.1 * x).sin(), -0.2 + 0.01 * x, (0.2 * x).cos()];
+            adam.step_paired(&mut merged, &g, &[(1, 3)]);
+            adam_a.step(&mut a, &g[1..3]);
+            adam_b.step(&mut b, &g[1..3]);
+            adam_plain.step(&mut plain, &[g[0], g[3]]);
+        }
+        for j in 0..2 {
+            assert!((merged[1 + j] - (a[j] + b[j])).abs() < 1e-6, "{merged:?} vs {a:?} + {b:?}");
+        }
+        assert_eq!([merged[0], merged[3]], [plain[0], plain[1]]);
+        // The pair moved: twice one tensor's displacement, not once.
+        let moved = merged[1] - (ih[0] + hh[0]);
+        assert!((moved - 2.0 * (a[0] - ih[0])).abs() < 1e-6 && moved.abs() > 0.1, "{moved}");
+    }
+
+    #[test]
+    fn paired_blocks_count_twice_in_the_clipping_norm() {
+        let mut g = vec![3.0f32, 4.0, 12.0];
+        // sqrt(9 + 16 + 144 + 144) = sqrt(313)
+        let n = clip_grad_norm_paired(&mut g, 100.0, &[(2, 3)]);
+        assert!((n - 313f64.sqrt()).abs() < 1e-12);
+        assert_eq!(g, vec![3.0, 4.0, 12.0]);
+        let n = clip_grad_norm_paired(&mut g, 1.0, &[(0, 2)]);
+        assert!((n - (50.0f64 + 144.0).sqrt()).abs() < 1e-12);
+        let after =
+            (g.iter().map(|&x| f64::from(x).powi(2)).sum::<f64>() + f64::from(g[0]).powi(2) + f64::from(g[1]).powi(2))
+                .sqrt();
+        assert!((after - 1.0).abs() < 1e-5, "{after}");
     }
 
     #[test]

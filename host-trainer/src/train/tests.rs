@@ -343,6 +343,59 @@ fn same_seed_gives_identical_bits_whatever_the_threads() {
     assert_ne!(bits(&a.params), bits(&c.params));
 }
 
+/// One Adam step from the same initialisation and batch: with `pytorch_bias_pair` both LSTM biases move twice as far
+/// (Adam's first step is `lr * g / (|g| + eps)` per entry, so about `lr` without the pair and `2 lr` with it), for
+/// both models, and every other parameter moves exactly as without it; the paired run is deterministic too.
+#[test]
+fn pytorch_bias_pair_doubles_the_lstm_bias_step() {
+    let ds = random_dataset(8, 6, (8, 12), 5, 3);
+    let seqs: Vec<usize> = (0..6).collect();
+    let cfg = TrainConfig {
+        embed: 6,
+        hidden: 4,
+        max_epochs: 1,
+        batch: 1000,
+        val_fraction: 0.0,
+        clip: None,
+        dropout: 0.0,
+        lr: 1e-3,
+        ..TrainConfig::default()
+    };
+    let paired = TrainConfig { pytorch_bias_pair: true, ..cfg.clone() };
+    for kind in [ModelKind::Anticipation, ModelKind::Intention] {
+        let run = |c: &TrainConfig| {
+            let mut t = Trainer::new(kind, &ds, &seqs, c).unwrap();
+            let init = t.params().to_vec();
+            t.run(&mut |_| {});
+            assert_eq!(t.history()[0].iterations, 1, "one batch, one step");
+            (init, t.into_model())
+        };
+        let (init, plain) = run(&cfg);
+        let (init2, pair) = run(&paired);
+        assert_eq!(init, init2);
+        assert_eq!(pair.params, run(&paired).1.params);
+        let l = plain.dims.layout();
+        let biases = [l.enc_b, l.dec_b];
+        let mut checked = 0;
+        for (name, (a, b)) in block_names(&l) {
+            for i in a..b {
+                let (d1, d2) = (plain.params[i] - init[i], pair.params[i] - init[i]);
+                if biases.contains(&(a, b)) {
+                    // Entries with a vanishing gradient move less than lr; the others by about lr, and twice that.
+                    if d1.abs() > 0.5e-3 {
+                        assert!((d2 - 2.0 * d1).abs() < 1e-6, "{kind:?} {name}[{}]: {d1} then {d2}", i - a);
+                        checked += 1;
+                    }
+                } else {
+                    assert_eq!(d1.to_bits(), d2.to_bits(), "{kind:?} {name}[{}]", i - a);
+                }
+            }
+        }
+        let n_bias = biases.iter().map(|&(a, b)| b - a).sum::<usize>();
+        assert!(checked > n_bias / 2, "{kind:?}: {checked} of {n_bias} bias entries checked");
+    }
+}
+
 fn temp_path(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("host-trainer-{}-{name}", std::process::id()))
 }

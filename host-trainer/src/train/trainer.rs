@@ -18,7 +18,7 @@ use predictor_core::{ContextMode, Dims, ModelKind};
 
 use super::checkpoint::Checkpoint;
 use super::net::{AnticipationWork, Feed, IntentionWork, Net};
-use super::optim::{Adam, clip_grad_norm, init_params};
+use super::optim::{Adam, clip_grad_norm_paired, init_params};
 use super::windows::Windows;
 use super::{DecoderInput, EpochStats, TrainConfig, TrainError, TrainedModel};
 use crate::data::Dataset;
@@ -359,6 +359,8 @@ pub struct Trainer<'a> {
     fingerprint: u64,
     order: Vec<usize>,
     ids: Vec<usize>,
+    /// The LSTM bias blocks trained as PyTorch's pairs (empty unless `cfg.pytorch_bias_pair`).
+    paired: Vec<(usize, usize)>,
 }
 
 impl<'a> Trainer<'a> {
@@ -380,6 +382,12 @@ impl<'a> Trainer<'a> {
         }
         let params = init_params(&dims, &mut Rng::new(cfg.seed).fork(INIT_STREAM));
         let n = params.len();
+        let l = dims.layout();
+        let paired = if cfg.pytorch_bias_pair {
+            [l.enc_b, l.dec_b].into_iter().filter(|&(a, b)| b > a).collect()
+        } else {
+            Vec::new()
+        };
         Ok(Trainer {
             ds,
             cfg: cfg.clone(),
@@ -400,6 +408,7 @@ impl<'a> Trainer<'a> {
             fingerprint: fingerprint(kind, cfg, ds, train_seqs),
             order: Vec::new(),
             ids: Vec::new(),
+            paired,
         })
     }
 
@@ -502,9 +511,9 @@ impl<'a> Trainer<'a> {
             self.grad.fill(0.0);
             self.work.backward(&self.params, &mut self.grad);
             if let Some(c) = self.cfg.clip {
-                clip_grad_norm(&mut self.grad, c);
+                clip_grad_norm_paired(&mut self.grad, c, &self.paired);
             }
-            self.adam.step(&mut self.params, &self.grad);
+            self.adam.step_paired(&mut self.params, &self.grad, &self.paired);
         }
         let val_feed = if self.cfg.val_free_running { Feed::Free } else { Feed::Teacher };
         let val = eval_set(&mut self.work, self.ds, &self.val, &self.params, self.cfg.batch, val_feed);
