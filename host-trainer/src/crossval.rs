@@ -138,6 +138,8 @@ pub struct StepSummary {
     pub beam: MeanStd,
     /// Oracle@K.
     pub oracle: MeanStd,
+    /// Micro F1 of the best beam in hindsight (the beam with the most right steps of each window).
+    pub hindsight: MeanStd,
     /// Greedy macro F1.
     pub greedy_macro: MeanStd,
     /// Best-beam macro F1.
@@ -265,6 +267,7 @@ pub fn cross_validate(
             greedy: col(&|r| r.eval.steps[s].greedy_f1),
             beam: col(&|r| r.eval.steps[s].beam_f1),
             oracle: col(&|r| r.eval.steps[s].oracle_f1),
+            hindsight: col(&|r| r.eval.steps[s].hindsight_f1),
             greedy_macro: col(&|r| r.eval.steps[s].greedy_macro_f1),
             beam_macro: col(&|r| r.eval.steps[s].beam_macro_f1),
         })
@@ -320,21 +323,23 @@ impl CvReport {
             self.folds, self.dataset, self.window, self.horizon, self.beams, self.seed
         );
         s += &format!(
-            "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}\n",
+            "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}  {:>15}\n",
             "step",
             "greedy F1",
             "best beam F1",
             format!("oracle@{}", self.beams),
+            "hindsight beam",
             "greedy macro F1"
         );
         for st in &self.steps {
             let c = |m: MeanStd| format!("{:.3} ± {:.3}", m.mean, m.std);
             s += &format!(
-                "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}\n",
+                "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}  {:>15}\n",
                 st.step,
                 c(st.greedy),
                 c(st.beam),
                 c(st.oracle),
+                c(st.hindsight),
                 c(st.greedy_macro)
             );
         }

@@ -5,7 +5,10 @@
 //! excluded, so a padded future cannot inflate late steps):
 //! - micro F1 = 2TP / (2TP + FN + FP); for single-label multiclass this equals accuracy;
 //! - macro F1 = mean over the real actions that occur (in truth or prediction) of per-action F1;
-//! - for the greedy decode (K = 1), the best beam, and oracle@K (the true action is at step s of any of the K beams).
+//! - for the greedy decode (K = 1), the best beam, and oracle@K (the true action is at step s of any of the K beams);
+//! - best beam in hindsight: per window, the one of the K beams with the most right steps over the horizon (the
+//!   more probable on ties), scored step by step like the best beam. It is the sequence-level oracle (one beam for
+//!   the whole future), at most oracle@K at every step.
 //!
 //! The beam probability mass is the mean over windows of the total probability of the K beams.
 
@@ -210,6 +213,8 @@ pub struct StepMetrics {
     pub beam_f1: f64,
     /// Fraction of windows whose true action is at this step of one of the K beams.
     pub oracle_f1: f64,
+    /// Micro F1 of the beam with the most right steps of each window (see the module docs).
+    pub hindsight_f1: f64,
     /// Macro F1 of greedy decoding.
     pub greedy_macro_f1: f64,
     /// Macro F1 of the most probable beam.
@@ -293,6 +298,7 @@ pub fn evaluate_anticipation_core(
     let mut greedy = vec![Confusion::new(v); horizon];
     let mut best = vec![Confusion::new(v); horizon];
     let mut oracle_hits = vec![0u64; horizon];
+    let mut hindsight_hits = vec![0u64; horizon];
     let mut support = vec![0u64; horizon];
     let mut mass = 0.0f64;
     let mut agree = 0usize;
@@ -313,6 +319,15 @@ pub fn evaluate_anticipation_core(
             agree += 1;
         }
         let targets = &wins.targets[k * horizon..(k + 1) * horizon];
+        let real = |truth: u16| Some(usize::from(truth)) != end && usize::from(truth) < v;
+        let right = |b: &[u8]| targets.iter().zip(b).filter(|&(&t, &a)| real(t) && u16::from(a) == t).count();
+        // The first beam with the most right steps: `max_by_key` would keep the last of equals.
+        let mut hindsight = &p.beams[0];
+        for b in p.beams.iter().skip(1) {
+            if right(b) > right(hindsight) {
+                hindsight = b;
+            }
+        }
         for (s, &truth) in targets.iter().enumerate() {
             let truth = usize::from(truth);
             if Some(truth) == end || truth >= v {
@@ -324,6 +339,7 @@ pub fn evaluate_anticipation_core(
             if p.beams.iter().any(|b| usize::from(b[s]) == truth) {
                 oracle_hits[s] += 1;
             }
+            hindsight_hits[s] += u64::from(usize::from(hindsight[s]) == truth);
         }
     }
     let steps = (0..horizon)
@@ -333,6 +349,7 @@ pub fn evaluate_anticipation_core(
             greedy_f1: greedy[s].micro_f1(),
             beam_f1: best[s].micro_f1(),
             oracle_f1: if support[s] == 0 { 0.0 } else { oracle_hits[s] as f64 / support[s] as f64 },
+            hindsight_f1: if support[s] == 0 { 0.0 } else { hindsight_hits[s] as f64 / support[s] as f64 },
             greedy_macro_f1: greedy[s].macro_f1(),
             beam_macro_f1: best[s].macro_f1(),
         })
@@ -507,6 +524,11 @@ mod tests {
         // step 2 holds {1, END, 0}, covering both real targets.
         assert!((e.steps[0].oracle_f1 - 2.0 / 3.0).abs() < 1e-12);
         assert_eq!(e.steps[1].oracle_f1, 1.0);
+        // In hindsight: t = 1 [1, 0] takes (1,0) (two right); t = 2 [0, 1] takes (1,1) (one right); t = 3 [1, END]
+        // ties (1,1) and (1,0) at one right and takes the more probable (1,1). Step 1: right at t = 1 and 3;
+        // step 2: right at t = 1 and 2.
+        assert!((e.steps[0].hindsight_f1 - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(e.steps[1].hindsight_f1, 1.0);
         // K = V = 3 beams over 2 steps cover 3 of the 9 sequences; the mass is the same for every window.
         let p1 = 3.0f64.exp() / (3.0f64.exp() + 2.0);
         let p0 = 1.0 / (3.0f64.exp() + 2.0);
