@@ -1,49 +1,93 @@
 //! The trainer against an outside reference: `../shared/data/reference-cad120-like/` holds a data set from a generator
 //! we did not write and the per-step F1 a PyTorch implementation of the same model reached on it (4-fold CV by
-//! subject, W = 3, N = 8, K = 11). Our cross-validation, with the same protocol and our defaults, must land within a
-//! few points of it at every step.
+//! subject, W = 3, N = 8, K = 11, one training seed). Our cross-validation with the reference's setup (no gradient
+//! clipping, PyTorch's pair of LSTM biases) must be at least as good at every step, up to a margin for seed noise.
 
-use host_trainer::crossval::{CvConfig, cross_validate};
+use host_trainer::crossval::{CvConfig, CvReport, cross_validate};
 use host_trainer::data::{CsvOptions, read_csv};
+use host_trainer::train::TrainConfig;
 use std::path::PathBuf;
 
-/// PyTorch's mean greedy and best-beam F1 per step, and the K = 11 beam mass (from the reference's README).
+/// PyTorch's mean greedy and best-beam F1 per step, its oracle@11 and the K = 11 beam mass (the reference's README).
 const PYTORCH_GREEDY: [f64; 8] = [0.853, 0.689, 0.506, 0.419, 0.342, 0.306, 0.280, 0.250];
 const PYTORCH_BEAM: [f64; 8] = [0.851, 0.663, 0.454, 0.380, 0.312, 0.276, 0.263, 0.259];
+const PYTORCH_ORACLE: [f64; 8] = [0.923, 0.839, 0.750, 0.711, 0.697, 0.667, 0.658, 0.615];
 const PYTORCH_MASS: f64 = 0.384;
-/// Allowed distance from PyTorch's mean at each step: about twice the fold-to-fold standard deviation PyTorch itself
-/// shows at the late steps (0.025-0.044), so a genuinely worse trainer fails while seed noise passes.
-const TOLERANCE: f64 = 0.06;
+/// Training seeds whose cross-validations are averaged (each fold adds its index to the seed).
+const SEEDS: [u64; 4] = [0, 1000, 2000, 3000];
+/// How far below PyTorch our 4-seed mean may be at a step. PyTorch's figure is one seed's 4-fold mean; over 10 seeds
+/// ours moves by a standard deviation of 0.006-0.014 per step, so the difference of a one-seed figure and a 4-seed
+/// mean has a standard deviation of about 0.007-0.016, and 0.025 is about two of them at the noisier steps. Measured
+/// when this was written: greedy at most 0.006 below (step 1), best beam at most 0.020 below (step 8).
+const MARGIN: f64 = 0.025;
+
+/// Mean over the seeds of a per-step figure of the reports.
+fn mean(reports: &[CvReport], f: impl Fn(&CvReport, usize) -> f64) -> Vec<f64> {
+    (0..8).map(|s| reports.iter().map(|r| f(r, s)).sum::<f64>() / reports.len() as f64).collect()
+}
 
 #[test]
-fn cross_validation_matches_the_pytorch_reference() {
+fn cross_validation_is_at_least_as_good_as_the_pytorch_reference() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/reference-cad120-like/data.csv");
     assert!(path.exists(), "the reference data set is missing at {}", path.display());
     let ds = read_csv(&path, &CsvOptions { rate_hz: Some(5.0), ..Default::default() }).unwrap();
     assert_eq!(ds.sequences.len(), 120);
     assert_eq!(ds.num_frames(), 3195);
-    let report = cross_validate(&ds, &CvConfig::default(), &|_, _| {}).unwrap();
-    for (s, st) in report.steps.iter().enumerate() {
+    let reports: Vec<CvReport> = SEEDS
+        .iter()
+        .map(|&seed| {
+            let train = TrainConfig { seed, clip: None, pytorch_bias_pair: true, ..TrainConfig::default() };
+            let cfg = CvConfig { train, fixed: Vec::new(), ..CvConfig::default() };
+            cross_validate(&ds, &cfg, &|_, _| {}).unwrap()
+        })
+        .collect();
+    let greedy = mean(&reports, |r, s| r.steps[s].greedy.mean);
+    let beam = mean(&reports, |r, s| r.steps[s].beam.mean);
+    let hindsight = mean(&reports, |r, s| r.steps[s].hindsight.mean);
+    eprintln!("step  greedy (PyTorch)  best beam (PyTorch)  hindsight (PyTorch oracle@11)");
+    for s in 0..8 {
+        eprintln!(
+            "{:>4}  {:.3} ({:.3})     {:.3} ({:.3})        {:.3} ({:.3})",
+            s + 1,
+            greedy[s],
+            PYTORCH_GREEDY[s],
+            beam[s],
+            PYTORCH_BEAM[s],
+            hindsight[s],
+            PYTORCH_ORACLE[s]
+        );
+    }
+    for s in 0..8 {
         assert!(
-            (st.greedy.mean - PYTORCH_GREEDY[s]).abs() <= TOLERANCE,
+            greedy[s] >= PYTORCH_GREEDY[s] - MARGIN,
             "step {}: greedy {:.3} vs PyTorch {:.3}",
             s + 1,
-            st.greedy.mean,
+            greedy[s],
             PYTORCH_GREEDY[s]
         );
         assert!(
-            (st.beam.mean - PYTORCH_BEAM[s]).abs() <= TOLERANCE,
+            beam[s] >= PYTORCH_BEAM[s] - MARGIN,
             "step {}: best beam {:.3} vs PyTorch {:.3}",
             s + 1,
-            st.beam.mean,
+            beam[s],
             PYTORCH_BEAM[s]
         );
-        // Oracle@K is at least the best beam, by definition.
-        assert!(st.oracle.mean >= st.beam.mean);
+        // PyTorch's oracle@11 is the sequence-level oracle (one beam per window, the one with the most right steps):
+        // ours by that definition lands within 0.025 of it (measured: at most 0.022 apart, step 7), while our
+        // per-step oracle@K (any beam right at the step) is well above it from step 2 on.
+        assert!((hindsight[s] - PYTORCH_ORACLE[s]).abs() <= 0.035, "step {}: hindsight {:.3}", s + 1, hindsight[s]);
+        for r in &reports {
+            let st = &r.steps[s];
+            // Oracle@K is at least the best beam and the best beam in hindsight, by definition.
+            assert!(st.oracle.mean >= st.beam.mean && st.oracle.mean >= st.hindsight.mean);
+        }
     }
-    assert!((report.beam_mass.mean - PYTORCH_MASS).abs() <= 0.08, "mass {:.3}", report.beam_mass.mean);
-    // Training windows per fold: about 1 760-1 800 after the 15 % validation split, as the reference reports.
-    for f in &report.per_fold {
+    let oracle = mean(&reports, |r, s| r.steps[s].oracle.mean);
+    assert!((2..8).all(|s| oracle[s] > PYTORCH_ORACLE[s] + 0.02), "per-step oracle {oracle:?}");
+    let mass = reports.iter().map(|r| r.beam_mass.mean).sum::<f64>() / reports.len() as f64;
+    assert!((mass - PYTORCH_MASS).abs() <= 0.03, "mass {mass:.3}");
+    // Training windows per fold after the 15 % validation split: about 1 760-1 800, as the reference reports.
+    for f in &reports[0].per_fold {
         let after_split = f.train_windows as f64 * 0.85;
         assert!((1650.0..1900.0).contains(&after_split), "fold {}: {} windows", f.fold, f.train_windows);
     }
