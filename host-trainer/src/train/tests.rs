@@ -378,16 +378,17 @@ fn pytorch_bias_pair_doubles_the_lstm_bias_step() {
         let biases = [l.enc_b, l.dec_b];
         let mut checked = 0;
         for (name, (a, b)) in block_names(&l) {
-            for i in a..b {
-                let (d1, d2) = (plain.params[i] - init[i], pair.params[i] - init[i]);
+            let entries = init[a..b].iter().zip(&plain.params[a..b]).zip(&pair.params[a..b]);
+            for (j, ((&p0, &p1), &p2)) in entries.enumerate() {
+                let (d1, d2) = (p1 - p0, p2 - p0);
                 if biases.contains(&(a, b)) {
                     // Entries with a vanishing gradient move less than lr; the others by about lr, and twice that.
                     if d1.abs() > 0.5e-3 {
-                        assert!((d2 - 2.0 * d1).abs() < 1e-6, "{kind:?} {name}[{}]: {d1} then {d2}", i - a);
+                        assert!((d2 - 2.0 * d1).abs() < 1e-6, "{kind:?} {name}[{j}]: {d1} then {d2}");
                         checked += 1;
                     }
                 } else {
-                    assert_eq!(d1.to_bits(), d2.to_bits(), "{kind:?} {name}[{}]", i - a);
+                    assert_eq!(d1.to_bits(), d2.to_bits(), "{kind:?} {name}[{j}]");
                 }
             }
         }
