@@ -17,8 +17,12 @@ use std::time::Instant;
 pub struct BenchReport {
     /// Microseconds per encoder step (embedding + LSTM step, streaming context).
     pub encoder_step_us: f64,
-    /// Microseconds for 3 frames then beam search K = 11, N = 8 (window context, as the paper).
+    /// Microseconds for 3 frames then beam search K = 11, N = 8 (window context, as the paper). The model has an END
+    /// action, and a beam that has ended is not decoded further, so this depends on how soon beams end.
     pub full_predict_us: f64,
+    /// The same without an END action: every beam is decoded at every step (1 + 7 x 11 = 78 decoder steps), the
+    /// worst case.
+    pub full_predict_all_live_us: f64,
     /// Microseconds for 3 frames then greedy decoding, N = 8.
     pub greedy_predict_us: f64,
     /// Milliseconds per training epoch (best and mean over the timed epochs).
@@ -31,6 +35,18 @@ pub struct BenchReport {
 
 fn dims(context: ContextMode) -> Dims {
     Dims { context, ..Dims::paper_anticipation(32, 11) }
+}
+
+/// Best microseconds for 3 frames then a prediction of width `k`, N = 8, with the window-context model `model`.
+fn predict_us(model: Model<'_>, frames: &[Vec<f32>], k: usize, reps: usize) -> Result<f64, predictor_core::Error> {
+    let mut ant = Box::new(HostAnticipator::new(model)?);
+    Ok(best_us(100, reps, || {
+        ant.reset();
+        for f in frames {
+            let _ = ant.step(black_box(f));
+        }
+        let _ = black_box(ant.predict(8, k, None));
+    }))
 }
 
 /// Best time per call of `f`, over `rounds` rounds of `reps` calls.
@@ -64,16 +80,12 @@ pub fn run(json: bool, epochs: usize) -> Result<(), AppError> {
     let d = dims(ContextMode::Window(3));
     let p: Vec<f32> = (0..d.param_count()).map(|_| rng.uniform(-0.3, 0.3)).collect();
     let model = Model::new(d, &p).map_err(err)?;
-    let mut ant = Box::new(HostAnticipator::new(model).map_err(core)?);
-    let mut predict = |k: usize| {
-        ant.reset();
-        for f in &frames {
-            let _ = ant.step(black_box(f));
-        }
-        let _ = black_box(ant.predict(8, k, None));
-    };
-    let full_predict_us = best_us(100, 20, || predict(11));
-    let greedy_predict_us = best_us(100, 50, || predict(1));
+    let full_predict_us = predict_us(model, &frames, 11, 20).map_err(core)?;
+    let greedy_predict_us = predict_us(model, &frames, 1, 50).map_err(core)?;
+    let d_live = Dims { has_end: false, ..d };
+    let p: Vec<f32> = (0..d_live.param_count()).map(|_| rng.uniform(-0.3, 0.3)).collect();
+    let live = Model::new(d_live, &p).map_err(err)?;
+    let full_predict_all_live_us = predict_us(live, &frames, 11, 20).map_err(core)?;
 
     let ds = crate::data::cad120_like(&Default::default());
     let all: Vec<usize> = (0..ds.sequences.len()).collect();
@@ -87,6 +99,7 @@ pub fn run(json: bool, epochs: usize) -> Result<(), AppError> {
     let report = BenchReport {
         encoder_step_us,
         full_predict_us,
+        full_predict_all_live_us,
         greedy_predict_us,
         epoch_ms_best: times.iter().copied().fold(f64::INFINITY, f64::min),
         epoch_ms_mean: times.iter().sum::<f64>() / times.len().max(1) as f64,
@@ -98,6 +111,7 @@ pub fn run(json: bool, epochs: usize) -> Result<(), AppError> {
         println!("predictor-core on this machine (F = 32, E = 50, H = 20, V = 11; best of many runs):");
         println!("  encoder step                     {:>9.3} us", report.encoder_step_us);
         println!("  full predict (3 frames, K = 11, N = 8) {:>7.2} us", report.full_predict_us);
+        println!("    without END (every beam live)  {:>9.2} us", report.full_predict_all_live_us);
         println!("  greedy predict (3 frames, N = 8) {:>9.2} us", report.greedy_predict_us);
         println!("training, built-in CAD-120-like data ({} training windows, batch 32):", report.train_windows);
         println!(

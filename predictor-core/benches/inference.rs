@@ -44,6 +44,21 @@ fn bench(c: &mut Criterion) {
             black_box(ant.predict(8, 11, None).unwrap())
         })
     });
+    // Without END every beam is decoded at every step (1 + 7 x 11 = 78 decoder steps): the worst case. With END, a beam
+    // that has ended is not decoded further, so the figure above depends on how soon this random model's beams end.
+    let d_live = Dims { has_end: false, ..d };
+    let p_live = params(d_live.param_count());
+    let live = Model::new(d_live, &p_live).unwrap();
+    let mut ant_live: Anticipator<'_, 3, 11, 8> = Anticipator::new(live).unwrap();
+    c.bench_function("full predict, no END (every beam live)", |b| {
+        b.iter(|| {
+            ant_live.reset();
+            for f in &frames {
+                ant_live.step(black_box(f)).unwrap();
+            }
+            black_box(ant_live.predict(8, 11, None).unwrap())
+        })
+    });
     c.bench_function("greedy predict (3 frames, K=1, N=8)", |b| {
         b.iter(|| {
             ant.reset();
