@@ -1,15 +1,20 @@
 //! Quantization of a trained float model into predictor-core's fixed-point blob (scalar kind int8 or int16).
 //!
-//! - Weights: symmetric, `s_r = max |w| / Q` over the row (int8, `Q = 127`) or over the matrix (int16,
-//!   `Q = 32767`), `q = round(w / s_r)` (ties away from zero). A row of zeros has scale 0 and requantization factor 0.
-//! - Input format: `frac_in` is the largest number of fractional bits (at most 15) for which the largest `|x|` of
+//! - Layers: the embedding, each LSTM cell with its input and recurrent weights side by side (`[W_ih | W_hh]`,
+//!   one row of the blob per gate row) and the projection; see `predictor_core::fixed::model` for the layout.
+//! - Input formats: `frac_in` is the largest number of fractional bits (at most 15) for which the largest `|x|` of
 //!   the calibration frames fits i16; a frame is passed to the controller as `round(x * 2^frac_in)`, saturated.
-//! - Embedding format: `frac_emb` likewise from the largest embedding `|act(W x + b)|` over the calibration frames
-//!   (15 for tanh, whose range is (-1, 1)).
-//! - Requantization factor of row `r` (see `predictor_core::fixed::model`): `M = s_r * 2^(f_out - f_in)`, written as
-//!   `m * 2^-shift` with `m = round(M * 2^shift)` in [2^14, 2^15).
-//! - Biases: i16 with the most fractional bits (at most the output format's `f_out`: `frac_emb` for the embedding,
-//!   24 for gates and logits) that hold the block's largest bias, and a shift byte back to `f_out`.
+//!   The embedding's `frac_emb` likewise from the largest embedding `|act(W x + b)|` over the calibration frames
+//!   (15 for tanh, whose range is (-1, 1)). The encoder cell reads the embedding and the hidden state both in
+//!   `frac_emb` (the core rounds h to it), so the weights of a gate row share one scale; the decoder reads the
+//!   one-hot action and h in Q15.
+//! - Weights: symmetric, `s_r = max |w| / Q` over the row (int8, `Q = 127`) or over the layer (int16,
+//!   `Q = 32767`), `q = round(w / s_r)` (ties away from zero). A row of zeros has scale 0 and mantissa 0.
+//! - Requantization of row `r`: `M_r = s_r * 2^(f_out - f_in)` (input format `f_in`, output format `f_out`) as
+//!   `m_r * 2^(L - S)`, with the layer's `S` and `L` chosen so that the largest `m` is in [2^15, 2^16) (`L = 0`
+//!   unless the largest `M` is 2^-1 or more, `S` at most 32).
+//! - Biases: i16 with the most fractional bits the layer's largest bias allows, relative to the requantized format
+//!   (`f_out - L` fractional bits), and the shift `bs` back to it.
 //!
 //! All of this is host arithmetic in f64 and runs once, at export; the controller's path is integer only.
 
@@ -77,88 +82,120 @@ pub fn quantize_frame(frame: &[f32], frac_in: u32, out: &mut Vec<i16>) {
     out.extend(frame.iter().map(|&x| fixed::quantize_input(x, frac_in)));
 }
 
-/// One matrix to quantize: its name (for errors), weights, shape, and input and output formats.
-struct Block<'a> {
+/// One layer to quantize: its name (for errors), weight parts side by side (each row-major, `rows x cols`), bias,
+/// and input and output formats.
+struct Layer<'a> {
     name: &'a str,
-    w: &'a [f32],
     rows: usize,
-    cols: usize,
+    parts: &'a [(&'a [f32], usize)],
+    bias: &'a [f32],
     f_in: i32,
     f_out: i32,
 }
 
-/// Appends one matrix block: requantization records (one per row, or one for the matrix), then the weights.
-fn push_matrix(out: &mut Vec<u8>, b: Block<'_>, kind: WeightKind, per_matrix: bool) -> Result<(), AppError> {
-    let Block { name, w, rows, cols, f_in, f_out } = b;
+/// The layer's shifts `(L, S)` for its largest requantization factor `max_mult` (0 for none), or `None` when even
+/// `L` = 18 cannot hold it.
+fn layer_shifts(max_mult: f64) -> Option<(i32, i32)> {
+    if !max_mult.is_finite() {
+        return None;
+    }
+    if max_mult <= 0.0 {
+        return Some((0, i32::from(fixed::model::MAX_SHIFT)));
+    }
+    // The exponent e = S - L that puts the largest mantissa in [2^15, 2^16).
+    let mut e = 15 - max_mult.log2().floor() as i32;
+    if (max_mult * 2f64.powi(e)).round() >= 65536.0 {
+        e -= 1;
+    }
+    let (min_s, max_s) = (i32::from(fixed::model::MIN_SHIFT), i32::from(fixed::model::MAX_SHIFT));
+    let (l, s) = if e > max_s {
+        (0, max_s)
+    } else if e >= min_s {
+        (0, e)
+    } else {
+        (min_s - e, min_s)
+    };
+    (l <= i32::from(fixed::model::MAX_PRE_SHIFT)).then_some((l, s))
+}
+
+/// Appends one layer: header (`L`, `bs`, `S`), bias, requantization mantissas, weights (int8 rows in pairs).
+fn push_layer(out: &mut Vec<u8>, layer: Layer<'_>, kind: WeightKind, per_matrix: bool) -> Result<(), AppError> {
+    let Layer { name, rows, parts, bias, f_in, f_out } = layer;
     let qmax = match kind {
         WeightKind::I8 => 127.0,
         WeightKind::I16 => 32767.0,
     };
-    let abs_max = |xs: &[f32]| xs.iter().fold(0f64, |m, &x| m.max(f64::from(x).abs()));
-    let matrix_max = abs_max(w);
-    let mut weights = Vec::with_capacity(rows * cols * kind.bytes());
-    for r in 0..rows {
-        let row = &w[r * cols..(r + 1) * cols];
-        let max = if per_matrix { matrix_max } else { abs_max(row) };
-        let scale = max / qmax;
-        let Some((m, shift)) = requant_factor(scale * 2f64.powi(f_out - f_in)) else {
-            return Err(AppError::Capacity(format!(
-                "{name} row {r}: weights up to {max} are beyond the fixed-point formats (gates and logits are limited \
-                 to +-128)"
-            )));
-        };
-        if !per_matrix || r == 0 {
-            out.extend_from_slice(&(m as i16).to_le_bytes());
-            out.push(shift as u8);
+    let row_max = |r: usize| {
+        parts
+            .iter()
+            .fold(0f64, |m, &(w, cols)| w[r * cols..(r + 1) * cols].iter().fold(m, |m, &x| m.max(f64::from(x).abs())))
+    };
+    let layer_max = (0..rows).map(row_max).fold(0f64, f64::max);
+    let scale = |r: usize| if per_matrix { layer_max } else { row_max(r) } / qmax;
+    let mult = |r: usize| scale(r) * 2f64.powi(f_out - f_in);
+    let max_mult = (0..rows).map(mult).fold(0f64, f64::max);
+    let Some((l, s)) = layer_shifts(max_mult) else {
+        return Err(AppError::Capacity(format!(
+            "{name}: weights up to {layer_max} are beyond the fixed-point formats (requantization factor \
+             {max_mult:e})"
+        )));
+    };
+    // The bias in the requantized format (f_out - L fractional bits), as b * 2^bs.
+    let bias_max = bias.iter().fold(0f64, |m, &x| m.max(f64::from(x).abs()));
+    let mut bs = 0;
+    while bs < i32::from(fixed::model::MAX_BIAS_SHIFT) && bias_max * 2f64.powi(f_out - l - bs) > 32767.0 {
+        bs += 1;
+    }
+    out.extend_from_slice(&[l as u8, bs as u8, s as u8, 0]);
+    for &b in bias {
+        let q = (f64::from(b) * 2f64.powi(f_out - l - bs)).round().clamp(-32768.0, 32767.0) as i16;
+        out.extend_from_slice(&q.to_le_bytes());
+    }
+    pad4(out);
+    for r in 0..fixed::model::requant_records(rows, per_matrix) {
+        let m = (mult(r) * 2f64.powi(s - l)).round().clamp(0.0, 65535.0) as u16;
+        out.extend_from_slice(&m.to_le_bytes());
+    }
+    pad4(out);
+    // The quantized rows, each part rounded up to an even number of columns.
+    let stride: usize = parts.iter().map(|&(_, cols)| fixed::model::even(cols)).sum();
+    let q_row = |r: usize| -> Vec<i32> {
+        let mut v = vec![0i32; stride];
+        let sc = scale(r);
+        let mut at = 0;
+        for &(w, cols) in parts {
+            for (c, &x) in w[r * cols..(r + 1) * cols].iter().enumerate() {
+                v[at + c] = if sc > 0.0 { (f64::from(x) / sc).round().clamp(-qmax, qmax) as i32 } else { 0 };
+            }
+            at += fixed::model::even(cols);
         }
-        for &x in row {
-            let q = if scale > 0.0 { (f64::from(x) / scale).round().clamp(-qmax, qmax) } else { 0.0 };
-            match kind {
-                WeightKind::I8 => weights.push(q as i8 as u8),
-                WeightKind::I16 => weights.extend_from_slice(&(q as i16).to_le_bytes()),
+        v
+    };
+    match kind {
+        WeightKind::I8 => {
+            for p in 0..rows.div_ceil(2) {
+                let a = q_row(2 * p);
+                let b = if 2 * p + 1 < rows { q_row(2 * p + 1) } else { vec![0; stride] };
+                for (qa, qb) in a.iter().zip(&b) {
+                    out.extend_from_slice(&((qa + 256 * qb) as i16).to_le_bytes());
+                }
+            }
+        }
+        WeightKind::I16 => {
+            for r in 0..rows {
+                for q in q_row(r) {
+                    out.extend_from_slice(&(q as i16).to_le_bytes());
+                }
             }
         }
     }
-    out.extend_from_slice(&weights);
     Ok(())
 }
 
-/// `M` as `m * 2^-shift` with `m` in [2^14, 2^15) and `shift` in 1..=62; (0, 1) for `M` = 0 or below 2^-48;
-/// `None` when `M` is 2^14 or more (or not finite), which the format cannot hold.
-fn requant_factor(mult: f64) -> Option<(i32, u32)> {
-    if !mult.is_finite() {
-        return None;
-    }
-    if mult <= 0.0 {
-        return Some((0, 1));
-    }
-    let mut shift = 14 - mult.log2().floor() as i32;
-    let mut m = (mult * 2f64.powi(shift)).round();
-    if m >= 32768.0 {
-        m /= 2.0;
-        shift -= 1;
-    }
-    if shift > 62 {
-        return Some((0, 1));
-    }
-    if shift < 1 {
-        return None;
-    }
-    Some((m as i32, shift as u32))
-}
-
-/// Appends a bias block for an output format of `f_out` fractional bits: the i16 values carry the most fractional
-/// bits `bf <= f_out` that hold the largest bias, and the shift byte is `f_out - bf`.
-fn push_bias(out: &mut Vec<u8>, b: &[f32], f_out: i32) {
-    let max = b.iter().fold(0f64, |m, &x| m.max(f64::from(x).abs()));
-    let mut bf = f_out;
-    while bf > f_out - i32::from(predictor_core::fixed::model::MAX_BIAS_SHIFT) && max * 2f64.powi(bf) > 32767.0 {
-        bf -= 1;
-    }
-    out.push((f_out - bf) as u8);
-    for &x in b {
-        let q = (f64::from(x) * 2f64.powi(bf)).round().clamp(-32768.0, 32767.0) as i16;
-        out.extend_from_slice(&q.to_le_bytes());
+/// Zero bytes up to the next multiple of 4 (the payload starts at a multiple of 4 in the blob).
+fn pad4(out: &mut Vec<u8>) {
+    while !out.len().is_multiple_of(4) {
+        out.push(0);
     }
 }
 
@@ -230,26 +267,29 @@ pub fn quantize_with_frames<'f>(
     let p = |r: (usize, usize)| &model.params[r.0..r.1];
     let per_matrix = per_matrix_scales(kind);
     let mut payload = Vec::with_capacity(fixed::payload_len(&d, kind, per_matrix));
-    payload.extend_from_slice(&[frac_in, frac_emb, u8::from(per_matrix), 0]);
-    let blk = |name, r, rows, cols, f_in, f_out| Block { name, w: p(r), rows, cols, f_in, f_out };
-    push_matrix(&mut payload, blk("embed.weight", l.embed_w, e, f, fi, fe), kind, per_matrix)?;
-    push_bias(&mut payload, p(l.embed_b), fe);
-    push_matrix(&mut payload, blk("encoder.weight_ih", l.enc_w_ih, 4 * h, e, fe, Z_FRAC), kind, per_matrix)?;
-    push_matrix(&mut payload, blk("encoder.weight_hh", l.enc_w_hh, 4 * h, h, H_FRAC, Z_FRAC), kind, per_matrix)?;
-    push_bias(&mut payload, p(l.enc_b), Z_FRAC);
-    if d.kind == ModelKind::Anticipation {
-        // The one-hot input is 1.0 in Q15.
-        push_matrix(
-            &mut payload,
-            blk("decoder.weight_ih", l.dec_w_ih, 4 * h, v + 1, H_FRAC, Z_FRAC),
-            kind,
-            per_matrix,
-        )?;
-        push_matrix(&mut payload, blk("decoder.weight_hh", l.dec_w_hh, 4 * h, h, H_FRAC, Z_FRAC), kind, per_matrix)?;
-        push_bias(&mut payload, p(l.dec_b), Z_FRAC);
+    payload.extend_from_slice(&[frac_in, frac_emb, u8::from(per_matrix), fixed::model::LAYOUT]);
+    let embed_parts = [(p(l.embed_w), f)];
+    fn layer<'a>(
+        name: &'a str,
+        rows: usize,
+        parts: &'a [(&'a [f32], usize)],
+        bias: &'a [f32],
+        f_in: i32,
+        f_out: i32,
+    ) -> Layer<'a> {
+        Layer { name, rows, parts, bias, f_in, f_out }
     }
-    push_matrix(&mut payload, blk("proj.weight", l.proj_w, v, h, H_FRAC, Z_FRAC), kind, per_matrix)?;
-    push_bias(&mut payload, p(l.proj_b), Z_FRAC);
+    push_layer(&mut payload, layer("embed", e, &embed_parts, p(l.embed_b), fi, fe), kind, per_matrix)?;
+    // The encoder cell reads the embedding and its hidden state both in the embedding's format.
+    let enc_parts = [(p(l.enc_w_ih), e), (p(l.enc_w_hh), h)];
+    push_layer(&mut payload, layer("encoder", 4 * h, &enc_parts, p(l.enc_b), fe, Z_FRAC), kind, per_matrix)?;
+    if d.kind == ModelKind::Anticipation {
+        // The one-hot input is 1.0 in Q15, as is h.
+        let dec_parts = [(p(l.dec_w_ih), v + 1), (p(l.dec_w_hh), h)];
+        push_layer(&mut payload, layer("decoder", 4 * h, &dec_parts, p(l.dec_b), H_FRAC, Z_FRAC), kind, per_matrix)?;
+    }
+    let proj_parts = [(p(l.proj_w), h)];
+    push_layer(&mut payload, layer("proj", v, &proj_parts, p(l.proj_b), H_FRAC, Z_FRAC), kind, per_matrix)?;
     let mut blob = vec![0u8; HEADER_LEN + payload.len()];
     let n = encode_raw(&d, kind.scalar(), &payload, &mut blob)
         .map_err(|e| AppError::Capacity(format!("cannot encode the fixed-point model: {e}")))?;
@@ -265,21 +305,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn requant_factor_by_hand() {
-        // 1.0 = 2^14 * 2^-14.
-        assert_eq!(requant_factor(1.0), Some((16384, 14)));
-        // 0.75 = 24576 * 2^-15.
-        assert_eq!(requant_factor(0.75), Some((24576, 15)));
-        // 3.0 = 24576 * 2^-13.
-        assert_eq!(requant_factor(3.0), Some((24576, 13)));
-        assert_eq!(requant_factor(0.0), Some((0, 1)));
-        assert_eq!(requant_factor(1e-30), Some((0, 1)));
-        // Rounding up to 2^15 renormalises: (2 - 2^-20) rounds to 2^15 * 2^-14 -> 2^14 * 2^-13.
-        assert_eq!(requant_factor(2.0 - 1.0 / 1048576.0), Some((16384, 13)));
-        // 2^13 * 1.5 needs shift 1; 2^14 would need shift 0.
-        assert_eq!(requant_factor(12288.0), Some((24576, 1)));
-        assert_eq!(requant_factor(16384.0), None);
-        assert_eq!(requant_factor(f64::NAN), None);
+    fn layer_shifts_by_hand() {
+        // 1.0: m = 2^15 at e = 15, below the smallest S: S = 17, L = 2.
+        assert_eq!(layer_shifts(1.0), Some((2, 17)));
+        // 2^-3: e = 18 -> S = 18, L = 0 (m = 2^15).
+        assert_eq!(layer_shifts(0.125), Some((0, 18)));
+        // 0.75 * 2^-10: e = 26, m = 0.75 * 2^16 = 49152.
+        assert_eq!(layer_shifts(0.75 / 1024.0), Some((0, 26)));
+        // Tiny factors: S = 32 (the mantissa below 2^15).
+        assert_eq!(layer_shifts(1e-12), Some((0, 32)));
+        assert_eq!(layer_shifts(0.0), Some((0, 32)));
+        // Rounding up to 2^16 renormalises: (2 - 2^-20) * 2^15 rounds to 2^16, so e = 14 (m = 2^15).
+        assert_eq!(layer_shifts(2.0 - 1.0 / 1048576.0), Some((3, 17)));
+        // The largest factor L = 18 holds: 2^16 * 1.5 needs e = -1.
+        assert_eq!(layer_shifts(65536.0 * 1.5), Some((18, 17)));
+        assert_eq!(layer_shifts(131072.0 * 1.5), None);
+        assert_eq!(layer_shifts(f64::NAN), None);
     }
 
     #[test]

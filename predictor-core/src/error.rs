@@ -125,16 +125,16 @@ pub enum LoadError {
         /// Present.
         got: usize,
     },
-    /// A fixed-point bias shift beyond 16.
+    /// A fixed-point layer's bias shift beyond 15.
     BadBiasShift {
-        /// The bias vector, in payload order (see `fixed::model::BIAS_NAMES`).
+        /// The layer, in payload order (see `fixed::model::BIAS_NAMES`).
         block: u8,
     },
-    /// A fixed-point requantization record out of its documented range.
+    /// A fixed-point layer's requantization shifts out of their documented ranges (`L <= 18`, `17 <= S <= 32`).
     BadRequant {
-        /// The matrix, in payload order (see `fixed::model::MATRIX_NAMES`).
+        /// The layer, in payload order (see `fixed::model::MATRIX_NAMES`).
         block: u8,
-        /// The row.
+        /// The row (0: the shifts are the layer's).
         row: usize,
     },
 }
@@ -171,11 +171,11 @@ impl fmt::Display for LoadError {
             }
             LoadError::BadBiasShift { block } => {
                 let name = crate::fixed::model::BIAS_NAMES.get(usize::from(block)).copied().unwrap_or("?");
-                write!(f, "shift of {name} is beyond 16")
+                write!(f, "shift of {name} is beyond {}", crate::fixed::model::MAX_BIAS_SHIFT)
             }
             LoadError::BadRequant { block, row } => {
                 let name = crate::fixed::MATRIX_NAMES.get(usize::from(block)).copied().unwrap_or("?");
-                write!(f, "requantization factor of {name} row {row} is out of range")
+                write!(f, "requantization of {name} row {row} is out of range")
             }
         }
     }

@@ -108,51 +108,102 @@ impl Tables {
     }
 }
 
-/// A quantized matrix as plain integers.
-#[derive(Clone)]
-struct Mat {
-    rows: usize,
-    cols: usize,
-    w: Vec<i128>,
-    /// (m, shift) per row (all equal with per-matrix scales).
-    rq: Vec<(i128, u32)>,
+fn even(n: usize) -> usize {
+    n + n % 2
 }
-impl Mat {
-    fn random(rng: &mut Rng, rows: usize, cols: usize, kind: WeightKind, per_matrix: bool, shifts: (i64, i64)) -> Self {
-        let wmax = if kind == WeightKind::I8 { 127 } else { 32767 };
-        let w = (0..rows * cols).map(|_| i128::from(rng.range(-wmax, wmax))).collect();
-        let mut one = || {
-            let m = if rng.range(0, 15) == 0 { 0 } else { rng.range(1 << 14, (1 << 15) - 1) };
-            (i128::from(m), rng.range(shifts.0, shifts.1) as u32)
+
+/// A layer as plain integers: its weights over the stored columns (padding columns random: they must be ignored),
+/// requantization (`m` per row, `S`, `L`) and bias (`b`, `bs`), as documented in `fixed::model`.
+#[derive(Clone)]
+struct Layer {
+    rows: usize,
+    stride: usize,
+    w: Vec<i128>,
+    /// The stored weight words: int8 pairs as i16 `h`, int16 rows.
+    stored: Vec<i16>,
+    m: Vec<i128>,
+    s: u32,
+    l: u32,
+    bs: u32,
+    b: Vec<i128>,
+}
+
+impl Layer {
+    /// A random layer: every stored i16 of int8 pairs is uniform (so both weights of a pair cover their whole
+    /// range, -128..=128 for the second), `S - L` in `e`, bias shifts up to `bs_max`.
+    #[allow(clippy::too_many_arguments)]
+    fn random(
+        rng: &mut Rng,
+        rows: usize,
+        stride: usize,
+        kind: WeightKind,
+        per_matrix: bool,
+        e: (i64, i64),
+        bs_max: i64,
+    ) -> Self {
+        let mut w = vec![0i128; rows * stride];
+        let stored: Vec<i16> = match kind {
+            WeightKind::I8 => {
+                let words: Vec<i16> = (0..rows.div_ceil(2) * stride).map(|_| rng.next() as i16).collect();
+                for p in 0..rows.div_ceil(2) {
+                    for c in 0..stride {
+                        let h = i128::from(words[p * stride + c]);
+                        // The documented decoding: the low byte as i8, then (h - low) / 256.
+                        let lo = i128::from((h & 0xFF) as u8 as i8);
+                        w[2 * p * stride + c] = lo;
+                        if 2 * p + 1 < rows {
+                            w[(2 * p + 1) * stride + c] = (h - lo) / 256;
+                        }
+                    }
+                }
+                words
+            }
+            WeightKind::I16 => {
+                let words: Vec<i16> = (0..rows * stride).map(|_| rng.next() as i16).collect();
+                for (d, &v) in w.iter_mut().zip(&words) {
+                    *d = i128::from(v);
+                }
+                words
+            }
         };
-        let rq = if per_matrix {
-            let r = one();
-            vec![r; rows]
+        let ex = rng.range(e.0, e.1);
+        let (s, l) = if ex >= 17 { (ex.min(32) as u32, 0) } else { (17, (17 - ex) as u32) };
+        let mut one = || if rng.range(0, 15) == 0 { 0 } else { i128::from(rng.range(1 << 15, 65535)) };
+        let m = if per_matrix {
+            let v = one();
+            vec![v; rows]
         } else {
             (0..rows).map(|_| one()).collect()
         };
-        Mat { rows, cols, w, rq }
+        let bs = rng.range(0, bs_max.clamp(0, 15)) as u32;
+        let b = (0..rows).map(|_| i128::from(rng.range(-32768, 32767))).collect();
+        Layer { rows, stride, w, stored, m, s, l, bs, b }
     }
-    fn row_acc(&self, r: usize, x: &[i128]) -> i128 {
-        let acc: i128 = (0..self.cols).map(|c| self.w[r * self.cols + c] * x[c]).sum();
-        let (m, s) = self.rq[r];
-        rs(acc * m, s)
-    }
-}
 
-#[derive(Clone)]
-struct Bias {
-    shift: u32,
-    b: Vec<i128>,
-}
-impl Bias {
-    /// Random values with a random shift of at most `max_shift`.
-    fn random(rng: &mut Rng, rows: usize, max_shift: i64) -> Self {
-        let shift = rng.range(0, max_shift) as u32;
-        Bias { shift, b: (0..rows).map(|_| i128::from(rng.range(-32768, 32767))).collect() }
+    /// `z_r 2^L = (b_r 2^bs + rs(A_r m_r, S)) 2^L` for an input over the stored columns (zero beyond `x`).
+    fn pre(&self, r: usize, x: &[i128]) -> i128 {
+        let acc: i128 = (0..self.stride).map(|c| self.w[r * self.stride + c] * x.get(c).copied().unwrap_or(0)).sum();
+        ((self.b[r] << self.bs) + rs(acc * self.m[r], self.s)) << self.l
     }
-    fn get(&self, r: usize) -> i128 {
-        self.b[r] << self.shift
+
+    fn write(&self, p: &mut Vec<u8>, per_matrix: bool) {
+        p.extend_from_slice(&[self.l as u8, self.bs as u8, self.s as u8, 0]);
+        for &b in &self.b {
+            p.extend_from_slice(&(b as i16).to_le_bytes());
+        }
+        while !p.len().is_multiple_of(4) {
+            p.push(0);
+        }
+        let records = if per_matrix { 1 } else { self.rows };
+        for &m in self.m.iter().take(records) {
+            p.extend_from_slice(&(m as u16).to_le_bytes());
+        }
+        while !p.len().is_multiple_of(4) {
+            p.push(0);
+        }
+        for &v in &self.stored {
+            p.extend_from_slice(&v.to_le_bytes());
+        }
     }
 }
 
@@ -162,74 +213,41 @@ struct RefModel {
     per_matrix: bool,
     frac_in: u8,
     frac_emb: u8,
-    embed: (Mat, Bias),
-    enc: (Mat, Mat, Bias),
-    dec: Option<(Mat, Mat, Bias)>,
-    proj: (Mat, Bias),
+    embed: Layer,
+    enc: Layer,
+    dec: Option<Layer>,
+    proj: Layer,
 }
 
 impl RefModel {
-    /// A random model; `hot` picks requantization shifts small enough to drive gates and states into saturation.
+    /// A random model; `hot` picks requantization exponents small enough to drive gates and states into saturation.
     fn random(seed: u64, dims: Dims, kind: WeightKind, per_matrix: bool, hot: bool) -> Self {
         let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
         let (f, e, h, v) =
             (usize::from(dims.features), usize::from(dims.embed), usize::from(dims.hidden), usize::from(dims.vocab));
-        // Shifts that keep a typical row sum in range: int8 sums are 2^8 smaller than int16 ones.
-        let base: i64 = if kind == WeightKind::I8 { 14 } else { 22 };
-        let sh = |lo: i64, hi: i64| if hot { (1, 8) } else { (lo + base, hi + base) };
+        // Exponents S - L that keep a typical row sum in range: int8 sums are 2^8 smaller than int16 ones.
+        let base: i64 = if kind == WeightKind::I8 { 15 } else { 23 };
+        let ex = |lo: i64, hi: i64| if hot { (1, 8) } else { (lo + base, hi + base) };
+        let bs = |max: i64| if hot { 15 } else { max };
         let frac_in = rng.range(8, 14) as u8;
         let frac_emb = rng.range(10, 14) as u8;
-        let embed = (Mat::random(&mut rng, e, f, kind, per_matrix, sh(4, 8)), Bias::random(&mut rng, e, 0));
-        let enc = (
-            Mat::random(&mut rng, 4 * h, e, kind, per_matrix, sh(-4, 0)),
-            Mat::random(&mut rng, 4 * h, h, kind, per_matrix, sh(-3, 1)),
-            Bias::random(&mut rng, 4 * h, 10),
-        );
-        let dec = (dims.kind == ModelKind::Anticipation).then(|| {
-            (
-                Mat::random(&mut rng, 4 * h, v + 1, kind, per_matrix, sh(-3, 1)),
-                Mat::random(&mut rng, 4 * h, h, kind, per_matrix, sh(-3, 1)),
-                Bias::random(&mut rng, 4 * h, 10),
-            )
-        });
-        let proj = (Mat::random(&mut rng, v, h, kind, per_matrix, sh(-3, 1)), Bias::random(&mut rng, v, 8));
+        let embed = Layer::random(&mut rng, e, even(f), kind, per_matrix, ex(4, 8), bs(0));
+        let enc = Layer::random(&mut rng, 4 * h, even(e) + even(h), kind, per_matrix, ex(-4, 0), bs(6));
+        let dec = (dims.kind == ModelKind::Anticipation)
+            .then(|| Layer::random(&mut rng, 4 * h, even(v + 1) + even(h), kind, per_matrix, ex(-3, 1), bs(6)));
+        let proj = Layer::random(&mut rng, v, even(h), kind, per_matrix, ex(-3, 1), bs(4));
         RefModel { dims, kind, per_matrix, frac_in, frac_emb, embed, enc, dec, proj }
     }
 
     /// The blob, written from the documented layout.
     fn blob(&self) -> Vec<u8> {
-        let mut p = vec![self.frac_in, self.frac_emb, u8::from(self.per_matrix), 0];
-        let mat = |p: &mut Vec<u8>, m: &Mat| {
-            let records = if self.per_matrix { 1 } else { m.rows };
-            for &(mm, s) in m.rq.iter().take(records) {
-                p.extend_from_slice(&(mm as i16).to_le_bytes());
-                p.push(s as u8);
-            }
-            for &w in &m.w {
-                match self.kind {
-                    WeightKind::I8 => p.push(w as i8 as u8),
-                    WeightKind::I16 => p.extend_from_slice(&(w as i16).to_le_bytes()),
-                }
-            }
-        };
-        let bias = |p: &mut Vec<u8>, b: &Bias| {
-            p.push(b.shift as u8);
-            for &x in &b.b {
-                p.extend_from_slice(&(x as i16).to_le_bytes());
-            }
-        };
-        mat(&mut p, &self.embed.0);
-        bias(&mut p, &self.embed.1);
-        mat(&mut p, &self.enc.0);
-        mat(&mut p, &self.enc.1);
-        bias(&mut p, &self.enc.2);
+        let mut p = vec![self.frac_in, self.frac_emb, u8::from(self.per_matrix), 1];
+        self.embed.write(&mut p, self.per_matrix);
+        self.enc.write(&mut p, self.per_matrix);
         if let Some(d) = &self.dec {
-            mat(&mut p, &d.0);
-            mat(&mut p, &d.1);
-            bias(&mut p, &d.2);
+            d.write(&mut p, self.per_matrix);
         }
-        mat(&mut p, &self.proj.0);
-        bias(&mut p, &self.proj.1);
+        self.proj.write(&mut p, self.per_matrix);
         let mut out = vec![0u8; HEADER_LEN + p.len()];
         let scalar = self.kind.scalar();
         let n = encode_raw(&self.dims, scalar, &p, &mut out).unwrap();
@@ -238,39 +256,44 @@ impl RefModel {
     }
 
     fn embed(&self, t: &Tables, x: &[i128]) -> Vec<i128> {
-        let (w, b) = &self.embed;
+        let w = &self.embed;
+        let fe = u32::from(self.frac_emb);
         (0..w.rows)
             .map(|r| {
-                let pre = w.row_acc(r, x) + b.get(r);
+                let pre = w.pre(r, x);
                 match self.dims.activation {
                     Activation::Identity => s16(pre),
                     Activation::Relu => s16(pre.max(0)),
-                    Activation::Tanh => {
-                        let q24 = s32(pre * (1 << (24 - u32::from(self.frac_emb))));
-                        s16(rs(t.tanh(q24), 15 - u32::from(self.frac_emb)))
-                    }
+                    Activation::Tanh => s16(rs(t.tanh(s32(pre << (24 - fe))), 15 - fe)),
                 }
             })
             .collect()
     }
 
-    /// One LSTM step; `x` is the dense input, or `None` with the one-hot index `k`.
-    fn lstm(t: &Tables, cell: &(Mat, Mat, Bias), x: Option<&[i128]>, k: usize, h: &mut [i128], c: &mut [i128]) {
-        let (w_ih, w_hh, b) = cell;
+    /// One LSTM step of a cell over `[input ; h_x]`: `input` is the dense input, or `None` with the one-hot index
+    /// `k` (1.0 = 2^15 over `inputs` columns); `h_shift` gives `h_x = rs(h, h_shift)`.
+    #[allow(clippy::too_many_arguments)]
+    fn lstm(
+        t: &Tables,
+        w: &Layer,
+        inputs: usize,
+        h_shift: u32,
+        x: Option<&[i128]>,
+        k: usize,
+        h: &mut [i128],
+        c: &mut [i128],
+    ) {
         let n = h.len();
-        let z: Vec<i128> = (0..4 * n)
-            .map(|r| {
-                let xr = match x {
-                    Some(x) => w_ih.row_acc(r, x),
-                    None => {
-                        let (m, s) = w_ih.rq[r];
-                        let w = if k < w_ih.cols { w_ih.w[r * w_ih.cols + k] } else { 0 };
-                        rs(w * 32768 * m, s)
-                    }
-                };
-                s32(w_hh.row_acc(r, h) + xr + b.get(r))
-            })
-            .collect();
+        let mut xin = vec![0i128; w.stride];
+        match x {
+            Some(x) => xin[..inputs].copy_from_slice(&x[..inputs]),
+            None if k < inputs => xin[k] = 1 << 15,
+            None => {}
+        }
+        for j in 0..n {
+            xin[even(inputs) + j] = rs(h[j], h_shift);
+        }
+        let z: Vec<i128> = (0..4 * n).map(|r| s32(w.pre(r, &xin))).collect();
         for j in 0..n {
             let (i, f, g, o) = (t.sigmoid(z[j]), t.sigmoid(z[n + j]), t.tanh(z[2 * n + j]), t.sigmoid(z[3 * n + j]));
             let cn = s32(rs(f * c[j], 15) + rs(i * g, 6));
@@ -279,9 +302,18 @@ impl RefModel {
         }
     }
 
+    fn encoder_step(&self, t: &Tables, e: &[i128], h: &mut [i128], c: &mut [i128]) {
+        let shift = 15 - u32::from(self.frac_emb);
+        Self::lstm(t, &self.enc, usize::from(self.dims.embed), shift, Some(e), 0, h, c);
+    }
+
+    fn decoder_step(&self, t: &Tables, input: usize, h: &mut [i128], c: &mut [i128]) {
+        let dec = self.dec.as_ref().unwrap();
+        Self::lstm(t, dec, usize::from(self.dims.vocab) + 1, 0, None, input, h, c);
+    }
+
     fn logits(&self, h: &[i128]) -> Vec<i128> {
-        let (w, b) = &self.proj;
-        (0..w.rows).map(|r| s32(w.row_acc(r, h) + b.get(r))).collect()
+        (0..self.proj.rows).map(|r| s32(self.proj.pre(r, h))).collect()
     }
 
     /// The context (h, c) after the frames, for the model's context mode.
@@ -294,7 +326,7 @@ impl RefModel {
         };
         for x in &frames[start..] {
             let e = self.embed(t, x);
-            Self::lstm(t, &self.enc, Some(&e), 0, &mut h, &mut c);
+            self.encoder_step(t, &e, &mut h, &mut c);
         }
         (h, c)
     }
@@ -303,7 +335,6 @@ impl RefModel {
     fn enumerate(&self, t: &Tables, h: &[i128], c: &[i128], input: usize, horizon: usize) -> Vec<(Vec<u8>, i128)> {
         let v = usize::from(self.dims.vocab);
         let end = self.dims.end_action().map(usize::from);
-        let dec = self.dec.as_ref().unwrap();
         let mut out = Vec::new();
         let mut stack = vec![(h.to_vec(), c.to_vec(), input, Vec::<u8>::new(), 0i128)];
         while let Some((h, c, input, prefix, score)) = stack.pop() {
@@ -320,7 +351,7 @@ impl RefModel {
                 continue;
             }
             let (mut h2, mut c2) = (h.clone(), c.clone());
-            Self::lstm(t, dec, None, input, &mut h2, &mut c2);
+            self.decoder_step(t, input, &mut h2, &mut c2);
             let lp = t.log_softmax(&self.logits(&h2));
             for a in 0..v {
                 let mut p = prefix.clone();
@@ -399,7 +430,6 @@ fn check_anticipation(seed: u64, kind: WeightKind, per_matrix: bool, context: Co
         assert_eq!(got, all, "seed {seed} frame {k}: sequences and scores");
         // Greedy: the argmax (lowest id on ties) at each step, fed back.
         let g = ant.predict(3, 1, None).unwrap();
-        let dec = r.dec.as_ref().unwrap();
         let (mut hh, mut cc) = (h.clone(), c.clone());
         let mut input = 4usize;
         let mut seq = Vec::new();
@@ -408,7 +438,7 @@ fn check_anticipation(seed: u64, kind: WeightKind, per_matrix: bool, context: Co
                 seq.push(3);
                 continue;
             }
-            RefModel::lstm(&t, dec, None, input, &mut hh, &mut cc);
+            r.decoder_step(&t, input, &mut hh, &mut cc);
             let lp = t.log_softmax(&r.logits(&hh));
             let best = (0..4).fold(0, |b, a| if lp[a] > lp[b] { a } else { b });
             seq.push(best as u8);
@@ -513,15 +543,25 @@ fn malformed_fixed_payloads_name_their_fault() {
     bad[2] = 2; // unknown scale granularity
     assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::Payload);
     let mut bad = payload.to_vec();
-    bad[4 + 2] = 0; // embed row 0 shift 0
-    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadRequant { block: 0, row: 0 });
+    bad[3] = 0; // the layout before row pairs and one scale per gate row
+    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::Payload);
+    // The embedding layer's header: L, bs, S, a zero byte.
+    for (at, value, err) in [
+        (4, 19, LoadError::BadRequant { block: 0, row: 0 }),
+        (5, 16, LoadError::BadBiasShift { block: 0 }),
+        (6, 16, LoadError::BadRequant { block: 0, row: 0 }),
+        (6, 33, LoadError::BadRequant { block: 0, row: 0 }),
+        (7, 1, LoadError::BadRequant { block: 0, row: 0 }),
+    ] {
+        let mut bad = payload.to_vec();
+        bad[at] = value;
+        assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), err, "byte {at} = {value}");
+    }
+    // The encoder layer's header follows the embedding's bias (6 i16), mantissas (6 u16) and 3 row pairs of 6.
+    let embed_len = 4 + 12 + 12 + 3 * 6 * 2;
     let mut bad = payload.to_vec();
-    bad[4 + 1] = 0x80; // embed row 0 m negative
-    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadRequant { block: 0, row: 0 });
-    let embed_len = 6 * 3 + 6 * 5;
-    let mut bad = payload.to_vec();
-    bad[4 + embed_len] = 17; // embed.bias shift beyond 16
-    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadBiasShift { block: 0 });
+    bad[4 + embed_len + 1] = 16;
+    assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadBiasShift { block: 1 });
     let short = &payload[..payload.len() - 1];
     assert_eq!(
         fixed::load(&reseal(short)).unwrap_err(),

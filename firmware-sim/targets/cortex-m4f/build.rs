@@ -46,7 +46,11 @@ fn suite(manifest: &std::path::Path, out: &std::path::Path) {
     let code = format!(
         "/// Weights of the largest model in the suite.\npub const PARAM_CAP: usize = {cap};\n\
          /// Entries of the largest cooperation-model table in the suite.\npub const COOP_CAP: usize = {coop};\n\
-         /// The suite built into the image.\npub static SUITE: &[u8] = include_bytes!({:?});\n",
+         /// Word alignment for the suite, so the fixed-point weights in it are word-aligned (the suite keeps\n\
+         /// every blob at a multiple of 4 bytes) and the core's word-load kernels read them.\n\
+         #[repr(C, align(4))]\nstruct Aligned<T: ?Sized>(T);\n\
+         static SUITE_WORDS: &Aligned<[u8]> = &Aligned(*include_bytes!({:?}));\n\
+         /// The suite built into the image.\npub static SUITE: &[u8] = &SUITE_WORDS.0;\n",
         path.display().to_string()
     );
     if let Err(e) = fs::write(out.join("suite.rs"), code) {

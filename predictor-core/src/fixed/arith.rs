@@ -41,37 +41,6 @@ pub fn sat_i16(v: i64) -> i16 {
     v.clamp(i64::from(i16::MIN), i64::from(i16::MAX)) as i16
 }
 
-/// A per-row requantization factor `m * 2^-shift`: `m` in [2^14, 2^15) (or 0 for an all-zero row), `shift` in
-/// 1..=62. Applied to an accumulator `acc` (|acc| < 2^42 for the core's capacities) as
-/// `round_shift(acc * m, shift)`, which cannot overflow i64.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Requant {
-    /// Mantissa.
-    pub m: i32,
-    /// Right shift.
-    pub shift: u32,
-}
-
-impl Requant {
-    /// Largest accepted shift.
-    pub const MAX_SHIFT: u32 = 62;
-
-    /// True when `m` and `shift` are in their documented ranges.
-    pub fn is_valid(&self) -> bool {
-        (self.m == 0 || (1 << 14..1 << 15).contains(&self.m)) && (1..=Self::MAX_SHIFT).contains(&self.shift)
-    }
-
-    /// `round_shift(acc * m, shift)` for `|acc| < 2^42`, the bound every dot product of the core's capacities
-    /// keeps (then `|acc * m| < 2^57` and the rounding addend cannot overflow, so plain wrapping arithmetic is exact
-    /// and saves the overflow checks of saturating 64-bit arithmetic on 32-bit targets).
-    #[inline(always)]
-    pub fn apply(&self, acc: i64) -> i64 {
-        // The shift is in 1..=62 (checked at load); the wrapping forms only spare the range checks.
-        let v = acc.wrapping_mul(i64::from(self.m));
-        v.wrapping_add(1i64.wrapping_shl(self.shift.wrapping_sub(1))).wrapping_shr(self.shift)
-    }
-}
-
 /// Linear interpolation between table entries `t[i]` and `t[i + 1]` at `rem / 2^bits` (`rem < 2^bits`).
 #[inline]
 fn lerp(t: &[i32], i: usize, rem: i64, bits: u32) -> i64 {
@@ -85,24 +54,65 @@ fn lerp(t: &[i32], i: usize, rem: i64, bits: u32) -> i64 {
 /// result rounding; the tests sweep the whole input range).
 #[inline]
 pub fn tanh_q15(z: i32) -> i16 {
-    let a = i64::from(z).abs();
-    // 24 - 6 = 18 bits below the table step.
-    let idx = (a >> 18) as usize;
-    let y = if idx >= TANH_Q15.len() - 1 {
-        i64::from(i16::MAX)
-    } else {
-        let y0 = i64::from(TANH_Q15.get(idx).copied().unwrap_or(0));
-        let y1 = i64::from(TANH_Q15.get(idx + 1).copied().unwrap_or(0));
-        y0 + round_shift((y1 - y0) * (a & 0x3_FFFF), 18)
-    };
-    sat_i16(if z < 0 { -y } else { y })
+    tanh_pre(z, 0)
 }
 
 /// The logistic function of a Q24 value, in Q15: `(2^15 + tanh_q15(z / 2)) / 2` (the halvings are arithmetic
 /// shifts), in [0, 32767]. Max error: 5e-5.
 #[inline]
 pub fn sigmoid_q15(z: i32) -> i16 {
-    ((32768 + i32::from(tanh_q15(z >> 1))) >> 1) as i16
+    sigmoid_pre(z, 0)
+}
+
+/// `tanh_q15(sat32(z 2^l))` for `l <= 18`: a pre-activation with `l` fractional bits fewer than Q24, as the layers
+/// produce them ([`super::model`]), without forming the shifted value. With `sh = 18 - l`: the table index is
+/// `|z| >> sh` and the interpolation `rs(dy (|z| mod 2^sh), sh)`, since `rs(v 2^l, 18) = rs(v, 18 - l)`; a
+/// saturated `z 2^l` has an index beyond the table, as its unsaturated value does.
+#[inline(always)]
+pub fn tanh_pre(z: i32, l: u32) -> i16 {
+    let sh = 18u32.saturating_sub(l);
+    let a = z.unsigned_abs();
+    let idx = (a >> sh) as usize;
+    let y = match (TANH_Q15.get(idx), TANH_Q15.get(idx + 1)) {
+        (Some(&y0), Some(&y1)) if idx < TANH_Q15.len() - 1 => {
+            let (y0, y1) = (i32::from(y0), i32::from(y1));
+            // |y1 - y0| <= 512 and the remainder is below 2^18: the product fits i32.
+            let rem = (a & ((1u32 << sh) - 1)) as i32;
+            y0 + (((y1 - y0) * rem + ((1 << sh) >> 1)) >> sh)
+        }
+        _ => i32::from(i16::MAX),
+    };
+    (if z < 0 { -y } else { y }) as i16
+}
+
+/// `sigmoid_q15(sat32(z 2^l))` for `l <= 18` (see [`tanh_pre`]): `z 2^l / 2` is `z 2^(l - 1)` for `l >= 1`, and
+/// `z >> 1` for `l = 0`; a saturated `z 2^l` saturates both.
+#[inline(always)]
+pub fn sigmoid_pre(z: i32, l: u32) -> i16 {
+    let t = if l == 0 { tanh_pre(z >> 1, 0) } else { tanh_pre(z, l - 1) };
+    ((32768 + i32::from(t)) >> 1) as i16
+}
+
+/// `sat32(z 2^l)`.
+#[inline(always)]
+pub fn shl_sat32(z: i32, l: u32) -> i32 {
+    if l >= 31 {
+        return if z > 0 {
+            i32::MAX
+        } else if z < 0 {
+            i32::MIN
+        } else {
+            0
+        };
+    }
+    let lim = i32::MAX >> l;
+    if z > lim {
+        i32::MAX
+    } else if z < !lim {
+        i32::MIN
+    } else {
+        z << l
+    }
 }
 
 /// `log2(e)` in Q30.

@@ -1,35 +1,62 @@
 //! The fixed-point model: weights read in place from the blob (flash), validated once at load.
 //!
 //! # Payload of a fixed-point blob (scalar kind 1 = int8, 2 = int16)
-//! Fixed-width little-endian, so the controller reads the weights where they lie, without a RAM copy:
+//! Fixed-width little-endian, so the controller reads the weights where they lie, without a RAM copy. Every block
+//! starts at a multiple of 4 bytes from the start of the blob (the header is 28 bytes), so the weights of a
+//! word-aligned blob are word-aligned.
 //!
 //! | bytes | content |
 //! |---|---|
-//! | 4 | `frac_in` (u8, fractional bits of the input frame, 0..=15), `frac_emb` (u8, of the embedding, 0..=15), scale granularity (u8: 0 = one scale per row, 1 = one per matrix), a zero byte |
-//! | per matrix | `rows` requantization factors (one with per-matrix scales) of 3 bytes (`m` as i16, `shift` as u8; see [`Requant`]), then `rows * cols` weights (1 byte for int8, 2 for int16), row-major |
-//! | per bias | a shift `s` (u8, 0..=16), then `rows` i16 values `b`: the bias in the layer's output format is `b * 2^s` |
+//! | 4 | `frac_in` (u8, fractional bits of the input frame, 0..=15), `frac_emb` (u8, of the embedding, 0..=15), scale granularity (u8: 0 = one `m` per row, 1 = one per layer), payload layout (u8, [`LAYOUT`]) |
+//! | per layer | the layer (below) |
 //!
-//! The intention model has no decoder blocks: they take no bytes.
+//! Layers in this order: the embedding, the encoder cell, for the anticipation model the decoder cell (the
+//! intention model has none: it takes no bytes), the projection. A layer of `rows` rows and `stride` stored columns:
 //!
-//! Blocks in the order of the float layout ([`crate::model`]): `embed.weight`, `embed.bias`, `encoder.weight_ih`,
-//! `encoder.weight_hh`, `encoder.bias`, then for the anticipation model `decoder.weight_ih`, `decoder.weight_hh`,
-//! `decoder.bias`, then `proj.weight`, `proj.bias`.
+//! | bytes | content |
+//! |---|---|
+//! | 4 | `L` (u8, 0..=[`MAX_PRE_SHIFT`]), bias shift `bs` (u8, 0..=[`MAX_BIAS_SHIFT`]), requantization shift `S` (u8, [`MIN_SHIFT`]..=[`MAX_SHIFT`]), a zero byte |
+//! | `2 rows`, padded to 4 | the bias: an i16 `b` per row |
+//! | `2 records`, padded to 4 | the requantization mantissas: a u16 `m` per row (one for the layer with scale granularity 1) |
+//! | weights | int8: the rows in pairs `(2p, 2p + 1)`, each pair `stride` little-endian i16 `h`, one per column, that hold both weights: `w[2p] = h mod 256` (the low byte as i8) and `w[2p + 1] = (h - w[2p]) / 256`; an odd last row pairs with a row of zeros. int16: the rows, each `stride` i16. |
 //!
-//! Each matrix's requantization factor maps its integer dot product to the layer's output format: for row `r` with
-//! weight scale `s_r` (real weight = `s_r * q`), input format `2^-f_in` and output format `2^-f_out`,
-//! `m_r * 2^-shift_r ~= s_r * 2^(f_out - f_in)`. Input formats: `frac_in` for `embed.weight`, `frac_emb` for
-//! `encoder.weight_ih`, 15 for every `weight_hh`, `proj.weight` and `decoder.weight_ih` (a one-hot input is 1.0 in
-//! Q15, `2^15`). Output formats: `frac_emb` for the embedding, 24 for gates and logits.
+//! Stored columns (`stride`, always even; padding columns are ignored): the embedding F, the encoder
+//! `[weight_ih (E) | weight_hh (H)]`, the decoder `[weight_ih (V + 1) | weight_hh (H)]`, the projection H, each
+//! part rounded up to an even number of columns.
+//!
+//! # Arithmetic of a layer
+//! Its input `x`: the frame (`frac_in` fractional bits) for the embedding; `[input ; h_x]` for a cell, laid out
+//! as its columns, where the encoder's input is the embedding and `h_x = rs(h, 15 - frac_emb)` (the hidden state in
+//! the embedding's format, so one scale serves the whole row), and the decoder's input is the one-hot action
+//! (1.0 = 2^15) and `h_x = h` (Q15); `h` (Q15) for the projection. For each row `r`, exactly:
+//!
+//! `A_r = sum_c w[r][c] x[c]`, `z_r = b_r 2^bs + rs(A_r m_r, S)`,
+//!
+//! and the row's pre-activation in the layer's output format (`frac_emb` for the embedding, Q24 for gates and
+//! logits) is `z_r 2^L`, saturated as the layer's output ([`super::lstm`]). `rs` is the rounding shift
+//! ([`super::arith::round_shift`]). With `s_r` the row's weight scale (real weight = `s_r w`), input format
+//! `2^-f_x` and output format `2^-f_out`: `m_r 2^(L - S) ~= s_r 2^(f_out - f_x)`. Since `m < 2^16 <= 2^(S - 1)`,
+//! `rs(A m, S)` is the rounded high word of `A * (m 2^(32 - S))`, a 32-bit multiplier below 2^31.
 
-use super::arith::Requant;
 use crate::error::LoadError;
 use crate::format::{HEADER_LEN, ScalarKind, read_header};
 use crate::model::{Dims, ModelKind};
 
+/// The payload layout this core reads (the fourth payload byte).
+pub const LAYOUT: u8 = 1;
+/// Largest pre-activation shift `L`.
+pub const MAX_PRE_SHIFT: u8 = 18;
+/// Largest bias shift: `b 2^bs` stays within +-2^30, so a bias and a requantized sum of a short row add in i32.
+pub const MAX_BIAS_SHIFT: u8 = 15;
+/// Smallest requantization shift: `m 2^(32 - S)` stays below 2^31.
+pub const MIN_SHIFT: u8 = 17;
+/// Largest requantization shift.
+pub const MAX_SHIFT: u8 = 32;
+
 /// The width of the stored weights.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum WeightKind {
-    /// One signed byte per weight.
+    /// One signed byte per weight (stored two rows to an i16).
     I8,
     /// Two bytes (little-endian i16) per weight.
     I16,
@@ -53,222 +80,158 @@ impl WeightKind {
     }
 }
 
-/// One quantized matrix: per-row requantization factors and the weights, both borrowed from the blob.
-#[derive(Clone, Copy, Debug)]
-pub struct QMatrix<'a> {
-    kind: WeightKind,
-    per_matrix: bool,
-    rows: usize,
-    cols: usize,
-    requant: &'a [u8],
-    weights: &'a [u8],
+/// `n` rounded up to even.
+pub const fn even(n: usize) -> usize {
+    n + (n & 1)
 }
 
-/// Bytes of one requantization record.
-pub const REQUANT_BYTES: usize = 3;
-/// Largest bias shift: an i16 shifted by at most 16 fits i32, so a bias is applied with one 32-bit shift.
-pub const MAX_BIAS_SHIFT: u8 = 16;
+/// `n` rounded up to a multiple of 4.
+const fn pad4(n: usize) -> usize {
+    (n + 3) & !3
+}
 
-/// Reads the requantization record of `row`.
-fn requant_at(bytes: &[u8], row: usize) -> Requant {
-    let at = REQUANT_BYTES * row;
-    match bytes.get(at..at + REQUANT_BYTES) {
-        Some(&[lo, hi, shift]) => Requant { m: i32::from(i16::from_le_bytes([lo, hi])), shift: u32::from(shift) },
-        _ => Requant { m: 0, shift: 1 },
+/// Bytes of the weights of a layer.
+pub const fn weight_bytes(kind: WeightKind, rows: usize, stride: usize) -> usize {
+    match kind {
+        WeightKind::I8 => rows.div_ceil(2) * stride * 2,
+        WeightKind::I16 => rows * stride * 2,
     }
 }
 
-impl<'a> QMatrix<'a> {
+/// How many requantization mantissas a layer of `rows` rows carries.
+pub const fn requant_records(rows: usize, per_matrix: bool) -> usize {
+    if per_matrix && rows > 0 { 1 } else { rows }
+}
+
+/// Bytes of a layer of `rows` rows and `stride` stored columns (0 for an absent layer).
+pub const fn layer_len(kind: WeightKind, per_matrix: bool, rows: usize, stride: usize) -> usize {
+    if rows == 0 {
+        return 0;
+    }
+    4 + pad4(2 * rows) + pad4(2 * requant_records(rows, per_matrix)) + weight_bytes(kind, rows, stride)
+}
+
+/// One layer: header values, bias, mantissas and weights, all borrowed from the blob.
+#[derive(Clone, Copy, Debug)]
+pub struct QLayer<'a> {
+    kind: WeightKind,
+    per_matrix: bool,
+    rows: usize,
+    stride: usize,
+    pre_shift: u32,
+    bias_shift: u32,
+    shift: u32,
+    bias: &'a [u8],
+    m: &'a [u8],
+    weights: &'a [u8],
+}
+
+#[inline(always)]
+fn u16_at(b: &[u8], i: usize) -> u16 {
+    match b.get(2 * i..2 * i + 2) {
+        Some(&[lo, hi]) => u16::from_le_bytes([lo, hi]),
+        _ => 0,
+    }
+}
+
+impl<'a> QLayer<'a> {
+    const EMPTY: QLayer<'static> = QLayer {
+        kind: WeightKind::I8,
+        per_matrix: false,
+        rows: 0,
+        stride: 0,
+        pre_shift: 0,
+        bias_shift: 0,
+        shift: 32,
+        bias: &[],
+        m: &[],
+        weights: &[],
+    };
+
+    /// The weight width.
+    pub fn kind(&self) -> WeightKind {
+        self.kind
+    }
+
     /// Rows.
     pub fn rows(&self) -> usize {
         self.rows
     }
 
-    /// Columns.
-    pub fn cols(&self) -> usize {
-        self.cols
+    /// Stored columns per row (even).
+    pub fn stride(&self) -> usize {
+        self.stride
     }
 
-    /// The requantization factor of row `r`.
-    pub fn requant(&self, r: usize) -> Requant {
-        requant_at(self.requant, if self.per_matrix { 0 } else { r })
+    /// `L`: the pre-activation is `z 2^L`.
+    pub fn pre_shift(&self) -> u32 {
+        self.pre_shift
     }
 
-    /// The stored integer weight at (`r`, `c`) (0 out of range).
-    pub fn weight(&self, r: usize, c: usize) -> i32 {
-        let k = r * self.cols + c;
-        match self.kind {
-            WeightKind::I8 => self.weights.get(k).map_or(0, |&b| i32::from(b as i8)),
-            WeightKind::I16 => match self.weights.get(2 * k..2 * k + 2) {
-                Some(&[lo, hi]) => i32::from(i16::from_le_bytes([lo, hi])),
-                _ => 0,
-            },
-        }
+    /// `S`, the requantization shift.
+    pub fn shift(&self) -> u32 {
+        self.shift
     }
 
-    /// `requant_r(sum_c w[r][c] * x[c])` for row `r` (see [`RowCursor::next_row`]; 0 for a row out of range).
-    pub fn row(&self, r: usize, x: &[i16]) -> i64 {
-        let mut c = self.cursor();
-        for _ in 0..r {
-            c.skip_row();
-        }
-        c.next_row(x)
-    }
-
-    /// A cursor over the rows, first row first: the loops of the LSTM step and the dense layers walk the weights with
-    /// it, so a row costs a few pointer bumps besides its multiply-accumulates.
-    #[inline]
-    pub fn cursor(&self) -> RowCursor<'a> {
-        RowCursor {
-            kind: self.kind,
-            per_matrix: self.per_matrix,
-            cols: self.cols,
-            weights: self.weights,
-            requant: self.requant,
-            first: requant_at(self.requant, 0),
-        }
-    }
-    /// `requant_r(w[r][k] * 2^15)`: row `r`'s product with the one-hot input `k` (1.0 in Q15), a column gather.
-    #[inline]
-    pub fn column_entry(&self, r: usize, k: usize) -> i64 {
-        let w = if k < self.cols { self.weight(r, k) } else { 0 };
-        self.requant(r).apply(i64::from(w) << 15)
-    }
-}
-
-/// Walks a [`QMatrix`] row by row.
-#[derive(Clone, Copy, Debug)]
-pub struct RowCursor<'a> {
-    kind: WeightKind,
-    per_matrix: bool,
-    cols: usize,
-    weights: &'a [u8],
-    requant: &'a [u8],
-    first: Requant,
-}
-
-impl RowCursor<'_> {
-    /// Takes the next row's weights and requantization factor (empty and zero past the last row).
-    #[inline]
-    fn take(&mut self) -> (&[u8], Requant) {
-        let n = self.cols * self.kind.bytes();
-        let (row, rest) = self.weights.split_at(n.min(self.weights.len()));
-        self.weights = rest;
-        let q = if self.per_matrix {
-            self.first
-        } else {
-            let q = requant_at(self.requant, 0);
-            self.requant = self.requant.get(REQUANT_BYTES..).unwrap_or(&[]);
-            q
-        };
-        (row, q)
-    }
-
-    /// Skips a row.
-    pub fn skip_row(&mut self) {
-        let _ = self.take();
-    }
-
-    /// `requant(sum_c w[c] * x[c])` of the next row. The sum is exact: int8 products (below 2^22) accumulate in
-    /// i32 over runs of at most 512 columns, one multiply-accumulate each on a 32-bit core, widened to i64 between
-    /// runs; int16 products (at most 2^30) accumulate in i64. A shorter `x` reads as zero-padded.
+    /// The requantization mantissa `m` of row `r` (0 out of range).
     #[inline(always)]
-    pub fn next_row(&mut self, x: &[i16]) -> i64 {
-        let kind = self.kind;
-        let (row, q) = self.take();
-        let mut acc = 0i64;
-        match kind {
+    pub fn m(&self, r: usize) -> u32 {
+        u32::from(u16_at(self.m, if self.per_matrix { 0 } else { r }))
+    }
+
+    /// Row `r`'s 32-bit multiplier `m 2^(32 - S)` (below 2^31): `rs(A m, S)` is `rs(A M, 32)`.
+    #[inline(always)]
+    pub fn multiplier(&self, r: usize) -> i32 {
+        (self.m(r) << (32 - self.shift)) as i32
+    }
+
+    /// Row `r`'s bias in the layer's requantized format, `b 2^bs` (within +-2^30; 0 out of range).
+    #[inline(always)]
+    pub fn bias(&self, r: usize) -> i32 {
+        i32::from(u16_at(self.bias, r) as i16) << self.bias_shift
+    }
+
+    /// The stored integer weight at (`r`, `c`), `c < stride` (0 out of range).
+    pub fn weight(&self, r: usize, c: usize) -> i32 {
+        if c >= self.stride {
+            return 0;
+        }
+        match self.kind {
             WeightKind::I8 => {
-                if row.len() <= 512 {
-                    acc = i64::from(dot_i8(row, x));
-                } else {
-                    for (wc, xc) in row.chunks(512).zip(x.chunks(512)) {
-                        acc += i64::from(dot_i8(wc, xc));
-                    }
-                }
+                let h = i32::from(u16_at(self.weights, (r / 2) * self.stride + c) as i16);
+                let lo = i32::from(h as u8 as i8);
+                if r.is_multiple_of(2) { lo } else { (h - lo) >> 8 }
             }
-            WeightKind::I16 => {
-                // Two products a step (each fits i32, the sum is taken in i64): the shape of a dual 16-bit
-                // multiply-accumulate.
-                let n = (row.len() / 4 * 4).min(2 * (x.len() / 2));
-                let (wh, wt) = row.split_at(n);
-                let (xh, xt) = x.split_at(n / 2);
-                for (w4, x2) in wh.chunks_exact(4).zip(xh.chunks_exact(2)) {
-                    if let (&[a, b, c, d], &[x0, x1]) = (w4, x2) {
-                        let w0 = i32::from(i16::from_le_bytes([a, b]));
-                        let w1 = i32::from(i16::from_le_bytes([c, d]));
-                        acc += i64::from(w0 * i32::from(x0)) + i64::from(w1 * i32::from(x1));
-                    }
-                }
-                for (w, &xi) in wt.chunks_exact(2).zip(xt) {
-                    if let &[lo, hi] = w {
-                        acc += i64::from(i32::from(i16::from_le_bytes([lo, hi])) * i32::from(xi));
-                    }
-                }
-            }
+            WeightKind::I16 => i32::from(u16_at(self.weights, r * self.stride + c) as i16),
         }
-        q.apply(acc)
+    }
+
+    /// The weight bytes of row pair `p` (int8) or row `p` (int16), columns `c0..c0 + n` (empty out of range).
+    #[inline(always)]
+    pub(crate) fn segment(&self, p: usize, c0: usize, n: usize) -> &'a [u8] {
+        let at = 2 * (p * self.stride + c0);
+        self.weights.get(at..at + 2 * n).unwrap_or(&[])
     }
 }
 
-/// `sum w[c] * x[c]` over at most 512 int8 weights (the sum fits i32: each product is below 2^22). Four weights are
-/// read at a time and sign-extended from one 32-bit word; the order of the additions does not matter, integer
-/// addition being exact.
-#[inline(always)]
-fn dot_i8(w: &[u8], x: &[i16]) -> i32 {
-    let mut part = 0i32;
-    if x.len() < w.len() {
-        // A shorter input reads as zero-padded.
-        for (&wi, &xi) in w.iter().zip(x) {
-            part += i32::from(wi as i8) * i32::from(xi);
-        }
-        return part;
-    }
-    let n4 = w.len() / 4 * 4;
-    let (wh, wt) = w.split_at(n4);
-    let (xh, xt) = x.split_at(n4);
-    for (w4, x4) in wh.chunks_exact(4).zip(xh.chunks_exact(4)) {
-        if let (&[a, b, c, d], &[x0, x1, x2, x3]) = (w4, x4) {
-            let word = i32::from_le_bytes([a, b, c, d]);
-            part += ((word << 24) >> 24) * i32::from(x0)
-                + ((word << 16) >> 24) * i32::from(x1)
-                + ((word << 8) >> 24) * i32::from(x2)
-                + (word >> 24) * i32::from(x3);
-        }
-    }
-    for (&wi, &xi) in wt.iter().zip(xt) {
-        part += i32::from(wi as i8) * i32::from(xi);
-    }
-    part
-}
-
-/// A bias vector borrowed from the blob: a shift byte, then i16 values.
-#[derive(Clone, Copy, Debug)]
-pub struct QBias<'a>(&'a [u8]);
-
-impl QBias<'_> {
-    /// The value at `r` in the layer's output format (0 out of range).
-    pub fn get(&self, r: usize) -> i64 {
-        // The shift is at most 16 (checked at load): the result fits i32.
-        let shift = u32::from(self.0.first().copied().unwrap_or(0)).min(u32::from(MAX_BIAS_SHIFT));
-        match self.0.get(1 + 2 * r..3 + 2 * r) {
-            Some(&[lo, hi]) => i64::from(i32::from(i16::from_le_bytes([lo, hi])) << shift),
-            _ => 0,
-        }
-    }
-}
-
-/// The weights of one quantized LSTM cell.
+/// A cell: its layer and the layout of its input.
 #[derive(Clone, Copy, Debug)]
 pub struct QLstm<'a> {
-    /// 4H x input.
-    pub w_ih: QMatrix<'a>,
-    /// 4H x H.
-    pub w_hh: QMatrix<'a>,
-    /// 4H, Q24.
-    pub bias: QBias<'a>,
+    /// 4H rows over `[input | h_x]`.
+    pub layer: QLayer<'a>,
+    /// Input columns (E, or V + 1 for the one-hot decoder input).
+    pub inputs: usize,
     /// Hidden size H.
     pub hidden: usize,
+    /// `15 - f_x`: `h_x = rs(h, h_shift)`.
+    pub h_shift: u32,
+}
+
+impl QLstm<'_> {
+    /// The first stored column of the recurrent part.
+    pub fn h_col(&self) -> usize {
+        even(self.inputs)
+    }
 }
 
 /// A validated fixed-point model borrowing its blob.
@@ -278,59 +241,30 @@ pub struct QModel<'a> {
     kind: WeightKind,
     frac_in: u32,
     frac_emb: u32,
-    pub(crate) embed_w: QMatrix<'a>,
-    pub(crate) embed_b: QBias<'a>,
+    pub(crate) embed: QLayer<'a>,
     pub(crate) encoder: QLstm<'a>,
     pub(crate) decoder: QLstm<'a>,
-    pub(crate) proj_w: QMatrix<'a>,
-    pub(crate) proj_b: QBias<'a>,
+    pub(crate) proj: QLayer<'a>,
 }
 
-/// How many requantization records a matrix of `rows` rows carries.
-pub const fn requant_records(rows: usize, per_matrix: bool) -> usize {
-    if per_matrix && rows > 0 { 1 } else { rows }
-}
-
-/// Byte length of the fixed-point payload for these dimensions, weight width and scale granularity (the dimensions
-/// validated).
-pub fn payload_len(dims: &Dims, kind: WeightKind, per_matrix: bool) -> usize {
-    let mut total = 4;
-    for (rows, cols, is_matrix) in blocks(dims) {
-        total += if is_matrix {
-            REQUANT_BYTES * requant_records(rows, per_matrix) + rows * cols * kind.bytes()
-        } else if rows == 0 {
-            // The intention model's absent decoder bias takes no bytes.
-            0
-        } else {
-            1 + 2 * rows
-        };
-    }
-    total
-}
-
-/// The blocks in payload order: (rows, cols, is a matrix). Absent decoder blocks have zero rows.
-pub(crate) fn blocks(dims: &Dims) -> [(usize, usize, bool); 10] {
+/// The layers in payload order: (rows, stride). An absent decoder has zero rows.
+pub(crate) fn layers(dims: &Dims) -> [(usize, usize); 4] {
     let f = usize::from(dims.features);
     let e = usize::from(dims.embed);
     let h = usize::from(dims.hidden);
     let v = usize::from(dims.vocab);
     let dec = if dims.kind == ModelKind::Anticipation { 4 * h } else { 0 };
-    [
-        (e, f, true),
-        (e, 1, false),
-        (4 * h, e, true),
-        (4 * h, h, true),
-        (4 * h, 1, false),
-        (dec, v + 1, true),
-        (dec, h, true),
-        (dec, 1, false),
-        (v, h, true),
-        (v, 1, false),
-    ]
+    [(e, even(f)), (4 * h, even(e) + even(h)), (dec, even(v + 1) + even(h)), (v, even(h))]
 }
 
-/// Loads a fixed-point blob in place: checks the header, checksum, payload length and every requantization record.
-/// The returned model borrows `blob`.
+/// Byte length of the fixed-point payload for these dimensions, weight width and scale granularity (the dimensions
+/// validated).
+pub fn payload_len(dims: &Dims, kind: WeightKind, per_matrix: bool) -> usize {
+    4 + layers(dims).iter().map(|&(rows, stride)| layer_len(kind, per_matrix, rows, stride)).sum::<usize>()
+}
+
+/// Loads a fixed-point blob in place: checks the header, checksum, payload length and every layer header. The
+/// returned model borrows `blob`.
 pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
     let header = read_header(blob)?;
     let kind = match header.scalar {
@@ -341,7 +275,7 @@ pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
     let dims = header.dims;
     let payload = blob.get(HEADER_LEN..).unwrap_or(&[]);
     let (frac_in, frac_emb, per_matrix) = match payload.get(..4) {
-        Some(&[fi, fe, g, 0]) if fi <= 15 && fe <= 15 && g <= 1 => (u32::from(fi), u32::from(fe), g == 1),
+        Some(&[fi, fe, g, LAYOUT]) if fi <= 15 && fe <= 15 && g <= 1 => (u32::from(fi), u32::from(fe), g == 1),
         _ => return Err(LoadError::Payload),
     };
     let expected = payload_len(&dims, kind, per_matrix);
@@ -349,58 +283,49 @@ pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
         return Err(LoadError::PayloadLength { expected, got: payload.len() });
     }
     let mut at = 4usize;
-    let mut mats = [QMatrix { kind, per_matrix, rows: 0, cols: 0, requant: &[], weights: &[] }; 6];
-    let mut biases = [QBias(&[]); 4];
-    let (mut mi, mut bi) = (0usize, 0usize);
-    for (rows, cols, is_matrix) in blocks(&dims) {
-        if is_matrix {
-            let records = requant_records(rows, per_matrix);
-            let requant = payload.get(at..at + REQUANT_BYTES * records).unwrap_or(&[]);
-            at += REQUANT_BYTES * records;
-            let weights = payload.get(at..at + rows * cols * kind.bytes()).unwrap_or(&[]);
-            at += rows * cols * kind.bytes();
-            for r in 0..records {
-                let q = requant_at(requant, r);
-                if !q.is_valid() {
-                    return Err(LoadError::BadRequant { block: mi as u8, row: r });
-                }
-            }
-            if let Some(m) = mats.get_mut(mi) {
-                *m = QMatrix { kind, per_matrix, rows, cols, requant, weights };
-            }
-            mi += 1;
-        } else if rows == 0 {
-            bi += 1;
-        } else {
-            let bytes = payload.get(at..at + 1 + 2 * rows).unwrap_or(&[]);
-            if bytes.first().is_none_or(|&s| s > MAX_BIAS_SHIFT) {
-                return Err(LoadError::BadBiasShift { block: bi as u8 });
-            }
-            if let Some(b) = biases.get_mut(bi) {
-                *b = QBias(bytes);
-            }
-            at += 1 + 2 * rows;
-            bi += 1;
+    let mut out = [QLayer::EMPTY; 4];
+    for (i, (&(rows, stride), slot)) in layers(&dims).iter().zip(out.iter_mut()).enumerate() {
+        if rows == 0 {
+            continue;
         }
+        let (pre_shift, bias_shift, shift) = match payload.get(at..at + 4) {
+            Some(&[l, bs, s, z]) => {
+                if bs > MAX_BIAS_SHIFT {
+                    return Err(LoadError::BadBiasShift { block: i as u8 });
+                }
+                if l > MAX_PRE_SHIFT || !(MIN_SHIFT..=MAX_SHIFT).contains(&s) || z != 0 {
+                    return Err(LoadError::BadRequant { block: i as u8, row: 0 });
+                }
+                (u32::from(l), u32::from(bs), u32::from(s))
+            }
+            _ => return Err(LoadError::Payload),
+        };
+        at += 4;
+        let bias = payload.get(at..at + 2 * rows).unwrap_or(&[]);
+        at += pad4(2 * rows);
+        let records = requant_records(rows, per_matrix);
+        let m = payload.get(at..at + 2 * records).unwrap_or(&[]);
+        at += pad4(2 * records);
+        let n = weight_bytes(kind, rows, stride);
+        let weights = payload.get(at..at + n).unwrap_or(&[]);
+        at += n;
+        *slot = QLayer { kind, per_matrix, rows, stride, pre_shift, bias_shift, shift, bias, m, weights };
     }
-    let [embed_w, enc_ih, enc_hh, dec_ih, dec_hh, proj_w] = mats;
-    let [embed_b, enc_b, dec_b, proj_b] = biases;
-    let h = usize::from(dims.hidden);
+    let [embed, enc, dec, proj] = out;
+    let (e, h, v) = (usize::from(dims.embed), usize::from(dims.hidden), usize::from(dims.vocab));
     Ok(QModel {
         dims,
         kind,
         frac_in,
         frac_emb,
-        embed_w,
-        embed_b,
-        encoder: QLstm { w_ih: enc_ih, w_hh: enc_hh, bias: enc_b, hidden: h },
-        decoder: QLstm { w_ih: dec_ih, w_hh: dec_hh, bias: dec_b, hidden: h },
-        proj_w,
-        proj_b,
+        embed,
+        encoder: QLstm { layer: enc, inputs: e, hidden: h, h_shift: 15 - frac_emb },
+        decoder: QLstm { layer: dec, inputs: v + 1, hidden: h, h_shift: 0 },
+        proj,
     })
 }
 
-impl QModel<'_> {
+impl<'a> QModel<'a> {
     /// The model's dimensions.
     pub fn dims(&self) -> &Dims {
         &self.dims
@@ -421,12 +346,17 @@ impl QModel<'_> {
     pub fn frac_emb(&self) -> u32 {
         self.frac_emb
     }
+
+    /// The layers in payload order: embedding, encoder, decoder (zero rows in an intention model), projection.
+    pub fn layers(&self) -> [QLayer<'a>; 4] {
+        [self.embed, self.encoder.layer, self.decoder.layer, self.proj]
+    }
 }
 
-/// The matrices in payload order, as fixed-point load errors number them.
-pub const MATRIX_NAMES: [&str; 6] =
-    ["embed.weight", "encoder.weight_ih", "encoder.weight_hh", "decoder.weight_ih", "decoder.weight_hh", "proj.weight"];
-/// The bias vectors in payload order, as fixed-point load errors number them.
+/// The layers' weight matrices in payload order, as fixed-point load errors number them.
+pub const MATRIX_NAMES: [&str; 4] =
+    ["embed.weight", "encoder.weight_ih|weight_hh", "decoder.weight_ih|weight_hh", "proj.weight"];
+/// The layers' bias vectors in payload order, as fixed-point load errors number them.
 pub const BIAS_NAMES: [&str; 4] = ["embed.bias", "encoder.bias", "decoder.bias", "proj.bias"];
 
 /// A sensor value in a model's input format: `round(x * 2^frac_in)` (ties away from zero), saturated to i16, NaN to 0.

@@ -1,7 +1,8 @@
 //! The fixed-point encoder, anticipator and intention tracker: the float path's streaming API on integer inputs.
 
 use super::arith::{log_softmax_q16, prob_q30};
-use super::lstm::{QInput, QState, qembed, qlogits, qlstm_step};
+use super::kernel::XBuf;
+use super::lstm::{QInput, QState, qembed, qlogits, qlstm_step, step_dense};
 use super::model::QModel;
 use crate::beam::{Decoder, Prediction, Score, check_request, first_input_for, search_from_slot0};
 use crate::capacity::{MAX_EMBED, MAX_VOCAB};
@@ -40,7 +41,7 @@ impl Decoder for QModel<'_> {
         let v = self.vocab();
         let mut logits = [0i32; MAX_VOCAB];
         let z = logits.get_mut(..v).unwrap_or(&mut []);
-        qlogits(&self.proj_w, &self.proj_b, &state.h, z);
+        qlogits(&self.proj, &state.h, z);
         log_softmax_q16(z, lp.get_mut(..v).unwrap_or(&mut []));
         Ok(())
     }
@@ -91,12 +92,20 @@ impl<'m, const W: usize> QEncoder<'m, W> {
         if frame.len() != f {
             return Err(Error::FrameLength { expected: f, got: frame.len() });
         }
-        let mut e = [0i16; MAX_EMBED];
-        let out = e.get_mut(..usize::from(dims.embed)).unwrap_or(&mut []);
-        qembed(&self.model.embed_w, &self.model.embed_b, frame, dims.activation, self.model.frac_emb(), out);
+        // The embedding goes straight into the encoder cell's input buffer (streaming) or into the window.
+        let mut x = XBuf::ZERO;
+        let e = usize::from(dims.embed);
+        let out = x.0.get_mut(..e).unwrap_or(&mut []);
+        qembed(&self.model.embed, frame, dims.activation, self.model.frac_emb(), out);
         match dims.context {
-            ContextMode::Streaming => qlstm_step(&self.model.encoder, QInput::Dense(&e), &mut self.state),
-            ContextMode::Window(w) => self.window.push(&e, usize::from(w)),
+            ContextMode::Streaming => step_dense(&self.model.encoder, &mut x, &mut self.state),
+            ContextMode::Window(w) => {
+                let mut slot = [0i16; MAX_EMBED];
+                if let (Some(d), Some(s)) = (slot.get_mut(..e), x.0.get(..e)) {
+                    d.copy_from_slice(s);
+                }
+                self.window.push(&slot, usize::from(w));
+            }
         }
         self.frames = self.frames.saturating_add(1);
         Ok(())
@@ -108,8 +117,13 @@ impl<'m, const W: usize> QEncoder<'m, W> {
             ContextMode::Streaming => *out = self.state,
             ContextMode::Window(w) => {
                 *out = QState::ZERO;
+                let n = usize::from(self.model.dims().embed);
                 for e in self.window.iter(usize::from(w)) {
-                    qlstm_step(&self.model.encoder, QInput::Dense(e), out);
+                    let mut x = XBuf::ZERO;
+                    if let (Some(d), Some(s)) = (x.0.get_mut(..n), e.get(..n)) {
+                        d.copy_from_slice(s);
+                    }
+                    step_dense(&self.model.encoder, &mut x, out);
                 }
             }
         }
@@ -204,7 +218,7 @@ impl<'m, const W: usize> QIntentionTracker<'m, W> {
         let v = usize::from(model.dims().vocab);
         let mut logits = [0i32; MAX_VOCAB];
         let z = logits.get_mut(..v).unwrap_or(&mut []);
-        qlogits(&model.proj_w, &model.proj_b, &ctx.h, z);
+        qlogits(&model.proj, &ctx.h, z);
         let out = self.probs.get_mut(..v).unwrap_or(&mut []);
         log_softmax_q16(z, out);
         for p in out.iter_mut() {

@@ -100,6 +100,11 @@ pub mod calls {
     }
 }
 
+/// A frame buffer at word alignment, as a controller's DMA buffer would be: the core's word-load kernels read
+/// aligned frames (others go through its portable kernels, with the same results).
+#[repr(C, align(4))]
+struct FrameBuf([i16; FRAME_CAP]);
+
 /// The fixed-point planner of a scenario: its cooperation model (rewards in Q16) and plan horizon.
 type QPlanner<'c> = Option<(QCoopModel<'c>, usize)>;
 
@@ -174,13 +179,13 @@ fn anticipate<P: Platform>(
         Ok(a) => a,
         Err(e) => return error_line(w, 0, "new", &e),
     };
-    let mut buf = [0i16; FRAME_CAP];
+    let mut buf = FrameBuf([0; FRAME_CAP]);
     let every = u32::from(sc.predict_every);
     let (horizon, width) = (usize::from(sc.horizon), usize::from(sc.width));
     // The world state the planner plans from.
     let mut state = planner.as_ref().map_or(0, |(c, _)| c.dims().initial);
     for tick in 0..sc.frames {
-        let Some(frame) = sc.frame_i16(tick as usize, &mut buf) else { break };
+        let Some(frame) = sc.frame_i16(tick as usize, &mut buf.0) else { break };
         let due = (tick + 1) % every == 0;
         w.platform().paint_stack();
         let t0 = w.platform().counter();
@@ -256,10 +261,10 @@ fn intention<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<'
         Ok(t) => t,
         Err(e) => return error_line(w, 0, "new", &e),
     };
-    let mut buf = [0i16; FRAME_CAP];
+    let mut buf = FrameBuf([0; FRAME_CAP]);
     let mut probs = [0i32; MAX_VOCAB];
     for tick in 0..sc.frames {
-        let Some(frame) = sc.frame_i16(tick as usize, &mut buf) else { break };
+        let Some(frame) = sc.frame_i16(tick as usize, &mut buf.0) else { break };
         w.platform().paint_stack();
         let t0 = w.platform().counter();
         let stepped = calls::intention_step(&mut t, frame, &mut probs);
