@@ -1,7 +1,8 @@
 //! Quantization of a trained float model into predictor-core's fixed-point blob (scalar kind int8 or int16).
 //!
 //! - Layers: the embedding, each LSTM cell with its input and recurrent weights side by side (`[W_ih | W_hh]`,
-//!   one row of the blob per gate row) and the projection; see `predictor_core::fixed::model` for the layout.
+//!   one row of the blob per gate row, in unit order) and the projection; see `predictor_core::fixed::model` for
+//!   the layout.
 //! - Input formats: `frac_in` is the largest number of fractional bits (at most 15) for which the largest `|x|` of
 //!   the calibration frames fits i16; a frame is passed to the controller as `round(x * 2^frac_in)`, saturated.
 //!   The embedding's `frac_emb` likewise from the largest embedding `|act(W x + b)|` over the calibration frames
@@ -83,7 +84,7 @@ pub fn quantize_frame(frame: &[f32], frac_in: u32, out: &mut Vec<i16>) {
 }
 
 /// One layer to quantize: its name (for errors), weight parts side by side (each row-major, `rows x cols`), bias,
-/// and input and output formats.
+/// input and output formats, and the order its rows are stored in (`order[k]` is the source row of stored row `k`).
 struct Layer<'a> {
     name: &'a str,
     rows: usize,
@@ -91,6 +92,13 @@ struct Layer<'a> {
     bias: &'a [f32],
     f_in: i32,
     f_out: i32,
+    order: Vec<usize>,
+}
+
+/// The stored order of a cell's rows: unit by unit, gates i, f, g, o (the float layout has the gates in blocks of
+/// H).
+fn unit_order(h: usize) -> Vec<usize> {
+    (0..4 * h).map(|k| (k % 4) * h + k / 4).collect()
 }
 
 /// The layer's shifts `(L, S)` for its largest requantization factor `max_mult` (0 for none), or `None` when even
@@ -120,7 +128,7 @@ fn layer_shifts(max_mult: f64) -> Option<(i32, i32)> {
 
 /// Appends one layer: header (`L`, `bs`, `S`), bias, requantization mantissas, weights (int8 rows in pairs).
 fn push_layer(out: &mut Vec<u8>, layer: Layer<'_>, kind: WeightKind, per_matrix: bool) -> Result<(), AppError> {
-    let Layer { name, rows, parts, bias, f_in, f_out } = layer;
+    let Layer { name, rows, parts, bias, f_in, f_out, order } = layer;
     let qmax = match kind {
         WeightKind::I8 => 127.0,
         WeightKind::I16 => 32767.0,
@@ -131,7 +139,8 @@ fn push_layer(out: &mut Vec<u8>, layer: Layer<'_>, kind: WeightKind, per_matrix:
             .fold(0f64, |m, &(w, cols)| w[r * cols..(r + 1) * cols].iter().fold(m, |m, &x| m.max(f64::from(x).abs())))
     };
     let layer_max = (0..rows).map(row_max).fold(0f64, f64::max);
-    let scale = |r: usize| if per_matrix { layer_max } else { row_max(r) } / qmax;
+    // Stored row k holds source row order[k].
+    let scale = |k: usize| if per_matrix { layer_max } else { row_max(order[k]) } / qmax;
     let mult = |r: usize| scale(r) * 2f64.powi(f_out - f_in);
     let max_mult = (0..rows).map(mult).fold(0f64, f64::max);
     let Some((l, s)) = layer_shifts(max_mult) else {
@@ -147,21 +156,26 @@ fn push_layer(out: &mut Vec<u8>, layer: Layer<'_>, kind: WeightKind, per_matrix:
         bs += 1;
     }
     out.extend_from_slice(&[l as u8, bs as u8, s as u8, 0]);
-    for &b in bias {
-        let q = (f64::from(b) * 2f64.powi(f_out - l - bs)).round().clamp(-32768.0, 32767.0) as i16;
+    // Rows are stored up to a multiple of 4; the padding rows are zeros.
+    let stored = fixed::model::stored_rows(rows);
+    for k in 0..stored {
+        let b = order.get(k).map_or(0.0, |&src| f64::from(bias[src]));
+        let q = (b * 2f64.powi(f_out - l - bs)).round().clamp(-32768.0, 32767.0) as i16;
         out.extend_from_slice(&q.to_le_bytes());
     }
-    pad4(out);
-    for r in 0..fixed::model::requant_records(rows, per_matrix) {
-        let m = (mult(r) * 2f64.powi(s - l)).round().clamp(0.0, 65535.0) as u16;
+    for k in 0..fixed::model::requant_records(rows, per_matrix) {
+        let m = if k < rows { (mult(k) * 2f64.powi(s - l)).round().clamp(0.0, 65535.0) as u16 } else { 0 };
         out.extend_from_slice(&m.to_le_bytes());
     }
     pad4(out);
     // The quantized rows, each part rounded up to an even number of columns.
     let stride: usize = parts.iter().map(|&(_, cols)| fixed::model::even(cols)).sum();
-    let q_row = |r: usize| -> Vec<i32> {
+    let q_row = |k: usize| -> Vec<i32> {
         let mut v = vec![0i32; stride];
-        let sc = scale(r);
+        if k >= rows {
+            return v;
+        }
+        let (sc, r) = (scale(k), order[k]);
         let mut at = 0;
         for &(w, cols) in parts {
             for (c, &x) in w[r * cols..(r + 1) * cols].iter().enumerate() {
@@ -173,17 +187,16 @@ fn push_layer(out: &mut Vec<u8>, layer: Layer<'_>, kind: WeightKind, per_matrix:
     };
     match kind {
         WeightKind::I8 => {
-            for p in 0..rows.div_ceil(2) {
-                let a = q_row(2 * p);
-                let b = if 2 * p + 1 < rows { q_row(2 * p + 1) } else { vec![0; stride] };
+            for p in 0..stored / 2 {
+                let (a, b) = (q_row(2 * p), q_row(2 * p + 1));
                 for (qa, qb) in a.iter().zip(&b) {
                     out.extend_from_slice(&((qa + 256 * qb) as i16).to_le_bytes());
                 }
             }
         }
         WeightKind::I16 => {
-            for r in 0..rows {
-                for q in q_row(r) {
+            for k in 0..stored {
+                for q in q_row(k) {
                     out.extend_from_slice(&(q as i16).to_le_bytes());
                 }
             }
@@ -277,16 +290,18 @@ pub fn quantize_with_frames<'f>(
         f_in: i32,
         f_out: i32,
     ) -> Layer<'a> {
-        Layer { name, rows, parts, bias, f_in, f_out }
+        Layer { name, rows, parts, bias, f_in, f_out, order: (0..rows).collect() }
     }
     push_layer(&mut payload, layer("embed", e, &embed_parts, p(l.embed_b), fi, fe), kind, per_matrix)?;
     // The encoder cell reads the embedding and its hidden state both in the embedding's format.
     let enc_parts = [(p(l.enc_w_ih), e), (p(l.enc_w_hh), h)];
-    push_layer(&mut payload, layer("encoder", 4 * h, &enc_parts, p(l.enc_b), fe, Z_FRAC), kind, per_matrix)?;
+    let enc = Layer { order: unit_order(h), ..layer("encoder", 4 * h, &enc_parts, p(l.enc_b), fe, Z_FRAC) };
+    push_layer(&mut payload, enc, kind, per_matrix)?;
     if d.kind == ModelKind::Anticipation {
         // The one-hot input is 1.0 in Q15, as is h.
         let dec_parts = [(p(l.dec_w_ih), v + 1), (p(l.dec_w_hh), h)];
-        push_layer(&mut payload, layer("decoder", 4 * h, &dec_parts, p(l.dec_b), H_FRAC, Z_FRAC), kind, per_matrix)?;
+        let dec = Layer { order: unit_order(h), ..layer("decoder", 4 * h, &dec_parts, p(l.dec_b), H_FRAC, Z_FRAC) };
+        push_layer(&mut payload, dec, kind, per_matrix)?;
     }
     let proj_parts = [(p(l.proj_w), h)];
     push_layer(&mut payload, layer("proj", v, &proj_parts, p(l.proj_b), H_FRAC, Z_FRAC), kind, per_matrix)?;

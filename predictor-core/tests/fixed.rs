@@ -141,25 +141,25 @@ impl Layer {
         e: (i64, i64),
         bs_max: i64,
     ) -> Self {
-        let mut w = vec![0i128; rows * stride];
+        // Rows are stored up to a multiple of 4: the padding rows get random values too (they must be ignored).
+        let rows4 = rows.next_multiple_of(4);
+        let mut w = vec![0i128; rows4 * stride];
         let stored: Vec<i16> = match kind {
             WeightKind::I8 => {
-                let words: Vec<i16> = (0..rows.div_ceil(2) * stride).map(|_| rng.next() as i16).collect();
-                for p in 0..rows.div_ceil(2) {
+                let words: Vec<i16> = (0..rows4 / 2 * stride).map(|_| rng.next() as i16).collect();
+                for p in 0..rows4 / 2 {
                     for c in 0..stride {
                         let h = i128::from(words[p * stride + c]);
                         // The documented decoding: the low byte as i8, then (h - low) / 256.
                         let lo = i128::from((h & 0xFF) as u8 as i8);
                         w[2 * p * stride + c] = lo;
-                        if 2 * p + 1 < rows {
-                            w[(2 * p + 1) * stride + c] = (h - lo) / 256;
-                        }
+                        w[(2 * p + 1) * stride + c] = (h - lo) / 256;
                     }
                 }
                 words
             }
             WeightKind::I16 => {
-                let words: Vec<i16> = (0..rows * stride).map(|_| rng.next() as i16).collect();
+                let words: Vec<i16> = (0..rows4 * stride).map(|_| rng.next() as i16).collect();
                 for (d, &v) in w.iter_mut().zip(&words) {
                     *d = i128::from(v);
                 }
@@ -171,12 +171,12 @@ impl Layer {
         let mut one = || if rng.range(0, 15) == 0 { 0 } else { i128::from(rng.range(1 << 15, 65535)) };
         let m = if per_matrix {
             let v = one();
-            vec![v; rows]
+            vec![v; rows4]
         } else {
-            (0..rows).map(|_| one()).collect()
+            (0..rows4).map(|_| one()).collect()
         };
         let bs = rng.range(0, bs_max.clamp(0, 15)) as u32;
-        let b = (0..rows).map(|_| i128::from(rng.range(-32768, 32767))).collect();
+        let b = (0..rows4).map(|_| i128::from(rng.range(-32768, 32767))).collect();
         Layer { rows, stride, w, stored, m, s, l, bs, b }
     }
 
@@ -191,10 +191,7 @@ impl Layer {
         for &b in &self.b {
             p.extend_from_slice(&(b as i16).to_le_bytes());
         }
-        while !p.len().is_multiple_of(4) {
-            p.push(0);
-        }
-        let records = if per_matrix { 1 } else { self.rows };
+        let records = if per_matrix { 1 } else { self.b.len() };
         for &m in self.m.iter().take(records) {
             p.extend_from_slice(&(m as u16).to_le_bytes());
         }
@@ -293,9 +290,11 @@ impl RefModel {
         for j in 0..n {
             xin[even(inputs) + j] = rs(h[j], h_shift);
         }
+        // The rows are in unit order: row 4j + k is gate k (i, f, g, o) of unit j.
         let z: Vec<i128> = (0..4 * n).map(|r| s32(w.pre(r, &xin))).collect();
         for j in 0..n {
-            let (i, f, g, o) = (t.sigmoid(z[j]), t.sigmoid(z[n + j]), t.tanh(z[2 * n + j]), t.sigmoid(z[3 * n + j]));
+            let zj = &z[4 * j..4 * j + 4];
+            let (i, f, g, o) = (t.sigmoid(zj[0]), t.sigmoid(zj[1]), t.tanh(zj[2]), t.sigmoid(zj[3]));
             let cn = s32(rs(f * c[j], 15) + rs(i * g, 6));
             c[j] = cn;
             h[j] = s16(rs(o * t.tanh(cn), 15));
@@ -557,8 +556,9 @@ fn malformed_fixed_payloads_name_their_fault() {
         bad[at] = value;
         assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), err, "byte {at} = {value}");
     }
-    // The encoder layer's header follows the embedding's bias (6 i16), mantissas (6 u16) and 3 row pairs of 6.
-    let embed_len = 4 + 12 + 12 + 3 * 6 * 2;
+    // The encoder layer's header follows the embedding's 8 stored rows: bias (8 i16), mantissas (8 u16) and 4 row
+    // pairs of 6 columns.
+    let embed_len = 4 + 16 + 16 + 4 * 6 * 2;
     let mut bad = payload.to_vec();
     bad[4 + embed_len + 1] = 16;
     assert_eq!(fixed::load(&reseal(&bad)).unwrap_err(), LoadError::BadBiasShift { block: 1 });

@@ -21,6 +21,9 @@ use crate::capacity::{MAX_EMBED, MAX_HIDDEN};
 /// Capacity of a layer input buffer: a cell's `[input | h_x]` at the largest E and H.
 pub(crate) const X_CAP: usize = MAX_EMBED + MAX_HIDDEN;
 
+/// Quads per buffer of [`Quads::chunks`].
+pub(crate) const CHUNK: usize = 8;
+
 /// Longest int8 row segment whose exact dot product fits i32 (products below 2^22).
 const I32_TERMS: usize = 511;
 
@@ -41,58 +44,229 @@ pub fn mul_hi_add(acc: i32, a: i32, mult: i32) -> i32 {
     ((i64::from(acc) << 32).wrapping_add(i64::from(a) * i64::from(mult)).wrapping_add(1 << 31) >> 32) as i32
 }
 
-/// `sat32(b 2^bs + rs(acc m, S))` for a row sum of any size (|acc| < 2^42 for the core's capacities, so the product
-/// with `m < 2^16` fits i64).
-#[inline]
-fn requant_wide(layer: &QLayer<'_>, r: usize, acc: i64) -> i32 {
-    let p = acc.wrapping_mul(i64::from(layer.m(r)));
-    sat_i32(i64::from(layer.bias(r)) + round_shift(p, layer.shift()))
+/// How a layer's rows are computed for one input (chosen once per layer and input).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Path {
+    /// int8, at most 511 terms, word-aligned weights and input: the M4 kernel.
+    #[cfg(all(target_arch = "arm", arm_dsp))]
+    Dsp8,
+    /// int8, at most 511 terms: i32 sums, SMMLAR-form requantization.
+    Fast8,
+    /// int8 rows of more terms: i64 sums.
+    Wide8,
+    /// int16: i64 sums.
+    Wide16,
 }
 
-/// For every row `r < out.len()` of `layer`: `out[r] = sat32(b_r 2^bs + rs(A_r m_r, S))` where
-/// `A_r = sum_{c < x.len()} w[r][c0 + c] x[c]`, plus `w[r][k] 2^15` for a one-hot input at column `k`.
-pub(crate) fn requantize_rows(layer: &QLayer<'_>, c0: usize, x: &[i16], onehot: Option<usize>, out: &mut [i32]) {
-    let rows = out.len().min(layer.rows());
-    let n = x.len().min(layer.stride().saturating_sub(c0));
-    let x = x.get(..n).unwrap_or(&[]);
-    let gather = |r: usize| onehot.map_or(0, |k| layer.weight(r, k) << 15);
-    match layer.kind() {
-        WeightKind::I8 if n + usize::from(onehot.is_some()) <= I32_TERMS => {
-            let out = out.get_mut(..rows).unwrap_or(&mut []);
-            for (q, zs) in out.chunks_mut(4).enumerate() {
-                let (pa, pb) = (layer.segment(2 * q, c0, n), layer.segment(2 * q + 1, c0, n));
-                let dots = quad_i8(pa, pb, x);
-                for (i, (z, a)) in zs.iter_mut().zip(dots).enumerate() {
-                    let r = 4 * q + i;
-                    *z = mul_hi_add(layer.bias(r), a + gather(r), layer.multiplier(r));
+/// A layer applied to one input `x` over its stored columns `c0..c0 + x.len()` (and a one-hot input at column
+/// `k`, which adds `w[r][k] 2^15`): the requantized sums `z_r = sat32(b_r 2^bs + rs(A_r m_r, S))` four rows
+/// (`4q..4q + 4`) at a time, over the stored rows (a multiple of 4: the padding rows' values are of no use).
+///
+/// Invariant (the fields are private to this module): with [`Path::Dsp8`], the weights and `x` are word-aligned
+/// and `lo` and `unit` are multiples of 4 bytes, so every row segment the M4 kernel reads is word-aligned.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Quads<'a, 'x> {
+    path: Path,
+    x: &'x [i16],
+    onehot: Option<usize>,
+    w: &'a [u8],
+    bias: &'a [u8],
+    m: &'a [u8],
+    /// The mantissa of a layer with one.
+    m_layer: Option<u32>,
+    /// The weight bytes of one quad (two int8 row pairs, or four int16 rows).
+    qbytes: usize,
+    /// Bytes of one stored row (an int8 pair or an int16 row).
+    unit: usize,
+    /// The input's bytes within a stored row.
+    lo: usize,
+    hi: usize,
+    /// `32 - S`, `bs`, `S`.
+    sh: u32,
+    bs: u32,
+    s: u32,
+}
+
+impl<'a, 'x> Quads<'a, 'x> {
+    /// The layer on input `x` at column `c0`, with an optional one-hot column (at most one stored column).
+    pub(crate) fn new(layer: &QLayer<'a>, c0: usize, x: &'x [i16], onehot: Option<usize>) -> Self {
+        let n = x.len().min(layer.stride().saturating_sub(c0));
+        let x = x.get(..n).unwrap_or(&[]);
+        let onehot = onehot.filter(|&k| k < layer.stride());
+        let path = match layer.kind() {
+            WeightKind::I8 if n + usize::from(onehot.is_some()) <= I32_TERMS => {
+                #[cfg(all(target_arch = "arm", arm_dsp))]
+                let path = if dsp::usable(layer.weight_bytes(), c0, x) { Path::Dsp8 } else { Path::Fast8 };
+                #[cfg(not(all(target_arch = "arm", arm_dsp)))]
+                let path = Path::Fast8;
+                path
+            }
+            WeightKind::I8 => Path::Wide8,
+            WeightKind::I16 => Path::Wide16,
+        };
+        let unit = 2 * layer.stride();
+        let rows_per_quad = if layer.kind() == WeightKind::I8 { 2 } else { 4 };
+        Quads {
+            path,
+            x,
+            onehot,
+            w: layer.weight_bytes(),
+            bias: layer.bias_bytes(),
+            m: layer.m_bytes(),
+            m_layer: layer.per_matrix().then(|| layer.m(0)),
+            qbytes: rows_per_quad * unit,
+            unit,
+            lo: 2 * c0,
+            hi: 2 * (c0 + n),
+            sh: 32 - layer.shift(),
+            bs: layer.bias_shift(),
+            s: layer.shift(),
+        }
+    }
+
+    /// `z` of quads `q0..q0 + out.len()` into `out`.
+    #[inline(always)]
+    pub(crate) fn fill(&self, q0: usize, out: &mut [[i32; 4]]) {
+        #[cfg(all(target_arch = "arm", arm_dsp))]
+        if self.path == Path::Dsp8 && self.onehot.is_none() {
+            // SAFETY: the path is Dsp8 (Quads::new's invariant gives the alignment fill_z_i8 needs).
+            unsafe { dsp::fill_z_i8(self, q0, out) };
+            return;
+        }
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.z(q0 + k);
+        }
+    }
+
+    /// Calls `f(q0, zs)` with the sums of the first `quads` quads, [`CHUNK`] quads at a time (one buffer of
+    /// `16 CHUNK` bytes on the stack).
+    #[inline(always)]
+    pub(crate) fn chunks(&self, quads: usize, mut f: impl FnMut(usize, &[[i32; 4]])) {
+        let mut buf = [[0i32; 4]; CHUNK];
+        let mut q0 = 0;
+        while q0 < quads {
+            let k = (quads - q0).min(CHUNK);
+            let zs = buf.get_mut(..k).unwrap_or(&mut []);
+            self.fill(q0, zs);
+            f(q0, zs);
+            q0 += k;
+        }
+    }
+
+    /// `z` of rows `4q..4q + 4` (zeros past the last quad).
+    #[inline(always)]
+    pub(crate) fn z(&self, q: usize) -> [i32; 4] {
+        let at = q * self.qbytes;
+        let (Some(wq), Some(bq)) = (self.w.get(at..at + self.qbytes), self.bias.get(8 * q..8 * q + 8)) else {
+            return [0; 4];
+        };
+        let mq = self.m.get(8 * q..8 * q + 8);
+        let m = match (self.m_layer, mq) {
+            (Some(m), _) => [m; 4],
+            (None, Some(mq)) => u16_quad(mq),
+            (None, None) => [0; 4],
+        };
+        #[cfg(all(target_arch = "arm", arm_dsp))]
+        let mq_ptr = mq.filter(|_| self.m_layer.is_none()).map(<[u8]>::as_ptr);
+        let b = bias_quad(bq, self.bs);
+        let seg = |i: usize| wq.get(i * self.unit + self.lo..i * self.unit + self.hi).unwrap_or(&[]);
+        let (pa, pb) = (seg(0), seg(1));
+        match self.path {
+            #[cfg(all(target_arch = "arm", arm_dsp))]
+            Path::Dsp8 => {
+                // SAFETY: with Path::Dsp8 the weights and x are word-aligned and every row segment starts at a
+                // multiple of 4 bytes from the weights (the invariant of Quads::new), so pa and pb are word-aligned;
+                // the kernels check their lengths; the job's bias and mantissa pointers are to 8 bytes each.
+                if self.onehot.is_none() {
+                    let m4 = m.map(|v| v as u16);
+                    let job = dsp::Job {
+                        bias: bq.as_ptr(),
+                        m: mq_ptr.unwrap_or(m4.as_ptr().cast()),
+                        sh: self.sh,
+                        bs: self.bs,
+                    };
+                    return unsafe { dsp::quad_z_i8(pa, pb, self.x, &job) };
                 }
+                let a = unsafe { dsp::quad_i8(pa, pb, self.x) };
+                self.fast(a, self.gather(wq), b, m)
+            }
+            Path::Fast8 => self.fast(quad_i8(pa, pb, self.x), self.gather(wq), b, m),
+            Path::Wide8 => {
+                let (a0, b0) = pair_i8_wide(pa, self.x);
+                let (a1, b1) = pair_i8_wide(pb, self.x);
+                self.wide([a0, b0, a1, b1], self.gather(wq), b, m)
+            }
+            Path::Wide16 => {
+                let [a0, a1] = pair_i16(pa, pb, self.x);
+                let [a2, a3] = pair_i16(seg(2), seg(3), self.x);
+                self.wide([a0, a1, a2, a3], self.gather(wq), b, m)
             }
         }
-        WeightKind::I8 => {
-            for (p, zs) in out.get_mut(..rows).unwrap_or(&mut []).chunks_mut(2).enumerate() {
-                let (mut a, mut b) = (0i64, 0i64);
-                let seg = layer.segment(p, c0, n);
-                for (w, xs) in seg.chunks(2 * I32_TERMS).zip(x.chunks(I32_TERMS)) {
-                    let (da, db) = pair_i8(w, xs);
-                    a += i64::from(da);
-                    b += i64::from(db);
-                }
-                for (i, (z, acc)) in zs.iter_mut().zip([a, b]).enumerate() {
-                    let r = 2 * p + i;
-                    *z = requant_wide(layer, r, acc + i64::from(gather(r)));
-                }
-            }
+    }
+
+    /// The one-hot term `w[r][k] 2^15` of the quad's rows.
+    #[inline(always)]
+    fn gather(&self, wq: &[u8]) -> [i32; 4] {
+        let Some(k) = self.onehot else { return [0; 4] };
+        let h = |i: usize| match wq.get(i * self.unit + 2 * k..i * self.unit + 2 * k + 2) {
+            Some(&[lo, hi]) => i32::from(i16::from_le_bytes([lo, hi])),
+            _ => 0,
+        };
+        if self.path == Path::Wide16 {
+            return core::array::from_fn(|i| h(i) << 15);
         }
-        WeightKind::I16 => {
-            for (p, zs) in out.get_mut(..rows).unwrap_or(&mut []).chunks_mut(2).enumerate() {
-                let (wa, wb) = (layer.segment(2 * p, c0, n), layer.segment(2 * p + 1, c0, n));
-                let dots = pair_i16(wa, wb, x);
-                for (i, (z, acc)) in zs.iter_mut().zip(dots).enumerate() {
-                    let r = 2 * p + i;
-                    *z = requant_wide(layer, r, acc + i64::from(gather(r)));
-                }
-            }
+        let (h0, h1) = (h(0), h(1));
+        let (a0, a1) = (i32::from(h0 as u8 as i8), i32::from(h1 as u8 as i8));
+        [a0 << 15, ((h0 - a0) >> 8) << 15, a1 << 15, ((h1 - a1) >> 8) << 15]
+    }
+
+    #[inline(always)]
+    fn fast(&self, a: [i32; 4], g: [i32; 4], b: [i32; 4], m: [u32; 4]) -> [i32; 4] {
+        let mut z = [0; 4];
+        for (((zi, bi), (ai, gi)), mi) in z.iter_mut().zip(b).zip(a.into_iter().zip(g)).zip(m) {
+            *zi = mul_hi_add(bi, ai + gi, (mi << self.sh) as i32);
         }
+        z
+    }
+
+    #[inline(always)]
+    fn wide(&self, a: [i64; 4], g: [i32; 4], b: [i32; 4], m: [u32; 4]) -> [i32; 4] {
+        let mut z = [0; 4];
+        for (((zi, bi), (ai, gi)), mi) in z.iter_mut().zip(b).zip(a.into_iter().zip(g)).zip(m) {
+            let p = (ai + i64::from(gi)).wrapping_mul(i64::from(mi));
+            *zi = sat_i32(i64::from(bi) + round_shift(p, self.s));
+        }
+        z
+    }
+}
+
+/// Four little-endian i16 biases, shifted by `bs` (0 past the end).
+#[inline(always)]
+fn bias_quad(b: &[u8], bs: u32) -> [i32; 4] {
+    match *b {
+        [b0, b1, b2, b3, b4, b5, b6, b7] => {
+            let v = |lo: u8, hi: u8| i32::from(i16::from_le_bytes([lo, hi])) << bs;
+            [v(b0, b1), v(b2, b3), v(b4, b5), v(b6, b7)]
+        }
+        _ => core::array::from_fn(|i| match b.get(2 * i..2 * i + 2) {
+            Some(&[lo, hi]) => i32::from(i16::from_le_bytes([lo, hi])) << bs,
+            _ => 0,
+        }),
+    }
+}
+
+/// Four little-endian u16 mantissas (0 past the end).
+#[inline(always)]
+fn u16_quad(m: &[u8]) -> [u32; 4] {
+    match *m {
+        [b0, b1, b2, b3, b4, b5, b6, b7] => {
+            let v = |lo: u8, hi: u8| u32::from(u16::from_le_bytes([lo, hi]));
+            [v(b0, b1), v(b2, b3), v(b4, b5), v(b6, b7)]
+        }
+        _ => core::array::from_fn(|i| match m.get(2 * i..2 * i + 2) {
+            Some(&[lo, hi]) => u32::from(u16::from_le_bytes([lo, hi])),
+            _ => 0,
+        }),
     }
 }
 
@@ -100,10 +274,6 @@ pub(crate) fn requantize_rows(layer: &QLayer<'_>, c0: usize, x: &[i16], onehot: 
 /// `[a of pa, b of pa, a of pb, b of pb]`. An empty pair gives zeros.
 #[inline(always)]
 fn quad_i8(pa: &[u8], pb: &[u8], x: &[i16]) -> [i32; 4] {
-    #[cfg(all(target_arch = "arm", arm_dsp))]
-    if let Some(d) = dsp::quad_i8(pa, pb, x) {
-        return d;
-    }
     let (a0, b0) = pair_i8(pa, x);
     let (a1, b1) = pair_i8(pb, x);
     [a0, b0, a1, b1]
@@ -121,6 +291,18 @@ fn pair_i8(w: &[u8], x: &[i16]) -> (i32, i32) {
             a += wa * i32::from(xc);
             b += wb * i32::from(xc);
         }
+    }
+    (a, b)
+}
+
+/// [`pair_i8`] for rows of any length: runs of 511 columns in i32, summed in i64.
+#[inline]
+fn pair_i8_wide(w: &[u8], x: &[i16]) -> (i64, i64) {
+    let (mut a, mut b) = (0i64, 0i64);
+    for (wc, xc) in w.chunks(2 * I32_TERMS).zip(x.chunks(I32_TERMS)) {
+        let (da, db) = pair_i8(wc, xc);
+        a += i64::from(da);
+        b += i64::from(db);
     }
     (a, b)
 }
@@ -163,107 +345,583 @@ mod dsp {
         (p as usize) & 3 == 0
     }
 
-    /// [`super::quad_i8`] on the M4, or `None` when the slices are not word-aligned, of odd length or of different
-    /// lengths (the caller then runs the portable kernel).
+    /// True when every row segment of a layer's weights `w` from column `c0` over `x` is word-aligned, and so is
+    /// `x` (the kernels read words): the weights start at a word, rows are an even number of columns, `c0` and the
+    /// length of `x` are even.
+    pub(super) fn usable(w: &[u8], c0: usize, x: &[i16]) -> bool {
+        aligned(w.as_ptr()) && aligned(x.as_ptr()) && c0.is_multiple_of(2) && x.len().is_multiple_of(2)
+    }
+
+    /// The int8 quad loop shared by the kernels, over the registers named by its arguments (operand references such
+    /// as `"{aa}"`, or register names): zeroes the accumulators, runs `n` words (two columns each) of pairs `pa` and
+    /// `pb` against `px` in blocks of four, two and one, and leaves the four exact dot products in `aa`, `la`, `ab`,
+    /// `lb`. `x1` is r7, which the caller saves and restores.
+    macro_rules! quad_i8_mac {
+        ($aa:literal, $la:literal, $ha:literal, $ab:literal, $lb:literal, $hb:literal, $w0:literal, $w1:literal, $x0:literal, $pa:literal, $pb:literal, $px:literal, $n:literal, $x1:literal) => {
+            concat!(
+                "movs ",
+                $aa,
+                ", #0",
+                "\n",
+                "movs ",
+                $la,
+                ", #0",
+                "\n",
+                "movs ",
+                $ha,
+                ", #0",
+                "\n",
+                "movs ",
+                $ab,
+                ", #0",
+                "\n",
+                "movs ",
+                $lb,
+                ", #0",
+                "\n",
+                "movs ",
+                $hb,
+                ", #0",
+                "\n",
+                // n counts words (two columns each); blocks of four words, then two, then one.
+                "subs ",
+                $n,
+                ", #4",
+                "\n",
+                "blt 3f",
+                "\n",
+                "2:",
+                "\n",
+                "ldrd ",
+                $x0,
+                ", ",
+                $x1,
+                ", [",
+                $px,
+                "], #8",
+                "\n",
+                "ldrd ",
+                $w0,
+                ", ",
+                $w1,
+                ", [",
+                $pa,
+                "], #8",
+                "\n",
+                "smlald ",
+                $la,
+                ", ",
+                $ha,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                "\n",
+                "sxtb16 ",
+                $w0,
+                ", ",
+                $w0,
+                "\n",
+                "smlad ",
+                $aa,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                ", ",
+                $aa,
+                "\n",
+                "smlald ",
+                $la,
+                ", ",
+                $ha,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                "\n",
+                "sxtb16 ",
+                $w1,
+                ", ",
+                $w1,
+                "\n",
+                "smlad ",
+                $aa,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                ", ",
+                $aa,
+                "\n",
+                "ldrd ",
+                $w0,
+                ", ",
+                $w1,
+                ", [",
+                $pb,
+                "], #8",
+                "\n",
+                "smlald ",
+                $lb,
+                ", ",
+                $hb,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                "\n",
+                "sxtb16 ",
+                $w0,
+                ", ",
+                $w0,
+                "\n",
+                "smlad ",
+                $ab,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                ", ",
+                $ab,
+                "\n",
+                "smlald ",
+                $lb,
+                ", ",
+                $hb,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                "\n",
+                "sxtb16 ",
+                $w1,
+                ", ",
+                $w1,
+                "\n",
+                "smlad ",
+                $ab,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                ", ",
+                $ab,
+                "\n",
+                "ldrd ",
+                $x0,
+                ", ",
+                $x1,
+                ", [",
+                $px,
+                "], #8",
+                "\n",
+                "ldrd ",
+                $w0,
+                ", ",
+                $w1,
+                ", [",
+                $pa,
+                "], #8",
+                "\n",
+                "smlald ",
+                $la,
+                ", ",
+                $ha,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                "\n",
+                "sxtb16 ",
+                $w0,
+                ", ",
+                $w0,
+                "\n",
+                "smlad ",
+                $aa,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                ", ",
+                $aa,
+                "\n",
+                "smlald ",
+                $la,
+                ", ",
+                $ha,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                "\n",
+                "sxtb16 ",
+                $w1,
+                ", ",
+                $w1,
+                "\n",
+                "smlad ",
+                $aa,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                ", ",
+                $aa,
+                "\n",
+                "ldrd ",
+                $w0,
+                ", ",
+                $w1,
+                ", [",
+                $pb,
+                "], #8",
+                "\n",
+                "smlald ",
+                $lb,
+                ", ",
+                $hb,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                "\n",
+                "sxtb16 ",
+                $w0,
+                ", ",
+                $w0,
+                "\n",
+                "smlad ",
+                $ab,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                ", ",
+                $ab,
+                "\n",
+                "smlald ",
+                $lb,
+                ", ",
+                $hb,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                "\n",
+                "sxtb16 ",
+                $w1,
+                ", ",
+                $w1,
+                "\n",
+                "smlad ",
+                $ab,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                ", ",
+                $ab,
+                "\n",
+                "subs ",
+                $n,
+                ", #4",
+                "\n",
+                "bge 2b",
+                "\n",
+                "3:",
+                "\n",
+                // n is now (words mod 4) - 4: its low two bits are the words left.
+                "tst ",
+                $n,
+                ", #2",
+                "\n",
+                "beq 4f",
+                "\n",
+                "ldrd ",
+                $x0,
+                ", ",
+                $x1,
+                ", [",
+                $px,
+                "], #8",
+                "\n",
+                "ldrd ",
+                $w0,
+                ", ",
+                $w1,
+                ", [",
+                $pa,
+                "], #8",
+                "\n",
+                "smlald ",
+                $la,
+                ", ",
+                $ha,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                "\n",
+                "sxtb16 ",
+                $w0,
+                ", ",
+                $w0,
+                "\n",
+                "smlad ",
+                $aa,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                ", ",
+                $aa,
+                "\n",
+                "smlald ",
+                $la,
+                ", ",
+                $ha,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                "\n",
+                "sxtb16 ",
+                $w1,
+                ", ",
+                $w1,
+                "\n",
+                "smlad ",
+                $aa,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                ", ",
+                $aa,
+                "\n",
+                "ldrd ",
+                $w0,
+                ", ",
+                $w1,
+                ", [",
+                $pb,
+                "], #8",
+                "\n",
+                "smlald ",
+                $lb,
+                ", ",
+                $hb,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                "\n",
+                "sxtb16 ",
+                $w0,
+                ", ",
+                $w0,
+                "\n",
+                "smlad ",
+                $ab,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                ", ",
+                $ab,
+                "\n",
+                "smlald ",
+                $lb,
+                ", ",
+                $hb,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                "\n",
+                "sxtb16 ",
+                $w1,
+                ", ",
+                $w1,
+                "\n",
+                "smlad ",
+                $ab,
+                ", ",
+                $w1,
+                ", ",
+                $x1,
+                ", ",
+                $ab,
+                "\n",
+                "4:",
+                "\n",
+                "tst ",
+                $n,
+                ", #1",
+                "\n",
+                "beq 5f",
+                "\n",
+                "ldr ",
+                $x0,
+                ", [",
+                $px,
+                "]",
+                "\n",
+                "ldr ",
+                $w0,
+                ", [",
+                $pa,
+                "]",
+                "\n",
+                "smlald ",
+                $la,
+                ", ",
+                $ha,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                "\n",
+                "sxtb16 ",
+                $w0,
+                ", ",
+                $w0,
+                "\n",
+                "smlad ",
+                $aa,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                ", ",
+                $aa,
+                "\n",
+                "ldr ",
+                $w0,
+                ", [",
+                $pb,
+                "]",
+                "\n",
+                "smlald ",
+                $lb,
+                ", ",
+                $hb,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                "\n",
+                "sxtb16 ",
+                $w0,
+                ", ",
+                $w0,
+                "\n",
+                "smlad ",
+                $ab,
+                ", ",
+                $w0,
+                ", ",
+                $x0,
+                ", ",
+                $ab,
+                "\n",
+                "5:",
+                "\n",
+                // sum h x = A_a + 256 A_b exactly: A_b = (sum h x - A_a) / 256, which fits i32.
+                "subs ",
+                $la,
+                ", ",
+                $la,
+                ", ",
+                $aa,
+                "\n",
+                "sbc ",
+                $ha,
+                ", ",
+                $ha,
+                ", ",
+                $aa,
+                ", asr #31",
+                "\n",
+                "lsrs ",
+                $la,
+                ", ",
+                $la,
+                ", #8",
+                "\n",
+                "orr ",
+                $la,
+                ", ",
+                $la,
+                ", ",
+                $ha,
+                ", lsl #24",
+                "\n",
+                "subs ",
+                $lb,
+                ", ",
+                $lb,
+                ", ",
+                $ab,
+                "\n",
+                "sbc ",
+                $hb,
+                ", ",
+                $hb,
+                ", ",
+                $ab,
+                ", asr #31",
+                "\n",
+                "lsrs ",
+                $lb,
+                ", ",
+                $lb,
+                ", #8",
+                "\n",
+                "orr ",
+                $lb,
+                ", ",
+                $lb,
+                ", ",
+                $hb,
+                ", lsl #24",
+                "\n",
+            )
+        };
+    }
+
+    /// [`super::quad_i8`] on the M4 (zeros when the lengths do not match).
+    ///
+    /// # Safety
+    /// `pa`, `pb` and `x` are word-aligned.
     #[inline(always)]
-    pub(super) fn quad_i8(pa: &[u8], pb: &[u8], x: &[i16]) -> Option<[i32; 4]> {
+    pub(super) unsafe fn quad_i8(pa: &[u8], pb: &[u8], x: &[i16]) -> [i32; 4] {
         let n = x.len();
         if !n.is_multiple_of(2) || pa.len() != 2 * n || pb.len() != 2 * n {
-            return None;
+            return [0; 4];
         }
-        if !(aligned(pa.as_ptr()) && aligned(pb.as_ptr()) && aligned(x.as_ptr())) {
-            return None;
-        }
-        let (aa, la, ha, ab, lb, hb): (i32, u32, i32, i32, u32, i32);
+        let (aa, ba, ab, bb): (i32, i32, i32, i32);
         // SAFETY: the loop reads `n / 2` words from each of `pa`, `pb` and `x`, exactly their lengths (checked
-        // above), with LDRD/LDR at word-aligned addresses (checked above). It needs 14 registers, one more than
-        // operands can have: r7 (the frame pointer, which no operand may use) is saved on the stack and restored
-        // before the block ends, and nothing in the block reads it as the frame pointer. No other memory is
-        // written.
+        // above), with LDRD/LDR at word-aligned addresses (the caller's contract). It needs 14 registers, one more
+        // than operands can have: r7 (the frame pointer, which no operand may use) is saved on the stack and
+        // restored before the block ends, and nothing in the block reads it as the frame pointer. No other memory
+        // is written.
         unsafe {
             core::arch::asm!(
                 "push {{r7}}",
-                "movs {aa}, #0",
-                "movs {la}, #0",
-                "movs {ha}, #0",
-                "movs {ab}, #0",
-                "movs {lb}, #0",
-                "movs {hb}, #0",
-                // n counts words (two columns each); blocks of four words, then two, then one.
-                "subs {n}, #4",
-                "blt 3f",
-                "2:",
-                "ldrd {x0}, r7, [{px}], #8",
-                "ldrd {w0}, {w1}, [{pa}], #8",
-                "smlald {la}, {ha}, {w0}, {x0}",
-                "sxtb16 {w0}, {w0}",
-                "smlad {aa}, {w0}, {x0}, {aa}",
-                "smlald {la}, {ha}, {w1}, r7",
-                "sxtb16 {w1}, {w1}",
-                "smlad {aa}, {w1}, r7, {aa}",
-                "ldrd {w0}, {w1}, [{pb}], #8",
-                "smlald {lb}, {hb}, {w0}, {x0}",
-                "sxtb16 {w0}, {w0}",
-                "smlad {ab}, {w0}, {x0}, {ab}",
-                "smlald {lb}, {hb}, {w1}, r7",
-                "sxtb16 {w1}, {w1}",
-                "smlad {ab}, {w1}, r7, {ab}",
-                "ldrd {x0}, r7, [{px}], #8",
-                "ldrd {w0}, {w1}, [{pa}], #8",
-                "smlald {la}, {ha}, {w0}, {x0}",
-                "sxtb16 {w0}, {w0}",
-                "smlad {aa}, {w0}, {x0}, {aa}",
-                "smlald {la}, {ha}, {w1}, r7",
-                "sxtb16 {w1}, {w1}",
-                "smlad {aa}, {w1}, r7, {aa}",
-                "ldrd {w0}, {w1}, [{pb}], #8",
-                "smlald {lb}, {hb}, {w0}, {x0}",
-                "sxtb16 {w0}, {w0}",
-                "smlad {ab}, {w0}, {x0}, {ab}",
-                "smlald {lb}, {hb}, {w1}, r7",
-                "sxtb16 {w1}, {w1}",
-                "smlad {ab}, {w1}, r7, {ab}",
-                "subs {n}, #4",
-                "bge 2b",
-                "3:",
-                // n is now (words mod 4) - 4: its low two bits are the words left.
-                "tst {n}, #2",
-                "beq 4f",
-                "ldrd {x0}, r7, [{px}], #8",
-                "ldrd {w0}, {w1}, [{pa}], #8",
-                "smlald {la}, {ha}, {w0}, {x0}",
-                "sxtb16 {w0}, {w0}",
-                "smlad {aa}, {w0}, {x0}, {aa}",
-                "smlald {la}, {ha}, {w1}, r7",
-                "sxtb16 {w1}, {w1}",
-                "smlad {aa}, {w1}, r7, {aa}",
-                "ldrd {w0}, {w1}, [{pb}], #8",
-                "smlald {lb}, {hb}, {w0}, {x0}",
-                "sxtb16 {w0}, {w0}",
-                "smlad {ab}, {w0}, {x0}, {ab}",
-                "smlald {lb}, {hb}, {w1}, r7",
-                "sxtb16 {w1}, {w1}",
-                "smlad {ab}, {w1}, r7, {ab}",
-                "4:",
-                "tst {n}, #1",
-                "beq 5f",
-                "ldr {x0}, [{px}]",
-                "ldr {w0}, [{pa}]",
-                "smlald {la}, {ha}, {w0}, {x0}",
-                "sxtb16 {w0}, {w0}",
-                "smlad {aa}, {w0}, {x0}, {aa}",
-                "ldr {w0}, [{pb}]",
-                "smlald {lb}, {hb}, {w0}, {x0}",
-                "sxtb16 {w0}, {w0}",
-                "smlad {ab}, {w0}, {x0}, {ab}",
-                "5:",
+                quad_i8_mac!(
+                    "{aa}", "{la}", "{ha}", "{ab}", "{lb}", "{hb}", "{w0}", "{w1}", "{x0}", "{pa}", "{pb}", "{px}", "{n}",
+                    "r7"
+                ),
                 "pop {{r7}}",
                 aa = out(reg) aa,
-                la = out(reg) la,
-                ha = out(reg) ha,
+                la = out(reg) ba,
+                ha = out(reg) _,
                 ab = out(reg) ab,
-                lb = out(reg) lb,
-                hb = out(reg) hb,
+                lb = out(reg) bb,
+                hb = out(reg) _,
                 w0 = out(reg) _,
                 w1 = out(reg) _,
                 x0 = out(reg) _,
@@ -274,9 +932,240 @@ mod dsp {
                 options(readonly),
             );
         }
-        // sum h x = A_a + 256 A_b, exactly: the difference is a multiple of 256 and A_b fits i32.
-        let b = |lo: u32, hi: i32, a: i32| (((i64::from(hi) << 32) | i64::from(lo)) - i64::from(a)) >> 8;
-        Some([aa, b(la, ha, aa) as i32, ab, b(lb, hb, ab) as i32])
+        [aa, ba, ab, bb]
+    }
+
+    /// What [`quad_z_i8`] reads besides the weights and the input: the quad's four biases and mantissas, and the
+    /// layer's shifts.
+    #[repr(C)]
+    pub(super) struct Job {
+        /// Four i16 biases.
+        pub(super) bias: *const u8,
+        /// Four u16 mantissas.
+        pub(super) m: *const u8,
+        /// `32 - S`.
+        pub(super) sh: u32,
+        /// `bs`.
+        pub(super) bs: u32,
+    }
+
+    /// The quad's requantized sums `b 2^bs + rs(A (m 2^(32 - S)), 32)` on the M4: [`quad_i8`], then the four
+    /// SMMLARs in the same block, so the glue around it is a few pointers (zeros when the lengths do not match).
+    ///
+    /// # Safety
+    /// `pa`, `pb` and `x` are word-aligned; `job.bias` and `job.m` each point to 8 readable bytes.
+    #[inline(always)]
+    pub(super) unsafe fn quad_z_i8(pa: &[u8], pb: &[u8], x: &[i16], job: &Job) -> [i32; 4] {
+        let n = x.len();
+        if !n.is_multiple_of(2) || pa.len() != 2 * n || pb.len() != 2 * n {
+            return [0; 4];
+        }
+        let (z0, z1, z2, z3): (i32, i32, i32, i32);
+        // SAFETY: as in quad_i8 for the weights, the input and r7; the job's address is pushed and popped around
+        // the loop; then four i16 and four u16 are read at `job.bias` and `job.m` (the caller's contract). No
+        // memory is written other than the pushed words, which are popped.
+        unsafe {
+            core::arch::asm!(
+                "push {{{aa}}}",
+                "push {{r7}}",
+                quad_i8_mac!(
+                    "{aa}", "{la}", "{ha}", "{ab}", "{lb}", "{hb}", "{w0}", "{w1}", "{x0}", "{pa}", "{pb}", "{px}", "{n}",
+                    "r7"
+                ),
+                "pop {{r7}}",
+                "pop {{{w0}}}",
+                "ldr {w1}, [{w0}, #12]",
+                "ldr {x0}, [{w0}, #8]",
+                "ldr {pa}, [{w0}, #4]",
+                "ldr {w0}, [{w0}]",
+                "ldrsh {pb}, [{w0}]",
+                "lsl {pb}, {pb}, {w1}",
+                "ldrh {px}, [{pa}]",
+                "lsl {px}, {px}, {x0}",
+                "smmlar {aa}, {aa}, {px}, {pb}",
+                "ldrsh {pb}, [{w0}, #2]",
+                "lsl {pb}, {pb}, {w1}",
+                "ldrh {px}, [{pa}, #2]",
+                "lsl {px}, {px}, {x0}",
+                "smmlar {la}, {la}, {px}, {pb}",
+                "ldrsh {pb}, [{w0}, #4]",
+                "lsl {pb}, {pb}, {w1}",
+                "ldrh {px}, [{pa}, #4]",
+                "lsl {px}, {px}, {x0}",
+                "smmlar {ab}, {ab}, {px}, {pb}",
+                "ldrsh {pb}, [{w0}, #6]",
+                "lsl {pb}, {pb}, {w1}",
+                "ldrh {px}, [{pa}, #6]",
+                "lsl {px}, {px}, {x0}",
+                "smmlar {lb}, {lb}, {px}, {pb}",
+                aa = inout(reg) job as *const Job => z0,
+                la = out(reg) z1,
+                ha = out(reg) _,
+                ab = out(reg) z2,
+                lb = out(reg) z3,
+                hb = out(reg) _,
+                w0 = out(reg) _,
+                w1 = out(reg) _,
+                x0 = out(reg) _,
+                pa = inout(reg) pa.as_ptr() => _,
+                pb = inout(reg) pb.as_ptr() => _,
+                px = inout(reg) x.as_ptr() => _,
+                n = inout(reg) n / 2 => _,
+                options(readonly),
+            );
+        }
+        [z0, z1, z2, z3]
+    }
+
+    /// The state of [`fill_z_i8`]: pointers it advances quad by quad, and the layer's constants.
+    #[repr(C)]
+    struct Fill {
+        /// The next quad's first row pair segment.
+        pa: *const u8,
+        /// The input.
+        px: *const i16,
+        /// Words (two columns) per segment.
+        words: usize,
+        /// Bytes from a quad's first row pair to its second.
+        unit: usize,
+        /// Bytes from one quad to the next.
+        qbytes: usize,
+        /// The next quad's four i16 biases.
+        bias: *const u8,
+        /// The next quad's four u16 mantissas.
+        m: *const u8,
+        /// 8, or 0 with one mantissa for the layer.
+        mstep: usize,
+        /// Where the next quad's four sums go.
+        out: *mut [i32; 4],
+        /// Quads left.
+        count: usize,
+        /// `32 - S`.
+        sh: u32,
+        /// `bs`.
+        bs: u32,
+    }
+
+    /// The requantized sums of quads `q0..q0 + out.len()` of a dense int8 layer on the M4 into `out`, in one
+    /// assembly loop: the pointers and the layer's constants live in a [`Fill`] record, so the only work per quad
+    /// besides the multiply-accumulates is reloading them (measured: about 60 instructions a quad against about
+    /// 200 with the loop in Rust around [`quad_i8`], whose 13 registers leave none for the loop's state).
+    ///
+    /// # Safety
+    /// `q` is on the Dsp8 path (word-aligned weights and input, even segment offsets).
+    pub(super) unsafe fn fill_z_i8(q: &super::Quads<'_, '_>, q0: usize, out: &mut [[i32; 4]]) {
+        let count = out.len();
+        let words = q.x.len() / 2;
+        // Everything the loop reads, checked: the weights of the quads (each segment is `lo..hi` of a row pair
+        // within the quad), their biases and mantissas, and the input.
+        let w_end = (q0 + count) * q.qbytes;
+        let (first, mstep, m) = match q.w.get(q0 * q.qbytes..w_end) {
+            Some(w) if count > 0 && q.hi <= q.unit && q.x.len().is_multiple_of(2) => {
+                let m: *const u8 = match q.m_layer {
+                    Some(_) => core::ptr::null(),
+                    None => match q.m.get(8 * q0..8 * (q0 + count)) {
+                        Some(m) => m.as_ptr(),
+                        None => return,
+                    },
+                };
+                (w.as_ptr().wrapping_add(q.lo), if q.m_layer.is_some() { 0 } else { 8 }, m)
+            }
+            _ => return,
+        };
+        let Some(bias) = q.bias.get(8 * q0..8 * (q0 + count)) else { return };
+        let m4 = [q.m_layer.unwrap_or(0) as u16; 4];
+        let mut job = Fill {
+            pa: first,
+            px: q.x.as_ptr(),
+            words,
+            unit: q.unit,
+            qbytes: q.qbytes,
+            bias: bias.as_ptr(),
+            m: if m.is_null() { m4.as_ptr().cast() } else { m },
+            mstep,
+            out: out.as_mut_ptr(),
+            count,
+            sh: q.sh,
+            bs: q.bs,
+        };
+        // SAFETY: per quad the loop reads `words` words at `pa` and at `pa + unit` (inside the quad's weights, checked
+        // above: lo + 2 words = hi <= unit), `words` words of the input, four i16 at `bias` and four u16 at `m`
+        // (checked above, or the local `m4` with a step of 0), and writes four i32 to `out` (a quad of `out`); LDRD
+        // and LDR read at word-aligned addresses (the caller's contract). It uses every register an operand may use
+        // (declared clobbered) and r6 and r7, which Rust keeps from operands (LLVM's base pointer and the frame
+        // pointer): it saves them on the stack and restores them at the end, and nothing in the block reads them as
+        // such. The job record's address stays on the stack for the
+        // whole loop and is popped.
+        unsafe {
+            core::arch::asm!(
+                "push {{r6, r7}}",
+                "push {{r0}}",
+                "6:",
+                "ldr r0, [sp]",
+                "ldm r0, {{r1, r2, r3, r4}}",
+                "add r4, r1, r4",
+                quad_i8_mac!(
+                    "r5", "r6", "r8", "r9", "r10", "r11", "r12", "lr", "r0", "r1", "r4", "r2", "r3", "r7"
+                ),
+                "ldr r0, [sp]",
+                // The next quad's weights.
+                "ldr r1, [r0]",
+                "ldr r2, [r0, #16]",
+                "add r1, r2",
+                "str r1, [r0]",
+                // z = b 2^bs + rs(A (m 2^sh), 32), four rows.
+                "ldr r1, [r0, #20]",
+                "ldr r2, [r0, #24]",
+                "ldr r3, [r0, #40]",
+                "ldr r4, [r0, #44]",
+                "ldrsh r8, [r1]",
+                "lsl r8, r8, r4",
+                "ldrh r11, [r2]",
+                "lsl r11, r11, r3",
+                "smmlar r5, r5, r11, r8",
+                "ldrsh r8, [r1, #2]",
+                "lsl r8, r8, r4",
+                "ldrh r11, [r2, #2]",
+                "lsl r11, r11, r3",
+                "smmlar r6, r6, r11, r8",
+                "ldrsh r8, [r1, #4]",
+                "lsl r8, r8, r4",
+                "ldrh r11, [r2, #4]",
+                "lsl r11, r11, r3",
+                "smmlar r9, r9, r11, r8",
+                "ldrsh r8, [r1, #6]",
+                "lsl r8, r8, r4",
+                "ldrh r11, [r2, #6]",
+                "lsl r11, r11, r3",
+                "smmlar r10, r10, r11, r8",
+                "ldr r12, [r0, #32]",
+                "stm r12!, {{r5, r6, r9, r10}}",
+                "str r12, [r0, #32]",
+                "adds r1, #8",
+                "str r1, [r0, #20]",
+                "ldr lr, [r0, #28]",
+                "add r2, lr",
+                "str r2, [r0, #24]",
+                "ldr r1, [r0, #36]",
+                "subs r1, #1",
+                "str r1, [r0, #36]",
+                "bne 6b",
+                "pop {{r0}}",
+                "pop {{r6, r7}}",
+                inout("r0") &mut job => _,
+                out("r1") _,
+                out("r2") _,
+                out("r3") _,
+                out("r4") _,
+                out("r5") _,
+                out("r8") _,
+                out("r9") _,
+                out("r10") _,
+                out("r11") _,
+                out("r12") _,
+                out("lr") _,
+            );
+        }
     }
 
     /// [`super::pair_i16`] on the M4, or `None` when the slices are not word-aligned, of odd length or of

@@ -11,18 +11,21 @@
 //! | per layer | the layer (below) |
 //!
 //! Layers in this order: the embedding, the encoder cell, for the anticipation model the decoder cell (the
-//! intention model has none: it takes no bytes), the projection. A layer of `rows` rows and `stride` stored columns:
+//! intention model has none: it takes no bytes), the projection. A layer of `rows` rows and `stride` stored columns
+//! stores `R` = `rows` rounded up to a multiple of 4 rows (the rows past `rows` are padding, ignored), so the
+//! kernels always take four rows at a time:
 //!
 //! | bytes | content |
 //! |---|---|
 //! | 4 | `L` (u8, 0..=[`MAX_PRE_SHIFT`]), bias shift `bs` (u8, 0..=[`MAX_BIAS_SHIFT`]), requantization shift `S` (u8, [`MIN_SHIFT`]..=[`MAX_SHIFT`]), a zero byte |
-//! | `2 rows`, padded to 4 | the bias: an i16 `b` per row |
-//! | `2 records`, padded to 4 | the requantization mantissas: a u16 `m` per row (one for the layer with scale granularity 1) |
-//! | weights | int8: the rows in pairs `(2p, 2p + 1)`, each pair `stride` little-endian i16 `h`, one per column, that hold both weights: `w[2p] = h mod 256` (the low byte as i8) and `w[2p + 1] = (h - w[2p]) / 256`; an odd last row pairs with a row of zeros. int16: the rows, each `stride` i16. |
+//! | `2 R` | the bias: an i16 `b` per row |
+//! | `2 R` (or 2), padded to 4 | the requantization mantissas: a u16 `m` per row (one for the layer with scale granularity 1) |
+//! | weights | int8: the rows in pairs `(2p, 2p + 1)`, each pair `stride` little-endian i16 `h`, one per column, that hold both weights: `w[2p] = h mod 256` (the low byte as i8) and `w[2p + 1] = (h - w[2p]) / 256`. int16: the rows, each `stride` i16. |
 //!
 //! Stored columns (`stride`, always even; padding columns are ignored): the embedding F, the encoder
 //! `[weight_ih (E) | weight_hh (H)]`, the decoder `[weight_ih (V + 1) | weight_hh (H)]`, the projection H, each
-//! part rounded up to an even number of columns.
+//! part rounded up to an even number of columns. A cell's 4H rows (and their biases and mantissas) are in unit
+//! order: row `4j + k` is gate `k` (i, f, g, o) of unit `j`, so four consecutive rows make one unit's update.
 //!
 //! # Arithmetic of a layer
 //! Its input `x`: the frame (`frac_in` fractional bits) for the embedding; `[input ; h_x]` for a cell, laid out
@@ -90,17 +93,19 @@ const fn pad4(n: usize) -> usize {
     (n + 3) & !3
 }
 
-/// Bytes of the weights of a layer.
-pub const fn weight_bytes(kind: WeightKind, rows: usize, stride: usize) -> usize {
-    match kind {
-        WeightKind::I8 => rows.div_ceil(2) * stride * 2,
-        WeightKind::I16 => rows * stride * 2,
-    }
+/// The rows a layer of `rows` rows stores: a multiple of 4 (the padding rows are ignored).
+pub const fn stored_rows(rows: usize) -> usize {
+    rows.next_multiple_of(4)
 }
 
-/// How many requantization mantissas a layer of `rows` rows carries.
+/// Bytes of the weights of a layer (its stored rows).
+pub const fn weight_bytes(kind: WeightKind, rows: usize, stride: usize) -> usize {
+    stored_rows(rows) * stride * kind.bytes()
+}
+
+/// How many requantization mantissas a layer of `rows` rows carries: one per stored row, or one.
 pub const fn requant_records(rows: usize, per_matrix: bool) -> usize {
-    if per_matrix && rows > 0 { 1 } else { rows }
+    if per_matrix && rows > 0 { 1 } else { stored_rows(rows) }
 }
 
 /// Bytes of a layer of `rows` rows and `stride` stored columns (0 for an absent layer).
@@ -108,7 +113,7 @@ pub const fn layer_len(kind: WeightKind, per_matrix: bool, rows: usize, stride: 
     if rows == 0 {
         return 0;
     }
-    4 + pad4(2 * rows) + pad4(2 * requant_records(rows, per_matrix)) + weight_bytes(kind, rows, stride)
+    4 + 2 * stored_rows(rows) + pad4(2 * requant_records(rows, per_matrix)) + weight_bytes(kind, rows, stride)
 }
 
 /// One layer: header values, bias, mantissas and weights, all borrowed from the blob.
@@ -191,6 +196,31 @@ impl<'a> QLayer<'a> {
         i32::from(u16_at(self.bias, r) as i16) << self.bias_shift
     }
 
+    /// True with one mantissa for the whole layer.
+    pub(crate) fn per_matrix(&self) -> bool {
+        self.per_matrix
+    }
+
+    /// The bias shift `bs`.
+    pub(crate) fn bias_shift(&self) -> u32 {
+        self.bias_shift
+    }
+
+    /// The bias bytes (an i16 per row).
+    pub(crate) fn bias_bytes(&self) -> &'a [u8] {
+        self.bias
+    }
+
+    /// The mantissa bytes (a u16 per row, or one).
+    pub(crate) fn m_bytes(&self) -> &'a [u8] {
+        self.m
+    }
+
+    /// The weight bytes.
+    pub(crate) fn weight_bytes(&self) -> &'a [u8] {
+        self.weights
+    }
+
     /// The stored integer weight at (`r`, `c`), `c < stride` (0 out of range).
     pub fn weight(&self, r: usize, c: usize) -> i32 {
         if c >= self.stride {
@@ -204,13 +234,6 @@ impl<'a> QLayer<'a> {
             }
             WeightKind::I16 => i32::from(u16_at(self.weights, r * self.stride + c) as i16),
         }
-    }
-
-    /// The weight bytes of row pair `p` (int8) or row `p` (int16), columns `c0..c0 + n` (empty out of range).
-    #[inline(always)]
-    pub(crate) fn segment(&self, p: usize, c0: usize, n: usize) -> &'a [u8] {
-        let at = 2 * (p * self.stride + c0);
-        self.weights.get(at..at + 2 * n).unwrap_or(&[])
     }
 }
 
@@ -301,8 +324,8 @@ pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
             _ => return Err(LoadError::Payload),
         };
         at += 4;
-        let bias = payload.get(at..at + 2 * rows).unwrap_or(&[]);
-        at += pad4(2 * rows);
+        let bias = payload.get(at..at + 2 * stored_rows(rows)).unwrap_or(&[]);
+        at += 2 * stored_rows(rows);
         let records = requant_records(rows, per_matrix);
         let m = payload.get(at..at + 2 * records).unwrap_or(&[]);
         at += pad4(2 * records);
