@@ -318,6 +318,67 @@ pub fn quantize_with_frames<'f>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use predictor_core::Dims;
+    use predictor_core::fixed::model::even;
+
+    /// The stored layout read back through the core: int8 rows in pairs, the cells' rows in unit order with
+    /// `[W_ih | W_hh]` under one scale per row, padding rows and columns zero, the biases in the same order.
+    #[test]
+    fn stored_rows_follow_the_float_model() {
+        // E and H odd, V + 1 odd: every part needs a padding column, 4H is a multiple of 4, E and V are not.
+        let dims = Dims { features: 3, embed: 5, hidden: 3, vocab: 2, ..Dims::paper_anticipation(3, 2) };
+        let params: Vec<f32> = (0..dims.param_count()).map(|i| ((i * 37 % 23) as f32 - 11.0) / 16.0).collect();
+        let owned = OwnedModel { dims, params };
+        let frames = [[0.5f32, -0.25, 1.0]; 4];
+        let q = quantize_with_frames(&owned, frames.iter().map(|f| &f[..]), WeightKind::I8).unwrap();
+        let model = q.model().unwrap();
+        let [embed, enc, dec, proj] = model.layers();
+        let l = dims.layout();
+        let p = &owned.params;
+        let (e, h, v) = (5usize, 3usize, 2usize);
+        // A cell: stored row 4j + k is gate k of unit j, source row k H + j.
+        for (layer, ih, hh, b, inputs) in
+            [(enc, l.enc_w_ih, l.enc_w_hh, l.enc_b, e), (dec, l.dec_w_ih, l.dec_w_hh, l.dec_b, v + 1)]
+        {
+            assert_eq!(layer.stride(), even(inputs) + even(h));
+            for j in 0..h {
+                for k in 0..4 {
+                    let (stored, src) = (4 * j + k, k * h + j);
+                    let w_ih = &p[ih.0 + src * inputs..ih.0 + (src + 1) * inputs];
+                    let w_hh = &p[hh.0 + src * h..hh.0 + (src + 1) * h];
+                    let max = w_ih.iter().chain(w_hh).fold(0f32, |m, &w| m.max(w.abs()));
+                    let q = |w: f32| (f64::from(w) / (f64::from(max) / 127.0)).round() as i32;
+                    for (c, &w) in w_ih.iter().enumerate() {
+                        assert_eq!(layer.weight(stored, c), q(w), "row {stored} column {c}");
+                    }
+                    for (c, &w) in w_hh.iter().enumerate() {
+                        assert_eq!(layer.weight(stored, even(inputs) + c), q(w), "row {stored} h column {c}");
+                    }
+                    assert_eq!(layer.weight(stored, inputs), 0, "padding column");
+                    // The bias, in the requantized format: i16 steps of the layer's largest bias / 2^15.
+                    let scale = 2f64.powi(24 - layer.pre_shift() as i32);
+                    let largest = p[b.0..b.1].iter().fold(0f64, |m, &x| m.max(f64::from(x).abs())) * scale;
+                    let want = f64::from(p[b.0 + src]) * scale;
+                    let got = f64::from(layer.bias(stored));
+                    assert!((got - want).abs() <= largest / 32767.0, "bias {stored}: {got} against {want}");
+                }
+            }
+        }
+        // The embedding and the projection keep their row order; their padding rows are zero.
+        for (layer, w, rows, cols) in [(embed, l.embed_w, e, 3), (proj, l.proj_w, v, h)] {
+            for r in 0..rows {
+                let row = &p[w.0 + r * cols..w.0 + (r + 1) * cols];
+                let max = row.iter().fold(0f32, |m, &x| m.max(x.abs()));
+                for (c, &x) in row.iter().enumerate() {
+                    assert_eq!(layer.weight(r, c), (f64::from(x) / (f64::from(max) / 127.0)).round() as i32);
+                }
+            }
+            for r in rows..rows.next_multiple_of(4) {
+                assert!((0..layer.stride()).all(|c| layer.weight(r, c) == 0), "padding row {r}");
+                assert_eq!((layer.m(r), layer.bias(r)), (0, 0));
+            }
+        }
+    }
 
     #[test]
     fn layer_shifts_by_hand() {

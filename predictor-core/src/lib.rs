@@ -1,5 +1,6 @@
 #![no_std]
 #![deny(missing_docs)]
+#![deny(unsafe_code)]
 //! `predictor-core`: the anticipation model as a robot controller runs it.
 //!
 //! An encoder LSTM condenses the last observed frames (body pose, gaze) into a context; a decoder LSTM unrolls
@@ -7,7 +8,8 @@
 //! horizon chosen at run time (Schydlo et al., "Anticipation in Human-Robot Cooperation", ICRA 2018). The intention
 //! model gives a distribution over intentions after every frame.
 //!
-//! No heap, no `std`, no panics on the API, no `unsafe`: every buffer has a compile-time capacity
+//! No heap, no `std`, no panics on the API, no `unsafe` outside the Cortex-M4 assembly kernels of the fixed-point
+//! path ([`fixed::kernel`], where the reason is measured and documented): every buffer has a compile-time capacity
 //! ([`capacity`]) and every failure is an [`Error`] or [`LoadError`] value. One order of floating-point operations,
 //! documented in [`math`] and [`lstm`], holds on every target, which is what makes host and controller outputs
 //! bit-identical.

@@ -70,14 +70,14 @@ pub fn sigmoid_q15(z: i32) -> i16 {
 /// saturated `z 2^l` has an index beyond the table, as its unsaturated value does.
 #[inline(always)]
 pub fn tanh_pre(z: i32, l: u32) -> i16 {
-    Gate::for_tanh(l).tanh(z)
+    Gate::for_tanh(l).tanh(z) as i16
 }
 
 /// `sigmoid_q15(sat32(z 2^l))` for `l <= 18` (see [`tanh_pre`]): `z 2^l / 2` is `z 2^(l - 1)` for `l >= 1`, and
 /// `z >> 1` for `l = 0`; a saturated `z 2^l` saturates both.
 #[inline(always)]
 pub fn sigmoid_pre(z: i32, l: u32) -> i16 {
-    Gate::for_sigmoid(l).sigmoid(z)
+    Gate::for_sigmoid(l).sigmoid(z) as i16
 }
 
 /// The table reading of [`tanh_pre`] and [`sigmoid_pre`] for the pre-activations of one layer (`l` fixed), its
@@ -86,46 +86,49 @@ pub fn sigmoid_pre(z: i32, l: u32) -> i16 {
 pub struct Gate {
     pre: u32,
     sh: u32,
+    mask: u32,
     half: i32,
 }
 
 impl Gate {
+    fn with(pre: u32, sh: u32) -> Gate {
+        Gate { pre, sh, mask: (1 << sh) - 1, half: (1 << sh) >> 1 }
+    }
+
     /// The reading of [`tanh_pre`] at `l`.
     #[inline(always)]
     pub fn for_tanh(l: u32) -> Gate {
-        let sh = 18u32.saturating_sub(l);
-        Gate { pre: 0, sh, half: (1 << sh) >> 1 }
+        Gate::with(0, 18u32.saturating_sub(l))
     }
 
     /// The reading of [`sigmoid_pre`] at `l`: tanh of half the pre-activation.
     #[inline(always)]
     pub fn for_sigmoid(l: u32) -> Gate {
-        let (pre, sh) = if l == 0 { (1, 18) } else { (0, 19u32.saturating_sub(l)) };
-        Gate { pre, sh, half: (1 << sh) >> 1 }
+        if l == 0 { Gate::with(1, 18) } else { Gate::with(0, 19u32.saturating_sub(l)) }
     }
 
-    /// tanh of `z >> pre`, Q15 (odd: the table read at `|z|`).
+    /// tanh of `z >> pre`, Q15 in [-32767, 32767] (odd: the table read at `|z|`).
     #[inline(always)]
-    pub fn tanh(self, z: i32) -> i16 {
+    pub fn tanh(self, z: i32) -> i32 {
         let z = z >> self.pre;
         let a = z.unsigned_abs();
-        let idx = a >> self.sh;
-        let y = match (TANH_Q15.get(idx as usize), TANH_Q15.get(idx as usize + 1)) {
-            (Some(&y0), Some(&y1)) if idx < TANH_Q15.len() as u32 - 1 => {
+        let idx = (a >> self.sh) as usize;
+        let y = match (TANH_Q15.get(idx), TANH_Q15.get(idx + 1)) {
+            (Some(&y0), Some(&y1)) if idx < TANH_Q15.len() - 1 => {
                 let (y0, y1) = (i32::from(y0), i32::from(y1));
                 // |y1 - y0| <= 512 and the remainder is below 2^18: the product fits i32.
-                let rem = (a - (idx << self.sh)) as i32;
+                let rem = (a & self.mask) as i32;
                 y0 + (((y1 - y0) * rem + self.half) >> self.sh)
             }
             _ => i32::from(i16::MAX),
         };
-        (if z < 0 { -y } else { y }) as i16
+        if z < 0 { -y } else { y }
     }
 
     /// `(2^15 + tanh(z >> pre)) / 2`, Q15 in [0, 32767]: the logistic function with [`Gate::for_sigmoid`].
     #[inline(always)]
-    pub fn sigmoid(self, z: i32) -> i16 {
-        ((32768 + i32::from(self.tanh(z))) >> 1) as i16
+    pub fn sigmoid(self, z: i32) -> i32 {
+        (32768 + self.tanh(z)) >> 1
     }
 }
 

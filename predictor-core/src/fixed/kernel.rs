@@ -128,6 +128,7 @@ impl<'a, 'x> Quads<'a, 'x> {
     #[inline(always)]
     pub(crate) fn fill(&self, q0: usize, out: &mut [[i32; 4]]) {
         #[cfg(all(target_arch = "arm", arm_dsp))]
+        #[allow(unsafe_code)]
         if self.path == Path::Dsp8 && self.onehot.is_none() {
             // SAFETY: the path is Dsp8 (Quads::new's invariant gives the alignment fill_z_i8 needs).
             unsafe { dsp::fill_z_i8(self, q0, out) };
@@ -173,6 +174,7 @@ impl<'a, 'x> Quads<'a, 'x> {
         let (pa, pb) = (seg(0), seg(1));
         match self.path {
             #[cfg(all(target_arch = "arm", arm_dsp))]
+            #[allow(unsafe_code)]
             Path::Dsp8 => {
                 // SAFETY: with Path::Dsp8 the weights and x are word-aligned and every row segment starts at a
                 // multiple of 4 bytes from the weights (the invariant of Quads::new), so pa and pb are word-aligned;
@@ -338,6 +340,7 @@ fn row_i16(w: &[u8], x: &[i16]) -> i64 {
 /// multiply-accumulate, these about 1.0. The assembly only reads the slices it is given (lengths and alignment
 /// checked before it runs) and writes only its output registers; the portable kernels compute the same integers.
 #[cfg(all(target_arch = "arm", arm_dsp))]
+#[allow(unsafe_code)]
 mod dsp {
     /// True when `p` is word-aligned.
     #[inline(always)]
@@ -1038,8 +1041,8 @@ mod dsp {
         mstep: usize,
         /// Where the next quad's four sums go.
         out: *mut [i32; 4],
-        /// Quads left.
-        count: usize,
+        /// The end of the sums.
+        out_end: *mut [i32; 4],
         /// `32 - S`.
         sh: u32,
         /// `bs`.
@@ -1084,12 +1087,13 @@ mod dsp {
             m: if m.is_null() { m4.as_ptr().cast() } else { m },
             mstep,
             out: out.as_mut_ptr(),
-            count,
+            out_end: out.as_mut_ptr_range().end,
             sh: q.sh,
             bs: q.bs,
         };
-        // SAFETY: per quad the loop reads `words` words at `pa` and at `pa + unit` (inside the quad's weights, checked
-        // above: lo + 2 words = hi <= unit), `words` words of the input, four i16 at `bias` and four u16 at `m`
+        // SAFETY: the loop runs once per quad of `out` (it stops when `out` reaches its end; `out` is not empty).
+        // Per quad it reads `words` words at `pa` and at `pa + unit` (inside the quad's weights, checked above:
+        // lo + 2 words = hi <= unit), `words` words of the input, four i16 at `bias` and four u16 at `m`
         // (checked above, or the local `m4` with a step of 0), and writes four i32 to `out` (a quad of `out`); LDRD
         // and LDR read at word-aligned addresses (the caller's contract). It uses every register an operand may use
         // (declared clobbered) and r6 and r7, which Rust keeps from operands (LLVM's base pointer and the frame
@@ -1102,22 +1106,18 @@ mod dsp {
                 "push {{r0}}",
                 "6:",
                 "ldr r0, [sp]",
-                "ldm r0, {{r1, r2, r3, r4}}",
+                "ldm r0, {{r1, r2, r3, r4, r5}}",
+                // The next quad's weights, and this quad's second row pair.
+                "add r5, r1, r5",
+                "str r5, [r0]",
                 "add r4, r1, r4",
                 quad_i8_mac!(
                     "r5", "r6", "r8", "r9", "r10", "r11", "r12", "lr", "r0", "r1", "r4", "r2", "r3", "r7"
                 ),
                 "ldr r0, [sp]",
-                // The next quad's weights.
-                "ldr r1, [r0]",
-                "ldr r2, [r0, #16]",
-                "add r1, r2",
-                "str r1, [r0]",
                 // z = b 2^bs + rs(A (m 2^sh), 32), four rows.
-                "ldr r1, [r0, #20]",
-                "ldr r2, [r0, #24]",
-                "ldr r3, [r0, #40]",
-                "ldr r4, [r0, #44]",
+                "ldrd r1, r2, [r0, #20]",
+                "ldrd r3, r4, [r0, #40]",
                 "ldrsh r8, [r1]",
                 "lsl r8, r8, r4",
                 "ldrh r11, [r2]",
@@ -1138,17 +1138,14 @@ mod dsp {
                 "ldrh r11, [r2, #6]",
                 "lsl r11, r11, r3",
                 "smmlar r10, r10, r11, r8",
-                "ldr r12, [r0, #32]",
+                "ldrd r12, lr, [r0, #32]",
                 "stm r12!, {{r5, r6, r9, r10}}",
                 "str r12, [r0, #32]",
+                "ldr r11, [r0, #28]",
                 "adds r1, #8",
-                "str r1, [r0, #20]",
-                "ldr lr, [r0, #28]",
-                "add r2, lr",
-                "str r2, [r0, #24]",
-                "ldr r1, [r0, #36]",
-                "subs r1, #1",
-                "str r1, [r0, #36]",
+                "add r2, r11",
+                "strd r1, r2, [r0, #20]",
+                "cmp r12, lr",
                 "bne 6b",
                 "pop {{r0}}",
                 "pop {{r6, r7}}",

@@ -95,10 +95,7 @@ fn units(w: &QLstm<'_>, c0: usize, x: &[i16], onehot: Option<usize>, state: &mut
     Quads::new(&w.layer, c0, x, onehot).chunks(h, move |j0, zs| {
         let units = hs.iter_mut().zip(cs.iter_mut()).skip(j0);
         for ((hj, cj), &[zi, zf, zg, zo]) in units.zip(zs) {
-            let i = i32::from(sig.sigmoid(zi));
-            let f = i64::from(sig.sigmoid(zf));
-            let g = i32::from(tanh.tanh(zg));
-            let o = i32::from(sig.sigmoid(zo));
+            let (i, f, g, o) = (sig.sigmoid(zi), i64::from(sig.sigmoid(zf)), tanh.tanh(zg), sig.sigmoid(zo));
             // |f c| < 2^46: the rounded quotient fits i32; i g < 2^30.
             let fc = ((f * i64::from(*cj) + (1 << 14)) >> 15) as i32;
             let ig = (i * g + (1 << (29 - Z_FRAC))) >> (30 - Z_FRAC);
