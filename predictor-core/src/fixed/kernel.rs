@@ -22,7 +22,7 @@ use crate::capacity::{MAX_EMBED, MAX_HIDDEN};
 pub(crate) const X_CAP: usize = MAX_EMBED + MAX_HIDDEN;
 
 /// Quads per buffer of [`Quads::chunks`].
-pub(crate) const CHUNK: usize = 8;
+pub(crate) const CHUNK: usize = 16;
 
 /// Longest int8 row segment whose exact dot product fits i32 (products below 2^22).
 const I32_TERMS: usize = 511;
@@ -129,7 +129,14 @@ impl<'a, 'x> Quads<'a, 'x> {
     pub(crate) fn fill(&self, q0: usize, out: &mut [[i32; 4]]) {
         #[cfg(all(target_arch = "arm", arm_dsp))]
         #[allow(unsafe_code)]
-        if self.path == Path::Dsp8 && self.onehot.is_none() {
+        if self.path == Path::Dsp8 {
+            if self.onehot.is_some() {
+                // The one-hot column's terms go in first; the loop adds them to the sums.
+                for (k, o) in out.iter_mut().enumerate() {
+                    let at = (q0 + k) * self.qbytes;
+                    *o = self.w.get(at..at + self.qbytes).map_or([0; 4], |wq| self.gather(wq));
+                }
+            }
             // SAFETY: the path is Dsp8 (Quads::new's invariant gives the alignment fill_z_i8 needs).
             unsafe { dsp::fill_z_i8(self, q0, out) };
             return;
@@ -1047,6 +1054,8 @@ mod dsp {
         sh: u32,
         /// `bs`.
         bs: u32,
+        /// 1 when `out` holds terms to add to the quads' sums before requantization (the one-hot column).
+        gather: u32,
     }
 
     /// The requantized sums of quads `q0..q0 + out.len()` of a dense int8 layer on the M4 into `out`, in one
@@ -1090,8 +1099,10 @@ mod dsp {
             out_end: out.as_mut_ptr_range().end,
             sh: q.sh,
             bs: q.bs,
+            gather: u32::from(q.onehot.is_some()),
         };
-        // SAFETY: the loop runs once per quad of `out` (it stops when `out` reaches its end; `out` is not empty).
+        // SAFETY: the loop runs once per quad of `out` (it stops when `out` reaches its end; `out` is not empty);
+        // with a one-hot column it first reads the quad's four i32 in `out`.
         // Per quad it reads `words` words at `pa` and at `pa + unit` (inside the quad's weights, checked above:
         // lo + 2 words = hi <= unit), `words` words of the input, four i16 at `bias` and four u16 at `m`
         // (checked above, or the local `m4` with a step of 0), and writes four i32 to `out` (a quad of `out`); LDRD
@@ -1115,6 +1126,16 @@ mod dsp {
                     "r5", "r6", "r8", "r9", "r10", "r11", "r12", "lr", "r0", "r1", "r4", "r2", "r3", "r7"
                 ),
                 "ldr r0, [sp]",
+                // A one-hot column's terms, waiting in `out`.
+                "ldr r1, [r0, #48]",
+                "cbz r1, 7f",
+                "ldr r12, [r0, #32]",
+                "ldm r12, {{r1, r2, r3, r4}}",
+                "add r5, r1",
+                "add r6, r2",
+                "add r9, r3",
+                "add r10, r4",
+                "7:",
                 // z = b 2^bs + rs(A (m 2^sh), 32), four rows.
                 "ldrd r1, r2, [r0, #20]",
                 "ldrd r3, r4, [r0, #40]",
