@@ -22,7 +22,7 @@ use crate::capacity::{MAX_EMBED, MAX_HIDDEN};
 pub(crate) const X_CAP: usize = MAX_EMBED + MAX_HIDDEN;
 
 /// Quads per buffer of [`Quads::chunks`].
-pub(crate) const CHUNK: usize = 16;
+pub(crate) const CHUNK: usize = 8;
 
 /// Longest int8 row segment whose exact dot product fits i32 (products below 2^22).
 const I32_TERMS: usize = 511;
@@ -34,6 +34,24 @@ pub(crate) struct XBuf(pub(crate) [i16; X_CAP]);
 
 impl XBuf {
     pub(crate) const ZERO: XBuf = XBuf([0; X_CAP]);
+}
+
+/// A hidden state laid out for the kernels (the decoder cell's and the projection's input): word-aligned, zero
+/// beyond H. A third of an [`XBuf`], for the stack of the decoding loop.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(4))]
+pub(crate) struct HBuf(pub(crate) [i16; MAX_HIDDEN]);
+
+impl HBuf {
+    /// The first `n` entries of `h` (zero beyond), rounded by `shift` bits.
+    #[inline(always)]
+    pub(crate) fn from_h(h: &[i16], n: usize, shift: u32) -> HBuf {
+        let mut b = HBuf([0; MAX_HIDDEN]);
+        for (d, &s) in b.0.iter_mut().zip(h).take(n) {
+            *d = round_shift(i64::from(s), shift) as i16;
+        }
+        b
+    }
 }
 
 /// `acc + rs(a * mult, 32)`, the rounded high word of a 32 x 32-bit product added to `acc` (one SMMLAR on
@@ -141,6 +159,13 @@ impl<'a, 'x> Quads<'a, 'x> {
             unsafe { dsp::fill_z_i8(self, q0, out) };
             return;
         }
+        self.fill_each(q0, out);
+    }
+
+    /// [`Quads::fill`] quad by quad (the paths without a layer loop), kept out of line so its locals do not add to
+    /// the callers' frames.
+    #[inline(never)]
+    fn fill_each(&self, q0: usize, out: &mut [[i32; 4]]) {
         for (k, o) in out.iter_mut().enumerate() {
             *o = self.z(q0 + k);
         }

@@ -8,7 +8,7 @@
 //! `h' = sat16(rs(o * tanh(c'), 15))`, where `rs` is the rounding shift.
 
 use super::arith::{Gate, Z_FRAC, round_shift, sat_i16, shl_sat32, tanh_q15};
-use super::kernel::{Quads, XBuf};
+use super::kernel::{HBuf, Quads, XBuf};
 use super::model::{QLayer, QLstm, even};
 use crate::capacity::MAX_HIDDEN;
 use crate::model::Activation;
@@ -74,19 +74,17 @@ pub(crate) fn step_dense(w: &QLstm<'_>, x: &mut XBuf, state: &mut QState) {
 /// One step of a cell with a one-hot input at `k`: the input part of the dot products is the column `k`.
 fn step_onehot(w: &QLstm<'_>, k: usize, state: &mut QState) {
     let (hc, h) = (w.h_col(), w.hidden);
-    let mut x = XBuf::ZERO;
-    if let Some(hx) = x.0.get_mut(..h) {
-        for (d, &s) in hx.iter_mut().zip(&state.h) {
-            *d = round_shift(i64::from(s), w.h_shift) as i16;
-        }
-    }
+    // A copy: the units update h while later quads still read it.
+    let x = HBuf::from_h(&state.h, h, w.h_shift);
     let k = (k < w.inputs).then_some(k);
     units(w, hc, x.0.get(..even(h)).unwrap_or(&[]), k, state);
 }
 
 /// The gate activations and the state update. The cell's rows are in unit order, so quad `j` holds the gate rows
 /// i, f, g, o of unit `j`; the input was copied before, so h is updated in place.
-#[inline(always)]
+// Not inlined: its buffers (the sums of a chunk of quads) then take stack only while it runs, not in the frame of
+// the beam search that calls the decoder.
+#[inline(never)]
 fn units(w: &QLstm<'_>, c0: usize, x: &[i16], onehot: Option<usize>, state: &mut QState) {
     let l = w.layer.pre_shift();
     let (sig, tanh) = (Gate::for_sigmoid(l), Gate::for_tanh(l));
@@ -108,6 +106,7 @@ fn units(w: &QLstm<'_>, c0: usize, x: &[i16], onehot: Option<usize>, state: &mut
 
 /// The embedding layer: `out[r] = act(z_r 2^L)` in the embedding format `frac` (i16, saturated). tanh is taken of
 /// the pre-activation moved to Q24 and its Q15 result rounded to `frac`.
+#[inline(never)]
 pub fn qembed(w: &QLayer<'_>, x: &[i16], act: Activation, frac: u32, out: &mut [i16]) {
     let l = w.pre_shift();
     let frac = frac.min(15);
@@ -150,12 +149,10 @@ pub fn qembed(w: &QLayer<'_>, x: &[i16], act: Activation, frac: u32, out: &mut [
 }
 
 /// The projection to logits: `out[r] = sat32(z_r 2^L)`, Q24, from `h` (Q15).
+#[inline(never)]
 pub fn qlogits(w: &QLayer<'_>, h: &[i16], out: &mut [i32]) {
-    let mut x = XBuf::ZERO;
     let n = h.len().min(MAX_HIDDEN);
-    if let (Some(d), Some(s)) = (x.0.get_mut(..n), h.get(..n)) {
-        d.copy_from_slice(s);
-    }
+    let x = HBuf::from_h(h, n, 0);
     let l = w.pre_shift();
     let quads = Quads::new(w, 0, x.0.get(..even(n)).unwrap_or(&[]), None);
     quads.chunks(out.len().div_ceil(4), |q0, zs| {
