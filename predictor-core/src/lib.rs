@@ -1,5 +1,6 @@
 #![no_std]
 #![deny(missing_docs)]
+#![deny(unsafe_code)]
 //! `predictor-core`: the anticipation model as a robot controller runs it.
 //!
 //! An encoder LSTM condenses the last observed frames (body pose, gaze) into a context; a decoder LSTM unrolls
@@ -7,11 +8,12 @@
 //! horizon chosen at run time (Schydlo et al., "Anticipation in Human-Robot Cooperation", ICRA 2018). The intention
 //! model gives a distribution over intentions after every frame.
 //!
-//! No heap, no `std`, no panics on the API, and no `unsafe` outside one measured kernel (`math`'s four-row dot
-//! product on ARM hard-float targets, in VFP assembly with the same operations as the portable code): every buffer
-//! has a compile-time capacity ([`capacity`]) and every failure is an [`Error`] or [`LoadError`] value. One order of floating-point operations,
-//! documented in [`math`] and [`lstm`], holds on every target, which is what makes host and controller outputs
-//! bit-identical.
+//! No heap, no `std`, no panics on the API, and no `unsafe` outside the measured assembly kernels: `math`'s f32 dot
+//! product on ARM hard-float targets (VFP, the same operations as the portable code) and the Cortex-M4 kernels of the
+//! fixed-point path ([`fixed::kernel`]), each with its reason measured and documented at the site. Every buffer has a
+//! compile-time capacity ([`capacity`]) and every failure is an [`Error`] or [`LoadError`] value. One order of
+//! floating-point operations, documented in [`math`] and [`lstm`], holds on every target, which is what makes host and
+//! controller outputs bit-identical.
 //!
 //! The [`planner`] chooses the robot's actions by their expected reward over the predicted futures.
 //!

@@ -192,6 +192,7 @@ mod kernel {
 
 #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
 #[path = "math_vfp.rs"]
+#[allow(unsafe_code)] // VFP assembly: the measured reason is in the module's documentation.
 mod kernel;
 
 #[inline(always)]
