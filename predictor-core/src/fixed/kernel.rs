@@ -1,5 +1,6 @@
 //! The layers' dot products and requantization: for every row `r`, `z_r = sat32(b_r 2^bs + rs(A_r m_r, S))` with
-//! `A_r` the exact dot product of the row with the input (see [`super::model`]).
+//! `A_r` the exact dot product of the row with the input (see [`super::model`]), four rows (a *quad*: one unit's
+//! gates in a cell) at a time (`Quads`).
 //!
 //! Integer sums are exact, so the order of the products is free: the portable kernels and the Cortex-M4 ones
 //! below add the same integers in different orders and return the same bits. Which one runs depends on the target
@@ -8,7 +9,7 @@
 //! - int8 (rows stored in pairs, one i16 `h = w_a + 256 w_b` per column): `A_a = sum lowbyte(h) x` and
 //!   `sum h x = A_a + 256 A_b`, so `A_b = (sum h x - A_a) / 256`, exactly. On the M4 a word holds two columns of a
 //!   pair: SMLALD adds `h x` of both into 64 bits, SXTB16 extracts both low bytes and SMLAD adds their products:
-//!   three instructions for four multiply-accumulates.
+//!   three instructions for four multiply-accumulates, and a quad's two pairs share each load of the input.
 //! - int16 (rows stored one after the other): SMLALD, two multiply-accumulates per instruction.
 //! - requantization of a row of int8 weights with at most 511 terms: `A_r` fits i32 (each product is below 2^22),
 //!   `rs(A_r m_r, S)` is the rounded high word of `A_r (m_r 2^(32 - S))` and lies within +-2^30 like the bias, so
@@ -199,31 +200,13 @@ impl<'a, 'x> Quads<'a, 'x> {
             (None, Some(mq)) => u16_quad(mq),
             (None, None) => [0; 4],
         };
-        #[cfg(all(target_arch = "arm", arm_dsp))]
-        let mq_ptr = mq.filter(|_| self.m_layer.is_none()).map(<[u8]>::as_ptr);
         let b = bias_quad(bq, self.bs);
         let seg = |i: usize| wq.get(i * self.unit + self.lo..i * self.unit + self.hi).unwrap_or(&[]);
         let (pa, pb) = (seg(0), seg(1));
         match self.path {
+            // Dsp8 layers go through Quads::fill's layer loop; the portable kernel gives the same sums.
             #[cfg(all(target_arch = "arm", arm_dsp))]
-            #[allow(unsafe_code)]
-            Path::Dsp8 => {
-                // SAFETY: with Path::Dsp8 the weights and x are word-aligned and every row segment starts at a
-                // multiple of 4 bytes from the weights (the invariant of Quads::new), so pa and pb are word-aligned;
-                // the kernels check their lengths; the job's bias and mantissa pointers are to 8 bytes each.
-                if self.onehot.is_none() {
-                    let m4 = m.map(|v| v as u16);
-                    let job = dsp::Job {
-                        bias: bq.as_ptr(),
-                        m: mq_ptr.unwrap_or(m4.as_ptr().cast()),
-                        sh: self.sh,
-                        bs: self.bs,
-                    };
-                    return unsafe { dsp::quad_z_i8(pa, pb, self.x, &job) };
-                }
-                let a = unsafe { dsp::quad_i8(pa, pb, self.x) };
-                self.fast(a, self.gather(wq), b, m)
-            }
+            Path::Dsp8 => self.fast(quad_i8(pa, pb, self.x), self.gather(wq), b, m),
             Path::Fast8 => self.fast(quad_i8(pa, pb, self.x), self.gather(wq), b, m),
             Path::Wide8 => {
                 let (a0, b0) = pair_i8_wide(pa, self.x);
@@ -363,14 +346,19 @@ fn row_i16(w: &[u8], x: &[i16]) -> i64 {
     acc
 }
 
-/// The Cortex-M4 kernels (ARMv7E-M DSP instructions: SXTB16, SMLAD, SMLALD), for word-aligned weights and input.
+/// The Cortex-M4 kernels (ARMv7E-M DSP instructions: SXTB16, SMLAD, SMLALD, SMMLAR), for word-aligned weights and
+/// input: [`dsp::fill_z_i8`], a whole int8 layer (all its quads, requantization included) in one assembly loop, and
+/// [`dsp::pair_i16`], two int16 rows.
 ///
-/// Why assembly: LLVM forms SMLAD/SMLALD from plain Rust only for i16 loads with 2-byte alignment, and the blob is
-/// a byte slice (its i16 loads have alignment 1, and LLVM's ARMParallelDSP pass leaves them alone), and no stable
-/// intrinsic or pattern gives SXTB16. Measured on the Cortex-M4F (QEMU `-icount`, the paper-size encoder step of
-/// 7 200 multiply-accumulates): the portable kernels compiled for the M4 take about 3.5 instructions per
-/// multiply-accumulate, these about 1.0. The assembly only reads the slices it is given (lengths and alignment
-/// checked before it runs) and writes only its output registers; the portable kernels compute the same integers.
+/// Why assembly: LLVM forms SMLAD/SMLALD from plain Rust only for i16 loads with 2-byte alignment (the blob is a
+/// byte slice, so its i16 loads have alignment 1 and LLVM's ARMParallelDSP pass leaves them alone), no stable
+/// intrinsic or pattern gives SXTB16, and the 13 registers of the int8 quad loop leave the compiler none for the loop
+/// around it. Measured on the Cortex-M4F (QEMU `-icount`, the paper-size streaming encoder step, 7 200
+/// multiply-accumulates), same layout and same Rust around the kernels: int8 41 344 instructions with the portable
+/// kernels, 14 218 with these; int16 75 897 against 25 572; the int8 full prediction (W = 3, K = 11, N = 8)
+/// 1 491 305 against 845 027. The assembly reads only the slices it is given (lengths and alignment checked before
+/// it runs) and writes only its output registers and buffer; the portable kernels compute the same integers (the
+/// cross-target tests compare every output bit for bit).
 #[cfg(all(target_arch = "arm", arm_dsp))]
 #[allow(unsafe_code)]
 mod dsp {
@@ -387,8 +375,7 @@ mod dsp {
         aligned(w.as_ptr()) && aligned(x.as_ptr()) && c0.is_multiple_of(2) && x.len().is_multiple_of(2)
     }
 
-    /// The int8 quad loop shared by the kernels, over the registers named by its arguments (operand references such
-    /// as `"{aa}"`, or register names): zeroes the accumulators, runs `n` words (two columns each) of pairs `pa` and
+    /// The int8 quad loop of [`fill_z_i8`], over the registers named by its arguments: zeroes the accumulators, runs `n` words (two columns each) of pairs `pa` and
     /// `pb` against `px` in blocks of four, two and one, and leaves the four exact dot products in `aa`, `la`, `ab`,
     /// `lb`. `x1` is r7, which the caller saves and restores.
     macro_rules! quad_i8_mac {
@@ -927,131 +914,6 @@ mod dsp {
         };
     }
 
-    /// [`super::quad_i8`] on the M4 (zeros when the lengths do not match).
-    ///
-    /// # Safety
-    /// `pa`, `pb` and `x` are word-aligned.
-    #[inline(always)]
-    pub(super) unsafe fn quad_i8(pa: &[u8], pb: &[u8], x: &[i16]) -> [i32; 4] {
-        let n = x.len();
-        if !n.is_multiple_of(2) || pa.len() != 2 * n || pb.len() != 2 * n {
-            return [0; 4];
-        }
-        let (aa, ba, ab, bb): (i32, i32, i32, i32);
-        // SAFETY: the loop reads `n / 2` words from each of `pa`, `pb` and `x`, exactly their lengths (checked
-        // above), with LDRD/LDR at word-aligned addresses (the caller's contract). It needs 14 registers, one more
-        // than operands can have: r7 (the frame pointer, which no operand may use) is saved on the stack and
-        // restored before the block ends, and nothing in the block reads it as the frame pointer. No other memory
-        // is written.
-        unsafe {
-            core::arch::asm!(
-                "push {{r7}}",
-                quad_i8_mac!(
-                    "{aa}", "{la}", "{ha}", "{ab}", "{lb}", "{hb}", "{w0}", "{w1}", "{x0}", "{pa}", "{pb}", "{px}", "{n}",
-                    "r7"
-                ),
-                "pop {{r7}}",
-                aa = out(reg) aa,
-                la = out(reg) ba,
-                ha = out(reg) _,
-                ab = out(reg) ab,
-                lb = out(reg) bb,
-                hb = out(reg) _,
-                w0 = out(reg) _,
-                w1 = out(reg) _,
-                x0 = out(reg) _,
-                pa = inout(reg) pa.as_ptr() => _,
-                pb = inout(reg) pb.as_ptr() => _,
-                px = inout(reg) x.as_ptr() => _,
-                n = inout(reg) n / 2 => _,
-                options(readonly),
-            );
-        }
-        [aa, ba, ab, bb]
-    }
-
-    /// What [`quad_z_i8`] reads besides the weights and the input: the quad's four biases and mantissas, and the
-    /// layer's shifts.
-    #[repr(C)]
-    pub(super) struct Job {
-        /// Four i16 biases.
-        pub(super) bias: *const u8,
-        /// Four u16 mantissas.
-        pub(super) m: *const u8,
-        /// `32 - S`.
-        pub(super) sh: u32,
-        /// `bs`.
-        pub(super) bs: u32,
-    }
-
-    /// The quad's requantized sums `b 2^bs + rs(A (m 2^(32 - S)), 32)` on the M4: [`quad_i8`], then the four
-    /// SMMLARs in the same block, so the glue around it is a few pointers (zeros when the lengths do not match).
-    ///
-    /// # Safety
-    /// `pa`, `pb` and `x` are word-aligned; `job.bias` and `job.m` each point to 8 readable bytes.
-    #[inline(always)]
-    pub(super) unsafe fn quad_z_i8(pa: &[u8], pb: &[u8], x: &[i16], job: &Job) -> [i32; 4] {
-        let n = x.len();
-        if !n.is_multiple_of(2) || pa.len() != 2 * n || pb.len() != 2 * n {
-            return [0; 4];
-        }
-        let (z0, z1, z2, z3): (i32, i32, i32, i32);
-        // SAFETY: as in quad_i8 for the weights, the input and r7; the job's address is pushed and popped around
-        // the loop; then four i16 and four u16 are read at `job.bias` and `job.m` (the caller's contract). No
-        // memory is written other than the pushed words, which are popped.
-        unsafe {
-            core::arch::asm!(
-                "push {{{aa}}}",
-                "push {{r7}}",
-                quad_i8_mac!(
-                    "{aa}", "{la}", "{ha}", "{ab}", "{lb}", "{hb}", "{w0}", "{w1}", "{x0}", "{pa}", "{pb}", "{px}", "{n}",
-                    "r7"
-                ),
-                "pop {{r7}}",
-                "pop {{{w0}}}",
-                "ldr {w1}, [{w0}, #12]",
-                "ldr {x0}, [{w0}, #8]",
-                "ldr {pa}, [{w0}, #4]",
-                "ldr {w0}, [{w0}]",
-                "ldrsh {pb}, [{w0}]",
-                "lsl {pb}, {pb}, {w1}",
-                "ldrh {px}, [{pa}]",
-                "lsl {px}, {px}, {x0}",
-                "smmlar {aa}, {aa}, {px}, {pb}",
-                "ldrsh {pb}, [{w0}, #2]",
-                "lsl {pb}, {pb}, {w1}",
-                "ldrh {px}, [{pa}, #2]",
-                "lsl {px}, {px}, {x0}",
-                "smmlar {la}, {la}, {px}, {pb}",
-                "ldrsh {pb}, [{w0}, #4]",
-                "lsl {pb}, {pb}, {w1}",
-                "ldrh {px}, [{pa}, #4]",
-                "lsl {px}, {px}, {x0}",
-                "smmlar {ab}, {ab}, {px}, {pb}",
-                "ldrsh {pb}, [{w0}, #6]",
-                "lsl {pb}, {pb}, {w1}",
-                "ldrh {px}, [{pa}, #6]",
-                "lsl {px}, {px}, {x0}",
-                "smmlar {lb}, {lb}, {px}, {pb}",
-                aa = inout(reg) job as *const Job => z0,
-                la = out(reg) z1,
-                ha = out(reg) _,
-                ab = out(reg) z2,
-                lb = out(reg) z3,
-                hb = out(reg) _,
-                w0 = out(reg) _,
-                w1 = out(reg) _,
-                x0 = out(reg) _,
-                pa = inout(reg) pa.as_ptr() => _,
-                pb = inout(reg) pb.as_ptr() => _,
-                px = inout(reg) x.as_ptr() => _,
-                n = inout(reg) n / 2 => _,
-                options(readonly),
-            );
-        }
-        [z0, z1, z2, z3]
-    }
-
     /// The state of [`fill_z_i8`]: pointers it advances quad by quad, and the layer's constants.
     #[repr(C)]
     struct Fill {
@@ -1083,10 +945,11 @@ mod dsp {
         gather: u32,
     }
 
-    /// The requantized sums of quads `q0..q0 + out.len()` of a dense int8 layer on the M4 into `out`, in one
-    /// assembly loop: the pointers and the layer's constants live in a [`Fill`] record, so the only work per quad
-    /// besides the multiply-accumulates is reloading them (measured: about 60 instructions a quad against about
-    /// 200 with the loop in Rust around [`quad_i8`], whose 13 registers leave none for the loop's state).
+    /// The requantized sums of quads `q0..q0 + out.len()` of an int8 layer on the M4 into `out` (with a one-hot
+    /// column, `out` holds its terms on entry), in one assembly loop: the pointers and the layer's constants live in
+    /// a [`Fill`] record, so the work per quad besides the multiply-accumulates is about 55 instructions (reloading
+    /// them, the b-row extraction, four SMMLARs), where a Rust loop around a per-quad assembly block took about 200
+    /// (measured on the paper-size cell: the quad loop's 13 registers leave the compiler none for the loop's state).
     ///
     /// # Safety
     /// `q` is on the Dsp8 path (word-aligned weights and input, even segment offsets).
