@@ -461,8 +461,9 @@ fn anticipation_matches_the_reference_exactly() {
     assert_eq!(runs, 12);
 }
 
-/// Requantization shifts of 1..8 and inputs at the i16 limits drive embeddings, gates and logits past their ranges;
-/// the core must saturate exactly where the reference does.
+/// Requantization exponents `S - L` of 1..8 (pre-activation shifts `L` of 9..16), bias shifts of 15 and inputs at the
+/// i16 limits drive embeddings, gates and logits past their ranges; the core must saturate exactly where the reference
+/// does.
 #[test]
 fn saturated_models_match_the_reference_exactly() {
     let before = CLAMPED.with(|n| n.get());
