@@ -72,6 +72,16 @@ fn ms(n: f64, rate_hz: f32) -> f64 {
     n * 1000.0 / f64::from(rate_hz)
 }
 
+/// The `q`-quantile (0..=1) of ascending `sorted` values, linearly interpolated between order statistics (the
+/// usual "type 7" definition: the median of an even count is the mean of the middle two); None when empty.
+fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
+    let last = sorted.len().checked_sub(1)?;
+    let h = last as f64 * q.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let hi = (lo + 1).min(last);
+    Some(sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo]))
+}
+
 /// Length of the shortest sequence: the accuracy curves stop there so every point averages the same trials.
 fn common_frames(ds: &Dataset) -> usize {
     ds.sequences.iter().map(|s| s.len()).min().unwrap_or(0)
@@ -448,6 +458,63 @@ pub fn feature_importance(
         ]);
     }
 
+    // How the decision times are distributed per subset: from the trial start, and on generated data from each
+    // planted onset (the decision of a subset with the gaze after the gaze onset, and of one without it after the
+    // hand onset, is how long its model takes to read the cue it has first).
+    let mut distribution = Table::new(
+        "decision-distribution",
+        "Distribution of the decision times per feature subset, over every test trial it decides (seeds and folds \
+         pooled)",
+        &[
+            "subset",
+            "measured from",
+            "decided",
+            "mean (ms)",
+            "std (ms)",
+            "p10 (ms)",
+            "p25 (ms)",
+            "median (ms)",
+            "p75 (ms)",
+            "p90 (ms)",
+        ],
+    );
+    let references: &[(&str, fn(&TrialTruth) -> usize)] =
+        &[("trial start", |_| 0), ("gaze onset", |t| t.gaze_onset), ("hand onset", |t| t.hand_onset)];
+    for (k, name) in names.iter().enumerate() {
+        for &(reference, onset) in references {
+            let mut times: Vec<f64> = Vec::new();
+            for (si, src) in sources.iter().enumerate() {
+                for f in 0..folds[si].len() {
+                    for r in run_of(si, k, f) {
+                        let Some(d) = decision_frame(&r.correct) else { continue };
+                        let zero = match &src.truth {
+                            Some(t) => t.get(r.seq).map(onset),
+                            None if reference == "trial start" => Some(0),
+                            None => None,
+                        };
+                        if let Some(z) = zero {
+                            times.push(ms(d as f64 - z as f64, rate));
+                        }
+                    }
+                }
+            }
+            if times.is_empty() {
+                continue;
+            }
+            times.sort_by(f64::total_cmp);
+            let (m, sd) = mean_std(&times);
+            let mut row = vec![
+                Cell::from(name.clone()),
+                Cell::from(reference),
+                Cell::from(times.len()),
+                Cell::from(m),
+                Cell::from(sd),
+            ];
+            row.extend([0.1, 0.25, 0.5, 0.75, 0.9].iter().map(|&q| Cell::from(quantile(&times, q))));
+            distribution.push(row);
+        }
+    }
+
     // Leads of subset A over subset B, per (seed, fold).
     let mut lead_rows = Table::new(
         "lead-per-fold",
@@ -465,6 +532,8 @@ pub fn feature_importance(
             "std over data seeds (ms)",
             "planted lead (ms)",
             "measured - planted (ms)",
+            "trials decided by both",
+            "median per-trial lead (ms)",
         ],
     );
     // The generator plants a lead of the gaze over the body: a subset with the gaze group leads one without it.
@@ -475,7 +544,7 @@ pub fn feature_importance(
     let has_gaze = |k: usize| subs[k].iter().any(|g| g == "gaze_");
     let mut findings = Vec::new();
     for (ka, kb) in lead_pairs(&subs) {
-        let (mut fold_leads, mut seed_means) = (Vec::new(), Vec::new());
+        let (mut fold_leads, mut seed_means, mut trial_leads) = (Vec::new(), Vec::new(), Vec::new());
         for (si, src) in sources.iter().enumerate() {
             let mut this_seed = Vec::new();
             for f in 0..folds[si].len() {
@@ -488,6 +557,7 @@ pub fn feature_importance(
                     })
                     .collect();
                 let lead = if diffs.is_empty() { None } else { Some(diffs.iter().sum::<f64>() / diffs.len() as f64) };
+                trial_leads.extend(diffs.iter().map(|&d| ms(d, rate)));
                 lead_rows.push(vec![
                     Cell::from(names[ka].clone()),
                     Cell::from(names[kb].clone()),
@@ -521,6 +591,11 @@ pub fn feature_importance(
             Cell::from(s_seed),
             Cell::from(planted),
             Cell::from(planted.map(|p| m - p)),
+            Cell::from(trial_leads.len()),
+            Cell::from({
+                trial_leads.sort_by(f64::total_cmp);
+                quantile(&trial_leads, 0.5)
+            }),
         ]);
         let planted_txt = planted.map(|p| format!("; planted {p:.1} ms")).unwrap_or_default();
         findings.push(format!(
@@ -610,7 +685,7 @@ pub fn feature_importance(
         data,
         parameters,
         findings,
-        tables: vec![summary, lead_rows, decisions, acc],
+        tables: vec![summary, lead_rows, decisions, distribution, acc],
         charts: vec![chart, lead_chart],
     })
 }
@@ -625,6 +700,19 @@ mod tests {
         assert_eq!(decision_frame(&[true, true]), Some(0));
         assert_eq!(decision_frame(&[true, false]), None);
         assert_eq!(decision_frame(&[]), None);
+    }
+
+    #[test]
+    fn quantiles_interpolate_between_order_statistics() {
+        let v = [1.0, 2.0, 4.0, 8.0];
+        assert_eq!(quantile(&v, 0.0), Some(1.0));
+        assert_eq!(quantile(&v, 1.0), Some(8.0));
+        // Median of an even count: the mean of the middle two.
+        assert_eq!(quantile(&v, 0.5), Some(3.0));
+        // h = 3 * 0.25 = 0.75: three quarters of the way from 1 to 2.
+        assert_eq!(quantile(&v, 0.25), Some(1.75));
+        assert_eq!(quantile(&[5.0], 0.9), Some(5.0));
+        assert_eq!(quantile(&[], 0.5), None);
     }
 
     #[test]
