@@ -7,7 +7,7 @@
 use host_trainer::data::synth::{ActicipateLikeConfig, Cad120LikeConfig, acticipate_like, cad120_like};
 use host_trainer::experiments::{
     self, BeamMassParams, Cell, ContextSizeParams, DecodingParams, Experiment, FeatureImportanceParams,
-    IntentionOverTimeParams, PredictionLengthParams, Setup, Table,
+    IntentionBudget, IntentionOverTimeParams, PredictionLengthParams, Setup, Table,
 };
 use host_trainer::train::TrainConfig;
 use std::path::PathBuf;
@@ -35,9 +35,11 @@ fn col(t: &Table, name: &str) -> Vec<f64> {
 #[test]
 fn intention_accuracy_rises_above_chance_and_distributions_sum_to_one() {
     let ds = acticipate_like(&ActicipateLikeConfig { trials: 48, subjects: 4, ..ActicipateLikeConfig::default() });
-    let s =
-        Setup { train: TrainConfig { max_epochs: 60, patience: 15, ..TrainConfig::default() }, folds: 2, threads: 2 };
-    let e = experiments::intention_over_time(&ds, &s, &IntentionOverTimeParams::default()).unwrap();
+    let s = Setup { train: TrainConfig::default(), folds: 2, threads: 2 };
+    // A short budget: the test asks for learning, not for convergence.
+    let p =
+        IntentionOverTimeParams { budget: IntentionBudget { epochs: 60, ..IntentionBudget::default() }, trial: None };
+    let e = experiments::intention_over_time(&ds, &s, &p).unwrap();
     let acc = e.table("accuracy-over-time").unwrap();
     let a = col(acc, "accuracy mean");
     let shortest = ds.sequences.iter().map(|q| q.len()).min().unwrap();

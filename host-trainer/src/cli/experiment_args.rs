@@ -5,7 +5,8 @@ use crate::data;
 use crate::error::AppError;
 use crate::experiments::{
     self, BeamMassParams, ContextSizeParams, DecodingParams, Experiment, FeatureImportanceParams, INTENTION_BATCH,
-    INTENTION_PATIENCE, IntentionOverTimeParams, PredictionLengthParams, Setup,
+    INTENTION_EPOCHS, INTENTION_LR, INTENTION_PATIENCE, IntentionBudget, IntentionOverTimeParams,
+    PredictionLengthParams, Setup,
 };
 use clap::{Args, Subcommand};
 use std::path::{Path, PathBuf};
@@ -37,6 +38,35 @@ impl ExpCommon {
     }
 }
 
+/// The intention model's training budget in the intention experiments (in place of `--batch`, `--lr`, `--epochs`
+/// and `--patience`, which are the anticipation model's).
+#[derive(Args, Clone, Debug)]
+pub struct IntentionArgs {
+    /// Mini-batch of the intention model, in sequences.
+    #[arg(long, default_value_t = INTENTION_BATCH)]
+    pub intention_batch: usize,
+    /// Adam learning rate of the intention model.
+    #[arg(long, default_value_t = INTENTION_LR)]
+    pub intention_lr: f32,
+    /// Epochs of the intention model (all of them with patience 0; the best-validation epoch is kept).
+    #[arg(long, default_value_t = INTENTION_EPOCHS)]
+    pub intention_epochs: usize,
+    /// Early-stopping patience of the intention model (0: off, the best-validation epoch is kept).
+    #[arg(long, default_value_t = INTENTION_PATIENCE)]
+    pub intention_patience: usize,
+}
+
+impl IntentionArgs {
+    fn budget(&self) -> IntentionBudget {
+        IntentionBudget {
+            batch: self.intention_batch,
+            lr: self.intention_lr,
+            epochs: self.intention_epochs,
+            patience: self.intention_patience,
+        }
+    }
+}
+
 /// The experiments.
 #[derive(Subcommand, Debug)]
 pub enum ExperimentCommand {
@@ -48,12 +78,9 @@ pub enum ExperimentCommand {
         /// Sequence id of the trial whose distribution is shown (default: the first test trial of fold 0).
         #[arg(long)]
         trial: Option<String>,
-        /// Mini-batch of the intention model, in sequences.
-        #[arg(long, default_value_t = INTENTION_BATCH)]
-        intention_batch: usize,
-        /// Early-stopping patience of the intention model (0: off, the best-validation epoch is kept).
-        #[arg(long, default_value_t = INTENTION_PATIENCE)]
-        intention_patience: usize,
+        /// The intention model's training budget.
+        #[command(flatten)]
+        intention: IntentionArgs,
     },
     /// Feature importance by the wrapper method, and the anticipation lead of each feature subset over the others
     /// (planted against measured on the built-in ACTICIPATE-like data).
@@ -64,12 +91,9 @@ pub enum ExperimentCommand {
         /// Seeds of the built-in ACTICIPATE-like data, in place of --data-seed (used when no other data is named).
         #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
         data_seeds: Vec<u64>,
-        /// Mini-batch of the intention model, in sequences.
-        #[arg(long, default_value_t = INTENTION_BATCH)]
-        intention_batch: usize,
-        /// Early-stopping patience of the intention model (0: off, the best-validation epoch is kept).
-        #[arg(long, default_value_t = INTENTION_PATIENCE)]
-        intention_patience: usize,
+        /// The intention model's training budget.
+        #[command(flatten)]
+        intention: IntentionArgs,
     },
     /// Per-step F1 against the training prediction length N.
     PredictionLength {
@@ -136,13 +160,8 @@ fn finish(exp: &Experiment, out: &Path, start: Instant) -> Result<(), AppError> 
 
 /// The feature-importance run: the generator with its planted truth over `seeds` when the data is the plain
 /// built-in ACTICIPATE-like set, else the named data.
-fn feature_importance(
-    common: &ExpCommon,
-    seeds: &[u64],
-    batch: usize,
-    patience: usize,
-) -> Result<Experiment, AppError> {
-    let params = FeatureImportanceParams { data_seeds: seeds.to_vec(), batch, patience, ..Default::default() };
+fn feature_importance(common: &ExpCommon, seeds: &[u64], budget: IntentionBudget) -> Result<Experiment, AppError> {
+    let params = FeatureImportanceParams { data_seeds: seeds.to_vec(), budget, ..Default::default() };
     if common.data.is_plain_builtin(Builtin::ActicipateLike, Builtin::ActicipateLike) {
         experiments::feature_importance(None, &common.setup(), &params)
     } else {
@@ -155,13 +174,13 @@ fn feature_importance(
 pub fn run_experiment(cmd: ExperimentCommand) -> Result<(), AppError> {
     let start = Instant::now();
     let (exp, out) = match cmd {
-        ExperimentCommand::IntentionOverTime { common, trial, intention_batch, intention_patience } => {
+        ExperimentCommand::IntentionOverTime { common, trial, intention } => {
             let ds = common.data.load_or(Builtin::ActicipateLike)?;
-            let p = IntentionOverTimeParams { trial, batch: intention_batch, patience: intention_patience };
+            let p = IntentionOverTimeParams { trial, budget: intention.budget() };
             (experiments::intention_over_time(&ds, &common.setup(), &p)?, common.out)
         }
-        ExperimentCommand::FeatureImportance { common, data_seeds, intention_batch, intention_patience } => {
-            (feature_importance(&common, &data_seeds, intention_batch, intention_patience)?, common.out)
+        ExperimentCommand::FeatureImportance { common, data_seeds, intention } => {
+            (feature_importance(&common, &data_seeds, intention.budget())?, common.out)
         }
         ExperimentCommand::PredictionLength { common, horizons, beams } => {
             let ds = common.data.load_or(Builtin::Cad120Like)?;
@@ -203,12 +222,7 @@ pub fn run_report(common: ExpCommon) -> Result<(), AppError> {
         Ok(())
     };
     step(experiments::intention_over_time(&intention_ds, &setup, &IntentionOverTimeParams::default()))?;
-    step(feature_importance(
-        &common,
-        &FeatureImportanceParams::default().data_seeds,
-        INTENTION_BATCH,
-        INTENTION_PATIENCE,
-    ))?;
+    step(feature_importance(&common, &FeatureImportanceParams::default().data_seeds, IntentionBudget::default()))?;
     step(experiments::prediction_length(&ds, &setup, &PredictionLengthParams::default()))?;
     step(experiments::beam_mass(&ds, &setup, &BeamMassParams::default()))?;
     step(experiments::context_size(&ds, &setup, &ContextSizeParams::default()))?;

@@ -88,20 +88,12 @@ fn common_frames(ds: &Dataset) -> usize {
 }
 
 /// Parameters of [`intention_over_time`].
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct IntentionOverTimeParams {
     /// The sequence whose per-frame distribution is shown (default: the first test sequence of fold 0).
     pub trial: Option<String>,
-    /// Mini-batch size in sequences ([`INTENTION_BATCH`]), replacing the setup's.
-    pub batch: usize,
-    /// Early-stopping patience in epochs (0: off), replacing the setup's; see [`INTENTION_PATIENCE`].
-    pub patience: usize,
-}
-
-impl Default for IntentionOverTimeParams {
-    fn default() -> Self {
-        IntentionOverTimeParams { trial: None, batch: INTENTION_BATCH, patience: INTENTION_PATIENCE }
-    }
+    /// The intention model's training budget, replacing the setup's batch, learning rate, epochs and patience.
+    pub budget: IntentionBudget,
 }
 
 /// Default early-stopping patience of the intention experiments: off (the run goes to the maximum epochs and keeps
@@ -111,9 +103,75 @@ impl Default for IntentionOverTimeParams {
 pub const INTENTION_PATIENCE: usize = 0;
 
 /// Default mini-batch of the intention experiments, in sequences: a data set of about a hundred long trials gives
-/// few optimiser steps per epoch with the anticipation model's 32, and early stopping can then end a run on its
-/// initial plateau; 8 gives four times as many steps per epoch.
-pub const INTENTION_BATCH: usize = 8;
+/// few optimiser steps per epoch with the anticipation model's 32; 4 gives eight times as many.
+pub const INTENTION_BATCH: usize = 4;
+
+/// Default Adam learning rate of the intention experiments.
+pub const INTENTION_LR: f32 = 3e-3;
+
+/// Default number of epochs of the intention experiments. With [`INTENTION_BATCH`] and [`INTENTION_LR`] the
+/// models on the built-in ACTICIPATE-like data reach the validation loss that batch 8 at the learning rate 1e-3
+/// reaches after 1600 epochs, and the decision times stop moving. A shorter budget is not neutral for the wrapper
+/// method: the model given several feature groups, and the body-only model, converge more slowly than the
+/// gaze-only model, so an under-trained comparison measures how fast each subset is learnt rather than when its
+/// information arrives (the README's "The anticipation lead" gives the measurements).
+pub const INTENTION_EPOCHS: usize = 400;
+
+/// How the intention experiments train: these replace the [`Setup`]'s batch, learning rate, maximum epochs and
+/// early-stopping patience; every other knob is the setup's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IntentionBudget {
+    /// Mini-batch size in sequences ([`INTENTION_BATCH`]).
+    pub batch: usize,
+    /// Adam learning rate ([`INTENTION_LR`]).
+    pub lr: f32,
+    /// Maximum (and, with patience 0, exact) number of epochs ([`INTENTION_EPOCHS`]).
+    pub epochs: usize,
+    /// Early-stopping patience in epochs, 0 for off ([`INTENTION_PATIENCE`]).
+    pub patience: usize,
+}
+
+impl Default for IntentionBudget {
+    fn default() -> Self {
+        IntentionBudget {
+            batch: INTENTION_BATCH,
+            lr: INTENTION_LR,
+            epochs: INTENTION_EPOCHS,
+            patience: INTENTION_PATIENCE,
+        }
+    }
+}
+
+impl IntentionBudget {
+    /// The training configuration of fold `fold`: the setup's, with this budget and the seed `seed + fold`.
+    fn config(&self, setup: &Setup, fold: usize) -> TrainConfig {
+        TrainConfig {
+            seed: setup.train.seed + fold as u64,
+            batch: self.batch,
+            lr: self.lr,
+            max_epochs: self.epochs,
+            patience: self.patience,
+            ..setup.train.clone()
+        }
+    }
+
+    /// The setup's parameter records without those of the anticipation model and those this budget replaces,
+    /// followed by the budget's.
+    fn params(&self, setup: &Setup) -> Vec<super::Param> {
+        let mut parameters = setup.params();
+        parameters.retain(|p| {
+            !matches!(
+                p.name.as_str(),
+                "window W" | "horizon N" | "batch" | "learning rate" | "max epochs" | "early-stopping patience"
+            )
+        });
+        parameters.push(param("batch (sequences)", self.batch));
+        parameters.push(param("learning rate", self.lr));
+        parameters.push(param("max epochs", self.epochs));
+        parameters.push(param("early-stopping patience", self.patience));
+        parameters
+    }
+}
 
 /// Experiment 1: the intention model's per-frame distribution over the actions for one trial, and its mean accuracy
 /// against the number of observed frames (and ms) over the test folds.
@@ -125,15 +183,7 @@ pub fn intention_over_time(
     ds.validate()?;
     let folds = ds.folds(setup.folds, setup.train.seed)?;
     let jobs: Vec<(usize, &Vec<usize>)> = folds.iter().enumerate().collect();
-    let runs = par_try(&jobs, setup.threads, &|&(k, test)| {
-        let cfg = TrainConfig {
-            seed: setup.train.seed + k as u64,
-            batch: params.batch,
-            patience: params.patience,
-            ..setup.train.clone()
-        };
-        run_fold(ds, test, &cfg)
-    })?;
+    let runs = par_try(&jobs, setup.threads, &|&(k, test)| run_fold(ds, test, &params.budget.config(setup, k)))?;
     let frames = common_frames(ds);
     let curves: Vec<Vec<f64>> = runs.iter().map(|r| accuracy_curve(r, frames)).collect();
     let v = ds.label_names.len();
@@ -225,10 +275,7 @@ pub fn intention_over_time(
     if let Some(t) = means.iter().position(|&m| m >= 0.9) {
         findings.push(format!("the mean accuracy first reaches 0.9 after {:.0} ms ({} frames)", time[t], t + 1));
     }
-    let mut parameters = setup.params();
-    parameters.retain(|p| !matches!(p.name.as_str(), "window W" | "horizon N" | "batch" | "early-stopping patience"));
-    parameters.push(param("batch (sequences)", params.batch));
-    parameters.push(param("early-stopping patience", params.patience));
+    let mut parameters = params.budget.params(setup);
     parameters.push(param("curve length (shortest sequence, frames)", frames));
     parameters.push(param("trial shown", &seq.id));
     Ok(Experiment {
@@ -258,10 +305,8 @@ pub struct FeatureImportanceParams {
     pub data_seeds: Vec<u64>,
     /// The generator's configuration besides the seed.
     pub generator: ActicipateLikeConfig,
-    /// Mini-batch size in sequences ([`INTENTION_BATCH`]), replacing the setup's.
-    pub batch: usize,
-    /// Early-stopping patience in epochs (0: off), replacing the setup's; see [`INTENTION_PATIENCE`].
-    pub patience: usize,
+    /// The intention model's training budget, replacing the setup's batch, learning rate, epochs and patience.
+    pub budget: IntentionBudget,
 }
 
 impl Default for FeatureImportanceParams {
@@ -269,8 +314,7 @@ impl Default for FeatureImportanceParams {
         FeatureImportanceParams {
             data_seeds: vec![0, 1, 2],
             generator: ActicipateLikeConfig::default(),
-            batch: INTENTION_BATCH,
-            patience: INTENTION_PATIENCE,
+            budget: IntentionBudget::default(),
         }
     }
 }
@@ -375,13 +419,7 @@ pub fn feature_importance(
         }
     }
     let runs = par_try(&jobs, setup.threads, &|&(si, k, fold)| {
-        let cfg = TrainConfig {
-            seed: setup.train.seed + fold as u64,
-            batch: params.batch,
-            patience: params.patience,
-            ..setup.train.clone()
-        };
-        run_fold(&views[si][k], &folds[si][fold], &cfg)
+        run_fold(&views[si][k], &folds[si][fold], &params.budget.config(setup, fold))
     })?;
     let run_of = |si: usize, k: usize, fold: usize| {
         let i = jobs.iter().position(|&j| j == (si, k, fold)).unwrap_or(0);
@@ -657,10 +695,7 @@ pub fn feature_importance(
             describe(&first.ds).split_once(": ").map_or(String::new(), |x| x.1.to_string())
         ),
     };
-    let mut parameters = setup.params();
-    parameters.retain(|p| !matches!(p.name.as_str(), "window W" | "horizon N" | "batch" | "early-stopping patience"));
-    parameters.push(param("batch (sequences)", params.batch));
-    parameters.push(param("early-stopping patience", params.patience));
+    let mut parameters = params.budget.params(setup);
     parameters.push(param("subsets", names.join(", ")));
     if ds.is_none() {
         parameters.push(param("data seeds", format!("{:?}", params.data_seeds)));

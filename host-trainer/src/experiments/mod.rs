@@ -23,8 +23,8 @@ pub use anticipation::{
     context_size, decoding, prediction_length,
 };
 pub use intention::{
-    DecisionStats, FeatureImportanceParams, INTENTION_BATCH, INTENTION_PATIENCE, IntentionOverTimeParams,
-    decision_frame, feature_importance, intention_over_time,
+    DecisionStats, FeatureImportanceParams, INTENTION_BATCH, INTENTION_EPOCHS, INTENTION_LR, INTENTION_PATIENCE,
+    IntentionBudget, IntentionOverTimeParams, decision_frame, feature_importance, intention_over_time,
 };
 
 use crate::data::{self, Dataset};
