@@ -59,14 +59,11 @@ fn intention_accuracy_rises_above_chance_and_distributions_sum_to_one() {
 
 #[test]
 fn the_wrapper_method_recovers_the_planted_gaze_lead() {
-    // 60 trials by 6 subjects, 3 folds: 40 training trials per fold. Tolerance: 25 ms, three frames at 120 Hz,
-    // about the spread of the per-fold leads.
-    let s = Setup { train: TrainConfig { max_epochs: 200, ..TrainConfig::default() }, folds: 3, threads: 2 };
-    let p = FeatureImportanceParams {
-        data_seeds: vec![7],
-        generator: ActicipateLikeConfig { trials: 60, subjects: 6, ..ActicipateLikeConfig::default() },
-        ..FeatureImportanceParams::default()
-    };
+    // The default generator (120 trials by 8 subjects) on one data seed and 3 folds (80 training trials per fold,
+    // near the default run's 90), with the experiment's default training budget. Tolerance: two frames at 120 Hz
+    // (16.7 ms); the default run's lead varies by about 7 ms between data seeds.
+    let s = Setup { train: TrainConfig::default(), folds: 3, threads: 2 };
+    let p = FeatureImportanceParams { data_seeds: vec![7], ..FeatureImportanceParams::default() };
     let e = experiments::feature_importance(None, &s, &p).unwrap();
     let lead = e.table("lead").unwrap();
     let pair = |a: &str, b: &str| {
@@ -75,20 +72,50 @@ fn the_wrapper_method_recovers_the_planted_gaze_lead() {
             .find(|r| r[0] == Cell::from(a) && r[1] == Cell::from(b))
             .unwrap_or_else(|| panic!("{a} over {b}"))
     };
-    let planted = 11.0 * 1000.0 / 120.0;
-    // The gaze alone against the body alone: the planted onset lead, within the tolerance.
-    let g = pair("gaze", "joint");
-    assert!((g[5].num().unwrap() - planted).abs() < 1e-9);
-    let measured = g[2].num().unwrap();
-    assert!((measured - planted).abs() < 25.0, "measured {measured:.1} ms, planted {planted:.1} ms\n{}", e.to_text());
-    // Adding the gaze to the body decides earlier (by at least half the planted lead: the model given both uses the
-    // gaze somewhat later than the model given only the gaze); adding the body to the gaze has nothing planted.
-    assert!(pair("joint+gaze", "joint")[2].num().unwrap() > planted / 2.0, "{}", e.to_text());
+    let frame = 1000.0 / 120.0;
+    let planted = 11.0 * frame;
+    let tolerance = 2.0 * frame;
+    let measured = |a: &str, b: &str| pair(a, b)[2].num().unwrap();
+    // The planted lead is the generator's onset lead for a subset with the gaze over one without it, 0 otherwise.
+    assert!((pair("gaze", "joint")[5].num().unwrap() - planted).abs() < 1e-9);
+    assert!((pair("joint+gaze", "joint")[5].num().unwrap() - planted).abs() < 1e-9);
     assert_eq!(pair("joint+gaze", "gaze")[5].num(), Some(0.0));
-    // Every subset, and per-fold rows for both groups.
+    // The gaze alone against the body alone, and (the paper's comparison) the gaze added to the body against the body
+    // alone: both the planted lead, within the tolerance.
+    for (a, b) in [("gaze", "joint"), ("joint+gaze", "joint")] {
+        let m = measured(a, b);
+        assert!(
+            (m - planted).abs() < tolerance,
+            "{a} over {b}: measured {m:.1} ms, planted {planted:.1} ms\n{}",
+            e.to_text()
+        );
+    }
+    // The model given both groups reads the gaze as early as the model given only the gaze.
+    let both = measured("joint+gaze", "gaze");
+    assert!(both.abs() < tolerance, "joint+gaze over gaze: {both:.1} ms\n{}", e.to_text());
+    // The median of the per-trial leads agrees with the mean of the per-fold means.
+    let median = pair("joint+gaze", "joint")[8].num().unwrap();
+    assert!((median - planted).abs() < tolerance, "median per-trial lead {median:.1} ms\n{}", e.to_text());
+    // Every subset, and per-fold rows for every pair; every test trial is decided.
     let dec = e.table("decision-times").unwrap();
     assert_eq!(dec.rows.iter().map(|r| r[0].display()).collect::<Vec<_>>(), ["joint", "gaze", "joint+gaze"]);
     assert_eq!(e.table("lead-per-fold").unwrap().rows.len(), 3 * 3);
+    // The distribution rows: per subset, from the trial start and from both planted onsets, each over the decided
+    // trials, quantiles in order, the hand onset 11 frames after the gaze onset.
+    let dist = e.table("decision-distribution").unwrap();
+    assert_eq!(dist.rows.len(), 3 * 3);
+    for r in &dist.rows {
+        let q: Vec<f64> = r[5..10].iter().map(|c| c.num().unwrap()).collect();
+        assert!(q.windows(2).all(|w| w[0] <= w[1]), "{r:?}");
+    }
+    for subset in ["joint", "gaze", "joint+gaze"] {
+        let from = |reference: &str| {
+            dist.rows.iter().find(|r| r[0] == Cell::from(subset) && r[1] == Cell::from(reference)).unwrap()[3]
+                .num()
+                .unwrap()
+        };
+        assert!((from("gaze onset") - from("hand onset") - planted).abs() < 1e-9, "{subset}");
+    }
 }
 
 #[test]

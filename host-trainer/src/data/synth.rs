@@ -549,9 +549,10 @@ pub struct ActicipateLikeConfig {
     /// Standard deviation of the joint position noise in metres (default 0.004); head angles get the same number in
     /// radians.
     pub joint_noise: f32,
-    /// Standard deviation of the gaze angle noise in radians (default 0.008, about 0.46 degrees). With it, and the
-    /// default gaze time course, an intention model on the gaze alone decides as many frames after the gaze onset
-    /// as one on the body alone after the hand onset, so the decision lead it measures is the planted lead.
+    /// Standard deviation of the gaze angle noise in radians (default 0.004, about 0.23 degrees: the noise of the
+    /// head angles). With it, and the default gaze time course, the gaze tells the actions apart after its onset as
+    /// well as the body does after the hand onset, so the decision lead a recogniser measures is the planted lead;
+    /// see [`acticipate_like_with_truth`].
     pub gaze_noise: f32,
 }
 
@@ -568,7 +569,7 @@ impl Default for ActicipateLikeConfig {
             reach_frames: (72, 96),
             gaze_shift_frames: 0,
             joint_noise: 0.004,
-            gaze_noise: 0.008,
+            gaze_noise: 0.004,
         }
     }
 }
@@ -634,6 +635,47 @@ const GAZE_TARGETS: [Vec3; 6] = [
 /// Fraction of the gaze direction change the head follows.
 const HEAD_FOLLOW: f64 = 0.4;
 
+/// One trial's geometry, from which [`Scene::frame`] computes the noise-free features of a frame.
+struct Scene {
+    head: Vec3,
+    shoulder: Vec3,
+    elbow: Vec3,
+    /// The wrist at rest.
+    wrist: Vec3,
+    hand_target: Vec3,
+    /// Gaze yaw and pitch at rest (toward the wrist) and on the target.
+    rest_gaze: (f64, f64),
+    target_gaze: (f64, f64),
+    /// Height of the lift common to every action.
+    lift: f64,
+}
+
+impl Scene {
+    /// The noise-free body (11) and gaze (3) features at reach phase `tau_hand` (0 at the hand onset, 1 at the end of
+    /// the reach; clamped) and gaze shift progress `s_gaze` (0 at rest, 1 on the target).
+    fn frame(&self, tau_hand: f64, s_gaze: f64) -> ([f64; 11], [f64; 3]) {
+        let (wrist, elbow, shoulder) = (self.wrist, self.elbow, self.shoulder);
+        let (rest_gaze, target_gaze) = (self.rest_gaze, self.target_gaze);
+        let s_hand = min_jerk(tau_hand);
+        let mut w = lerp3(wrist, self.hand_target, s_hand);
+        // A lift common to every action: 0 at rest and on arrival, smooth at both ends.
+        let tau = tau_hand.clamp(0.0, 1.0);
+        w[2] += self.lift * 0.5 * (1.0 - libm::cos(2.0 * core::f64::consts::PI * tau));
+        let moved = [w[0] - wrist[0], w[1] - wrist[1], w[2] - wrist[2]];
+        let e = [elbow[0] + 0.55 * moved[0], elbow[1] + 0.55 * moved[1], elbow[2] + 0.55 * moved[2]];
+        let sh = [shoulder[0] + 0.15 * moved[0], shoulder[1] + 0.15 * moved[1], shoulder[2] + 0.15 * moved[2]];
+        let head_yaw = HEAD_FOLLOW * (target_gaze.0 - rest_gaze.0) * s_hand;
+        let head_pitch = HEAD_FOLLOW * (target_gaze.1 - rest_gaze.1) * s_hand;
+        let gaze = (
+            rest_gaze.0 + (target_gaze.0 - rest_gaze.0) * s_gaze,
+            rest_gaze.1 + (target_gaze.1 - rest_gaze.1) * s_gaze,
+        );
+        let hand_dir = angles(self.head, w);
+        let gaze_hand = libm::sqrt((gaze.0 - hand_dir.0).powi(2) + (gaze.1 - hand_dir.1).powi(2));
+        ([w[0], w[1], w[2], e[0], e[1], e[2], sh[0], sh[1], sh[2], head_yaw, head_pitch], [gaze.0, gaze.1, gaze_hand])
+    }
+}
+
 /// The feature names of [`acticipate_like`]: 11 body features, then 3 gaze features.
 const ACTICIPATE_FEATURES: [&str; 14] = [
     "joint_wrist_x",
@@ -681,8 +723,20 @@ pub fn acticipate_like(cfg: &ActicipateLikeConfig) -> Dataset {
 /// gradually. The gaze follows the same time course by default, so what a recogniser can read from it becomes
 /// available exactly `gaze_lead_frames` earlier than the same information in the hand: a fast gaze shift (a few
 /// frames) would be read almost at once while the reach is read only about 15 frames after its onset, and the
-/// decision lead would then exceed the planted onset lead by that difference. Targets are jittered per trial (2 cm, about 1 degree) and scaled by a per-subject body size (0.9 to
-/// 1.1); Gaussian noise (`joint_noise`, `gaze_noise`) is added to every frame.
+/// decision lead would then exceed the planted onset lead by that difference. Targets are jittered per trial (2 cm,
+/// about 1 degree) and scaled by a per-subject body size (0.9 to 1.1); Gaussian noise (`joint_noise`, `gaze_noise`)
+/// is added to every frame.
+///
+/// The same time course is not enough: the groups must also carry the same information along it. The body has 11
+/// features (the wrist, the elbow and shoulder moving with it, and the head turning toward the gaze target), the
+/// gaze 3. For an ideal observer of the noise-free trajectories (each action against its nearest other action,
+/// separation in noise standard deviations accumulated since the cue's onset), a gaze noise of 0.008 rad makes the
+/// gaze separate the actions 2 to 3 frames later after its onset than the body after the hand onset, and intention
+/// models trained to convergence read it 3.2 frames later on average (data seeds 0 to 2), so the measured lead
+/// falls short of the planted one by that much. The default 0.004 rad, the head angles' noise, brings the ideal
+/// observer's gaze within a frame of the body (half a frame earlier) and the trained models' within one (half a
+/// frame later); the test `the_gaze_tells_the_actions_apart_as_soon_after_its_onset_as_the_body_after_its_own`
+/// computes the ideal observer.
 pub fn acticipate_like_with_truth(cfg: &ActicipateLikeConfig) -> (Dataset, Vec<TrialTruth>) {
     let root = Rng::new(cfg.seed);
     let subjects = cfg.subjects.max(1);
@@ -718,32 +772,17 @@ pub fn acticipate_like_with_truth(cfg: &ActicipateLikeConfig) -> (Dataset, Vec<T
             features: Vec::with_capacity(len * f),
             labels: vec![action as u16; len],
         };
+        let scene = Scene { head, shoulder, elbow, wrist, hand_target, rest_gaze, target_gaze, lift };
+        let jn = f64::from(cfg.joint_noise);
+        let gn = f64::from(cfg.gaze_noise);
         for t in 0..len {
             let tau_hand = (t as f64 - hand_onset as f64) / reach_frames as f64;
-            let s_hand = min_jerk(tau_hand);
-            let mut w = lerp3(wrist, hand_target, s_hand);
-            // A lift common to every action: 0 at rest and on arrival, smooth at both ends.
-            let tau = tau_hand.clamp(0.0, 1.0);
-            w[2] += lift * 0.5 * (1.0 - libm::cos(2.0 * core::f64::consts::PI * tau));
-            let moved = [w[0] - wrist[0], w[1] - wrist[1], w[2] - wrist[2]];
-            let e = [elbow[0] + 0.55 * moved[0], elbow[1] + 0.55 * moved[1], elbow[2] + 0.55 * moved[2]];
-            let sh = [shoulder[0] + 0.15 * moved[0], shoulder[1] + 0.15 * moved[1], shoulder[2] + 0.15 * moved[2]];
-            let head_yaw = HEAD_FOLLOW * (target_gaze.0 - rest_gaze.0) * s_hand;
-            let head_pitch = HEAD_FOLLOW * (target_gaze.1 - rest_gaze.1) * s_hand;
             let s_gaze = min_jerk((t as f64 - gaze_onset as f64) / shift);
-            let gaze = (
-                rest_gaze.0 + (target_gaze.0 - rest_gaze.0) * s_gaze,
-                rest_gaze.1 + (target_gaze.1 - rest_gaze.1) * s_gaze,
-            );
-            let hand_dir = angles(head, w);
-            let gaze_hand = libm::sqrt((gaze.0 - hand_dir.0).powi(2) + (gaze.1 - hand_dir.1).powi(2));
-            let jn = f64::from(cfg.joint_noise);
-            let gn = f64::from(cfg.gaze_noise);
-            let body = [w[0], w[1], w[2], e[0], e[1], e[2], sh[0], sh[1], sh[2], head_yaw, head_pitch];
+            let (body, gaze) = scene.frame(tau_hand, s_gaze);
             for v in body {
                 seq.features.push((v + jn * rng.normal()) as f32);
             }
-            for v in [gaze.0, gaze.1, gaze_hand] {
+            for v in gaze {
                 seq.features.push((v + gn * rng.normal()) as f32);
             }
         }
@@ -1039,8 +1078,8 @@ mod tests {
         let col = |name: &str| ds.feature_names.iter().position(|n| n == name).unwrap();
         let (gx, gy, wx, wy, wz) =
             (col("gaze_x"), col("gaze_y"), col("joint_wrist_x"), col("joint_wrist_y"), col("joint_wrist_z"));
-        // Departure: the first frame whose distance from the mean of frames 0..30 exceeds 5 noise sds (0.04 rad
-        // of gaze, 2 cm of wrist), with the distance taken over the listed columns.
+        // Departure: the first frame whose distance from the mean of frames 0..30 exceeds 0.04 rad of gaze or 2 cm
+        // of wrist (10 and 5 noise sds), with the distance taken over the listed columns.
         let departure = |s: &Sequence, cols: &[usize], threshold: f32| {
             let rest: Vec<f32> = cols.iter().map(|&c| (0..30).map(|t| s.frame(t, f)[c]).sum::<f32>() / 30.0).collect();
             (30..s.len())
@@ -1068,6 +1107,76 @@ mod tests {
         assert!((5..=17).contains(&median), "median measured lead {median}: {leads:?}");
         // A threshold on single noisy frames can see the slow start of either late: the gaze leads in all but a few.
         assert!(leads.iter().filter(|&&l| l <= 0).count() <= 3, "the gaze must lead in almost every trial: {leads:?}");
+    }
+
+    /// How many frames after its onset one cue alone tells the actions apart, for an ideal observer of the
+    /// noise-free trajectories: per action, the first frame (interpolated) at which the distance from the
+    /// action's trajectory since the onset to the nearest other action's reaches `threshold` noise standard
+    /// deviations (each feature divided by its noise), averaged over the actions. The body is read from the hand
+    /// onset with the gaze on its target; the gaze from the gaze onset with the body at rest. Canonical geometry:
+    /// body size 1, no target jitter, a reach (and gaze shift) of 84 frames.
+    fn ideal_latency(cfg: &ActicipateLikeConfig, body: bool, threshold: f64) -> f64 {
+        const REACH: f64 = 84.0;
+        let scenes: Vec<Scene> = (0..ACTIONS.len())
+            .map(|a| Scene {
+                head: HEAD,
+                shoulder: SHOULDER,
+                elbow: ELBOW,
+                wrist: WRIST,
+                hand_target: HAND_TARGETS[a],
+                rest_gaze: angles(HEAD, WRIST),
+                target_gaze: angles(HEAD, GAZE_TARGETS[a]),
+                lift: 0.05,
+            })
+            .collect();
+        let features = |a: usize, k: usize| -> Vec<f64> {
+            let tau = k as f64 / REACH;
+            if body {
+                let noise = f64::from(cfg.joint_noise);
+                scenes[a].frame(tau, 1.0).0.iter().map(|v| v / noise).collect()
+            } else {
+                let noise = f64::from(cfg.gaze_noise);
+                scenes[a].frame(0.0, min_jerk(tau)).1.iter().map(|v| v / noise).collect()
+            }
+        };
+        let v = ACTIONS.len();
+        let mut latencies = Vec::new();
+        for a in 0..v {
+            let mut d2 = vec![0.0f64; v];
+            let mut previous = 0.0;
+            for k in 1..=REACH as usize {
+                let x = features(a, k);
+                for (b, d) in d2.iter_mut().enumerate() {
+                    *d += x.iter().zip(features(b, k)).map(|(p, q)| (p - q) * (p - q)).sum::<f64>();
+                }
+                let nearest = (0..v).filter(|&b| b != a).map(|b| d2[b].sqrt()).fold(f64::INFINITY, f64::min);
+                if nearest >= threshold {
+                    latencies.push(k as f64 - 1.0 + (threshold - previous) / (nearest - previous));
+                    break;
+                }
+                previous = nearest;
+            }
+        }
+        assert_eq!(latencies.len(), v, "a cue never separates the actions");
+        latencies.iter().sum::<f64>() / v as f64
+    }
+
+    #[test]
+    fn the_gaze_tells_the_actions_apart_as_soon_after_its_onset_as_the_body_after_its_own() {
+        // With the default noises the gaze, 3 features, carries what the body, 11 features (the wrist, the elbow and
+        // shoulder moving with it, and the head turning toward the gaze target), carries: an ideal observer reads
+        // both about as many frames after their onsets, so the planted onset lead is also the lead of information.
+        // With the gaze twice as noisy the gaze is read 2 to 3 frames later than the body.
+        let default = ActicipateLikeConfig::default();
+        let noisy_gaze = ActicipateLikeConfig { gaze_noise: 0.008, ..ActicipateLikeConfig::default() };
+        for threshold in [3.0, 5.0, 8.0] {
+            let body = ideal_latency(&default, true, threshold);
+            let gaze = ideal_latency(&default, false, threshold);
+            assert!((gaze - body).abs() < 1.0, "threshold {threshold}: gaze {gaze:.2}, body {body:.2} frames");
+            assert!((8.0..20.0).contains(&body), "threshold {threshold}: body {body:.2} frames");
+            let later = ideal_latency(&noisy_gaze, false, threshold) - body;
+            assert!((2.0..3.5).contains(&later), "threshold {threshold}: the noisier gaze is {later:.2} frames later");
+        }
     }
 
     #[test]
