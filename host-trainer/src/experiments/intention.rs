@@ -72,26 +72,28 @@ fn ms(n: f64, rate_hz: f32) -> f64 {
     n * 1000.0 / f64::from(rate_hz)
 }
 
+/// The `q`-quantile (0..=1) of ascending `sorted` values, linearly interpolated between order statistics (the
+/// usual "type 7" definition: the median of an even count is the mean of the middle two); None when empty.
+fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
+    let last = sorted.len().checked_sub(1)?;
+    let h = last as f64 * q.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let hi = (lo + 1).min(last);
+    Some(sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo]))
+}
+
 /// Length of the shortest sequence: the accuracy curves stop there so every point averages the same trials.
 fn common_frames(ds: &Dataset) -> usize {
     ds.sequences.iter().map(|s| s.len()).min().unwrap_or(0)
 }
 
 /// Parameters of [`intention_over_time`].
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct IntentionOverTimeParams {
     /// The sequence whose per-frame distribution is shown (default: the first test sequence of fold 0).
     pub trial: Option<String>,
-    /// Mini-batch size in sequences ([`INTENTION_BATCH`]), replacing the setup's.
-    pub batch: usize,
-    /// Early-stopping patience in epochs (0: off), replacing the setup's; see [`INTENTION_PATIENCE`].
-    pub patience: usize,
-}
-
-impl Default for IntentionOverTimeParams {
-    fn default() -> Self {
-        IntentionOverTimeParams { trial: None, batch: INTENTION_BATCH, patience: INTENTION_PATIENCE }
-    }
+    /// The intention model's training budget, replacing the setup's batch, learning rate, epochs and patience.
+    pub budget: IntentionBudget,
 }
 
 /// Default early-stopping patience of the intention experiments: off (the run goes to the maximum epochs and keeps
@@ -101,9 +103,75 @@ impl Default for IntentionOverTimeParams {
 pub const INTENTION_PATIENCE: usize = 0;
 
 /// Default mini-batch of the intention experiments, in sequences: a data set of about a hundred long trials gives
-/// few optimiser steps per epoch with the anticipation model's 32, and early stopping can then end a run on its
-/// initial plateau; 8 gives four times as many steps per epoch.
-pub const INTENTION_BATCH: usize = 8;
+/// few optimiser steps per epoch with the anticipation model's 32; 4 gives eight times as many.
+pub const INTENTION_BATCH: usize = 4;
+
+/// Default Adam learning rate of the intention experiments.
+pub const INTENTION_LR: f32 = 3e-3;
+
+/// Default number of epochs of the intention experiments. With [`INTENTION_BATCH`] and [`INTENTION_LR`] the
+/// models on the built-in ACTICIPATE-like data reach the validation loss that batch 8 at the learning rate 1e-3
+/// reaches after 1600 epochs, and the decision times stop moving. A shorter budget is not neutral for the wrapper
+/// method: the model given several feature groups, and the body-only model, converge more slowly than the
+/// gaze-only model, so an under-trained comparison measures how fast each subset is learnt rather than when its
+/// information arrives (the README's "The anticipation lead" gives the measurements).
+pub const INTENTION_EPOCHS: usize = 400;
+
+/// How the intention experiments train: these replace the [`Setup`]'s batch, learning rate, maximum epochs and
+/// early-stopping patience; every other knob is the setup's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IntentionBudget {
+    /// Mini-batch size in sequences ([`INTENTION_BATCH`]).
+    pub batch: usize,
+    /// Adam learning rate ([`INTENTION_LR`]).
+    pub lr: f32,
+    /// Maximum (and, with patience 0, exact) number of epochs ([`INTENTION_EPOCHS`]).
+    pub epochs: usize,
+    /// Early-stopping patience in epochs, 0 for off ([`INTENTION_PATIENCE`]).
+    pub patience: usize,
+}
+
+impl Default for IntentionBudget {
+    fn default() -> Self {
+        IntentionBudget {
+            batch: INTENTION_BATCH,
+            lr: INTENTION_LR,
+            epochs: INTENTION_EPOCHS,
+            patience: INTENTION_PATIENCE,
+        }
+    }
+}
+
+impl IntentionBudget {
+    /// The training configuration of fold `fold`: the setup's, with this budget and the seed `seed + fold`.
+    fn config(&self, setup: &Setup, fold: usize) -> TrainConfig {
+        TrainConfig {
+            seed: setup.train.seed + fold as u64,
+            batch: self.batch,
+            lr: self.lr,
+            max_epochs: self.epochs,
+            patience: self.patience,
+            ..setup.train.clone()
+        }
+    }
+
+    /// The setup's parameter records without those of the anticipation model and those this budget replaces,
+    /// followed by the budget's.
+    fn params(&self, setup: &Setup) -> Vec<super::Param> {
+        let mut parameters = setup.params();
+        parameters.retain(|p| {
+            !matches!(
+                p.name.as_str(),
+                "window W" | "horizon N" | "batch" | "learning rate" | "max epochs" | "early-stopping patience"
+            )
+        });
+        parameters.push(param("batch (sequences)", self.batch));
+        parameters.push(param("learning rate", self.lr));
+        parameters.push(param("max epochs", self.epochs));
+        parameters.push(param("early-stopping patience", self.patience));
+        parameters
+    }
+}
 
 /// Experiment 1: the intention model's per-frame distribution over the actions for one trial, and its mean accuracy
 /// against the number of observed frames (and ms) over the test folds.
@@ -115,15 +183,7 @@ pub fn intention_over_time(
     ds.validate()?;
     let folds = ds.folds(setup.folds, setup.train.seed)?;
     let jobs: Vec<(usize, &Vec<usize>)> = folds.iter().enumerate().collect();
-    let runs = par_try(&jobs, setup.threads, &|&(k, test)| {
-        let cfg = TrainConfig {
-            seed: setup.train.seed + k as u64,
-            batch: params.batch,
-            patience: params.patience,
-            ..setup.train.clone()
-        };
-        run_fold(ds, test, &cfg)
-    })?;
+    let runs = par_try(&jobs, setup.threads, &|&(k, test)| run_fold(ds, test, &params.budget.config(setup, k)))?;
     let frames = common_frames(ds);
     let curves: Vec<Vec<f64>> = runs.iter().map(|r| accuracy_curve(r, frames)).collect();
     let v = ds.label_names.len();
@@ -215,10 +275,7 @@ pub fn intention_over_time(
     if let Some(t) = means.iter().position(|&m| m >= 0.9) {
         findings.push(format!("the mean accuracy first reaches 0.9 after {:.0} ms ({} frames)", time[t], t + 1));
     }
-    let mut parameters = setup.params();
-    parameters.retain(|p| !matches!(p.name.as_str(), "window W" | "horizon N" | "batch" | "early-stopping patience"));
-    parameters.push(param("batch (sequences)", params.batch));
-    parameters.push(param("early-stopping patience", params.patience));
+    let mut parameters = params.budget.params(setup);
     parameters.push(param("curve length (shortest sequence, frames)", frames));
     parameters.push(param("trial shown", &seq.id));
     Ok(Experiment {
@@ -248,10 +305,8 @@ pub struct FeatureImportanceParams {
     pub data_seeds: Vec<u64>,
     /// The generator's configuration besides the seed.
     pub generator: ActicipateLikeConfig,
-    /// Mini-batch size in sequences ([`INTENTION_BATCH`]), replacing the setup's.
-    pub batch: usize,
-    /// Early-stopping patience in epochs (0: off), replacing the setup's; see [`INTENTION_PATIENCE`].
-    pub patience: usize,
+    /// The intention model's training budget, replacing the setup's batch, learning rate, epochs and patience.
+    pub budget: IntentionBudget,
 }
 
 impl Default for FeatureImportanceParams {
@@ -259,8 +314,7 @@ impl Default for FeatureImportanceParams {
         FeatureImportanceParams {
             data_seeds: vec![0, 1, 2],
             generator: ActicipateLikeConfig::default(),
-            batch: INTENTION_BATCH,
-            patience: INTENTION_PATIENCE,
+            budget: IntentionBudget::default(),
         }
     }
 }
@@ -365,13 +419,7 @@ pub fn feature_importance(
         }
     }
     let runs = par_try(&jobs, setup.threads, &|&(si, k, fold)| {
-        let cfg = TrainConfig {
-            seed: setup.train.seed + fold as u64,
-            batch: params.batch,
-            patience: params.patience,
-            ..setup.train.clone()
-        };
-        run_fold(&views[si][k], &folds[si][fold], &cfg)
+        run_fold(&views[si][k], &folds[si][fold], &params.budget.config(setup, fold))
     })?;
     let run_of = |si: usize, k: usize, fold: usize| {
         let i = jobs.iter().position(|&j| j == (si, k, fold)).unwrap_or(0);
@@ -448,6 +496,63 @@ pub fn feature_importance(
         ]);
     }
 
+    // How the decision times are distributed per subset: from the trial start, and on generated data from each
+    // planted onset (the decision of a subset with the gaze after the gaze onset, and of one without it after the
+    // hand onset, is how long its model takes to read the cue it has first).
+    let mut distribution = Table::new(
+        "decision-distribution",
+        "Distribution of the decision times per feature subset, over every test trial it decides (seeds and folds \
+         pooled)",
+        &[
+            "subset",
+            "measured from",
+            "decided",
+            "mean (ms)",
+            "std (ms)",
+            "p10 (ms)",
+            "p25 (ms)",
+            "median (ms)",
+            "p75 (ms)",
+            "p90 (ms)",
+        ],
+    );
+    let references: &[(&str, fn(&TrialTruth) -> usize)] =
+        &[("trial start", |_| 0), ("gaze onset", |t| t.gaze_onset), ("hand onset", |t| t.hand_onset)];
+    for (k, name) in names.iter().enumerate() {
+        for &(reference, onset) in references {
+            let mut times: Vec<f64> = Vec::new();
+            for (si, src) in sources.iter().enumerate() {
+                for f in 0..folds[si].len() {
+                    for r in run_of(si, k, f) {
+                        let Some(d) = decision_frame(&r.correct) else { continue };
+                        let zero = match &src.truth {
+                            Some(t) => t.get(r.seq).map(onset),
+                            None if reference == "trial start" => Some(0),
+                            None => None,
+                        };
+                        if let Some(z) = zero {
+                            times.push(ms(d as f64 - z as f64, rate));
+                        }
+                    }
+                }
+            }
+            if times.is_empty() {
+                continue;
+            }
+            times.sort_by(f64::total_cmp);
+            let (m, sd) = mean_std(&times);
+            let mut row = vec![
+                Cell::from(name.clone()),
+                Cell::from(reference),
+                Cell::from(times.len()),
+                Cell::from(m),
+                Cell::from(sd),
+            ];
+            row.extend([0.1, 0.25, 0.5, 0.75, 0.9].iter().map(|&q| Cell::from(quantile(&times, q))));
+            distribution.push(row);
+        }
+    }
+
     // Leads of subset A over subset B, per (seed, fold).
     let mut lead_rows = Table::new(
         "lead-per-fold",
@@ -465,6 +570,8 @@ pub fn feature_importance(
             "std over data seeds (ms)",
             "planted lead (ms)",
             "measured - planted (ms)",
+            "trials decided by both",
+            "median per-trial lead (ms)",
         ],
     );
     // The generator plants a lead of the gaze over the body: a subset with the gaze group leads one without it.
@@ -475,7 +582,7 @@ pub fn feature_importance(
     let has_gaze = |k: usize| subs[k].iter().any(|g| g == "gaze_");
     let mut findings = Vec::new();
     for (ka, kb) in lead_pairs(&subs) {
-        let (mut fold_leads, mut seed_means) = (Vec::new(), Vec::new());
+        let (mut fold_leads, mut seed_means, mut trial_leads) = (Vec::new(), Vec::new(), Vec::new());
         for (si, src) in sources.iter().enumerate() {
             let mut this_seed = Vec::new();
             for f in 0..folds[si].len() {
@@ -488,6 +595,7 @@ pub fn feature_importance(
                     })
                     .collect();
                 let lead = if diffs.is_empty() { None } else { Some(diffs.iter().sum::<f64>() / diffs.len() as f64) };
+                trial_leads.extend(diffs.iter().map(|&d| ms(d, rate)));
                 lead_rows.push(vec![
                     Cell::from(names[ka].clone()),
                     Cell::from(names[kb].clone()),
@@ -521,6 +629,11 @@ pub fn feature_importance(
             Cell::from(s_seed),
             Cell::from(planted),
             Cell::from(planted.map(|p| m - p)),
+            Cell::from(trial_leads.len()),
+            Cell::from({
+                trial_leads.sort_by(f64::total_cmp);
+                quantile(&trial_leads, 0.5)
+            }),
         ]);
         let planted_txt = planted.map(|p| format!("; planted {p:.1} ms")).unwrap_or_default();
         findings.push(format!(
@@ -582,10 +695,7 @@ pub fn feature_importance(
             describe(&first.ds).split_once(": ").map_or(String::new(), |x| x.1.to_string())
         ),
     };
-    let mut parameters = setup.params();
-    parameters.retain(|p| !matches!(p.name.as_str(), "window W" | "horizon N" | "batch" | "early-stopping patience"));
-    parameters.push(param("batch (sequences)", params.batch));
-    parameters.push(param("early-stopping patience", params.patience));
+    let mut parameters = params.budget.params(setup);
     parameters.push(param("subsets", names.join(", ")));
     if ds.is_none() {
         parameters.push(param("data seeds", format!("{:?}", params.data_seeds)));
@@ -610,7 +720,7 @@ pub fn feature_importance(
         data,
         parameters,
         findings,
-        tables: vec![summary, lead_rows, decisions, acc],
+        tables: vec![summary, lead_rows, decisions, distribution, acc],
         charts: vec![chart, lead_chart],
     })
 }
@@ -625,6 +735,19 @@ mod tests {
         assert_eq!(decision_frame(&[true, true]), Some(0));
         assert_eq!(decision_frame(&[true, false]), None);
         assert_eq!(decision_frame(&[]), None);
+    }
+
+    #[test]
+    fn quantiles_interpolate_between_order_statistics() {
+        let v = [1.0, 2.0, 4.0, 8.0];
+        assert_eq!(quantile(&v, 0.0), Some(1.0));
+        assert_eq!(quantile(&v, 1.0), Some(8.0));
+        // Median of an even count: the mean of the middle two.
+        assert_eq!(quantile(&v, 0.5), Some(3.0));
+        // h = 3 * 0.25 = 0.75: three quarters of the way from 1 to 2.
+        assert_eq!(quantile(&v, 0.25), Some(1.75));
+        assert_eq!(quantile(&[5.0], 0.9), Some(5.0));
+        assert_eq!(quantile(&[], 0.5), None);
     }
 
     #[test]
