@@ -34,6 +34,7 @@ struct Parts {
     paper: Range<usize>,
     recorded: Range<usize>,
     planner: Range<usize>,
+    fixed: Range<usize>,
 }
 
 /// The example scenario's cooperation model, read through host-trainer's file format, as the controller's blob.
@@ -106,7 +107,21 @@ fn streams() -> (Vec<Stream>, Parts) {
     let recorded = paper.end..v.len();
     v.push(assembly_stream());
     let planner = recorded.end..v.len();
-    (v, Parts { random, edge, paper, recorded, planner })
+    v.extend(fixed_streams());
+    let fixed = planner.end..v.len();
+    (v, Parts { random, edge, paper, recorded, planner, fixed })
+}
+
+/// The random streams' models quantized to int8 and to int16: sizes odd and even, so on the Cortex-M4 the layers
+/// run the DSP kernels where rows and inputs are word-aligned and the portable ones where a frame has an odd length.
+fn fixed_streams() -> Vec<Stream> {
+    use predictor_core::fixed::WeightKind;
+    (0..SEEDS)
+        .flat_map(|seed| {
+            let s = synth::random_stream(seed);
+            [WeightKind::I8, WeightKind::I16].map(|kind| synth::fixed_stream(&s, kind))
+        })
+        .collect()
 }
 
 struct Runs {
@@ -166,6 +181,17 @@ fn cross_target_random_models_bit_for_bit() {
 }
 
 #[test]
+fn cross_target_fixed_point_random_models_bit_for_bit() {
+    let Some(runs) = runs() else { return };
+    let n = check_range(runs, runs.parts.fixed.clone());
+    assert!(n > 1000, "too little compared: {n} lines");
+    // Both kinds of input reach the M4's layers: frames of odd and of even length.
+    let odd =
+        runs.streams[runs.parts.fixed.clone()].iter().filter(|s| s.frames.first().is_some_and(|f| f.len() % 2 == 1));
+    assert!(odd.count() > 0 && runs.parts.fixed.len() > 10, "the fixed-point streams cover odd frame lengths");
+}
+
+#[test]
 fn cross_target_edge_inputs_bit_for_bit() {
     let Some(runs) = runs() else { return };
     check_range(runs, runs.parts.edge.clone());
@@ -175,14 +201,14 @@ fn cross_target_edge_inputs_bit_for_bit() {
 fn cross_target_paper_size_and_intention_bit_for_bit() {
     let Some(runs) = runs() else { return };
     check_range(runs, runs.parts.paper.clone());
-    // The intention scenarios really output distributions.
+    // The intention scenarios really output distributions (`I`, or `i` from a fixed-point model).
     let intention: Vec<usize> = (0..runs.streams.len())
         .filter(|&i| runs.streams[i].dims().is_ok_and(|d| d.kind == predictor_core::ModelKind::Intention))
         .collect();
     assert!(intention.len() >= 5, "intention scenarios: {intention:?}");
     for &i in &intention {
         let lines = trace::scenario_lines(&runs.prepared.host_trace, i);
-        assert!(lines.iter().any(|l| l.tag == "I"), "scenario {i} output no distribution");
+        assert!(lines.iter().any(|l| l.tag == "I" || l.tag == "i"), "scenario {i} output no distribution");
     }
 }
 
