@@ -75,14 +75,18 @@ enum Path {
     Wide8,
     /// int16: i64 sums.
     Wide16,
+    /// int16, word-aligned weights and input: the M4 kernel.
+    #[cfg(all(target_arch = "arm", arm_dsp))]
+    Dsp16,
 }
 
 /// A layer applied to one input `x` over its stored columns `c0..c0 + x.len()` (and a one-hot input at column
 /// `k`, which adds `w[r][k] 2^15`): the requantized sums `z_r = sat32(b_r 2^bs + rs(A_r m_r, S))` four rows
 /// (`4q..4q + 4`) at a time, over the stored rows (a multiple of 4: the padding rows' values are of no use).
 ///
-/// Invariant (the fields are private to this module): with [`Path::Dsp8`], the weights and `x` are word-aligned
-/// and `lo` and `unit` are multiples of 4 bytes, so every row segment the M4 kernel reads is word-aligned.
+/// Invariant (the fields are private to this module): with `Path::Dsp8` or `Path::Dsp16`, the weights and `x` are
+/// word-aligned and `lo` and `unit` are multiples of 4 bytes, so every row segment the M4 kernels read is
+/// word-aligned.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Quads<'a, 'x> {
     path: Path,
@@ -121,7 +125,13 @@ impl<'a, 'x> Quads<'a, 'x> {
                 path
             }
             WeightKind::I8 => Path::Wide8,
-            WeightKind::I16 => Path::Wide16,
+            WeightKind::I16 => {
+                #[cfg(all(target_arch = "arm", arm_dsp))]
+                let path = if dsp::usable(layer.weight_bytes(), c0, x) { Path::Dsp16 } else { Path::Wide16 };
+                #[cfg(not(all(target_arch = "arm", arm_dsp)))]
+                let path = Path::Wide16;
+                path
+            }
         };
         let unit = 2 * layer.stride();
         let rows_per_quad = if layer.kind() == WeightKind::I8 { 2 } else { 4 };
@@ -148,7 +158,7 @@ impl<'a, 'x> Quads<'a, 'x> {
     pub(crate) fn fill(&self, q0: usize, out: &mut [[i32; 4]]) {
         #[cfg(all(target_arch = "arm", arm_dsp))]
         #[allow(unsafe_code)]
-        if self.path == Path::Dsp8 {
+        if self.path == Path::Dsp8 || self.path == Path::Dsp16 {
             if self.onehot.is_some() {
                 // The one-hot column's terms go in first; the loop adds them to the sums.
                 for (k, o) in out.iter_mut().enumerate() {
@@ -156,8 +166,12 @@ impl<'a, 'x> Quads<'a, 'x> {
                     *o = self.w.get(at..at + self.qbytes).map_or([0; 4], |wq| self.gather(wq));
                 }
             }
-            // SAFETY: the path is Dsp8 (Quads::new's invariant gives the alignment fill_z_i8 needs).
-            unsafe { dsp::fill_z_i8(self, q0, out) };
+            // SAFETY: the path is Dsp8 or Dsp16 (Quads::new's invariant gives the alignment the loops need).
+            if self.path == Path::Dsp8 {
+                unsafe { dsp::fill_z_i8(self, q0, out) };
+            } else {
+                unsafe { dsp::fill_z_i16(self, q0, out) };
+            }
             return;
         }
         self.fill_each(q0, out);
@@ -213,12 +227,28 @@ impl<'a, 'x> Quads<'a, 'x> {
                 let (a1, b1) = pair_i8_wide(pb, self.x);
                 self.wide([a0, b0, a1, b1], self.gather(wq), b, m)
             }
+            #[cfg(all(target_arch = "arm", arm_dsp))]
+            Path::Dsp16 => {
+                let [a0, a1] = pair_i16(pa, pb, self.x);
+                let [a2, a3] = pair_i16(seg(2), seg(3), self.x);
+                self.wide([a0, a1, a2, a3], self.gather(wq), b, m)
+            }
             Path::Wide16 => {
                 let [a0, a1] = pair_i16(pa, pb, self.x);
                 let [a2, a3] = pair_i16(seg(2), seg(3), self.x);
                 self.wide([a0, a1, a2, a3], self.gather(wq), b, m)
             }
         }
+    }
+
+    /// True for int16 weights.
+    #[inline(always)]
+    fn int16(&self) -> bool {
+        #[cfg(all(target_arch = "arm", arm_dsp))]
+        if self.path == Path::Dsp16 {
+            return true;
+        }
+        self.path == Path::Wide16
     }
 
     /// The one-hot term `w[r][k] 2^15` of the quad's rows.
@@ -229,7 +259,7 @@ impl<'a, 'x> Quads<'a, 'x> {
             Some(&[lo, hi]) => i32::from(i16::from_le_bytes([lo, hi])),
             _ => 0,
         };
-        if self.path == Path::Wide16 {
+        if self.int16() {
             return core::array::from_fn(|i| h(i) << 15);
         }
         let (h0, h1) = (h(0), h(1));
@@ -327,10 +357,6 @@ fn pair_i8_wide(w: &[u8], x: &[i16]) -> (i64, i64) {
 /// The exact dot products of two int16 rows with `x`. An empty row gives 0.
 #[inline(always)]
 fn pair_i16(wa: &[u8], wb: &[u8], x: &[i16]) -> [i64; 2] {
-    #[cfg(all(target_arch = "arm", arm_dsp))]
-    if let Some(d) = dsp::pair_i16(wa, wb, x) {
-        return d;
-    }
     [row_i16(wa, x), row_i16(wb, x)]
 }
 
@@ -347,18 +373,18 @@ fn row_i16(w: &[u8], x: &[i16]) -> i64 {
 }
 
 /// The Cortex-M4 kernels (ARMv7E-M DSP instructions: SXTB16, SMLAD, SMLALD, SMMLAR), for word-aligned weights and
-/// input: [`dsp::fill_z_i8`], a whole int8 layer (all its quads, requantization included) in one assembly loop, and
-/// [`dsp::pair_i16`], two int16 rows.
+/// input: [`dsp::fill_z_i8`] and [`dsp::fill_z_i16`], a whole layer (all its quads, requantization included) in one
+/// assembly loop each.
 ///
 /// Why assembly: LLVM forms SMLAD/SMLALD from plain Rust only for i16 loads with 2-byte alignment (the blob is a
 /// byte slice, so its i16 loads have alignment 1 and LLVM's ARMParallelDSP pass leaves them alone), no stable
 /// intrinsic or pattern gives SXTB16, and the 13 registers of the int8 quad loop leave the compiler none for the loop
 /// around it. Measured on the Cortex-M4F (QEMU `-icount`, the paper-size streaming encoder step, 7 200
 /// multiply-accumulates), same layout and same Rust around the kernels: int8 41 344 instructions with the portable
-/// kernels, 14 218 with these; int16 75 897 against 25 572; the int8 full prediction (W = 3, K = 11, N = 8)
-/// 1 491 305 against 845 027. The assembly reads only the slices it is given (lengths and alignment checked before
-/// it runs) and writes only its output registers and buffer; the portable kernels compute the same integers (the
-/// cross-target tests compare every output bit for bit).
+/// kernels, 14 238 with these; int16 75 897 against 16 413; the int8 full prediction (W = 3, K = 11, N = 8)
+/// 1 491 305 against about 845 000. The assembly reads only the memory it is given (lengths and alignment checked
+/// before it runs) and writes only its output registers and buffer; the portable kernels compute the same integers
+/// (the cross-target tests compare every output bit for bit).
 #[cfg(all(target_arch = "arm", arm_dsp))]
 #[allow(unsafe_code)]
 mod dsp {
@@ -945,6 +971,40 @@ mod dsp {
         gather: u32,
     }
 
+    impl Fill {
+        /// The record for quads `q0..q0 + out.len()` of `q`, everything the loops read checked: the quads' weights
+        /// (each row segment is `lo..hi` within its stored row, `hi <= unit`), biases and mantissas (`m` left null
+        /// with one mantissa for the layer: the caller points it at four copies), and the input. `None` when a
+        /// check fails or `out` is empty.
+        fn new(q: &super::Quads<'_, '_>, q0: usize, out: &mut [[i32; 4]]) -> Option<Fill> {
+            let count = out.len();
+            let w = q.w.get(q0 * q.qbytes..(q0 + count) * q.qbytes)?;
+            if count == 0 || q.hi > q.unit || !q.x.len().is_multiple_of(2) {
+                return None;
+            }
+            let (m, mstep) = match q.m_layer {
+                Some(_) => (core::ptr::null(), 0),
+                None => (q.m.get(8 * q0..8 * (q0 + count))?.as_ptr(), 8),
+            };
+            let bias = q.bias.get(8 * q0..8 * (q0 + count))?;
+            Some(Fill {
+                pa: w.as_ptr().wrapping_add(q.lo),
+                px: q.x.as_ptr(),
+                words: q.x.len() / 2,
+                unit: q.unit,
+                qbytes: q.qbytes,
+                bias: bias.as_ptr(),
+                m,
+                mstep,
+                out: out.as_mut_ptr(),
+                out_end: out.as_mut_ptr_range().end,
+                sh: q.sh,
+                bs: q.bs,
+                gather: u32::from(q.onehot.is_some()),
+            })
+        }
+    }
+
     /// The requantized sums of quads `q0..q0 + out.len()` of an int8 layer on the M4 into `out` (with a one-hot
     /// column, `out` holds its terms on entry), in one assembly loop: the pointers and the layer's constants live in
     /// a [`Fill`] record, so the work per quad besides the multiply-accumulates is about 55 instructions (reloading
@@ -954,41 +1014,11 @@ mod dsp {
     /// # Safety
     /// `q` is on the Dsp8 path (word-aligned weights and input, even segment offsets).
     pub(super) unsafe fn fill_z_i8(q: &super::Quads<'_, '_>, q0: usize, out: &mut [[i32; 4]]) {
-        let count = out.len();
-        let words = q.x.len() / 2;
-        // Everything the loop reads, checked: the weights of the quads (each segment is `lo..hi` of a row pair
-        // within the quad), their biases and mantissas, and the input.
-        let w_end = (q0 + count) * q.qbytes;
-        let (first, mstep, m) = match q.w.get(q0 * q.qbytes..w_end) {
-            Some(w) if count > 0 && q.hi <= q.unit && q.x.len().is_multiple_of(2) => {
-                let m: *const u8 = match q.m_layer {
-                    Some(_) => core::ptr::null(),
-                    None => match q.m.get(8 * q0..8 * (q0 + count)) {
-                        Some(m) => m.as_ptr(),
-                        None => return,
-                    },
-                };
-                (w.as_ptr().wrapping_add(q.lo), if q.m_layer.is_some() { 0 } else { 8 }, m)
-            }
-            _ => return,
-        };
-        let Some(bias) = q.bias.get(8 * q0..8 * (q0 + count)) else { return };
+        let Some(mut job) = Fill::new(q, q0, out) else { return };
         let m4 = [q.m_layer.unwrap_or(0) as u16; 4];
-        let mut job = Fill {
-            pa: first,
-            px: q.x.as_ptr(),
-            words,
-            unit: q.unit,
-            qbytes: q.qbytes,
-            bias: bias.as_ptr(),
-            m: if m.is_null() { m4.as_ptr().cast() } else { m },
-            mstep,
-            out: out.as_mut_ptr(),
-            out_end: out.as_mut_ptr_range().end,
-            sh: q.sh,
-            bs: q.bs,
-            gather: u32::from(q.onehot.is_some()),
-        };
+        if q.m_layer.is_some() {
+            job.m = m4.as_ptr().cast();
+        }
         // SAFETY: the loop runs once per quad of `out` (it stops when `out` reaches its end; `out` is not empty);
         // with a one-hot column it first reads the quad's four i32 in `out`.
         // Per quad it reads `words` words at `pa` and at `pa + unit` (inside the quad's weights, checked above:
@@ -1074,80 +1104,255 @@ mod dsp {
         }
     }
 
-    /// [`super::pair_i16`] on the M4, or `None` when the slices are not word-aligned, of odd length or of
-    /// different lengths.
-    #[inline(always)]
-    pub(super) fn pair_i16(wa: &[u8], wb: &[u8], x: &[i16]) -> Option<[i64; 2]> {
-        let n = x.len();
-        if !n.is_multiple_of(2) || wa.len() != 2 * n || wb.len() != 2 * n {
-            return None;
+    /// The requantized sums of quads `q0..q0 + out.len()` of an int16 layer on the M4 into `out` (with a one-hot
+    /// column, `out` holds its terms on entry), in one assembly loop over the [`Fill`] record: per quad two passes of
+    /// SMLALD over the input (rows 0 and 1, then 2 and 3: eight 64-bit sums need more registers than there are), each
+    /// followed by the two rows' requantization in 64 bits with saturation.
+    ///
+    /// # Safety
+    /// `q` is on the Dsp16 path (word-aligned weights and input, even segment offsets).
+    pub(super) unsafe fn fill_z_i16(q: &super::Quads<'_, '_>, q0: usize, out: &mut [[i32; 4]]) {
+        let Some(mut job) = Fill::new(q, q0, out) else { return };
+        let m4 = [q.m_layer.unwrap_or(0) as u16; 4];
+        if q.m_layer.is_some() {
+            job.m = m4.as_ptr().cast();
         }
-        if !(aligned(wa.as_ptr()) && aligned(wb.as_ptr()) && aligned(x.as_ptr())) {
-            return None;
-        }
-        let (la, ha, lb, hb): (u32, i32, u32, i32);
-        // SAFETY: reads `n / 2` words from each of `wa`, `wb` and `x`, exactly their lengths, at word-aligned
-        // addresses (both checked above); writes only its output registers.
+        // SAFETY: the loop runs once per quad of `out` (it stops when `out` reaches its end; `out` is not empty).
+        // Per quad it reads `words` words at each of the four rows `pa + i unit` (inside the quad's weights, checked
+        // by Fill::new: lo + 2 words = hi <= unit), `words` words of the input twice, four i16 at `bias` and four u16
+        // at `m` (checked by Fill::new, or the local `m4` with a step of 0), with a one-hot column the quad's four
+        // i32 in `out`, and writes four i32 to `out`; LDRD and LDR read at word-aligned addresses (the caller's
+        // contract). It uses every register an operand may use (declared clobbered), r6 and r7, which it saves on
+        // the stack and restores, and two words of stack (the record's address and the quad's first row), popped at
+        // the end.
         unsafe {
             core::arch::asm!(
-                "movs {la}, #0",
-                "movs {ha}, #0",
-                "movs {lb}, #0",
-                "movs {hb}, #0",
-                "subs {n}, #4",
+                "push {{r6, r7}}",
+                "push {{r0, r1}}",
+                "6:",
+                // Rows 0 and 1 of the quad.
+                "ldr r0, [sp]",
+                "ldm r0, {{r1, r2, r3, r4, r5}}",
+                "add r5, r1, r5",
+                "str r5, [r0]",
+                "str r1, [sp, #4]",
+                "add r4, r1, r4",
+                "movs r5, #0",
+                "movs r6, #0",
+                "movs r8, #0",
+                "movs r9, #0",
+                "subs r3, #4",
                 "blt 3f",
                 "2:",
-                "ldrd {x0}, {x1}, [{px}], #8",
-                "ldrd {w0}, {w1}, [{pa}], #8",
-                "smlald {la}, {ha}, {w0}, {x0}",
-                "smlald {la}, {ha}, {w1}, {x1}",
-                "ldrd {w0}, {w1}, [{pb}], #8",
-                "smlald {lb}, {hb}, {w0}, {x0}",
-                "smlald {lb}, {hb}, {w1}, {x1}",
-                "ldrd {x0}, {x1}, [{px}], #8",
-                "ldrd {w0}, {w1}, [{pa}], #8",
-                "smlald {la}, {ha}, {w0}, {x0}",
-                "smlald {la}, {ha}, {w1}, {x1}",
-                "ldrd {w0}, {w1}, [{pb}], #8",
-                "smlald {lb}, {hb}, {w0}, {x0}",
-                "smlald {lb}, {hb}, {w1}, {x1}",
-                "subs {n}, #4",
+                "ldrd r10, r11, [r2], #8",
+                "ldrd r12, lr, [r1], #8",
+                "smlald r5, r6, r12, r10",
+                "smlald r5, r6, lr, r11",
+                "ldrd r12, lr, [r4], #8",
+                "smlald r8, r9, r12, r10",
+                "smlald r8, r9, lr, r11",
+                "ldrd r10, r11, [r2], #8",
+                "ldrd r12, lr, [r1], #8",
+                "smlald r5, r6, r12, r10",
+                "smlald r5, r6, lr, r11",
+                "ldrd r12, lr, [r4], #8",
+                "smlald r8, r9, r12, r10",
+                "smlald r8, r9, lr, r11",
+                "subs r3, #4",
                 "bge 2b",
                 "3:",
-                "tst {n}, #2",
+                "tst r3, #2",
                 "beq 4f",
-                "ldrd {x0}, {x1}, [{px}], #8",
-                "ldrd {w0}, {w1}, [{pa}], #8",
-                "smlald {la}, {ha}, {w0}, {x0}",
-                "smlald {la}, {ha}, {w1}, {x1}",
-                "ldrd {w0}, {w1}, [{pb}], #8",
-                "smlald {lb}, {hb}, {w0}, {x0}",
-                "smlald {lb}, {hb}, {w1}, {x1}",
+                "ldrd r10, r11, [r2], #8",
+                "ldrd r12, lr, [r1], #8",
+                "smlald r5, r6, r12, r10",
+                "smlald r5, r6, lr, r11",
+                "ldrd r12, lr, [r4], #8",
+                "smlald r8, r9, r12, r10",
+                "smlald r8, r9, lr, r11",
                 "4:",
-                "tst {n}, #1",
+                "tst r3, #1",
                 "beq 5f",
-                "ldr {x0}, [{px}]",
-                "ldr {w0}, [{pa}]",
-                "smlald {la}, {ha}, {w0}, {x0}",
-                "ldr {w0}, [{pb}]",
-                "smlald {lb}, {hb}, {w0}, {x0}",
+                "ldr r10, [r2]",
+                "ldr r12, [r1]",
+                "smlald r5, r6, r12, r10",
+                "ldr r12, [r4]",
+                "smlald r8, r9, r12, r10",
                 "5:",
-                la = out(reg) la,
-                ha = out(reg) ha,
-                lb = out(reg) lb,
-                hb = out(reg) hb,
-                x0 = out(reg) _,
-                x1 = out(reg) _,
-                w0 = out(reg) _,
-                w1 = out(reg) _,
-                pa = inout(reg) wa.as_ptr() => _,
-                pb = inout(reg) wb.as_ptr() => _,
-                px = inout(reg) x.as_ptr() => _,
-                n = inout(reg) n / 2 => _,
-                options(readonly, nostack),
+                // z = sat32(b 2^bs + rs(A (m 2^sh), 32)) for A in 64 bits: A_hi M + the rounded high word of A_lo M.
+                "ldr r0, [sp]",
+                "ldrd r1, r2, [r0, #20]",
+                "ldrd r3, r4, [r0, #40]",
+                "ldr r12, [r0, #32]",
+                "ldr r0, [r0, #48]",
+                "cbz r0, 8f",
+                "ldr r10, [r12, #0]",
+                "adds r5, r5, r10",
+                "adc r6, r6, r10, asr #31",
+                "8:",
+                "ldrh r10, [r2, #0]",
+                "lsl r10, r10, r3",
+                "umull r11, r7, r5, r10",
+                "adds r11, r11, #0x80000000",
+                "adc r7, r7, #0",
+                "movs r11, #0",
+                "smlal r7, r11, r6, r10",
+                "ldrsh r10, [r1, #0]",
+                "lsl r10, r10, r4",
+                "adds r7, r7, r10",
+                "adc r11, r11, r10, asr #31",
+                "cmp r11, r7, asr #31",
+                "ittt ne",
+                "asrne r7, r11, #31",
+                "eorne r7, r7, #0x80000000",
+                "mvnne r7, r7",
+                "str r7, [r12, #0]",
+                "cbz r0, 8f",
+                "ldr r10, [r12, #4]",
+                "adds r8, r8, r10",
+                "adc r9, r9, r10, asr #31",
+                "8:",
+                "ldrh r10, [r2, #2]",
+                "lsl r10, r10, r3",
+                "umull r11, r7, r8, r10",
+                "adds r11, r11, #0x80000000",
+                "adc r7, r7, #0",
+                "movs r11, #0",
+                "smlal r7, r11, r9, r10",
+                "ldrsh r10, [r1, #2]",
+                "lsl r10, r10, r4",
+                "adds r7, r7, r10",
+                "adc r11, r11, r10, asr #31",
+                "cmp r11, r7, asr #31",
+                "ittt ne",
+                "asrne r7, r11, #31",
+                "eorne r7, r7, #0x80000000",
+                "mvnne r7, r7",
+                "str r7, [r12, #4]",
+                // Rows 2 and 3.
+                "ldr r0, [sp]",
+                "ldr r1, [sp, #4]",
+                "ldrd r2, r3, [r0, #4]",
+                "ldr r4, [r0, #12]",
+                "add r1, r1, r4, lsl #1",
+                "add r4, r1, r4",
+                "movs r5, #0",
+                "movs r6, #0",
+                "movs r8, #0",
+                "movs r9, #0",
+                "subs r3, #4",
+                "blt 3f",
+                "2:",
+                "ldrd r10, r11, [r2], #8",
+                "ldrd r12, lr, [r1], #8",
+                "smlald r5, r6, r12, r10",
+                "smlald r5, r6, lr, r11",
+                "ldrd r12, lr, [r4], #8",
+                "smlald r8, r9, r12, r10",
+                "smlald r8, r9, lr, r11",
+                "ldrd r10, r11, [r2], #8",
+                "ldrd r12, lr, [r1], #8",
+                "smlald r5, r6, r12, r10",
+                "smlald r5, r6, lr, r11",
+                "ldrd r12, lr, [r4], #8",
+                "smlald r8, r9, r12, r10",
+                "smlald r8, r9, lr, r11",
+                "subs r3, #4",
+                "bge 2b",
+                "3:",
+                "tst r3, #2",
+                "beq 4f",
+                "ldrd r10, r11, [r2], #8",
+                "ldrd r12, lr, [r1], #8",
+                "smlald r5, r6, r12, r10",
+                "smlald r5, r6, lr, r11",
+                "ldrd r12, lr, [r4], #8",
+                "smlald r8, r9, r12, r10",
+                "smlald r8, r9, lr, r11",
+                "4:",
+                "tst r3, #1",
+                "beq 5f",
+                "ldr r10, [r2]",
+                "ldr r12, [r1]",
+                "smlald r5, r6, r12, r10",
+                "ldr r12, [r4]",
+                "smlald r8, r9, r12, r10",
+                "5:",
+                "ldr r0, [sp]",
+                "ldrd r1, r2, [r0, #20]",
+                "ldrd r3, r4, [r0, #40]",
+                "ldr r12, [r0, #32]",
+                "ldr r0, [r0, #48]",
+                "cbz r0, 8f",
+                "ldr r10, [r12, #8]",
+                "adds r5, r5, r10",
+                "adc r6, r6, r10, asr #31",
+                "8:",
+                "ldrh r10, [r2, #4]",
+                "lsl r10, r10, r3",
+                "umull r11, r7, r5, r10",
+                "adds r11, r11, #0x80000000",
+                "adc r7, r7, #0",
+                "movs r11, #0",
+                "smlal r7, r11, r6, r10",
+                "ldrsh r10, [r1, #4]",
+                "lsl r10, r10, r4",
+                "adds r7, r7, r10",
+                "adc r11, r11, r10, asr #31",
+                "cmp r11, r7, asr #31",
+                "ittt ne",
+                "asrne r7, r11, #31",
+                "eorne r7, r7, #0x80000000",
+                "mvnne r7, r7",
+                "str r7, [r12, #8]",
+                "cbz r0, 8f",
+                "ldr r10, [r12, #12]",
+                "adds r8, r8, r10",
+                "adc r9, r9, r10, asr #31",
+                "8:",
+                "ldrh r10, [r2, #6]",
+                "lsl r10, r10, r3",
+                "umull r11, r7, r8, r10",
+                "adds r11, r11, #0x80000000",
+                "adc r7, r7, #0",
+                "movs r11, #0",
+                "smlal r7, r11, r9, r10",
+                "ldrsh r10, [r1, #6]",
+                "lsl r10, r10, r4",
+                "adds r7, r7, r10",
+                "adc r11, r11, r10, asr #31",
+                "cmp r11, r7, asr #31",
+                "ittt ne",
+                "asrne r7, r11, #31",
+                "eorne r7, r7, #0x80000000",
+                "mvnne r7, r7",
+                "str r7, [r12, #12]",
+                "ldr r0, [sp]",
+                "ldrd r1, r2, [r0, #20]",
+                "ldr r11, [r0, #28]",
+                "adds r1, #8",
+                "add r2, r11",
+                "strd r1, r2, [r0, #20]",
+                "ldrd r12, lr, [r0, #32]",
+                "adds r12, #16",
+                "str r12, [r0, #32]",
+                "cmp r12, lr",
+                "bne 6b",
+                "add sp, #8",
+                "pop {{r6, r7}}",
+                inout("r0") &mut job => _,
+                out("r1") _,
+                out("r2") _,
+                out("r3") _,
+                out("r4") _,
+                out("r5") _,
+                out("r8") _,
+                out("r9") _,
+                out("r10") _,
+                out("r11") _,
+                out("r12") _,
+                out("lr") _,
             );
         }
-        let v = |lo: u32, hi: i32| (i64::from(hi) << 32) | i64::from(lo);
-        Some([v(la, ha), v(lb, hb)])
     }
 }
