@@ -362,6 +362,9 @@ fn subset_name(s: &[String]) -> String {
     s.iter().map(|g| g.trim_end_matches('_')).collect::<Vec<_>>().join("+")
 }
 
+/// The frame of a trial that a decision time is measured from (the trial start or a planted onset).
+type Onset = fn(&TrialTruth) -> usize;
+
 /// One data set the experiment runs on, with the planted truth when it is generated.
 struct Source {
     seed: Option<u64>,
@@ -516,10 +519,10 @@ pub fn feature_importance(
             "p90 (ms)",
         ],
     );
-    let references: &[(&str, fn(&TrialTruth) -> usize)] =
-        &[("trial start", |_| 0), ("gaze onset", |t| t.gaze_onset), ("hand onset", |t| t.hand_onset)];
+    let references: [(&str, Onset); 3] =
+        [("trial start", |_| 0), ("gaze onset", |t| t.gaze_onset), ("hand onset", |t| t.hand_onset)];
     for (k, name) in names.iter().enumerate() {
-        for &(reference, onset) in references {
+        for (reference, onset) in references {
             let mut times: Vec<f64> = Vec::new();
             for (si, src) in sources.iter().enumerate() {
                 for f in 0..folds[si].len() {
@@ -700,6 +703,8 @@ pub fn feature_importance(
     if ds.is_none() {
         parameters.push(param("data seeds", format!("{:?}", params.data_seeds)));
         parameters.push(param("planted gaze lead (frames)", params.generator.gaze_lead_frames));
+        parameters.push(param("gaze noise (rad)", params.generator.gaze_noise));
+        parameters.push(param("joint noise (m, rad)", params.generator.joint_noise));
     }
     Ok(Experiment {
         id: "feature-importance".into(),
@@ -710,9 +715,11 @@ pub fn feature_importance(
              the same training seeds, and run through predictor-core over every test trial. A trial's decision frame \
              is the first frame after which the argmax stays correct to the end (trials wrong at the end are not \
              decided). The lead of subset A over subset B on a fold is the mean, over the test trials both decide, \
-             of B's decision frame minus A's, in ms, averaged over folds{}. The planted lead is the generator's gaze \
-             onset before the hand onset, for a subset with the gaze group over one without it (0 when both or \
-             neither have it).",
+             of B's decision frame minus A's, in ms, averaged over folds{}; the median of the per-trial differences \
+             (folds and seeds pooled) is given beside it. The planted lead is the generator's gaze onset before the \
+             hand onset, for a subset with the gaze group over one without it (0 when both or neither have it). The \
+             decision-time distribution gives each subset's decisions from the trial start and, on generated data, \
+             from each planted onset.",
             names.join(", "),
             setup.folds,
             if ds.is_none() { " and data seeds" } else { "" }
