@@ -107,11 +107,28 @@ mod kernel {
 
     type Chunk = [f32; DOT_LANES];
 
-    /// Rows per block of [`dot_block`]: eight accumulator vectors and the input chunk fill ten of x86-64's sixteen
-    /// vector registers.
+    /// Rows per block of [`dot_block`]: on x86-64 eight accumulator vectors and the input chunk fill ten of its sixteen
+    /// vector registers; elsewhere (RV32, with no vector unit) four, which keeps the stack of a decoder step within the
+    /// controller's budget (eight took the RV32 image's peak stack from 1 920 to 2 592 bytes).
+    #[cfg(target_arch = "x86_64")]
     pub(super) const BLOCK: usize = 8;
+    /// Rows per block of [`dot_block`] (see the x86-64 definition).
+    #[cfg(not(target_arch = "x86_64"))]
+    pub(super) const BLOCK: usize = 4;
+
+    /// The dot products with `x` of the four rows of `x.len()` columns that `block` holds, by [`dot4`].
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline(always)]
+    pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 4] {
+        let cols = x.len();
+        let (r0, rest) = block.split_at(cols.min(block.len()));
+        let (r1, rest) = rest.split_at(cols.min(rest.len()));
+        let (r2, r3) = rest.split_at(cols.min(rest.len()));
+        dot4([r0, r1, r2, r3], x)
+    }
 
     /// The dot products with `x` of the eight rows of `x.len()` columns that `block` holds, as [`dot4`].
+    #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 8] {
         let len = x.len();
@@ -130,6 +147,7 @@ mod kernel {
     }
 
     /// The lanes of eight rows over the whole chunks (not inlined, as [`chunks4`]).
+    #[cfg(target_arch = "x86_64")]
     #[inline(never)]
     fn chunks8(rows: [&[Chunk]; 8], x: &[Chunk]) -> [Chunk; 8] {
         let [r0, r1, r2, r3, r4, r5, r6, r7] = rows;
