@@ -66,6 +66,17 @@ fn tail(acc: &mut [f32; DOT_LANES], w: &[f32], x: &[f32]) {
     }
 }
 
+/// The first four rows of `cols` columns in `block` (shorter, down to empty, where `block` ends first): the block of
+/// the four-row kernels (x86-64 takes eight rows at a time).
+#[cfg(not(target_arch = "x86_64"))]
+#[inline(always)]
+fn rows4(block: &[f32], cols: usize) -> [&[f32]; 4] {
+    let (r0, rest) = block.split_at(cols.min(block.len()));
+    let (r1, rest) = rest.split_at(cols.min(rest.len()));
+    let (r2, r3) = rest.split_at(cols.min(rest.len()));
+    [r0, r1, r2, r3]
+}
+
 #[inline(always)]
 fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
     let cols = cols.max(1);
@@ -120,11 +131,7 @@ mod kernel {
     #[cfg(not(target_arch = "x86_64"))]
     #[inline(always)]
     pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 4] {
-        let cols = x.len();
-        let (r0, rest) = block.split_at(cols.min(block.len()));
-        let (r1, rest) = rest.split_at(cols.min(rest.len()));
-        let (r2, r3) = rest.split_at(cols.min(rest.len()));
-        dot4([r0, r1, r2, r3], x)
+        dot4(super::rows4(block, x.len()), x)
     }
 
     /// The dot products with `x` of the eight rows of `x.len()` columns that `block` holds, as [`dot4`].

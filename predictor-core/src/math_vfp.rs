@@ -25,11 +25,7 @@ pub(super) const BLOCK: usize = 4;
 /// The dot products with `x` of the four rows of `x.len()` columns that `block` holds, by [`dot4`].
 #[inline(always)]
 pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 4] {
-    let cols = x.len();
-    let (r0, rest) = block.split_at(cols.min(block.len()));
-    let (r1, rest) = rest.split_at(cols.min(rest.len()));
-    let (r2, r3) = rest.split_at(cols.min(rest.len()));
-    dot4([r0, r1, r2, r3], x)
+    dot4(super::rows4(block, x.len()), x)
 }
 
 /// Four rows' dot products with `x` in [`super::dot`]'s order: the lanes over whole chunks, the elements after the last
