@@ -219,6 +219,11 @@ pub struct StepMetrics {
     pub greedy_macro_f1: f64,
     /// Macro F1 of the most probable beam.
     pub beam_macro_f1: f64,
+    /// Fraction of the supported windows whose greedy decode is END at this step (an early end: the true action
+    /// is real). Always 0 for a vocabulary without END.
+    pub greedy_end_rate: f64,
+    /// The same for the most probable beam.
+    pub beam_end_rate: f64,
 }
 
 /// The evaluation of an anticipation model on a set of sequences.
@@ -236,6 +241,11 @@ pub struct Evaluation {
     pub beam_mass: f64,
     /// Fraction of windows where greedy and the best beam give the same sequence.
     pub greedy_beam_agreement: f64,
+}
+
+/// `n / of`, 0 when `of` is 0.
+fn fraction(n: u64, of: u64) -> f64 {
+    if of == 0 { 0.0 } else { n as f64 / of as f64 }
 }
 
 /// Checks that an anticipation model reads this data set.
@@ -300,6 +310,7 @@ pub fn evaluate_anticipation_core(
     let mut oracle_hits = vec![0u64; horizon];
     let mut hindsight_hits = vec![0u64; horizon];
     let mut support = vec![0u64; horizon];
+    let mut early_end = vec![[0u64; 2]; horizon];
     let mut mass = 0.0f64;
     let mut agree = 0usize;
     let mut ant = HostRunner::new(model)?;
@@ -340,6 +351,9 @@ pub fn evaluate_anticipation_core(
                 oracle_hits[s] += 1;
             }
             hindsight_hits[s] += u64::from(usize::from(hindsight[s]) == truth);
+            for (n, b) in early_end[s].iter_mut().zip([&g.beams[0], &p.beams[0]]) {
+                *n += u64::from(end == Some(usize::from(b[s])));
+            }
         }
     }
     let steps = (0..horizon)
@@ -348,10 +362,12 @@ pub fn evaluate_anticipation_core(
             support: support[s],
             greedy_f1: greedy[s].micro_f1(),
             beam_f1: best[s].micro_f1(),
-            oracle_f1: if support[s] == 0 { 0.0 } else { oracle_hits[s] as f64 / support[s] as f64 },
-            hindsight_f1: if support[s] == 0 { 0.0 } else { hindsight_hits[s] as f64 / support[s] as f64 },
+            oracle_f1: fraction(oracle_hits[s], support[s]),
+            hindsight_f1: fraction(hindsight_hits[s], support[s]),
             greedy_macro_f1: greedy[s].macro_f1(),
             beam_macro_f1: best[s].macro_f1(),
+            greedy_end_rate: fraction(early_end[s][0], support[s]),
+            beam_end_rate: fraction(early_end[s][1], support[s]),
         })
         .collect();
     Ok(Evaluation {
@@ -481,10 +497,8 @@ mod tests {
         assert!((c.macro_f1() - 4.0 / 9.0).abs() < 1e-12);
     }
 
-    /// A model whose projection always prefers action 1: greedy and beam predict 1 at every step, so F1 at a step
-    /// is the share of real targets equal to 1, END targets are not counted, and oracle@V is 1.
-    #[test]
-    fn scores_a_constant_model_exactly() {
+    /// One sequence of 5 frames over two labels, and a W = 2 model for it with END (ids 0, 1, END = 2).
+    fn tiny_set() -> (Dataset, Dims) {
         let ds = Dataset {
             name: "t".into(),
             rate_hz: 5.0,
@@ -508,6 +522,14 @@ mod tests {
             decoder_start: DecoderStart::StartToken,
             context: ContextMode::Window(2),
         };
+        (ds, dims)
+    }
+
+    /// A model whose projection always prefers action 1: greedy and beam predict 1 at every step, so F1 at a step
+    /// is the share of real targets equal to 1, END targets are not counted, and oracle@V is 1.
+    #[test]
+    fn scores_a_constant_model_exactly() {
+        let (ds, dims) = tiny_set();
         let mut params = vec![0.0f32; dims.param_count()];
         let l = dims.layout();
         params[l.proj_b.0 + 1] = 3.0;
@@ -538,6 +560,23 @@ mod tests {
         let want = p1 * p1 + p0 + p1 * p0;
         assert!((e.beam_mass - want).abs() < 1e-5, "{} vs {want}", e.beam_mass);
         assert_eq!(e.greedy_beam_agreement, 1.0);
+        assert_eq!((e.steps[0].greedy_end_rate, e.steps[1].beam_end_rate), (0.0, 0.0));
+    }
+
+    /// A model that prefers END: every decode ends at once, so at every step every real target meets an early END
+    /// (end rate 1) and F1 is 0; the beams after the first still reach the real targets.
+    #[test]
+    fn counts_early_ends() {
+        let (ds, dims) = tiny_set();
+        let mut params = vec![0.0f32; dims.param_count()];
+        params[dims.layout().proj_b.0 + 2] = 3.0;
+        let model = Model::new(dims, &params).unwrap();
+        let e = evaluate_anticipation(&model, &ds, &[0], 3, 2).unwrap();
+        for s in &e.steps {
+            assert_eq!((s.greedy_end_rate, s.beam_end_rate), (1.0, 1.0));
+            assert_eq!((s.greedy_f1, s.beam_f1), (0.0, 0.0));
+        }
+        assert_eq!(e.steps[0].oracle_f1, 1.0);
     }
 
     #[test]

@@ -8,7 +8,8 @@ use crate::Platform;
 use crate::run::Clock;
 use crate::trace::Writer;
 use core::hint::black_box;
-use predictor_core::math::{dot, exp, log_softmax, sigmoid, tanh};
+use predictor_core::math::{dot, exp, log_softmax, matvec, sigmoid, sigmoid_in_place, tanh, tanh_in_place};
+use predictor_core::{CellInput, LstmState, LstmWeights, lstm_step};
 
 /// Deterministic inputs in [-2, 2): a small LCG.
 fn fill(buf: &mut [f32], seed: u32) {
@@ -75,4 +76,34 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock) {
     let norm = log_softmax(black_box(&mut z));
     let t1 = w.platform().counter();
     report(w, clock, "log_softmax11", 1, (t0, t1), black_box(norm));
+
+    // The parts of one LSTM step at the paper's sizes (H = 20, input 50): gate functions over slices, the two
+    // products, and the whole step.
+    let mut gates = [0.0f32; 80];
+    fill(&mut gates, 4);
+    let t0 = w.platform().counter();
+    sigmoid_in_place(black_box(&mut gates));
+    let t1 = w.platform().counter();
+    report(w, clock, "sigmoid_in_place80", 80, (t0, t1), black_box(gates[7]));
+    let t0 = w.platform().counter();
+    tanh_in_place(black_box(&mut gates[..20]));
+    let t1 = w.platform().counter();
+    report(w, clock, "tanh_in_place20", 20, (t0, t1), black_box(gates[7]));
+    let mut wts = [0.0f32; 80 * 50];
+    fill(&mut wts, 5);
+    for (name, cols) in [("matvec80x20", 20usize), ("matvec80x50", 50)] {
+        let t0 = w.platform().counter();
+        matvec(black_box(&wts[..80 * cols]), cols, black_box(&a[..cols]), &mut gates);
+        let t1 = w.platform().counter();
+        report(w, clock, name, 1, (t0, t1), black_box(gates[3]));
+    }
+    let mut bias = [0.0f32; 80];
+    fill(&mut bias, 7);
+    let cell = LstmWeights { w_ih: &wts, w_hh: &wts[..80 * 20], bias: &bias, input: 50, hidden: 20 };
+    let mut state = LstmState::ZERO;
+    fill(&mut state.h[..20], 6);
+    let t0 = w.platform().counter();
+    lstm_step(black_box(&cell), CellInput::Dense(black_box(&a[..50])), &mut state);
+    let t1 = w.platform().counter();
+    report(w, clock, "lstm_step50x20", 1, (t0, t1), black_box(state.h[3]));
 }
