@@ -263,30 +263,130 @@ pub const EXP_MAX_ARG: f32 = 88.0;
 /// Bound on the error of [`exp`] against `libm::expf` inside its argument range, in units in the last place.
 pub const EXP_MAX_ULP: u32 = 3;
 
-/// Logistic sigmoid, `1 / (1 + exp(-x))` with the crate's [`exp`].
+/// Logistic sigmoid by piecewise cubics: `y = 8 x` (exact), `i = y as i32` (toward zero, saturating), `f = y - i`
+/// (exact), and the cubic of interval `i` (clamped to `-128..=127`) in Horner form `c0 + f (c1 + f (c2 + f c3))`.
 ///
-/// Saturates to 1 and to about 6e-39 without NaN for any finite input. Maximum absolute error against
-/// `1 / (1 + libm::expf(-x))`: [`SIGMOID_MAX_ABS_ERROR`] (swept in the tests).
+/// The pieces ([`SIGMOID_CUBICS`]) interpolate the logistic function at the four Chebyshev points of each interval
+/// of width 1/8 (`f` in `(-1, 0]` left of zero, `[0, 1)` right of it, `(-1, 1)` for `i = 0`); at and below -16 the
+/// result is 0, at and above 15.875 it is 1. No exp, no branch: about half the instructions of an exp-based
+/// sigmoid on the Cortex-M4F, a few float operations on soft-float targets, and vectorised (gathers) on x86-64.
+///
+/// Maximum absolute error against `1 / (1 + libm::expf(-x))` over every finite f32: [`SIGMOID_MAX_ABS_ERROR`]
+/// (swept in the tests). NaN gives NaN, and so does `|x| >= 2^125` (where `8 x` overflows: `0 * inf` in the flat end
+/// piece); the callers report a non-finite state as arithmetic overflow.
 #[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + exp(-x))
+    cubic_piece(x * 8.0)
 }
 
 /// Bound on the absolute error of [`sigmoid`] against the `libm::expf` formula.
 pub const SIGMOID_MAX_ABS_ERROR: f32 = 1.2e-7;
 
-/// Hyperbolic tangent as `1 - 2 / (1 + exp(2x))` with the crate's [`exp`]: no branches, no NaN for any finite
-/// input (±1 at the ends).
+/// Hyperbolic tangent as `2 sigmoid(2x) - 1` through the same pieces (`y = 16 x`): no exp, no branch; -1 at and below
+/// -8, 1 at and above 7.9375.
 ///
 /// Maximum absolute error against `libm::tanhf` over all finite f32 inputs: [`TANH_MAX_ABS_ERROR`] (checked by a
-/// sweep in the tests).
+/// sweep in the tests). NaN and `|x| >= 2^124` give NaN, as for [`sigmoid`].
 #[inline(always)]
 pub fn tanh(x: f32) -> f32 {
-    1.0 - 2.0 / (1.0 + exp(2.0 * x))
+    let s = cubic_piece(x * 16.0);
+    (s + s) - 1.0
 }
 
 /// Bound on `|tanh(x) - libm::tanhf(x)|` over every finite f32.
 pub const TANH_MAX_ABS_ERROR: f32 = 2.4e-7;
+
+/// The logistic function at `y / 8` from its piece (see [`sigmoid`]).
+#[inline(always)]
+fn cubic_piece(y: f32) -> f32 {
+    let i = y as i32;
+    let f = y - i as f32;
+    // The entry of i is at `i as u8` (two's complement order): one saturation and one zero extension; a u8 index
+    // is always in the table, so the fallback is never taken and the compiler emits no check.
+    let k = usize::from(i.clamp(-128, 127) as u8);
+    let [c0, c1, c2, c3] = SIGMOID_CUBICS.get(k).copied().unwrap_or([0.0; 4]);
+    c0 + f * (c1 + f * (c2 + f * c3))
+}
+
+/// The cubic pieces of the logistic function `s(x) = 1 / (1 + e^-x)`, entry `i as u8` (0..=127 for `i >= 0`,
+/// 128..=255 for `i = -128..=-1`) for the interval of `i = trunc(8 x)`: coefficients `[c0, c1, c2, c3]` of the
+/// polynomial in `f = 8 x - i`. The entry of -128 (`x <= -16`) is the constant 0, that of 127 (`x >= 15.875`) the
+/// constant 1; the others interpolate `s` at the four Chebyshev points of
+/// their interval (`f` in `[-1, 0]` for `i < 0`, `[0, 1]` for `i > 0`, `[-1, 1]` for `i = 0`), computed in f64 at
+/// compile time (the same table on every target) and rounded to f32. 4 KiB of flash.
+pub static SIGMOID_CUBICS: [[f32; 4]; 256] = sigmoid_cubics();
+
+/// `e^x` in f64 for `|x| <= 20`, for the table: `(e^(x/64))^64` with the Taylor series of `e^(x/64)` to degree 16
+/// (relative error below 1e-14).
+const fn exp_f64(x: f64) -> f64 {
+    let r = x / 64.0;
+    let (mut term, mut sum, mut n) = (1.0f64, 1.0f64, 1);
+    while n <= 16 {
+        term = term * r / n as f64;
+        sum += term;
+        n += 1;
+    }
+    let mut k = 0;
+    while k < 6 {
+        sum *= sum;
+        k += 1;
+    }
+    sum
+}
+
+// Evaluated at compile time only: an index out of range would be a compile error, never a panic at run time.
+#[allow(clippy::indexing_slicing)]
+const fn sigmoid_cubics() -> [[f32; 4]; 256] {
+    // cos(pi/8) and cos(3 pi/8): the Chebyshev points of [-1, 1] are +-C1, +-C3.
+    const C1: f64 = 0.923_879_532_511_286_7;
+    const C3: f64 = 0.382_683_432_365_089_8;
+    let mut t = [[0.0f32; 4]; 256];
+    t[127] = [1.0, 0.0, 0.0, 0.0];
+    let mut i = -127i32;
+    while i < 127 {
+        let (mid, half) = if i < 0 {
+            (-0.5, 0.5)
+        } else if i > 0 {
+            (0.5, 0.5)
+        } else {
+            (0.0, 1.0)
+        };
+        let n = [mid + half * C1, mid + half * C3, mid - half * C3, mid - half * C1];
+        let mut v = [0.0f64; 4];
+        let mut j = 0;
+        while j < 4 {
+            v[j] = 1.0 / (1.0 + exp_f64(-(i as f64 + n[j]) / 8.0));
+            j += 1;
+        }
+        // Newton's divided differences, then the Newton form expanded to monomials in f.
+        let d01 = (v[1] - v[0]) / (n[1] - n[0]);
+        let d12 = (v[2] - v[1]) / (n[2] - n[1]);
+        let d23 = (v[3] - v[2]) / (n[3] - n[2]);
+        let d012 = (d12 - d01) / (n[2] - n[0]);
+        let d123 = (d23 - d12) / (n[3] - n[1]);
+        let d0123 = (d123 - d012) / (n[3] - n[0]);
+        let mut c = [d0123, 0.0, 0.0, 0.0];
+        let adds = [d012, d01, v[0]];
+        let roots = [n[2], n[1], n[0]];
+        let mut s = 0;
+        while s < 3 {
+            // c = c * (f - roots[s]) + adds[s]
+            let mut next = [0.0f64; 4];
+            let mut j = 0;
+            while j < 4 {
+                let shifted = if j > 0 { c[j - 1] } else { 0.0 };
+                next[j] = shifted - roots[s] * c[j];
+                j += 1;
+            }
+            next[0] += adds[s];
+            c = next;
+            s += 1;
+        }
+        t[(i as u8) as usize] = [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32];
+        i += 1;
+    }
+    t
+}
 
 /// `v[i] = sigmoid(v[i])` for every element: [`sigmoid`] in one loop of its own, so the code exists once (the
 /// Cortex-M4F keeps the constants in registers across the loop) and a vector unit runs several elements at a time.
@@ -405,8 +505,12 @@ mod tests {
     #[test]
     fn sigmoid_and_tanh_reference_values() {
         assert_eq!(sigmoid(0.0), 0.5);
-        assert!(sigmoid(-200.0) < 1e-38);
+        assert_eq!(sigmoid(-200.0), 0.0);
+        assert_eq!(sigmoid(-16.0), 0.0);
         assert_eq!(sigmoid(200.0), 1.0);
+        assert_eq!(tanh(-9.0), -1.0);
+        assert_eq!(tanh(1e30), 1.0);
+        assert!(sigmoid(f32::NAN).is_nan() && tanh(f32::INFINITY).is_nan());
         assert!((sigmoid(1.0) as f64 - 1.0 / (1.0 + (-1.0f64).exp())).abs() < 1e-7);
         assert_eq!(tanh(0.0), 0.0);
         assert!((tanh(0.5) as f64 - 0.5f64.tanh()).abs() < 1e-7);
@@ -429,20 +533,32 @@ mod tests {
         assert_eq!(exp(1000.0), exp(EXP_MAX_ARG));
         assert!(exp(-1000.0) > 0.0 && exp(-1000.0).is_normal());
         let mut worst = 0.0f32;
-        for bits in (0..=u32::MAX).step_by(257) {
-            let x = f32::from_bits(bits);
-            if x.is_finite() {
-                worst = worst.max((sigmoid(x) - 1.0 / (1.0 + libm::expf(-x))).abs());
+        let mut check = |x: f32| {
+            if x.is_nan() || x.abs() >= 2f32.powi(125) {
+                assert!(sigmoid(x).is_nan(), "sigmoid({x})");
+            } else if x.is_finite() {
+                let ours = sigmoid(x);
+                assert!((0.0..=1.0).contains(&ours), "sigmoid({x}) = {ours}");
+                worst = worst.max((ours - 1.0 / (1.0 + libm::expf(-x))).abs());
             }
+        };
+        for bits in (0..=u32::MAX).step_by(257) {
+            check(f32::from_bits(bits));
+        }
+        // Densely over the pieces: every 2^-16 in [-17, 17].
+        for k in -(17i32 << 16)..=(17 << 16) {
+            check(k as f32 / (1 << 16) as f32);
         }
         assert!(worst <= SIGMOID_MAX_ABS_ERROR, "sigmoid: {worst:e}");
+        assert!(worst > 0.0);
     }
 
     #[test]
     fn tanh_error_bound_holds_over_the_whole_range() {
         let mut worst = 0.0f32;
         let mut check = |x: f32| {
-            if !x.is_finite() {
+            if x.is_nan() || x.abs() >= 2f32.powi(124) {
+                assert!(tanh(x).is_nan(), "tanh({x})");
                 return;
             }
             let ours = tanh(x);
@@ -453,8 +569,8 @@ mod tests {
         for bits in (0..=u32::MAX).step_by(257) {
             check(f32::from_bits(bits));
         }
-        for k in -(1i32 << 12)..=(1 << 12) {
-            check(k as f32 / (1 << 12) as f32);
+        for k in -(9i32 << 16)..=(9 << 16) {
+            check(k as f32 / (1 << 16) as f32);
         }
         assert!(worst <= TANH_MAX_ABS_ERROR, "max error {worst:e}");
         assert!(worst > 0.0);

@@ -32,8 +32,13 @@ fn report<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, name: &str, calls: u
     w.end();
 }
 
-/// Runs every kernel benchmark and writes its lines.
-pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock) {
+/// Weights of the LSTM-step benchmarks: 4H x 50 at H = 20.
+const BENCH_WEIGHTS: usize = 80 * 50;
+
+/// Runs every kernel benchmark and writes its lines. `scratch` (the weights buffer, before any model is loaded into
+/// it) holds the benchmarks' weight matrices, so that they add nothing to the stack or the flash; the LSTM-step
+/// benchmarks are skipped when it is shorter than [`BENCH_WEIGHTS`].
+pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]) {
     let mut a = [0.0f32; 64];
     let mut b = [0.0f32; 64];
     fill(&mut a, 1);
@@ -89,8 +94,11 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock) {
     tanh_in_place(black_box(&mut gates[..20]));
     let t1 = w.platform().counter();
     report(w, clock, "tanh_in_place20", 20, (t0, t1), black_box(gates[7]));
-    let mut wts = [0.0f32; 80 * 50];
-    fill(&mut wts, 5);
+    let Some(wts) = scratch.get_mut(..BENCH_WEIGHTS) else {
+        return;
+    };
+    fill(wts, 5);
+    let wts = &*wts;
     for (name, cols) in [("matvec80x20", 20usize), ("matvec80x50", 50)] {
         let t0 = w.platform().counter();
         matvec(black_box(&wts[..80 * cols]), cols, black_box(&a[..cols]), &mut gates);
@@ -99,7 +107,7 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock) {
     }
     let mut bias = [0.0f32; 80];
     fill(&mut bias, 7);
-    let cell = LstmWeights { w_ih: &wts, w_hh: &wts[..80 * 20], bias: &bias, input: 50, hidden: 20 };
+    let cell = LstmWeights { w_ih: wts, w_hh: &wts[..80 * 20], bias: &bias, input: 50, hidden: 20 };
     let mut state = LstmState::ZERO;
     fill(&mut state.h[..20], 6);
     let t0 = w.platform().counter();

@@ -45,7 +45,7 @@ pub fn run_suite<P: Platform>(suite: &[u8], params: &mut [f32], coop: CoopBuffer
             w.start("U", u32::from(s.count));
             w.end();
             if s.flags & crate::input::SUITE_FLAG_KERNELS != 0 {
-                crate::bench::run(&mut w, clock);
+                crate::bench::run(&mut w, clock, params);
             }
             let mut status = STATUS_OK;
             for (idx, sc) in s.scenarios().enumerate() {
