@@ -47,19 +47,26 @@ pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmStat
     let h = w.hidden;
     let mut z = [0.0f32; 4 * MAX_HIDDEN];
     let zs = z.get_mut(..4 * h).unwrap_or(&mut []);
-    // The recurrent product first, then the input product added onto it: IEEE addition is commutative, so this is
-    // bit for bit `x_r + dot(w_hh[r], h)` and needs one gate buffer instead of two.
-    matvec(w.w_hh, h, &state.h, zs);
-    match input {
-        CellInput::Dense(x) => matvec_add(w.w_ih, w.input, x, zs),
-        CellInput::OneHot(k) => {
-            for (zr, row) in zs.iter_mut().zip(w.w_ih.chunks_exact(w.input.max(1))) {
-                *zr += row.get(k).copied().unwrap_or(0.0);
+    let hs = state.h.get(..h).unwrap_or(&state.h);
+    let done = match input {
+        CellInput::Dense(x) => crate::math::lstm_gates_kernel(w.w_hh, hs, w.w_ih, w.input, x, w.bias, zs),
+        CellInput::OneHot(_) => false,
+    };
+    if !done {
+        // The recurrent product first, then the input product added onto it, then the bias: IEEE addition is
+        // commutative, so this is bit for bit `(x_r + dot(w_hh[r], h)) + bias[r]`, and needs one gate buffer.
+        matvec(w.w_hh, h, &state.h, zs);
+        match input {
+            CellInput::Dense(x) => matvec_add(w.w_ih, w.input, x, zs),
+            CellInput::OneHot(k) => {
+                for (zr, row) in zs.iter_mut().zip(w.w_ih.chunks_exact(w.input.max(1))) {
+                    *zr += row.get(k).copied().unwrap_or(0.0);
+                }
             }
         }
-    }
-    for (zr, b) in zs.iter_mut().zip(w.bias) {
-        *zr += b;
+        for (zr, b) in zs.iter_mut().zip(w.bias) {
+            *zr += b;
+        }
     }
     // The gate functions in place, block by block (i, f: sigmoid; g: tanh; o: sigmoid): one loop per function,
     // which a vector unit runs several units at a time (element by element the same operations, so the same bits on

@@ -68,7 +68,7 @@ fn tail(acc: &mut [f32; DOT_LANES], w: &[f32], x: &[f32]) {
 
 /// The first four rows of `cols` columns in `block` (shorter, down to empty, where `block` ends first): the block of
 /// the four-row kernels (x86-64 takes eight rows at a time).
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(not(any(target_arch = "x86_64", all(target_arch = "arm", target_abi = "eabihf"))))]
 #[inline(always)]
 fn rows4(block: &[f32], cols: usize) -> [&[f32]; 4] {
     let (r0, rest) = block.split_at(cols.min(block.len()));
@@ -77,7 +77,11 @@ fn rows4(block: &[f32], cols: usize) -> [&[f32]; 4] {
     [r0, r1, r2, r3]
 }
 
-#[inline(always)]
+// One copy per variant on the Cortex-M4F (the block loop is in the assembly kernel, so a call costs little next to it
+// and saves flash: 2.6 KB of the image); inlined elsewhere (on RV32 a call of its own raised the peak stack of a
+// prediction from 2 016 to 2 096 bytes).
+#[cfg_attr(all(target_arch = "arm", target_abi = "eabihf"), inline(never))]
+#[cfg_attr(not(all(target_arch = "arm", target_abi = "eabihf")), inline(always))]
 fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
     let cols = cols.max(1);
     if x.len() < cols {
@@ -88,24 +92,45 @@ fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f3
         return;
     }
     let x = x.get(..cols).unwrap_or(x);
-    const B: usize = kernel::BLOCK;
-    let mut blocks = w.chunks_exact(B * cols);
-    let mut outs = out.chunks_exact_mut(B);
-    for (block, o) in (&mut blocks).zip(&mut outs) {
-        for (o, v) in o.iter_mut().zip(kernel::dot_block(block, x)) {
-            put::<ADD>(o, v);
-        }
-    }
+    let done = kernel::matvec_blocks::<ADD>(w, cols, x, out);
+    let w = w.get(done * cols..).unwrap_or(&[]);
+    let out = out.get_mut(done..).unwrap_or(&mut []);
     // The rows after the last whole block: groups of four, the last one padded by repeating its last row (the extra
     // results are dropped). A row that `w` does not hold reads as empty, and the kernel gives zeros for its group.
-    let w = blocks.remainder();
-    for (g, group) in outs.into_remainder().chunks_mut(4).enumerate() {
+    for (g, group) in out.chunks_mut(4).enumerate() {
         let row = |k: usize| w.get((4 * g + k) * cols..(4 * g + k + 1) * cols).unwrap_or(&[]);
         let last = group.len().saturating_sub(1);
         let rows = [row(0), row(1.min(last)), row(2.min(last)), row(last)];
         for (o, v) in group.iter_mut().zip(kernel::dot4(rows, x)) {
             put::<ADD>(o, v);
         }
+    }
+}
+
+/// An LSTM's gate pre-activations by a target's kernel, where it has one: `z[r] = (dot(w_hh[r], h) +
+/// dot(w_ih[r], x)) + bias[r]` for every row of `z`, each product in [`dot`]'s order over `h.len()` and `cols`
+/// elements. On ARM hard-float targets one assembly kernel computes both products and the bias block by block (the
+/// same operations as [`matvec`], [`matvec_add`] and the bias in turn, so the same bits). Returns false, with `z`
+/// untouched, where there is no kernel or its conditions do not hold (`z.len()` a multiple of four, `x` at least
+/// `cols` long): the caller then computes the same values with [`matvec`] and [`matvec_add`].
+#[inline]
+pub(crate) fn lstm_gates_kernel(
+    w_hh: &[f32],
+    h: &[f32],
+    w_ih: &[f32],
+    cols: usize,
+    x: &[f32],
+    bias: &[f32],
+    z: &mut [f32],
+) -> bool {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    {
+        x.get(..cols).is_some_and(|x| kernel::gates(w_hh, h, w_ih, x, bias, z))
+    }
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    {
+        let _ = (w_hh, h, w_ih, cols, x, bias, z);
+        false
     }
 }
 
@@ -132,6 +157,20 @@ mod kernel {
     #[inline(always)]
     pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 4] {
         dot4(super::rows4(block, x.len()), x)
+    }
+
+    /// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `ADD`) for the rows in whole blocks of [`BLOCK`]
+    /// (`cols = x.len()` columns); returns the number of rows done (the caller does the rest).
+    #[inline(always)]
+    pub(super) fn matvec_blocks<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) -> usize {
+        let mut done = 0;
+        for (block, o) in w.chunks_exact(BLOCK * cols).zip(out.chunks_exact_mut(BLOCK)) {
+            for (o, v) in o.iter_mut().zip(dot_block(block, x)) {
+                super::put::<ADD>(o, v);
+            }
+            done += BLOCK;
+        }
+        done
     }
 
     /// The dot products with `x` of the eight rows of `x.len()` columns that `block` holds, as [`dot4`].
@@ -263,17 +302,19 @@ pub const EXP_MAX_ARG: f32 = 88.0;
 /// Bound on the error of [`exp`] against `libm::expf` inside its argument range, in units in the last place.
 pub const EXP_MAX_ULP: u32 = 3;
 
-/// Logistic sigmoid by piecewise cubics: `y = 8 x` (exact), `i = y as i32` (toward zero, saturating), `f = y - i`
-/// (exact), and the cubic of interval `i` (clamped to `-128..=127`) in Horner form `c0 + f (c1 + f (c2 + f c3))`.
+/// Logistic sigmoid by piecewise cubics: `y = 8 x` (exact), `i = round(y)` (half to even, by adding and subtracting
+/// 1.5 * 2^23 as in [`exp`]), `f = y - i` (exact, in `[-1/2, 1/2]`), and the cubic of `i` (clamped to
+/// `-128..=127`) in Horner form `c0 + f (c1 + f (c2 + f c3))`.
 ///
 /// The pieces ([`SIGMOID_CUBICS`]) interpolate the logistic function at the four Chebyshev points of each interval
-/// of width 1/8 (`f` in `(-1, 0]` left of zero, `[0, 1)` right of it, `(-1, 1)` for `i = 0`); at and below -16 the
-/// result is 0, at and above 15.875 it is 1. No exp, no branch: about half the instructions of an exp-based
-/// sigmoid on the Cortex-M4F, a few float operations on soft-float targets, and vectorised (gathers) on x86-64.
+/// of width 1/8 centred on `i / 8`; at and below -15.9375 the result is 0, at and above 15.8125 it is 1. No exp, no
+/// branch, no float-to-integer conversion (the index comes from the bits of `y + 1.5 * 2^23`, so x86-64 vectorises
+/// it): about half the instructions of an exp-based sigmoid on the Cortex-M4F and a few float operations on
+/// soft-float targets.
 ///
 /// Maximum absolute error against `1 / (1 + libm::expf(-x))` over every finite f32: [`SIGMOID_MAX_ABS_ERROR`]
-/// (swept in the tests). NaN gives NaN, and so does `|x| >= 2^125` (where `8 x` overflows: `0 * inf` in the flat end
-/// piece); the callers report a non-finite state as arithmetic overflow.
+/// (swept in the tests). NaN gives NaN, and so does `|x| >= 2^125` (where `8 x` overflows: `inf - inf` in the
+/// fraction); the callers report a non-finite state as arithmetic overflow.
 #[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
     cubic_piece(x * 8.0)
@@ -283,7 +324,7 @@ pub fn sigmoid(x: f32) -> f32 {
 pub const SIGMOID_MAX_ABS_ERROR: f32 = 1.2e-7;
 
 /// Hyperbolic tangent as `2 sigmoid(2x) - 1` through the same pieces (`y = 16 x`): no exp, no branch; -1 at and below
-/// -8, 1 at and above 7.9375.
+/// -7.96875, 1 at and above 7.90625.
 ///
 /// Maximum absolute error against `libm::tanhf` over all finite f32 inputs: [`TANH_MAX_ABS_ERROR`] (checked by a
 /// sweep in the tests). NaN and `|x| >= 2^124` give NaN, as for [`sigmoid`].
@@ -294,26 +335,28 @@ pub fn tanh(x: f32) -> f32 {
 }
 
 /// Bound on `|tanh(x) - libm::tanhf(x)|` over every finite f32.
-pub const TANH_MAX_ABS_ERROR: f32 = 2.4e-7;
+pub const TANH_MAX_ABS_ERROR: f32 = 3.0e-7;
 
 /// The logistic function at `y / 8` from its piece (see [`sigmoid`]).
 #[inline(always)]
 fn cubic_piece(y: f32) -> f32 {
-    let i = y as i32;
-    let f = y - i as f32;
-    // The entry of i is at `i as u8` (two's complement order): one saturation and one zero extension; a u8 index
-    // is always in the table, so the fallback is never taken and the compiler emits no check.
-    let k = usize::from(i.clamp(-128, 127) as u8);
+    const SHIFT: f32 = 12_582_912.0; // 1.5 * 2^23
+    let t = y + SHIFT;
+    // For |y| < 2^22, t holds round(y) in its low mantissa bits and the difference of the bit patterns is round(y);
+    // beyond, the (saturating) difference is far below -128 (t below 2^23, or negative: a negative i32) or above 127
+    // (the clamp's ends are the flat pieces, whose zero coefficients make the fraction, then finite, irrelevant).
+    let i = (t.to_bits() as i32).saturating_sub(SHIFT.to_bits() as i32);
+    let f = y - (t - SHIFT);
+    // The clamp keeps the index in the table: the fallback is never taken and the compiler emits no check.
+    let k = (i.clamp(-128, 127) + 128) as usize;
     let [c0, c1, c2, c3] = SIGMOID_CUBICS.get(k).copied().unwrap_or([0.0; 4]);
     c0 + f * (c1 + f * (c2 + f * c3))
 }
 
-/// The cubic pieces of the logistic function `s(x) = 1 / (1 + e^-x)`, entry `i as u8` (0..=127 for `i >= 0`,
-/// 128..=255 for `i = -128..=-1`) for the interval of `i = trunc(8 x)`: coefficients `[c0, c1, c2, c3]` of the
-/// polynomial in `f = 8 x - i`. The entry of -128 (`x <= -16`) is the constant 0, that of 127 (`x >= 15.875`) the
-/// constant 1; the others interpolate `s` at the four Chebyshev points of
-/// their interval (`f` in `[-1, 0]` for `i < 0`, `[0, 1]` for `i > 0`, `[-1, 1]` for `i = 0`), computed in f64 at
-/// compile time (the same table on every target) and rounded to f32. 4 KiB of flash.
+/// The cubic pieces of the logistic function `s(x) = 1 / (1 + e^-x)`, entry `i + 128` for `i = round(8 x)`: coefficients `[c0, c1, c2, c3]` of the polynomial in
+/// `f = 8 x - i`. The entry of -128 (`x <= -15.9375`) is the constant 0, that of 127 (`x >= 15.8125`) the constant 1;
+/// the others interpolate `s` at the four Chebyshev points of `f` in `[-1/2, 1/2]`, computed in f64 at compile time
+/// (the same table on every target) and rounded to f32. 4 KiB of flash.
 pub static SIGMOID_CUBICS: [[f32; 4]; 256] = sigmoid_cubics();
 
 /// `e^x` in f64 for `|x| <= 20`, for the table: `(e^(x/64))^64` with the Taylor series of `e^(x/64)` to degree 16
@@ -341,17 +384,10 @@ const fn sigmoid_cubics() -> [[f32; 4]; 256] {
     const C1: f64 = 0.923_879_532_511_286_7;
     const C3: f64 = 0.382_683_432_365_089_8;
     let mut t = [[0.0f32; 4]; 256];
-    t[127] = [1.0, 0.0, 0.0, 0.0];
+    t[255] = [1.0, 0.0, 0.0, 0.0];
     let mut i = -127i32;
     while i < 127 {
-        let (mid, half) = if i < 0 {
-            (-0.5, 0.5)
-        } else if i > 0 {
-            (0.5, 0.5)
-        } else {
-            (0.0, 1.0)
-        };
-        let n = [mid + half * C1, mid + half * C3, mid - half * C3, mid - half * C1];
+        let n = [0.5 * C1, 0.5 * C3, -0.5 * C3, -0.5 * C1];
         let mut v = [0.0f64; 4];
         let mut j = 0;
         while j < 4 {
@@ -382,16 +418,20 @@ const fn sigmoid_cubics() -> [[f32; 4]; 256] {
             c = next;
             s += 1;
         }
-        t[(i as u8) as usize] = [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32];
+        t[(i + 128) as usize] = [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32];
         i += 1;
     }
     t
 }
 
-/// `v[i] = sigmoid(v[i])` for every element: [`sigmoid`] in one loop of its own, so the code exists once (the
-/// Cortex-M4F keeps the constants in registers across the loop) and a vector unit runs several elements at a time.
+/// `v[i] = sigmoid(v[i])` for every element: [`sigmoid`] in one loop of its own, so the code exists once and a
+/// vector unit runs several elements at a time. On ARM hard-float targets an assembly loop computes the same
+/// operations (the same bits) in fewer instructions.
 #[inline(never)]
 pub fn sigmoid_in_place(v: &mut [f32]) {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    kernel::cubics::<false>(v);
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
     for x in v.iter_mut() {
         *x = sigmoid(*x);
     }
@@ -400,6 +440,9 @@ pub fn sigmoid_in_place(v: &mut [f32]) {
 /// `v[i] = tanh(v[i])` for every element, as [`sigmoid_in_place`] does for [`sigmoid`].
 #[inline(never)]
 pub fn tanh_in_place(v: &mut [f32]) {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    kernel::cubics::<true>(v);
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
     for x in v.iter_mut() {
         *x = tanh(*x);
     }
@@ -507,6 +550,9 @@ mod tests {
         assert_eq!(sigmoid(0.0), 0.5);
         assert_eq!(sigmoid(-200.0), 0.0);
         assert_eq!(sigmoid(-16.0), 0.0);
+        // Around -1.5 * 2^23, where y + 1.5 * 2^23 changes sign.
+        assert_eq!(sigmoid(-12_582_913.0 / 8.0), 0.0);
+        assert_eq!(sigmoid(-1e30), 0.0);
         assert_eq!(sigmoid(200.0), 1.0);
         assert_eq!(tanh(-9.0), -1.0);
         assert_eq!(tanh(1e30), 1.0);

@@ -18,16 +18,6 @@ use core::arch::asm;
 /// Sixteen zeros: one `VLDMIA` clears sixteen accumulators.
 static ZEROS: [f32; 16] = [0.0; 16];
 
-/// Rows per block of [`dot_block`]: four accumulator chunks take sixteen of the sixteen-plus-sixteen single registers
-/// the kernel uses.
-pub(super) const BLOCK: usize = 4;
-
-/// The dot products with `x` of the four rows of `x.len()` columns that `block` holds, by [`dot4`].
-#[inline(always)]
-pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 4] {
-    dot4(super::rows4(block, x.len()), x)
-}
-
 /// Four rows' dot products with `x` in [`super::dot`]'s order: the lanes over whole chunks, the elements after the last
 /// whole chunk added to lanes `0..` in order, then `(acc[0] + acc[1]) + (acc[2] + acc[3])`. Every row is read over
 /// `x.len()` elements; a row shorter than `x` gives zeros (the caller passes rows of `x`'s length).
@@ -139,4 +129,427 @@ pub(super) fn dot4(rows: [&[f32]; 4], x: &[f32]) -> [f32; 4] {
         );
     }
     out
+}
+
+/// What [`predictor_core_vfp_blocks`] does with each block's four dot products `v` (matrix A against `x`).
+#[repr(u32)]
+#[derive(Clone, Copy)]
+enum Mode {
+    /// `out[r] = v[r]`.
+    Store = 0,
+    /// `out[r] = out[r] + v[r]`.
+    Add = 1,
+    /// `out[r] = (v[r] + u[r]) + bias[r]` with `u` the dot products of matrix B against `x2`: an LSTM's gates.
+    Gates = 2,
+}
+
+// The offsets the assembly reads.
+const _: () = {
+    use core::mem::offset_of;
+    assert!(offset_of!(Blocks, w) == 0 && offset_of!(Blocks, x) == 4 && offset_of!(Blocks, out) == 8);
+    assert!(offset_of!(Blocks, bias) == 12 && offset_of!(Blocks, w2) == 16 && offset_of!(Blocks, x2) == 20);
+    assert!(offset_of!(Blocks, zeros) == 24 && offset_of!(Blocks, blocks) == 28 && offset_of!(Blocks, cols) == 32);
+    assert!(offset_of!(Blocks, cols2) == 36 && offset_of!(Blocks, mode) == 40);
+};
+
+/// The arguments of [`predictor_core_vfp_blocks`], read from memory by offset (the assembly names the offsets).
+#[repr(C)]
+struct Blocks {
+    /// First row of matrix A (rows of `cols` f32, one block of four rows after the other).
+    w: *const f32,
+    /// A's input, `cols` f32.
+    x: *const f32,
+    /// `4 blocks` outputs.
+    out: *mut f32,
+    /// `4 blocks` biases (Gates).
+    bias: *const f32,
+    /// First row of matrix B (Gates; rows of `cols2` f32).
+    w2: *const f32,
+    /// B's input, `cols2` f32 (Gates).
+    x2: *const f32,
+    /// Sixteen zeros.
+    zeros: *const f32,
+    blocks: u32,
+    cols: u32,
+    cols2: u32,
+    mode: Mode,
+}
+
+unsafe extern "C" {
+    /// Runs `args.blocks` blocks of four rows: the dot products of [`dot4`] (the same operations in the same
+    /// order, so the same bits), then [`Mode`]'s combination.
+    fn predictor_core_vfp_blocks(args: *const Blocks);
+}
+
+// The whole-matrix kernel: a function of its own (AAPCS: r4-r11 and s16-s31 saved, all registers free inside), so
+// the loop over blocks, the two products of an LSTM's gates and the bias stay in registers. Per block: the four row
+// pointers from the first and the row length; `DOT4` leaves the four dot products in s16-s19 and the fourth row
+// pointer at the next block's first row. Two chunks (eight columns) per pass: one VLDMIA of eight inputs, one of
+// eight weights per row, 32 VMLA. Registers: r0 args, r1-r4 rows, r5 input, r6 columns, r7 zeros, r8 out,
+// r9 A's next block, r10 B's next block, r11 bias, r12 blocks left, lr counter.
+core::arch::global_asm!(
+    ".syntax unified",
+    ".thumb",
+    // Module-level assembly does not inherit the target's features: name the FPU (the Cortex-M4F's, a subset of
+    // every ARMv7E-M hard-float unit's).
+    ".fpu fpv4-sp-d16",
+    ".macro DOT4",
+    "vldmia r7, {{s0-s15}}",
+    "lsrs lr, r6, #3",
+    "beq 3f",
+    "2:",
+    "vldmia r5!, {{s16-s23}}",
+    "vldmia r1!, {{s24-s31}}",
+    "vmla.f32 s0, s24, s16",
+    "vmla.f32 s1, s25, s17",
+    "vmla.f32 s2, s26, s18",
+    "vmla.f32 s3, s27, s19",
+    "vmla.f32 s0, s28, s20",
+    "vmla.f32 s1, s29, s21",
+    "vmla.f32 s2, s30, s22",
+    "vmla.f32 s3, s31, s23",
+    "vldmia r2!, {{s24-s31}}",
+    "vmla.f32 s4, s24, s16",
+    "vmla.f32 s5, s25, s17",
+    "vmla.f32 s6, s26, s18",
+    "vmla.f32 s7, s27, s19",
+    "vmla.f32 s4, s28, s20",
+    "vmla.f32 s5, s29, s21",
+    "vmla.f32 s6, s30, s22",
+    "vmla.f32 s7, s31, s23",
+    "vldmia r3!, {{s24-s31}}",
+    "vmla.f32 s8, s24, s16",
+    "vmla.f32 s9, s25, s17",
+    "vmla.f32 s10, s26, s18",
+    "vmla.f32 s11, s27, s19",
+    "vmla.f32 s8, s28, s20",
+    "vmla.f32 s9, s29, s21",
+    "vmla.f32 s10, s30, s22",
+    "vmla.f32 s11, s31, s23",
+    "vldmia r4!, {{s24-s31}}",
+    "vmla.f32 s12, s24, s16",
+    "vmla.f32 s13, s25, s17",
+    "vmla.f32 s14, s26, s18",
+    "vmla.f32 s15, s27, s19",
+    "vmla.f32 s12, s28, s20",
+    "vmla.f32 s13, s29, s21",
+    "vmla.f32 s14, s30, s22",
+    "vmla.f32 s15, s31, s23",
+    "subs lr, lr, #1",
+    "bne 2b",
+    "3:",
+    // An odd chunk.
+    "tst r6, #4",
+    "beq 4f",
+    "vldmia r5!, {{s16-s19}}",
+    "vldmia r1!, {{s24-s27}}",
+    "vldmia r2!, {{s28-s31}}",
+    "vmla.f32 s0, s24, s16",
+    "vmla.f32 s1, s25, s17",
+    "vmla.f32 s2, s26, s18",
+    "vmla.f32 s3, s27, s19",
+    "vmla.f32 s4, s28, s16",
+    "vmla.f32 s5, s29, s17",
+    "vmla.f32 s6, s30, s18",
+    "vmla.f32 s7, s31, s19",
+    "vldmia r3!, {{s24-s27}}",
+    "vldmia r4!, {{s28-s31}}",
+    "vmla.f32 s8, s24, s16",
+    "vmla.f32 s9, s25, s17",
+    "vmla.f32 s10, s26, s18",
+    "vmla.f32 s11, s27, s19",
+    "vmla.f32 s12, s28, s16",
+    "vmla.f32 s13, s29, s17",
+    "vmla.f32 s14, s30, s18",
+    "vmla.f32 s15, s31, s19",
+    "4:",
+    // The tail: element j of each row goes to lane j; the loads advance the pointers past the row.
+    "ands lr, r6, #3",
+    "beq 5f",
+    "vldmia r5!, {{s16}}",
+    "vldmia r1!, {{s24}}",
+    "vldmia r2!, {{s25}}",
+    "vldmia r3!, {{s26}}",
+    "vldmia r4!, {{s27}}",
+    "vmla.f32 s0, s24, s16",
+    "vmla.f32 s4, s25, s16",
+    "vmla.f32 s8, s26, s16",
+    "vmla.f32 s12, s27, s16",
+    "cmp lr, #1",
+    "beq 5f",
+    "vldmia r5!, {{s16}}",
+    "vldmia r1!, {{s24}}",
+    "vldmia r2!, {{s25}}",
+    "vldmia r3!, {{s26}}",
+    "vldmia r4!, {{s27}}",
+    "vmla.f32 s1, s24, s16",
+    "vmla.f32 s5, s25, s16",
+    "vmla.f32 s9, s26, s16",
+    "vmla.f32 s13, s27, s16",
+    "cmp lr, #2",
+    "beq 5f",
+    "vldmia r5!, {{s16}}",
+    "vldmia r1!, {{s24}}",
+    "vldmia r2!, {{s25}}",
+    "vldmia r3!, {{s26}}",
+    "vldmia r4!, {{s27}}",
+    "vmla.f32 s2, s24, s16",
+    "vmla.f32 s6, s25, s16",
+    "vmla.f32 s10, s26, s16",
+    "vmla.f32 s14, s27, s16",
+    "5:",
+    // (acc[0] + acc[1]) + (acc[2] + acc[3]) per row, into s16-s19.
+    "vadd.f32 s20, s0, s1",
+    "vadd.f32 s21, s2, s3",
+    "vadd.f32 s16, s20, s21",
+    "vadd.f32 s20, s4, s5",
+    "vadd.f32 s21, s6, s7",
+    "vadd.f32 s17, s20, s21",
+    "vadd.f32 s20, s8, s9",
+    "vadd.f32 s21, s10, s11",
+    "vadd.f32 s18, s20, s21",
+    "vadd.f32 s20, s12, s13",
+    "vadd.f32 s21, s14, s15",
+    "vadd.f32 s19, s20, s21",
+    ".endm",
+    ".section .text.predictor_core_vfp_blocks,\"ax\",%progbits",
+    ".global predictor_core_vfp_blocks",
+    ".type predictor_core_vfp_blocks,%function",
+    ".thumb_func",
+    "predictor_core_vfp_blocks:",
+    "push {{r4-r11, lr}}",
+    "vpush {{s16-s31}}",
+    "ldr r12, [r0, #28]",
+    "cmp r12, #0",
+    "beq 9f",
+    "ldr r9, [r0, #0]",
+    "ldr r8, [r0, #8]",
+    "ldr r11, [r0, #12]",
+    "ldr r10, [r0, #16]",
+    "ldr r7, [r0, #24]",
+    "1:",
+    "ldr r5, [r0, #4]",
+    "ldr r6, [r0, #32]",
+    "mov r1, r9",
+    "add r2, r1, r6, lsl #2",
+    "add r3, r2, r6, lsl #2",
+    "add r4, r3, r6, lsl #2",
+    "DOT4",
+    "mov r9, r4",
+    "ldr lr, [r0, #40]",
+    "cmp lr, #1",
+    "beq 6f",
+    "bhi 7f",
+    "vstmia r8!, {{s16-s19}}",
+    "b 8f",
+    "6:",
+    "vldmia r8, {{s20-s23}}",
+    "vadd.f32 s16, s20, s16",
+    "vadd.f32 s17, s21, s17",
+    "vadd.f32 s18, s22, s18",
+    "vadd.f32 s19, s23, s19",
+    "vstmia r8!, {{s16-s19}}",
+    "b 8f",
+    "7:",
+    // Gates: A's products wait in the outputs while B's are computed.
+    "vstmia r8, {{s16-s19}}",
+    "ldr r5, [r0, #20]",
+    "ldr r6, [r0, #36]",
+    "mov r1, r10",
+    "add r2, r1, r6, lsl #2",
+    "add r3, r2, r6, lsl #2",
+    "add r4, r3, r6, lsl #2",
+    "DOT4",
+    "mov r10, r4",
+    "vldmia r8, {{s20-s23}}",
+    "vadd.f32 s16, s20, s16",
+    "vadd.f32 s17, s21, s17",
+    "vadd.f32 s18, s22, s18",
+    "vadd.f32 s19, s23, s19",
+    "vldmia r11!, {{s20-s23}}",
+    "vadd.f32 s16, s16, s20",
+    "vadd.f32 s17, s17, s21",
+    "vadd.f32 s18, s18, s22",
+    "vadd.f32 s19, s19, s23",
+    "vstmia r8!, {{s16-s19}}",
+    "8:",
+    "subs r12, r12, #1",
+    "bne 1b",
+    "9:",
+    "vpop {{s16-s31}}",
+    "pop {{r4-r11, pc}}",
+    ".size predictor_core_vfp_blocks, . - predictor_core_vfp_blocks",
+    ".text",
+);
+
+/// Runs the whole-matrix kernel after checking every length it reads or writes.
+#[inline]
+fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: Option<(usize, usize, usize)>) -> bool {
+    let (blocks, cols, cols2) = (args.blocks as usize, args.cols as usize, args.cols2 as usize);
+    let rows = 4 * blocks;
+    let ok = w_len >= rows * cols
+        && x_len >= cols
+        && out_len >= rows
+        && gates.is_none_or(|(w2_len, x2_len, b_len)| w2_len >= rows * cols2 && x2_len >= cols2 && b_len >= rows);
+    if ok && blocks > 0 {
+        // SAFETY: the checks above: matrix A holds `4 blocks` rows of `cols` f32 and the kernel reads exactly those
+        // (each row pointer advances `cols` elements per block); `x` holds `cols` f32, read once per block; `out` holds
+        // `4 blocks` f32, written (and in Add and Gates mode read) four per block; in Gates mode B holds `4 blocks`
+        // rows of `cols2`, `x2` `cols2` f32 and `bias` `4 blocks` f32, read likewise. `zeros` is ZEROS (sixteen
+        // f32). The function follows the AAPCS (it saves and restores r4-r11 and s16-s31) and touches no other memory.
+        unsafe { predictor_core_vfp_blocks(args) };
+    }
+    ok
+}
+
+/// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `ADD`) for the rows in whole blocks of four, each in
+/// [`super::dot`]'s order over `x.len()` elements (the caller's `cols`). Returns the number of rows done (a multiple
+/// of four; the caller does the rest), 0 when a length does not fit.
+#[inline]
+pub(super) fn matvec_blocks<const ADD: bool>(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32]) -> usize {
+    let cols = x.len();
+    let rows = if cols == 0 { 0 } else { out.len().min(w.len() / cols) };
+    let blocks = rows / 4;
+    let (Ok(b), Ok(c)) = (u32::try_from(blocks), u32::try_from(cols)) else { return 0 };
+    let args = Blocks {
+        w: w.as_ptr(),
+        x: x.as_ptr(),
+        out: out.as_mut_ptr(),
+        bias: core::ptr::null(),
+        w2: core::ptr::null(),
+        x2: core::ptr::null(),
+        zeros: ZEROS.as_ptr(),
+        blocks: b,
+        cols: c,
+        cols2: 0,
+        mode: if ADD { Mode::Add } else { Mode::Store },
+    };
+    if run_blocks(&args, w.len(), x.len(), out.len(), None) { 4 * blocks } else { 0 }
+}
+
+/// An LSTM's gate pre-activations `z[r] = (dot(w_hh[r], h) + dot(w_ih[r], x)) + bias[r]` for every row of `z`
+/// (`z.len()` a multiple of four), each product in [`super::dot`]'s order. False (nothing written) when a length does
+/// not fit.
+#[inline]
+pub(super) fn gates(w_hh: &[f32], h: &[f32], w_ih: &[f32], x: &[f32], bias: &[f32], z: &mut [f32]) -> bool {
+    if z.len() % 4 != 0 {
+        return false;
+    }
+    let (Ok(b), Ok(c), Ok(c2)) = (u32::try_from(z.len() / 4), u32::try_from(h.len()), u32::try_from(x.len())) else {
+        return false;
+    };
+    let args = Blocks {
+        w: w_hh.as_ptr(),
+        x: h.as_ptr(),
+        out: z.as_mut_ptr(),
+        bias: bias.as_ptr(),
+        w2: w_ih.as_ptr(),
+        x2: x.as_ptr(),
+        zeros: ZEROS.as_ptr(),
+        blocks: b,
+        cols: c,
+        cols2: c2,
+        mode: Mode::Gates,
+    };
+    run_blocks(&args, w_hh.len(), h.len(), z.len(), Some((w_ih.len(), x.len(), bias.len())))
+}
+
+unsafe extern "C" {
+    /// `v[i] = sigmoid(v[i])` for `n` elements at `v`, with the table's entry of piece 0 at `mid`.
+    fn predictor_core_vfp_sigmoid(v: *mut f32, n: usize, mid: *const f32);
+    /// `v[i] = tanh(v[i])` likewise.
+    fn predictor_core_vfp_tanh(v: *mut f32, n: usize, mid: *const f32);
+}
+
+// The gate functions (`super::sigmoid`, `super::tanh`: `cubic_piece(scale x)`, tanh then `(s + s) - 1`), the same
+// operations in the same order: `y = x * scale`, `t = y + 1.5 * 2^23`, `i = sat(bits(t) - bits(1.5 * 2^23))` (QSUB),
+// clamped to -128..=127 (SSAT), `f = y - (t - 1.5 * 2^23)`, and Horner's VMLAs on the four coefficients loaded by
+// one VLDMIA from `mid + 16 i`. Four elements per pass (one VLDMIA in, four stores out), then one at a time.
+// Only s0-s15 and r0-r3, r12 are used (AAPCS scratch registers): nothing to save. Registers: r0 elements, r1 count,
+// r2 the table's middle, r3 index, r12 bits(1.5 * 2^23); s0-s3 elements, s4 temporary, s5 scale, s6 1.5 * 2^23,
+// s7 one, s8-s11 coefficients.
+core::arch::global_asm!(
+    ".syntax unified",
+    ".thumb",
+    ".fpu fpv4-sp-d16",
+    // One element in \r: the result in s8.
+    ".macro PIECE r, tanh",
+    "vmul.f32 \\r, \\r, s5",
+    "vadd.f32 s4, \\r, s6",
+    "vmov r3, s4",
+    "qsub r3, r3, r12",
+    "ssat r3, #8, r3",
+    "add r3, r2, r3, lsl #4",
+    "vsub.f32 s4, s4, s6",
+    "vsub.f32 \\r, \\r, s4",
+    "vldmia r3, {{s8-s11}}",
+    "vmla.f32 s10, \\r, s11",
+    "vmla.f32 s9, \\r, s10",
+    "vmla.f32 s8, \\r, s9",
+    ".if \\tanh",
+    "vadd.f32 s8, s8, s8",
+    "vsub.f32 s8, s8, s7",
+    ".endif",
+    ".endm",
+    ".macro CUBICS name, scale, tanh",
+    ".section .text.\\name,\"ax\",%progbits",
+    ".global \\name",
+    ".type \\name,%function",
+    ".thumb_func",
+    "\\name:",
+    "movw r12, #0",
+    "movt r12, #0x4b40",
+    "vmov s6, r12",
+    "vmov.f32 s5, #\\scale",
+    "vmov.f32 s7, #1.0",
+    "lsrs r3, r1, #2",
+    "beq 2f",
+    "1:",
+    "vldmia r0, {{s0-s3}}",
+    "PIECE s0, \\tanh",
+    "vstmia r0!, {{s8}}",
+    "PIECE s1, \\tanh",
+    "vstmia r0!, {{s8}}",
+    "PIECE s2, \\tanh",
+    "vstmia r0!, {{s8}}",
+    "PIECE s3, \\tanh",
+    "vstmia r0!, {{s8}}",
+    "subs r1, r1, #4",
+    "cmp r1, #4",
+    "bhs 1b",
+    "2:",
+    "cmp r1, #0",
+    "beq 3f",
+    "4:",
+    "vldmia r0, {{s0}}",
+    "PIECE s0, \\tanh",
+    "vstmia r0!, {{s8}}",
+    "subs r1, r1, #1",
+    "bne 4b",
+    "3:",
+    "bx lr",
+    ".size \\name, . - \\name",
+    ".endm",
+    "CUBICS predictor_core_vfp_sigmoid, 8.0, 0",
+    "CUBICS predictor_core_vfp_tanh, 16.0, 1",
+    ".text",
+);
+
+/// `v[i] = sigmoid(v[i])` (`TANH`: `tanh(v[i])`) for every element, by the assembly loops above.
+#[inline(always)]
+pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
+    let mid = super::SIGMOID_CUBICS.get(128..).unwrap_or(&[]);
+    if mid.is_empty() {
+        return;
+    }
+    // SAFETY: the loops read and write exactly the `v.len()` f32 at `v` (each once, in order), and read four f32 at
+    // `mid + 16 i` bytes for `i` in -128..=127 (the saturation guarantees the range), which lie in SIGMOID_CUBICS
+    // (`mid` is its entry 128 of 256). They use only the AAPCS scratch registers (r0-r3, r12, s0-s15, flags).
+    unsafe {
+        if TANH {
+            predictor_core_vfp_tanh(v.as_mut_ptr(), v.len(), mid.as_ptr().cast());
+        } else {
+            predictor_core_vfp_sigmoid(v.as_mut_ptr(), v.len(), mid.as_ptr().cast());
+        }
+    }
 }

@@ -86,32 +86,37 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]
     // products, and the whole step.
     let mut gates = [0.0f32; 80];
     fill(&mut gates, 4);
+    let (g, u) = (&mut gates[..], &mut [0.0f32; 20][..]);
     let t0 = w.platform().counter();
-    sigmoid_in_place(black_box(&mut gates));
+    sigmoid_in_place(black_box(&mut *g));
     let t1 = w.platform().counter();
-    report(w, clock, "sigmoid_in_place80", 80, (t0, t1), black_box(gates[7]));
+    report(w, clock, "sigmoid_in_place80", 80, (t0, t1), black_box(g.iter().sum()));
+    u.copy_from_slice(g.get(..20).unwrap_or(&[0.0; 20]));
     let t0 = w.platform().counter();
-    tanh_in_place(black_box(&mut gates[..20]));
+    tanh_in_place(black_box(&mut *u));
     let t1 = w.platform().counter();
-    report(w, clock, "tanh_in_place20", 20, (t0, t1), black_box(gates[7]));
+    report(w, clock, "tanh_in_place20", 20, (t0, t1), black_box(u.iter().sum()));
     let Some(wts) = scratch.get_mut(..BENCH_WEIGHTS) else {
         return;
     };
     fill(wts, 5);
     let wts = &*wts;
     for (name, cols) in [("matvec80x20", 20usize), ("matvec80x50", 50)] {
+        let (m, x) = (wts.get(..80 * cols).unwrap_or(&[]), a.get(..cols).unwrap_or(&[]));
         let t0 = w.platform().counter();
-        matvec(black_box(&wts[..80 * cols]), cols, black_box(&a[..cols]), &mut gates);
+        matvec(black_box(m), cols, black_box(x), &mut *g);
         let t1 = w.platform().counter();
-        report(w, clock, name, 1, (t0, t1), black_box(gates[3]));
+        report(w, clock, name, 1, (t0, t1), black_box(g.iter().sum()));
     }
     let mut bias = [0.0f32; 80];
     fill(&mut bias, 7);
-    let cell = LstmWeights { w_ih: wts, w_hh: &wts[..80 * 20], bias: &bias, input: 50, hidden: 20 };
+    let cell = LstmWeights { w_ih: wts, w_hh: wts.get(..80 * 20).unwrap_or(&[]), bias: &bias, input: 50, hidden: 20 };
     let mut state = LstmState::ZERO;
-    fill(&mut state.h[..20], 6);
+    fill(&mut state.h, 6);
+    state.h.iter_mut().skip(20).for_each(|h| *h = 0.0);
+    let x = a.get(..50).unwrap_or(&[]);
     let t0 = w.platform().counter();
-    lstm_step(black_box(&cell), CellInput::Dense(black_box(&a[..50])), &mut state);
+    lstm_step(black_box(&cell), CellInput::Dense(black_box(x)), &mut state);
     let t1 = w.platform().counter();
-    report(w, clock, "lstm_step50x20", 1, (t0, t1), black_box(state.h[3]));
+    report(w, clock, "lstm_step50x20", 1, (t0, t1), black_box(state.h.iter().sum()));
 }
