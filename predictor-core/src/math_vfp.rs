@@ -408,7 +408,7 @@ fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: 
 #[inline]
 pub(super) fn matvec_blocks<const ADD: bool>(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32]) -> usize {
     let cols = x.len();
-    let rows = if cols == 0 { 0 } else { out.len().min(w.len() / cols) };
+    let rows = w.len().checked_div(cols).map_or(0, |r| r.min(out.len()));
     let blocks = rows / 4;
     let (Ok(b), Ok(c)) = (u32::try_from(blocks), u32::try_from(cols)) else { return 0 };
     let args = Blocks {
@@ -432,7 +432,7 @@ pub(super) fn matvec_blocks<const ADD: bool>(w: &[f32], _cols: usize, x: &[f32],
 /// not fit.
 #[inline]
 pub(super) fn gates(w_hh: &[f32], h: &[f32], w_ih: &[f32], x: &[f32], bias: &[f32], z: &mut [f32]) -> bool {
-    if z.len() % 4 != 0 {
+    if !z.len().is_multiple_of(4) {
         return false;
     }
     let (Ok(b), Ok(c), Ok(c2)) = (u32::try_from(z.len() / 4), u32::try_from(h.len()), u32::try_from(x.len())) else {
