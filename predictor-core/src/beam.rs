@@ -19,7 +19,7 @@
 use crate::capacity::{MAX_EXHAUSTIVE_HORIZON, MAX_VOCAB};
 use crate::encoder::Encoder;
 use crate::error::{Error, Field};
-use crate::lstm::{CellInput, LstmState, dense, lstm_step};
+use crate::lstm::{CellInput, LstmState, dense};
 use crate::math::log_softmax;
 use crate::model::{Activation, DecoderStart, Model, ModelKind};
 use heapless::Vec;
@@ -166,11 +166,12 @@ pub(crate) fn first_input_for(dims: &crate::model::Dims, last_action: Option<u8>
 }
 
 /// One decoder step: advances `state` with `input` and writes the log-probabilities of the next action into `lp`
-/// (the first V entries).
+/// (the first V entries). A non-finite gate (an overflow) makes the log-probabilities NaN, which the callers
+/// check.
 pub fn decoder_step(model: &Model<'_>, input: usize, state: &mut LstmState, lp: &mut [f32; MAX_VOCAB]) {
     let dims = model.dims();
     let v = usize::from(dims.vocab);
-    lstm_step(&model.decoder, CellInput::OneHot(input), state);
+    crate::lstm::step(&model.decoder, CellInput::OneHot(input), state, false);
     let out = lp.get_mut(..v).unwrap_or(&mut []);
     dense(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), Activation::Identity, out);
     log_softmax(out);

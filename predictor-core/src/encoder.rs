@@ -127,12 +127,10 @@ impl<'m, const W: usize> Encoder<'m, W> {
         }
         match dims.context {
             ContextMode::Streaming => {
-                let mut next = self.state;
-                lstm_step(&self.model.encoder, CellInput::Dense(&e), &mut next);
-                if !state_is_finite(&next) {
+                // Untouched on failure (see `lstm_step`): the state stays as it was.
+                if !lstm_step(&self.model.encoder, CellInput::Dense(&e), &mut self.state) {
                     return Err(Error::NonFiniteState);
                 }
-                self.state = next;
             }
             ContextMode::Window(w) => self.window.push(&e, usize::from(w)),
         }
@@ -155,18 +153,12 @@ impl<'m, const W: usize> Encoder<'m, W> {
             ContextMode::Window(w) => {
                 *out = LstmState::ZERO;
                 for e in self.window.iter(usize::from(w)) {
-                    lstm_step(&self.model.encoder, CellInput::Dense(e), out);
-                }
-                if !state_is_finite(out) {
-                    return Err(Error::NonFiniteState);
+                    if !lstm_step(&self.model.encoder, CellInput::Dense(e), out) {
+                        return Err(Error::NonFiniteState);
+                    }
                 }
             }
         }
         Ok(())
     }
-}
-
-/// True when every entry of h and c is finite.
-pub(crate) fn state_is_finite(s: &LstmState) -> bool {
-    all_finite(&s.h) && all_finite(&s.c)
 }

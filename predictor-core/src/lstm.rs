@@ -8,7 +8,7 @@
 //! `h' = o * tanh(c')`, all with the old `h` and `c` (the state is updated after every gate is computed).
 
 use crate::capacity::MAX_HIDDEN;
-use crate::math::{matvec, matvec_add, sigmoid_in_place, tanh_in_place};
+use crate::math::{all_finite, matvec, matvec_add, sigmoid_in_place, tanh_in_place};
 use crate::model::LstmWeights;
 
 /// The hidden and cell state of one LSTM, sized by [`MAX_HIDDEN`]; only the first H entries are used and the rest
@@ -43,7 +43,18 @@ pub enum CellInput<'x> {
 
 /// Advances `state` by one step of the cell `w`. Inputs are not checked here: callers pass inputs of the cell's width
 /// (a shorter dense input reads as zero-padded, an out-of-range one-hot index as all zeros).
-pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmState) {
+///
+/// Returns false, leaving `state` as it was, when a gate is not finite (a product overflowed: NaN). Otherwise the new
+/// state is finite whenever the old one is (`|c'| <= |c| + 1`, `|h'| <= 1`), so a caller that keeps its state finite
+/// needs neither a copy to roll back to nor a check of the new state.
+pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmState) -> bool {
+    step(w, input, state, true)
+}
+
+/// [`lstm_step`], with the check of the gates only when `check` (the decoder's callers check the log-probabilities
+/// its state leads to, which a non-finite gate makes NaN; without the check the step always returns true). One
+/// function for both, so its code exists once.
+pub(crate) fn step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmState, check: bool) -> bool {
     let h = w.hidden;
     let mut z = [0.0f32; 4 * MAX_HIDDEN];
     let zs = z.get_mut(..4 * h).unwrap_or(&mut []);
@@ -71,11 +82,18 @@ pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmStat
     // The gate functions in place, block by block (i, f: sigmoid; g: tanh; o: sigmoid): one loop per function,
     // which a vector unit runs several units at a time (element by element the same operations, so the same bits on
     // every target).
+    {
+        let (if_, rest) = zs.split_at_mut((2 * h).min(zs.len()));
+        let (g_, o_) = rest.split_at_mut(h.min(rest.len()));
+        sigmoid_in_place(if_);
+        tanh_in_place(g_);
+        sigmoid_in_place(o_);
+    }
+    if check && !all_finite(zs) {
+        return false;
+    }
     let (if_, rest) = zs.split_at_mut((2 * h).min(zs.len()));
     let (g_, o_) = rest.split_at_mut(h.min(rest.len()));
-    sigmoid_in_place(if_);
-    tanh_in_place(g_);
-    sigmoid_in_place(o_);
     let (gi, gf) = if_.split_at(h.min(if_.len()));
     let c = state.c.get_mut(..h).unwrap_or(&mut []);
     for (((cj, &i), &f), &g) in c.iter_mut().zip(gi).zip(gf).zip(g_.iter()) {
@@ -89,22 +107,28 @@ pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmStat
     for ((hj, &t), &o) in state.h.iter_mut().zip(g_.iter()).zip(o_.iter()) {
         *hj = o * t;
     }
+    true
 }
 
 /// `out[r] = act(dot(w[r], x) + b[r])` for each row `r` of the row-major `w` (`out.len()` rows of `cols` columns;
 /// a dense layer of the crate, through [`matvec`]).
 pub fn dense(w: &[f32], b: &[f32], x: &[f32], cols: usize, act: crate::model::Activation, out: &mut [f32]) {
-    matvec(w, cols, x, out);
-    for (o, bias) in out.iter_mut().zip(b) {
+    use crate::model::Activation;
+    let done = crate::math::dense_kernel(w, b, x, cols, act == Activation::Relu, out);
+    let (w_rest, b_rest) = (w.get(done * cols.max(1)..).unwrap_or(&[]), b.get(done..).unwrap_or(&[]));
+    let rest = out.get_mut(done..).unwrap_or(&mut []);
+    matvec(w_rest, cols, x, rest);
+    for (o, bias) in rest.iter_mut().zip(b_rest) {
         *o += bias;
     }
     match act {
-        crate::model::Activation::Tanh => tanh_in_place(out),
-        act => {
-            for o in out.iter_mut() {
+        Activation::Tanh => tanh_in_place(out),
+        Activation::Relu => {
+            for o in rest.iter_mut() {
                 *o = act.apply(*o);
             }
         }
+        Activation::Identity => {}
     }
 }
 
@@ -124,7 +148,7 @@ mod tests {
         let mut s = LstmState::ZERO;
         s.h[0] = 0.5;
         s.c[0] = -0.2;
-        lstm_step(&w, CellInput::Dense(&[2.0]), &mut s);
+        assert!(lstm_step(&w, CellInput::Dense(&[2.0]), &mut s));
         let sig = |x: f64| 1.0 / (1.0 + (-x).exp());
         let zi = 0.5 * 2.0 + 0.1 * 0.5;
         let zf = -0.5 * 2.0 + 0.2 * 0.5 + 1.0;
@@ -149,8 +173,8 @@ mod tests {
         a.h[0] = 0.3;
         a.c[1] = -0.7;
         let mut b = a;
-        lstm_step(&w, CellInput::OneHot(1), &mut a);
-        lstm_step(&w, CellInput::Dense(&[0.0, 1.0, 0.0]), &mut b);
+        assert!(lstm_step(&w, CellInput::OneHot(1), &mut a));
+        assert!(lstm_step(&w, CellInput::Dense(&[0.0, 1.0, 0.0]), &mut b));
         assert_eq!(a, b);
     }
 }

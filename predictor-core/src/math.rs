@@ -107,6 +107,23 @@ fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f3
     }
 }
 
+/// A dense layer's rows by a target's kernel, where it has one: `out[r] = dot(w[r], x) + b[r]` (then
+/// [`crate::model::Activation::apply`]'s ReLU when `relu`) in [`dot`]'s order over `cols` elements, for the rows in
+/// whole blocks of four. Returns the number of rows done (0 where there is no kernel, or `x` is shorter than `cols`):
+/// the caller computes the rest with [`matvec`], the same operations.
+#[inline]
+pub(crate) fn dense_kernel(w: &[f32], b: &[f32], x: &[f32], cols: usize, relu: bool, out: &mut [f32]) -> usize {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    {
+        x.get(..cols).map_or(0, |x| kernel::matvec_bias(w, x, b, relu, out))
+    }
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    {
+        let _ = (w, b, x, cols, relu, out);
+        0
+    }
+}
+
 /// An LSTM's gate pre-activations by a target's kernel, where it has one: `z[r] = (dot(w_hh[r], h) +
 /// dot(w_ih[r], x)) + bias[r]` for every row of `z`, each product in [`dot`]'s order over `h.len()` and `cols`
 /// elements. On ARM hard-float targets one assembly kernel computes both products and the bias block by block (the

@@ -141,6 +141,11 @@ enum Mode {
     Add = 1,
     /// `out[r] = (v[r] + u[r]) + bias[r]` with `u` the dot products of matrix B against `x2`: an LSTM's gates.
     Gates = 2,
+    /// `out[r] = v[r] + bias[r]`: a dense layer.
+    Bias = 3,
+    /// `out[r] = relu(v[r] + bias[r])` with `relu(y) = 0` for `y <= 0`, `y` otherwise (NaN passes):
+    /// [`crate::model::Activation::apply`]'s ReLU.
+    BiasRelu = 4,
 }
 
 // The offsets the assembly reads.
@@ -184,8 +189,8 @@ unsafe extern "C" {
 // The whole-matrix kernel: a function of its own (AAPCS: r4-r11 and s16-s31 saved, all registers free inside), so
 // the loop over blocks, the two products of an LSTM's gates and the bias stay in registers. Per block: the four row
 // pointers from the first and the row length; `DOT4` leaves the four dot products in s16-s19 and the fourth row
-// pointer at the next block's first row. Two chunks (eight columns) per pass: one VLDMIA of eight inputs, one of
-// eight weights per row, 32 VMLA. Registers: r0 args, r1-r4 rows, r5 input, r6 columns, r7 zeros, r8 out,
+// pointer at the next block's first row. Two chunks (eight columns) at a time: one VLDMIA of eight inputs, one of
+// eight weights per row, 32 VMLA; two such pairs per loop pass. Registers: r0 args, r1-r4 rows, r5 input, r6 columns, r7 zeros, r8 out,
 // r9 A's next block, r10 B's next block, r11 bias, r12 blocks left, lr counter.
 core::arch::global_asm!(
     ".syntax unified",
@@ -193,11 +198,9 @@ core::arch::global_asm!(
     // Module-level assembly does not inherit the target's features: name the FPU (the Cortex-M4F's, a subset of
     // every ARMv7E-M hard-float unit's).
     ".fpu fpv4-sp-d16",
-    ".macro DOT4",
-    "vldmia r7, {{s0-s15}}",
-    "lsrs lr, r6, #3",
-    "beq 3f",
-    "2:",
+    // Two chunks (eight columns) of the four rows: lane l of row k (s[4k + l]) takes element l of the first chunk,
+    // then element l of the second.
+    ".macro PAIR",
     "vldmia r5!, {{s16-s23}}",
     "vldmia r1!, {{s24-s31}}",
     "vmla.f32 s0, s24, s16",
@@ -235,8 +238,21 @@ core::arch::global_asm!(
     "vmla.f32 s13, s29, s21",
     "vmla.f32 s14, s30, s22",
     "vmla.f32 s15, s31, s23",
+    ".endm",
+    ".macro DOT4",
+    "vldmia r7, {{s0-s15}}",
+    // Sixteen columns per pass, then one more pair of chunks, one chunk, and the tail.
+    "lsrs lr, r6, #4",
+    "beq 16f",
+    "2:",
+    "PAIR",
+    "PAIR",
     "subs lr, lr, #1",
     "bne 2b",
+    "16:",
+    "tst r6, #8",
+    "beq 3f",
+    "PAIR",
     "3:",
     // An odd chunk.
     "tst r6, #4",
@@ -263,9 +279,13 @@ core::arch::global_asm!(
     "vmla.f32 s14, s30, s18",
     "vmla.f32 s15, s31, s19",
     "4:",
-    // The tail: element j of each row goes to lane j; the loads advance the pointers past the row.
+    // The tail of t = 1..3 elements: element j of each row goes to lane j; one VLDMIA of t registers per row, which
+    // also advances the pointer past the row.
     "ands lr, r6, #3",
     "beq 5f",
+    "cmp lr, #2",
+    "beq 14f",
+    "bhi 15f",
     "vldmia r5!, {{s16}}",
     "vldmia r1!, {{s24}}",
     "vldmia r2!, {{s25}}",
@@ -275,28 +295,40 @@ core::arch::global_asm!(
     "vmla.f32 s4, s25, s16",
     "vmla.f32 s8, s26, s16",
     "vmla.f32 s12, s27, s16",
-    "cmp lr, #1",
-    "beq 5f",
-    "vldmia r5!, {{s16}}",
-    "vldmia r1!, {{s24}}",
-    "vldmia r2!, {{s25}}",
-    "vldmia r3!, {{s26}}",
-    "vldmia r4!, {{s27}}",
-    "vmla.f32 s1, s24, s16",
-    "vmla.f32 s5, s25, s16",
-    "vmla.f32 s9, s26, s16",
-    "vmla.f32 s13, s27, s16",
-    "cmp lr, #2",
-    "beq 5f",
-    "vldmia r5!, {{s16}}",
-    "vldmia r1!, {{s24}}",
-    "vldmia r2!, {{s25}}",
-    "vldmia r3!, {{s26}}",
-    "vldmia r4!, {{s27}}",
-    "vmla.f32 s2, s24, s16",
-    "vmla.f32 s6, s25, s16",
-    "vmla.f32 s10, s26, s16",
-    "vmla.f32 s14, s27, s16",
+    "b 5f",
+    "14:",
+    "vldmia r5!, {{s16-s17}}",
+    "vldmia r1!, {{s24-s25}}",
+    "vldmia r2!, {{s26-s27}}",
+    "vldmia r3!, {{s28-s29}}",
+    "vldmia r4!, {{s30-s31}}",
+    "vmla.f32 s0, s24, s16",
+    "vmla.f32 s1, s25, s17",
+    "vmla.f32 s4, s26, s16",
+    "vmla.f32 s5, s27, s17",
+    "vmla.f32 s8, s28, s16",
+    "vmla.f32 s9, s29, s17",
+    "vmla.f32 s12, s30, s16",
+    "vmla.f32 s13, s31, s17",
+    "b 5f",
+    "15:",
+    "vldmia r5!, {{s16-s18}}",
+    "vldmia r1!, {{s24-s26}}",
+    "vldmia r2!, {{s27-s29}}",
+    "vmla.f32 s0, s24, s16",
+    "vmla.f32 s1, s25, s17",
+    "vmla.f32 s2, s26, s18",
+    "vmla.f32 s4, s27, s16",
+    "vmla.f32 s5, s28, s17",
+    "vmla.f32 s6, s29, s18",
+    "vldmia r3!, {{s24-s26}}",
+    "vldmia r4!, {{s27-s29}}",
+    "vmla.f32 s8, s24, s16",
+    "vmla.f32 s9, s25, s17",
+    "vmla.f32 s10, s26, s18",
+    "vmla.f32 s12, s27, s16",
+    "vmla.f32 s13, s28, s17",
+    "vmla.f32 s14, s29, s18",
     "5:",
     // (acc[0] + acc[1]) + (acc[2] + acc[3]) per row, into s16-s19.
     "vadd.f32 s20, s0, s1",
@@ -337,9 +369,11 @@ core::arch::global_asm!(
     "DOT4",
     "mov r9, r4",
     "ldr lr, [r0, #40]",
+    "cmp lr, #2",
+    "beq 7f",
+    "bhi 10f",
     "cmp lr, #1",
     "beq 6f",
-    "bhi 7f",
     "vstmia r8!, {{s16-s19}}",
     "b 8f",
     "6:",
@@ -372,6 +406,36 @@ core::arch::global_asm!(
     "vadd.f32 s18, s18, s22",
     "vadd.f32 s19, s19, s23",
     "vstmia r8!, {{s16-s19}}",
+    "b 8f",
+    "10:",
+    // Bias, then ReLU in mode 4: `vcmp` against zero, and `ls` (less or equal, false for NaN) replaces by +0.
+    "vldmia r11!, {{s20-s23}}",
+    "vadd.f32 s16, s16, s20",
+    "vadd.f32 s17, s17, s21",
+    "vadd.f32 s18, s18, s22",
+    "vadd.f32 s19, s19, s23",
+    "cmp lr, #4",
+    "bne 11f",
+    "movs r3, #0",
+    "vmov s24, r3",
+    "vcmp.f32 s16, #0",
+    "vmrs APSR_nzcv, fpscr",
+    "it ls",
+    "vmovls.f32 s16, s24",
+    "vcmp.f32 s17, #0",
+    "vmrs APSR_nzcv, fpscr",
+    "it ls",
+    "vmovls.f32 s17, s24",
+    "vcmp.f32 s18, #0",
+    "vmrs APSR_nzcv, fpscr",
+    "it ls",
+    "vmovls.f32 s18, s24",
+    "vcmp.f32 s19, #0",
+    "vmrs APSR_nzcv, fpscr",
+    "it ls",
+    "vmovls.f32 s19, s24",
+    "11:",
+    "vstmia r8!, {{s16-s19}}",
     "8:",
     "subs r12, r12, #1",
     "bne 1b",
@@ -395,7 +459,8 @@ fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: 
         // SAFETY: the checks above: matrix A holds `4 blocks` rows of `cols` f32 and the kernel reads exactly those
         // (each row pointer advances `cols` elements per block); `x` holds `cols` f32, read once per block; `out` holds
         // `4 blocks` f32, written (and in Add and Gates mode read) four per block; in Gates mode B holds `4 blocks`
-        // rows of `cols2`, `x2` `cols2` f32 and `bias` `4 blocks` f32, read likewise. `zeros` is ZEROS (sixteen
+        // rows of `cols2`, `x2` `cols2` f32 and `bias` `4 blocks` f32, read likewise (in the Bias modes only `bias`,
+        // whose length is checked the same way, with `cols2 = 0`). `zeros` is ZEROS (sixteen
         // f32). The function follows the AAPCS (it saves and restores r4-r11 and s16-s31) and touches no other memory.
         unsafe { predictor_core_vfp_blocks(args) };
     }
@@ -425,6 +490,32 @@ pub(super) fn matvec_blocks<const ADD: bool>(w: &[f32], _cols: usize, x: &[f32],
         mode: if ADD { Mode::Add } else { Mode::Store },
     };
     if run_blocks(&args, w.len(), x.len(), out.len(), None) { 4 * blocks } else { 0 }
+}
+
+/// A dense layer's rows in whole blocks of four: `out[r] = dot(w[r], x) + b[r]`, then ReLU when `relu`, each product
+/// in [`super::dot`]'s order over `x.len()` elements. Returns the number of rows done (the caller does the rest), 0
+/// when a length does not fit.
+#[inline]
+pub(super) fn matvec_bias(w: &[f32], x: &[f32], b: &[f32], relu: bool, out: &mut [f32]) -> usize {
+    let cols = x.len();
+    let rows = w.len().checked_div(cols).map_or(0, |r| r.min(out.len()).min(b.len()));
+    let blocks = rows / 4;
+    let (Ok(n), Ok(c)) = (u32::try_from(blocks), u32::try_from(cols)) else { return 0 };
+    let args = Blocks {
+        w: w.as_ptr(),
+        x: x.as_ptr(),
+        out: out.as_mut_ptr(),
+        bias: b.as_ptr(),
+        w2: core::ptr::null(),
+        x2: core::ptr::null(),
+        zeros: ZEROS.as_ptr(),
+        blocks: n,
+        cols: c,
+        cols2: 0,
+        mode: if relu { Mode::BiasRelu } else { Mode::Bias },
+    };
+    // The bias is read four per block, as in Gates mode: `4 blocks` entries.
+    if run_blocks(&args, w.len(), x.len(), out.len(), Some((0, 0, b.len()))) { 4 * blocks } else { 0 }
 }
 
 /// An LSTM's gate pre-activations `z[r] = (dot(w_hh[r], h) + dot(w_ih[r], x)) + bias[r]` for every row of `z`

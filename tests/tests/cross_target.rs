@@ -25,7 +25,7 @@ use std::ops::Range;
 use std::sync::OnceLock;
 
 /// Number of random seeds.
-const SEEDS: u64 = 20;
+const SEEDS: u64 = 32;
 
 /// Where each part of the suite is.
 struct Parts {
