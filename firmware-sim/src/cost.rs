@@ -132,7 +132,8 @@ pub fn llvm_tool(name: &str) -> Option<std::path::PathBuf> {
 }
 
 fn crate_of(symbol: &str) -> &'static str {
-    if symbol.contains("fw_common::calls::") {
+    // The core's assembly kernels are plain symbols (`predictor_core_vfp_*`).
+    if symbol.contains("fw_common::calls::") || symbol.starts_with("predictor_core_") {
         return "predictor_core";
     }
     if symbol.contains("fw_common::fixed::calls::") || symbol.contains("predictor_core::fixed::") {

@@ -35,19 +35,19 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
 /// three rows go as a block of four with the last row repeated.
 #[inline]
 pub fn matvec(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
-    matvec_impl::<false>(w, cols, x, out);
+    matvec_impl(w, cols, x, out, false);
 }
 
 /// `out[r] = out[r] + dot(w[r], x)`: [`matvec`] added onto what `out` holds (one rounding per row), so a second
 /// product needs no second buffer.
 #[inline]
 pub fn matvec_add(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
-    matvec_impl::<true>(w, cols, x, out);
+    matvec_impl(w, cols, x, out, true);
 }
 
 #[inline(always)]
-fn put<const ADD: bool>(o: &mut f32, v: f32) {
-    *o = if ADD { *o + v } else { v };
+fn put(o: &mut f32, v: f32, add: bool) {
+    *o = if add { *o + v } else { v };
 }
 
 /// One chunk of a row: `acc[l] = acc[l] + w[l] * x[l]`.
@@ -77,22 +77,23 @@ fn rows4(block: &[f32], cols: usize) -> [&[f32]; 4] {
     [r0, r1, r2, r3]
 }
 
-// One copy per variant on the Cortex-M4F (the block loop is in the assembly kernel, so a call costs little next to it
-// and saves flash: 2.6 KB of the image); inlined elsewhere (on RV32 a call of its own raised the peak stack of a
+// One copy on the Cortex-M4F, `add` a run-time flag (the block loop is in the assembly kernel, so a call costs
+// little next to it, and the two products of every matrix share 1.7 KB of flash); inlined elsewhere, where `add`
+// folds to a constant (on RV32 a call of its own raised the peak stack of a
 // prediction from 2 016 to 2 096 bytes).
 #[cfg_attr(all(target_arch = "arm", target_abi = "eabihf"), inline(never))]
 #[cfg_attr(not(all(target_arch = "arm", target_abi = "eabihf")), inline(always))]
-fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) {
+fn matvec_impl(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], add: bool) {
     let cols = cols.max(1);
     if x.len() < cols {
         // A short input reads as zero-padded: dot over the common prefix, row by row.
         for (o, row) in out.iter_mut().zip(w.chunks(cols)) {
-            put::<ADD>(o, dot(row, x));
+            put(o, dot(row, x), add);
         }
         return;
     }
     let x = x.get(..cols).unwrap_or(x);
-    let done = kernel::matvec_blocks::<ADD>(w, cols, x, out);
+    let done = kernel::matvec_blocks(w, cols, x, out, add);
     let w = w.get(done * cols..).unwrap_or(&[]);
     let out = out.get_mut(done..).unwrap_or(&mut []);
     // The rows after the last whole block: groups of four, the last one padded by repeating its last row (the extra
@@ -102,7 +103,7 @@ fn matvec_impl<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f3
         let last = group.len().saturating_sub(1);
         let rows = [row(0), row(1.min(last)), row(2.min(last)), row(last)];
         for (o, v) in group.iter_mut().zip(kernel::dot4(rows, x)) {
-            put::<ADD>(o, v);
+            put(o, v, add);
         }
     }
 }
@@ -176,14 +177,14 @@ mod kernel {
         dot4(super::rows4(block, x.len()), x)
     }
 
-    /// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `ADD`) for the rows in whole blocks of [`BLOCK`]
+    /// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `add`) for the rows in whole blocks of [`BLOCK`]
     /// (`cols = x.len()` columns); returns the number of rows done (the caller does the rest).
     #[inline(always)]
-    pub(super) fn matvec_blocks<const ADD: bool>(w: &[f32], cols: usize, x: &[f32], out: &mut [f32]) -> usize {
+    pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], add: bool) -> usize {
         let mut done = 0;
         for (block, o) in w.chunks_exact(BLOCK * cols).zip(out.chunks_exact_mut(BLOCK)) {
             for (o, v) in o.iter_mut().zip(dot_block(block, x)) {
-                super::put::<ADD>(o, v);
+                super::put(o, v, add);
             }
             done += BLOCK;
         }
@@ -490,8 +491,8 @@ pub fn all_finite(v: &[f32]) -> bool {
     reduce(acc) == 0.0
 }
 
-/// In-place log-softmax: `(z[i] - m) - ln(sum_j exp(z[j] - m))` with `m = max z`, the crate's [`exp`], sums in
-/// index order, and `libm::logf`.
+/// In-place log-softmax: `(z[i] - m) - ln(sum_j exp(z[j] - m))` with `m = max z` (the first of the largest by `>`,
+/// NaN ignored), the crate's [`exp`], sums in index order, and `libm::logf`.
 ///
 /// `m` is subtracted before `ln(sum)` (which lies in `[0, ln n]`): folded into one normaliser `m + ln(sum)`, it would
 /// vanish into a large `m` (beyond 2^24 or so), and two tied maxima would each get log-probability 0, a probability
@@ -502,7 +503,14 @@ pub fn all_finite(v: &[f32]) -> bool {
 pub fn log_softmax(z: &mut [f32]) -> f32 {
     let n = z.len().min(crate::capacity::MAX_VOCAB);
     let z = z.get_mut(..n).unwrap_or(&mut []);
-    let m = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    // The first of the largest elements by `>` (NaN never wins): the same on every target, where `f32::max` is a
+    // library call on the Cortex-M4F (fmaxf, about 25 instructions) and leaves the choice between -0 and +0 open.
+    let mut m = f32::NEG_INFINITY;
+    for &v in z.iter() {
+        if v > m {
+            m = v;
+        }
+    }
     let mut e = [0.0f32; crate::capacity::MAX_VOCAB];
     let e = e.get_mut(..n).unwrap_or(&mut []);
     e.copy_from_slice(z);

@@ -467,11 +467,11 @@ fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: 
     ok
 }
 
-/// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `ADD`) for the rows in whole blocks of four, each in
+/// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `add`) for the rows in whole blocks of four, each in
 /// [`super::dot`]'s order over `x.len()` elements (the caller's `cols`). Returns the number of rows done (a multiple
 /// of four; the caller does the rest), 0 when a length does not fit.
 #[inline]
-pub(super) fn matvec_blocks<const ADD: bool>(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32]) -> usize {
+pub(super) fn matvec_blocks(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32], add: bool) -> usize {
     let cols = x.len();
     let rows = w.len().checked_div(cols).map_or(0, |r| r.min(out.len()));
     let blocks = rows / 4;
@@ -487,7 +487,7 @@ pub(super) fn matvec_blocks<const ADD: bool>(w: &[f32], _cols: usize, x: &[f32],
         blocks: b,
         cols: c,
         cols2: 0,
-        mode: if ADD { Mode::Add } else { Mode::Store },
+        mode: if add { Mode::Add } else { Mode::Store },
     };
     if run_blocks(&args, w.len(), x.len(), out.len(), None) { 4 * blocks } else { 0 }
 }
