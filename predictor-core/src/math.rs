@@ -181,6 +181,9 @@ mod kernel {
     /// (`cols = x.len()` columns); returns the number of rows done (the caller does the rest).
     #[inline(always)]
     pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], add: bool) -> usize {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+        return super::avx::matvec_blocks(w, cols, x, out, add);
+        #[allow(unreachable_code)]
         let mut done = 0;
         for (block, o) in w.chunks_exact(BLOCK * cols).zip(out.chunks_exact_mut(BLOCK)) {
             for (o, v) in o.iter_mut().zip(dot_block(block, x)) {
@@ -271,6 +274,11 @@ mod kernel {
         acc
     }
 }
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[path = "math_avx.rs"]
+#[allow(unsafe_code)] // AVX2 intrinsics: the measured reason is in the module's documentation.
+mod avx;
 
 #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
 #[path = "math_vfp.rs"]
@@ -449,7 +457,12 @@ const fn sigmoid_cubics() -> [[f32; 4]; 256] {
 pub fn sigmoid_in_place(v: &mut [f32]) {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     kernel::cubics::<false>(v);
-    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    avx::cubics::<false>(v);
+    #[cfg(not(any(
+        all(target_arch = "arm", target_abi = "eabihf"),
+        all(target_arch = "x86_64", target_feature = "avx2")
+    )))]
     for x in v.iter_mut() {
         *x = sigmoid(*x);
     }
@@ -460,7 +473,12 @@ pub fn sigmoid_in_place(v: &mut [f32]) {
 pub fn tanh_in_place(v: &mut [f32]) {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     kernel::cubics::<true>(v);
-    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    avx::cubics::<true>(v);
+    #[cfg(not(any(
+        all(target_arch = "arm", target_abi = "eabihf"),
+        all(target_arch = "x86_64", target_feature = "avx2")
+    )))]
     for x in v.iter_mut() {
         *x = tanh(*x);
     }
@@ -555,6 +573,54 @@ mod tests {
             assert_eq!(o.to_bits(), dot(&w[r * 11..(r + 1) * 11], &a).to_bits());
         }
         assert_eq!(dot(&[], &[]), 0.0);
+    }
+
+    /// Every target kernel (eight-row AVX blocks on x86-64, VFP blocks on the Cortex-M4F, the portable ones
+    /// elsewhere) against [`dot`] row by row, for every shape up to 40 x 40 (tails, partial blocks), plain and added.
+    #[test]
+    fn matvec_kernels_equal_dot_for_every_shape() {
+        let mut s = 7u32;
+        let mut next = || {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 4.0
+        };
+        let w: [f32; 1600] = core::array::from_fn(|_| next());
+        let x: [f32; 40] = core::array::from_fn(|_| next());
+        for rows in 1..=40 {
+            for cols in 1..=40 {
+                let (w, x) = (&w[..rows * cols], &x[..cols]);
+                let mut out = [0.0f32; 40];
+                matvec(w, cols, x, &mut out[..rows]);
+                let mut added = [1.5f32; 40];
+                matvec_add(w, cols, x, &mut added[..rows]);
+                for r in 0..rows {
+                    let d = dot(&w[r * cols..(r + 1) * cols], x);
+                    assert_eq!(out[r].to_bits(), d.to_bits(), "{rows} x {cols}, row {r}");
+                    assert_eq!(added[r].to_bits(), (1.5 + d).to_bits(), "{rows} x {cols}, row {r} (add)");
+                }
+            }
+        }
+    }
+
+    /// The slice loops (vectorised or assembly) against the scalar functions, element by element, over a sweep and
+    /// the special values, for lengths that leave every remainder.
+    #[test]
+    fn gate_loops_equal_the_scalar_functions() {
+        let mut xs = [0.0f32; 1000];
+        for (k, x) in xs.iter_mut().enumerate() {
+            *x = (k as f32 - 500.0) * 0.037;
+        }
+        let special = [0.0, -0.0, 1e-40, -1e-40, 15.9, -15.9, 1e30, -1e30, 3e38, -3e38, f32::INFINITY, f32::NAN];
+        xs[..special.len()].copy_from_slice(&special);
+        for len in [1usize, 7, 8, 9, 17, 1000] {
+            let (mut s, mut t) = (xs, xs);
+            sigmoid_in_place(&mut s[..len]);
+            tanh_in_place(&mut t[..len]);
+            for k in 0..len {
+                assert_eq!(s[k].to_bits(), sigmoid(xs[k]).to_bits(), "sigmoid({})", xs[k]);
+                assert_eq!(t[k].to_bits(), tanh(xs[k]).to_bits(), "tanh({})", xs[k]);
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,130 @@
+//! The x86-64 kernels for AVX2 builds (the workspace builds for `x86-64-v3`), with explicit vector instructions.
+//!
+//! The operations are exactly those of the portable code in `math.rs`, so the results are the same bits:
+//! - the block of eight rows: two rows per 256-bit accumulator (row `2k` in the low half, `2k + 1` in the high half),
+//!   lane `l` of each half taking `acc + w * x` for element `l` of every chunk of four, in chunk order (VMULPS then
+//!   VADDPS: no fused multiply-add); the tail of one to three elements by masked loads, whose zero lanes add `+-0` to
+//!   lanes that cannot be `-0` (a lane starts at `+0`, and a sum is `-0` only when both terms are), so they stay as
+//!   they are; then `(acc[0] + acc[1]) + (acc[2] + acc[3])` per row by two horizontal additions (VHADDPS adds
+//!   adjacent lanes) and an interleave that puts the rows in order.
+//! - the gate functions: `super::cubic_piece` eight elements at a time, the table read by gathers. The index is
+//!   computed in the float domain (`clamp(t - 1.5 * 2^23, -128, 127)`), which equals the portable code's clamped
+//!   difference of bit patterns for every finite input; for NaN and infinite inputs the fraction is NaN and the
+//!   result NaN whichever entry is read (the index only has to stay in the table, which the clamp guarantees).
+//!
+//! Why (`unsafe`: the intrinsics read through raw pointers): measured with `perf` on the no-END worst-case predict
+//! (78 decoder steps), the portable eight-row kernel spent more time on the row bookkeeping and the lane sums
+//! (shuffles) than on the products, and the gate functions, whose table the compiler reads with scalar loads, took
+//! 28 % of the time.
+
+use core::arch::x86_64::*;
+
+/// Rows per block of [`matvec_blocks`].
+const BLOCK: usize = 8;
+
+/// The mask of the first `t` of four lanes.
+#[inline(always)]
+fn tail_mask(t: usize) -> __m128i {
+    let m = |k: usize| if k < t { -1i32 } else { 0 };
+    // SAFETY: `_mm_setr_epi32` only builds a register; it is unsafe only through the target feature, which the
+    // build enables (this module exists only with AVX2).
+    unsafe { _mm_setr_epi32(m(0), m(1), m(2), m(3)) }
+}
+
+/// The eight dot products of the rows at `w` (eight rows of `cols` f32, one after the other) with `x`.
+///
+/// # Safety
+/// `w` must be valid for `8 cols` reads and `x` for `cols` reads.
+#[inline(always)]
+unsafe fn block8(w: *const f32, cols: usize, x: *const f32) -> [f32; 8] {
+    let (n, t) = (cols / 4, cols % 4);
+    // SAFETY: every load below reads within the eight rows (`w + r cols + [0, cols)`) or `x[0, cols)`: chunk `c < n`
+    // reads elements `4c..4c + 4 <= cols`, the masked tail reads only the `t` lanes of elements `4n..cols`.
+    unsafe {
+        let row = |r: usize| w.add(r * cols);
+        let mut acc = [_mm256_setzero_ps(); 4];
+        for c in 0..n {
+            let xv = _mm256_broadcast_ps(&_mm_loadu_ps(x.add(4 * c)));
+            for (k, a) in acc.iter_mut().enumerate() {
+                let wv = _mm256_loadu2_m128(row(2 * k + 1).add(4 * c), row(2 * k).add(4 * c));
+                *a = _mm256_add_ps(*a, _mm256_mul_ps(wv, xv));
+            }
+        }
+        if t > 0 {
+            let mask = tail_mask(t);
+            let xt = _mm_maskload_ps(x.add(4 * n), mask);
+            let xv = _mm256_set_m128(xt, xt);
+            for (k, a) in acc.iter_mut().enumerate() {
+                let lo = _mm_maskload_ps(row(2 * k).add(4 * n), mask);
+                let hi = _mm_maskload_ps(row(2 * k + 1).add(4 * n), mask);
+                *a = _mm256_add_ps(*a, _mm256_mul_ps(_mm256_set_m128(hi, lo), xv));
+            }
+        }
+        // Low halves: rows 0, 2, 4, 6; high halves: rows 1, 3, 5, 7.
+        let h1 = _mm256_hadd_ps(acc[0], acc[1]);
+        let h2 = _mm256_hadd_ps(acc[2], acc[3]);
+        let h = _mm256_hadd_ps(h1, h2);
+        let (even, odd) = (_mm256_castps256_ps128(h), _mm256_extractf128_ps::<1>(h));
+        let mut out = [0.0f32; 8];
+        _mm_storeu_ps(out.as_mut_ptr(), _mm_unpacklo_ps(even, odd));
+        _mm_storeu_ps(out.as_mut_ptr().add(4), _mm_unpackhi_ps(even, odd));
+        out
+    }
+}
+
+/// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `add`) for the rows in whole blocks of eight
+/// (`cols = x.len()` columns); returns the number of rows done (the caller does the rest).
+#[inline(always)]
+pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], add: bool) -> usize {
+    if cols == 0 || x.len() < cols {
+        return 0;
+    }
+    let mut done = 0;
+    for (block, o) in w.chunks_exact(BLOCK * cols).zip(out.chunks_exact_mut(BLOCK)) {
+        // SAFETY: `block` holds exactly `8 cols` f32 (chunks_exact) and `x` at least `cols` (checked above).
+        let v = unsafe { block8(block.as_ptr(), cols, x.as_ptr()) };
+        for (o, v) in o.iter_mut().zip(v) {
+            super::put(o, v, add);
+        }
+        done += BLOCK;
+    }
+    done
+}
+
+/// `v[i] = sigmoid(v[i])` (`TANH`: `tanh(v[i])`) for every element: eight at a time by gathers, the rest one by one.
+#[inline(always)]
+pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
+    let (chunks, rest) = v.as_chunks_mut::<8>();
+    let table = super::SIGMOID_CUBICS.as_ptr().cast::<f32>();
+    // SAFETY: each gather reads `table[4 k + c]` for `c` in 0..4 and `k = clamp(..) + 128` in 0..=255 (the clamp
+    // below bounds it), within SIGMOID_CUBICS's 1 024 f32; the loads and stores touch exactly one chunk of `v`.
+    unsafe {
+        let scale = _mm256_set1_ps(if TANH { 16.0 } else { 8.0 });
+        let shift = _mm256_set1_ps(12_582_912.0);
+        let (lo, hi) = (_mm256_set1_ps(-128.0), _mm256_set1_ps(127.0));
+        let (offset, one) = (_mm256_set1_epi32(128), _mm256_set1_ps(1.0));
+        for c in chunks.iter_mut() {
+            let y = _mm256_mul_ps(_mm256_loadu_ps(c.as_ptr()), scale);
+            let t = _mm256_add_ps(y, shift);
+            let n = _mm256_sub_ps(t, shift);
+            let f = _mm256_sub_ps(y, n);
+            // max/min return their second operand (the bound) for a NaN: the index stays in the table.
+            let i = _mm256_cvttps_epi32(_mm256_min_ps(_mm256_max_ps(n, lo), hi));
+            let k = _mm256_slli_epi32::<2>(_mm256_add_epi32(i, offset));
+            let c0 = _mm256_i32gather_ps::<4>(table, k);
+            let c1 = _mm256_i32gather_ps::<4>(table.add(1), k);
+            let c2 = _mm256_i32gather_ps::<4>(table.add(2), k);
+            let c3 = _mm256_i32gather_ps::<4>(table.add(3), k);
+            let p = _mm256_add_ps(c2, _mm256_mul_ps(f, c3));
+            let p = _mm256_add_ps(c1, _mm256_mul_ps(f, p));
+            let mut s = _mm256_add_ps(c0, _mm256_mul_ps(f, p));
+            if TANH {
+                s = _mm256_sub_ps(_mm256_add_ps(s, s), one);
+            }
+            _mm256_storeu_ps(c.as_mut_ptr(), s);
+        }
+    }
+    for x in rest.iter_mut() {
+        *x = if TANH { super::tanh(*x) } else { super::sigmoid(*x) };
+    }
+}
