@@ -92,6 +92,13 @@ pub struct Footprint {
     pub code_by_crate: Vec<(String, u64)>,
     /// The vector table (part of `code`).
     pub vector_table: u64,
+    /// Code bytes of every function the predictor's entry points can reach in the static call graph
+    /// (`fw_common::calls::{load, step, predict, context}`: the blob loader, the encoder and the beam search, with the
+    /// libm and compiler-builtins routines they call; not the intention tracker or the planner).
+    pub predictor_code: u64,
+    /// The same for the whole float path: the predictor's entry points plus the intention tracker and the planner
+    /// (`intention_step`, `intention_context`, `load_coop`, `plan`).
+    pub float_path_code: u64,
 }
 
 impl Footprint {
@@ -198,6 +205,26 @@ pub fn footprint(elf: &Path, suite_bytes: u64, blob_bytes: u64) -> Result<Footpr
     let mut v: Vec<(String, u64)> = by.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
     v.sort_by_key(|e| std::cmp::Reverse(e.1));
     f.code_by_crate = v;
+    let sizes: std::collections::BTreeMap<String, u64> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|line| {
+            let parts: Vec<&str> = line.splitn(4, ' ').collect();
+            let [_, size, kind, name] = parts[..] else { return None };
+            let size = u64::from_str_radix(size, 16).ok()?;
+            matches!(kind, "t" | "T").then(|| (crate::symbols::strip_hash(name).to_string(), size))
+        })
+        .collect();
+    let graph = crate::symbols::call_graph(elf)?;
+    let reached = |roots: &[&str]| -> u64 {
+        let set = crate::symbols::reachable(&graph, |name| {
+            roots.iter().any(|r| name.strip_prefix("fw_common::calls::").is_some_and(|rest| rest == *r))
+        });
+        set.iter().filter_map(|name| sizes.get(name)).sum()
+    };
+    let predictor = ["load", "step", "predict", "context"];
+    f.predictor_code = reached(&predictor);
+    f.float_path_code =
+        reached(&[&predictor[..], &["intention_step", "intention_context", "load_coop", "plan"]].concat());
     Ok(f)
 }
 
@@ -412,6 +439,8 @@ impl CostReport {
                         "code_core_fixed_point": f.code_of("predictor_core_fixed"),
                         "vector_table": f.vector_table,
                         "code_by_crate": f.code_by_crate.iter().map(|(k, v)| json!([k, v])).collect::<Vec<_>>(),
+                        "predictor_code": f.predictor_code,
+                        "float_path_code": f.float_path_code,
                         "rodata": f.rodata,
                         "rodata_suite": f.suite,
                         "rodata_constants": f.rodata_constants(),
@@ -509,10 +538,12 @@ impl CostReport {
         }
         row("footprint (bytes; paper model built in)", &|_| String::new());
         row("  code, whole image: .vector_table + .text", &|t| t.footprint.code.to_string());
-        row("    model code: core + libm + builtins (target 16 KiB)", &|t| {
-            let c = t.footprint.core_code();
+        row("    predictor code, call graph of load/step/predict (target 16 KiB)", &|t| {
+            let c = t.footprint.predictor_code;
             format!("{c} {}", if c <= TARGET_CODE { "ok" } else { "MISS" })
         });
+        row("    with the intention tracker and the planner", &|t| t.footprint.float_path_code.to_string());
+        row("    model code by crate: core + libm + builtins", &|t| t.footprint.core_code().to_string());
         row("      predictor_core (via fw_common::calls)", &|t| t.footprint.code_of("predictor_core").to_string());
         row("      libm", &|t| t.footprint.code_of("libm").to_string());
         row("      compiler_builtins (soft float, memcpy)", &|t| t.footprint.code_of("compiler_builtins").to_string());

@@ -11,7 +11,7 @@ use std::process::Command;
 pub type CallGraph = BTreeMap<String, BTreeSet<String>>;
 
 /// Drops a Rust symbol's `::h<hash>` suffix.
-fn strip_hash(name: &str) -> &str {
+pub fn strip_hash(name: &str) -> &str {
     match name.rfind("::h") {
         Some(i) if name[i + 3..].chars().all(|c| c.is_ascii_hexdigit()) && name.len() - i == 19 => &name[..i],
         _ => name,

@@ -225,8 +225,15 @@ fn offer<const K: usize, S: Score>(list: &mut Vec<Candidate<S>, K>, c: Candidate
     if list.len() >= width {
         list.pop();
     }
-    // Cannot fail: the list is below its width, which is at most K.
-    let _ = list.insert(pos, c);
+    // Append, then rotate into place: `Vec::insert` would carry a panic path for an index beyond the length, which
+    // the compiler cannot rule out (the push cannot fail: the list is below its width, at most K).
+    // (A non-empty tail lets the compiler see that `rotate_right(1)` cannot fail its own check either.)
+    if list.push(c).is_ok()
+        && let Some(tail) = list.get_mut(pos..)
+        && !tail.is_empty()
+    {
+        tail.rotate_right(1);
+    }
 }
 
 /// Checks a (horizon, width) request against the capacities `N`, `K`.

@@ -185,7 +185,7 @@ mod kernel {
         return super::avx::matvec_blocks(w, cols, x, out, add);
         #[allow(unreachable_code)]
         let mut done = 0;
-        for (block, o) in w.chunks_exact(BLOCK * cols).zip(out.chunks_exact_mut(BLOCK)) {
+        for (block, o) in w.chunks_exact((BLOCK * cols).max(1)).zip(out.chunks_exact_mut(BLOCK)) {
             for (o, v) in o.iter_mut().zip(dot_block(block, x)) {
                 super::put(o, v, add);
             }

@@ -80,7 +80,7 @@ pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], 
         return 0;
     }
     let mut done = 0;
-    for (block, o) in w.chunks_exact(BLOCK * cols).zip(out.chunks_exact_mut(BLOCK)) {
+    for (block, o) in w.chunks_exact((BLOCK * cols).max(1)).zip(out.chunks_exact_mut(BLOCK)) {
         // SAFETY: `block` holds exactly `8 cols` f32 (chunks_exact) and `x` at least `cols` (checked above).
         let v = unsafe { block8(block.as_ptr(), cols, x.as_ptr()) };
         for (o, v) in o.iter_mut().zip(v) {

@@ -267,6 +267,27 @@ fn fixed_point_path_is_integer_only_on_rv32() {
     assert!(float_path.iter().any(|n| n == "__addsf3"));
 }
 
+/// No entry point of the core (float and fixed-point paths: load, step, predict, context, intention, planner) can reach
+/// the panic machinery in either image's static call graph: the core's "no panics" holds for the compiled code, not
+/// only for the source (a bounds check the compiler cannot remove would show up here as a path to
+/// `core::panicking`).
+#[test]
+fn no_core_entry_point_reaches_a_panic() {
+    let Some(r) = runs() else { return };
+    for (target, _, elf) in &r.targets {
+        let graph = call_graph(elf).unwrap_or_else(|e| panic!("{e}"));
+        let core =
+            reachable(&graph, |n| n.starts_with("fw_common::calls::") || n.starts_with("fw_common::fixed::calls::"));
+        assert!(core.iter().any(|n| n.contains("predictor_core::")), "{target:?}: the core is in the image");
+        let panics: Vec<&String> =
+            core.iter().filter(|n| n.contains("core::panicking") || n.contains("rust_begin_unwind")).collect();
+        assert!(panics.is_empty(), "{target:?}: the core reaches {panics:?}");
+        // The harness itself does panic (its handler is in the image), so the check can see one.
+        let all = reachable(&graph, |n| n == "main" || n.ends_with("::main"));
+        assert!(all.iter().any(|n| n.contains("rust_begin_unwind")), "{target:?}: the panic handler is seen");
+    }
+}
+
 /// Every traced fixed-point plan is the fixed-point planner's choice over the traced beams from the traced state, and
 /// the plans follow the predictions (the robot's first action changes along a sequence).
 #[test]

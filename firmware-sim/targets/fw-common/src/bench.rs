@@ -119,4 +119,23 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]
     lstm_step(black_box(&cell), CellInput::Dense(black_box(x)), &mut state);
     let t1 = w.platform().counter();
     report(w, clock, "lstm_step50x20", 1, (t0, t1), black_box(state.h.iter().sum()));
+    // One decoder step of the paper model (one-hot LSTM step, projection, log-softmax) and its LSTM step alone.
+    let dims = predictor_core::Dims::paper_anticipation(32, 11);
+    let Some(params) = scratch.get_mut(..dims.param_count()) else {
+        return;
+    };
+    fill(params, 8);
+    params.iter_mut().for_each(|p| *p *= 0.25);
+    let Ok(model) = predictor_core::Model::new(dims, params) else {
+        return;
+    };
+    let mut lp = [0.0f32; predictor_core::capacity::MAX_VOCAB];
+    let t0 = w.platform().counter();
+    predictor_core::beam::decoder_step(black_box(&model), 3, &mut state, &mut lp);
+    let t1 = w.platform().counter();
+    report(w, clock, "decoder_step", 1, (t0, t1), black_box(lp.iter().sum()));
+    let t0 = w.platform().counter();
+    lstm_step(black_box(model.decoder()), CellInput::OneHot(4), &mut state);
+    let t1 = w.platform().counter();
+    report(w, clock, "lstm_step_onehot", 1, (t0, t1), black_box(state.h.iter().sum()));
 }
