@@ -225,15 +225,34 @@ fn offer<const K: usize, S: Score>(list: &mut Vec<Candidate<S>, K>, c: Candidate
     if list.len() >= width {
         list.pop();
     }
-    // Append, then rotate into place: `Vec::insert` would carry a panic path for an index beyond the length, which
-    // the compiler cannot rule out (the push cannot fail: the list is below its width, at most K).
-    // (A non-empty tail lets the compiler see that `rotate_right(1)` cannot fail its own check either.)
-    if list.push(c).is_ok()
-        && let Some(tail) = list.get_mut(pos..)
-        && !tail.is_empty()
-    {
-        tail.rotate_right(1);
+    // Append, then carry the new entry into place by swaps along the tail: `Vec::insert` would keep a panic path for
+    // an index beyond the length (the compiler cannot rule it out) and, like a rotation, call memmove (1.5 KB of
+    // flash for this one use). The push cannot fail: the list is below its width, at most K.
+    if list.push(c).is_ok() {
+        let mut carry = c;
+        for slot in list.iter_mut().skip(pos) {
+            core::mem::swap(slot, &mut carry);
+        }
     }
+}
+
+/// `slots[to] = slots[from]` as a memcpy: through a temporary, or two borrows split from one slice, the compiler
+/// sees a possible overlap and calls memmove (1.5 KB of flash for this one use); [`assign`]'s two reference
+/// parameters cannot alias. Nothing happens for equal or out-of-range indices.
+fn copy_slot<S: Copy>(slots: &mut [S], from: usize, to: usize) {
+    if from == to {
+        return;
+    }
+    let Some((lo, hi)) = slots.split_at_mut_checked(from.max(to)) else { return };
+    if let (Some(a), Some(b)) = (lo.get_mut(from.min(to)), hi.first_mut()) {
+        if from < to { assign(b, a) } else { assign(a, b) }
+    }
+}
+
+/// `*dst = *src`, out of line so that the copy keeps its parameters' no-alias guarantee.
+#[inline(never)]
+fn assign<S: Copy>(dst: &mut S, src: &S) {
+    *dst = *src;
 }
 
 /// Checks a (horizon, width) request against the capacities `N`, `K`.
@@ -328,11 +347,7 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
                     if let Some(h) = held.get_mut(free) {
                         *h = true;
                     }
-                    if let Some(&s) = slots.get(usize::from(parent.slot))
-                        && let Some(dst) = slots.get_mut(free)
-                    {
-                        *dst = s;
-                    }
+                    copy_slot(slots, usize::from(parent.slot), free);
                     free as u8
                 }
             };
