@@ -494,8 +494,13 @@ pub fn exp_shifted_in_place(v: &mut [f32], m: f32) {
 
 /// Whether every element is finite (neither infinite nor NaN), with one multiply-accumulate per element:
 /// `x * 0.0` is `±0` for a finite `x` and NaN for an infinite or NaN one, and a NaN term makes the sum NaN.
+/// On ARM hard-float targets an assembly loop does the same (1.75 instructions per element whatever the
+/// optimisation level).
 #[inline]
 pub fn all_finite(v: &[f32]) -> bool {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    return kernel::all_finite(v);
+    #[allow(unreachable_code)]
     let (chunks, rest) = v.as_chunks::<DOT_LANES>();
     let mut acc = [0.0f32; DOT_LANES];
     for c in chunks {

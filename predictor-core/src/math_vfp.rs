@@ -644,3 +644,65 @@ pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
         }
     }
 }
+
+unsafe extern "C" {
+    /// 1 when the `n` f32 at `v` are all finite, else 0.
+    fn predictor_core_vfp_all_finite(v: *const f32, n: usize) -> u32;
+}
+
+// `super::all_finite`: the sum of `x * 0` over the elements (four lanes, then their sum) is zero exactly when every
+// element is finite (`x * 0` is NaN for an infinity or a NaN, and NaN absorbs). Four elements per VLDMIA, then one
+// at a time; only AAPCS scratch registers (r0-r3, s0-s8).
+core::arch::global_asm!(
+    ".syntax unified",
+    ".thumb",
+    ".fpu fpv4-sp-d16",
+    ".section .text.predictor_core_vfp_all_finite,\"ax\",%progbits",
+    ".global predictor_core_vfp_all_finite",
+    ".type predictor_core_vfp_all_finite,%function",
+    ".thumb_func",
+    "predictor_core_vfp_all_finite:",
+    "movs r2, #0",
+    "vmov s8, r2",
+    "vmov s0, r2",
+    "vmov s1, r2",
+    "vmov s2, r2",
+    "vmov s3, r2",
+    "lsrs r3, r1, #2",
+    "beq 2f",
+    "1:",
+    "vldmia r0!, {{s4-s7}}",
+    "vmla.f32 s0, s4, s8",
+    "vmla.f32 s1, s5, s8",
+    "vmla.f32 s2, s6, s8",
+    "vmla.f32 s3, s7, s8",
+    "subs r3, r3, #1",
+    "bne 1b",
+    "2:",
+    "ands r1, r1, #3",
+    "beq 4f",
+    "3:",
+    "vldmia r0!, {{s4}}",
+    "vmla.f32 s0, s4, s8",
+    "subs r1, r1, #1",
+    "bne 3b",
+    "4:",
+    "vadd.f32 s0, s0, s1",
+    "vadd.f32 s2, s2, s3",
+    "vadd.f32 s0, s0, s2",
+    "movs r0, #0",
+    "vcmp.f32 s0, #0",
+    "vmrs APSR_nzcv, fpscr",
+    "it eq",
+    "moveq r0, #1",
+    "bx lr",
+    ".size predictor_core_vfp_all_finite, . - predictor_core_vfp_all_finite",
+    ".text",
+);
+
+/// Whether every element of `v` is finite, by the loop above.
+#[inline(always)]
+pub(super) fn all_finite(v: &[f32]) -> bool {
+    // SAFETY: the loop reads exactly the `v.len()` f32 at `v`, once each, and uses only AAPCS scratch registers.
+    unsafe { predictor_core_vfp_all_finite(v.as_ptr(), v.len()) != 0 }
+}
