@@ -211,12 +211,13 @@ pub fn footprint(elf: &Path, suite_bytes: u64, blob_bytes: u64) -> Result<Footpr
             let parts: Vec<&str> = line.splitn(4, ' ').collect();
             let [_, size, kind, name] = parts[..] else { return None };
             let size = u64::from_str_radix(size, 16).ok()?;
-            matches!(kind, "t" | "T").then(|| (crate::symbols::strip_hash(name).to_string(), size))
+            matches!(kind, "t" | "T").then(|| (name.to_string(), size))
         })
         .collect();
     let graph = crate::symbols::call_graph(elf)?;
     let reached = |roots: &[&str]| -> u64 {
         let set = crate::symbols::reachable(&graph, |name| {
+            let name = crate::symbols::strip_hash(name);
             roots.iter().any(|r| name.strip_prefix("fw_common::calls::").is_some_and(|rest| rest == *r))
         });
         set.iter().filter_map(|name| sizes.get(name)).sum()

@@ -18,7 +18,8 @@ pub fn strip_hash(name: &str) -> &str {
     }
 }
 
-/// The static call graph of an image (demangled names, hash suffixes dropped). A reference is any `<symbol>` the
+/// The static call graph of an image (demangled names with their hash suffixes, so that two instances of one generic
+/// function stay two nodes; compare with [`strip_hash`] applied). A reference is any `<symbol>` the
 /// disassembler annotates on an instruction, so a function whose address is taken counts as reached: the graph
 /// over-approximates the calls, which is the safe side for proving a routine is never called.
 pub fn call_graph(elf: &Path) -> Result<CallGraph, String> {
@@ -39,7 +40,7 @@ pub fn call_graph(elf: &Path) -> Result<CallGraph, String> {
             && let Some(at) = rest.find(" <")
             && rest[..at].chars().all(|c| c.is_ascii_hexdigit())
         {
-            let name = strip_hash(&rest[at + 2..]).to_string();
+            let name = rest[at + 2..].to_string();
             graph.entry(name.clone()).or_default();
             current = Some(name);
             continue;
@@ -48,7 +49,7 @@ pub fn call_graph(elf: &Path) -> Result<CallGraph, String> {
         let Some(close) = line[open..].find('>') else { continue };
         let target = &line[open + 1..open + close];
         let target = target.split('+').next().unwrap_or(target);
-        let target = strip_hash(target).to_string();
+        let target = target.to_string();
         if &target != f {
             graph.entry(f.clone()).or_default().insert(target);
         }

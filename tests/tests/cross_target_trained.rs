@@ -262,7 +262,10 @@ fn fixed_point_path_is_integer_only_on_rv32() {
     assert!(fixed.iter().any(|n| n.contains("predictor_core::fixed")), "{fixed:?}");
     let floats: Vec<&String> = fixed.iter().filter(|n| is_float_routine(n)).collect();
     assert!(floats.is_empty(), "the fixed-point path reaches float routines: {floats:?}");
-    let float_path = reachable(&graph, |n| n == "fw_common::calls::step" || n == "fw_common::calls::predict");
+    let float_path = reachable(&graph, |n| {
+        let n = firmware_sim::symbols::strip_hash(n);
+        n == "fw_common::calls::step" || n == "fw_common::calls::predict"
+    });
     assert!(float_path.iter().any(|n| n == "__mulsf3"), "the float path's soft-float calls are seen");
     assert!(float_path.iter().any(|n| n == "__addsf3"));
 }

@@ -293,7 +293,12 @@ pub(crate) fn check_request(dims: &CoopDims, state: u8, candidates: Candidates<'
     if let Candidates::List { actions, .. } = candidates
         && let Some((i, &action)) = actions.iter().enumerate().find(|(_, a)| **a >= dims.robot)
     {
-        return Err(PlanError::RobotActionOutOfRange { candidate: i / horizon, action, actions: dims.robot });
+        // (`count` has refused a zero horizon; `checked_div` keeps the division's panic path out of the code.)
+        return Err(PlanError::RobotActionOutOfRange {
+            candidate: i.checked_div(horizon).unwrap_or(0),
+            action,
+            actions: dims.robot,
+        });
     }
     Ok(count)
 }
