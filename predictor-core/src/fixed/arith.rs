@@ -17,7 +17,7 @@ pub const LP_FRAC: u32 = 16;
 pub const P_FRAC: u32 = 30;
 
 /// `v / 2^s` rounded to nearest, ties toward +infinity (`s` = 0 returns `v`; `s` >= 63 gives 0 or -1 rounded).
-#[inline]
+#[inline(always)]
 pub fn round_shift(v: i64, s: u32) -> i64 {
     if s == 0 {
         v
@@ -30,19 +30,19 @@ pub fn round_shift(v: i64, s: u32) -> i64 {
 }
 
 /// `v` clamped to the i32 range.
-#[inline]
+#[inline(always)]
 pub fn sat_i32(v: i64) -> i32 {
     v.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
 }
 
 /// `v` clamped to the i16 range.
-#[inline]
+#[inline(always)]
 pub fn sat_i16(v: i64) -> i16 {
     v.clamp(i64::from(i16::MIN), i64::from(i16::MAX)) as i16
 }
 
 /// Linear interpolation between table entries `t[i]` and `t[i + 1]` at `rem / 2^bits` (`rem < 2^bits`).
-#[inline]
+#[inline(always)]
 fn lerp(t: &[i32], i: usize, rem: i64, bits: u32) -> i64 {
     let y0 = i64::from(t.get(i).copied().unwrap_or(0));
     let y1 = i64::from(t.get(i + 1).copied().unwrap_or(0));
@@ -52,14 +52,14 @@ fn lerp(t: &[i32], i: usize, rem: i64, bits: u32) -> i64 {
 /// tanh of a Q24 value, in Q15: the table [`TANH_Q15`] (steps of 1/64 on [0, 8]) interpolated linearly, odd
 /// symmetry, 32767 beyond 8. Max error against the exact tanh: 5e-5 (1.5 Q15 steps: interpolation, table and
 /// result rounding; the tests sweep the whole input range).
-#[inline]
+#[inline(always)]
 pub fn tanh_q15(z: i32) -> i16 {
     tanh_pre(z, 0)
 }
 
 /// The logistic function of a Q24 value, in Q15: `(2^15 + tanh_q15(z / 2)) / 2` (the halvings are arithmetic
 /// shifts), in [0, 32767]. Max error: 5e-5.
-#[inline]
+#[inline(always)]
 pub fn sigmoid_q15(z: i32) -> i16 {
     sigmoid_pre(z, 0)
 }
