@@ -20,8 +20,8 @@ pub fn strip_hash(name: &str) -> &str {
 
 /// The static call graph of an image (demangled names with their hash suffixes, so that two instances of one generic
 /// function stay two nodes; compare with [`strip_hash`] applied). A reference is any `<symbol>` the
-/// disassembler annotates on an instruction, so a function whose address is taken counts as reached: the graph
-/// over-approximates the calls, which is the safe side for proving a routine is never called.
+/// disassembler annotates on an instruction with the start of a function, so a function whose address is taken counts
+/// as reached: the graph over-approximates the calls, which is the safe side for proving a routine is never called.
 pub fn call_graph(elf: &Path) -> Result<CallGraph, String> {
     let objdump = llvm_tool("llvm-objdump").ok_or("llvm-objdump not found: rustup component add llvm-tools")?;
     let out = Command::new(objdump)
@@ -48,7 +48,11 @@ pub fn call_graph(elf: &Path) -> Result<CallGraph, String> {
         let (Some(f), Some(open)) = (current.as_ref(), line.rfind('<')) else { continue };
         let Some(close) = line[open..].find('>') else { continue };
         let target = &line[open + 1..open + close];
-        let target = target.split('+').next().unwrap_or(target);
+        // A reference into another function's middle (`<f+0x72>`) is no call: the disassembler decoding a literal
+        // pool or padding as an instruction gives those. Calls, tail calls and taken addresses name a start.
+        if target.contains('+') {
+            continue;
+        }
         let target = target.to_string();
         if &target != f {
             graph.entry(f.clone()).or_default().insert(target);

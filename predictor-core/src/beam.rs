@@ -195,6 +195,7 @@ struct Candidate<S> {
 
 impl<S: Score> Candidate<S> {
     /// The module's tie-break order.
+    #[inline(always)]
     fn ranks_before(&self, other: &Candidate<S>) -> bool {
         if self.score != other.score {
             return self.score > other.score;
@@ -209,7 +210,9 @@ impl<S: Score> Candidate<S> {
     }
 }
 
-/// Inserts `c` into the best-first list `list`, keeping at most `width` entries.
+/// Inserts `c` into the best-first list `list`, keeping at most `width` entries. Always inlined: it runs V times per
+/// decoder step, and a call would cost more than its early rejection.
+#[inline(always)]
 fn offer<const K: usize, S: Score>(list: &mut Vec<Candidate<S>, K>, c: Candidate<S>, width: usize) {
     // A full list rejects most candidates: one comparison with its last entry decides.
     if list.len() >= width

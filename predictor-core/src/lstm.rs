@@ -61,7 +61,7 @@ pub(crate) fn step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmSt
     let hs = state.h.get(..h).unwrap_or(&state.h);
     let done = match input {
         CellInput::Dense(x) => crate::math::lstm_gates_kernel(w.w_hh, hs, w.w_ih, w.input, x, w.bias, zs),
-        CellInput::OneHot(_) => false,
+        CellInput::OneHot(k) => crate::math::lstm_onehot_kernel(w.w_hh, hs, w.w_ih, w.input, k, w.bias, zs),
     };
     if !done {
         // The recurrent product first, then the input product added onto it, then the bias: IEEE addition is

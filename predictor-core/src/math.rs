@@ -125,6 +125,30 @@ pub(crate) fn dense_kernel(w: &[f32], b: &[f32], x: &[f32], cols: usize, relu: b
     }
 }
 
+/// [`lstm_gates_kernel`] for a one-hot input `k`: `z[r] = (dot(w_hh[r], h) + w_ih[r][k]) + bias[r]` (rows of `w_ih`
+/// of `cols` elements), the column gather as [`crate::lstm::lstm_step`] does it. False, with `z` untouched, where
+/// there is no kernel or its conditions do not hold (`k < cols` among them).
+#[inline]
+pub(crate) fn lstm_onehot_kernel(
+    w_hh: &[f32],
+    h: &[f32],
+    w_ih: &[f32],
+    cols: usize,
+    k: usize,
+    bias: &[f32],
+    z: &mut [f32],
+) -> bool {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    {
+        kernel::onehot_gates(w_hh, h, w_ih, cols, k, bias, z)
+    }
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    {
+        let _ = (w_hh, h, w_ih, cols, k, bias, z);
+        false
+    }
+}
+
 /// An LSTM's gate pre-activations by a target's kernel, where it has one: `z[r] = (dot(w_hh[r], h) +
 /// dot(w_ih[r], x)) + bias[r]` for every row of `z`, each product in [`dot`]'s order over `h.len()` and `cols`
 /// elements. On ARM hard-float targets one assembly kernel computes both products and the bias block by block (the

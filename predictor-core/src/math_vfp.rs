@@ -146,6 +146,9 @@ enum Mode {
     /// `out[r] = relu(v[r] + bias[r])` with `relu(y) = 0` for `y <= 0`, `y` otherwise (NaN passes):
     /// [`crate::model::Activation::apply`]'s ReLU.
     BiasRelu = 4,
+    /// `out[r] = (v[r] + w2[r * cols2]) + bias[r]`: an LSTM's gates for a one-hot input, `w2` pointing at the input
+    /// matrix's column (rows of `cols2` elements).
+    OneHotGates = 5,
 }
 
 // The offsets the assembly reads.
@@ -408,6 +411,8 @@ core::arch::global_asm!(
     "vstmia r8!, {{s16-s19}}",
     "b 8f",
     "10:",
+    "cmp lr, #5",
+    "beq 12f",
     // Bias, then ReLU in mode 4: `vcmp` against zero, and `ls` (less or equal, false for NaN) replaces by +0.
     "vldmia r11!, {{s20-s23}}",
     "vadd.f32 s16, s16, s20",
@@ -436,6 +441,30 @@ core::arch::global_asm!(
     "vmovls.f32 s19, s24",
     "11:",
     "vstmia r8!, {{s16-s19}}",
+    "b 8f",
+    "12:",
+    // One-hot gates: the column's four entries (stride cols2 elements) added, then the bias.
+    "ldr r6, [r0, #36]",
+    "lsls r6, r6, #2",
+    "mov r3, r10",
+    "vldr s20, [r3]",
+    "add r3, r3, r6",
+    "vldr s21, [r3]",
+    "add r3, r3, r6",
+    "vldr s22, [r3]",
+    "add r3, r3, r6",
+    "vldr s23, [r3]",
+    "add r10, r3, r6",
+    "vadd.f32 s16, s16, s20",
+    "vadd.f32 s17, s17, s21",
+    "vadd.f32 s18, s18, s22",
+    "vadd.f32 s19, s19, s23",
+    "vldmia r11!, {{s20-s23}}",
+    "vadd.f32 s16, s16, s20",
+    "vadd.f32 s17, s17, s21",
+    "vadd.f32 s18, s18, s22",
+    "vadd.f32 s19, s19, s23",
+    "vstmia r8!, {{s16-s19}}",
     "8:",
     "subs r12, r12, #1",
     "bne 1b",
@@ -460,7 +489,8 @@ fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: 
         // (each row pointer advances `cols` elements per block); `x` holds `cols` f32, read once per block; `out` holds
         // `4 blocks` f32, written (and in Add and Gates mode read) four per block; in Gates mode B holds `4 blocks`
         // rows of `cols2`, `x2` `cols2` f32 and `bias` `4 blocks` f32, read likewise (in the Bias modes only `bias`,
-        // whose length is checked the same way, with `cols2 = 0`). `zeros` is ZEROS (sixteen
+        // whose length is checked the same way, with `cols2 = 0`; in OneHotGates mode the column `w2 + r cols2`,
+        // r < 4 blocks, which the caller checked within its matrix, and `bias`). `zeros` is ZEROS (sixteen
         // f32). The function follows the AAPCS (it saves and restores r4-r11 and s16-s31) and touches no other memory.
         unsafe { predictor_core_vfp_blocks(args) };
     }
@@ -516,6 +546,44 @@ pub(super) fn matvec_bias(w: &[f32], x: &[f32], b: &[f32], relu: bool, out: &mut
     };
     // The bias is read four per block, as in Gates mode: `4 blocks` entries.
     if run_blocks(&args, w.len(), x.len(), out.len(), Some((0, 0, b.len()))) { 4 * blocks } else { 0 }
+}
+
+/// An LSTM's gate pre-activations for a one-hot input `k`: `z[r] = (dot(w_hh[r], h) + w_ih[r][k]) + bias[r]` for
+/// every row of `z` (`z.len()` a multiple of four; `w_ih` rows of `cols` elements, `k < cols`). False (nothing
+/// written) when a length or the index does not fit.
+#[inline]
+pub(super) fn onehot_gates(
+    w_hh: &[f32],
+    h: &[f32],
+    w_ih: &[f32],
+    cols: usize,
+    k: usize,
+    bias: &[f32],
+    z: &mut [f32],
+) -> bool {
+    if !z.len().is_multiple_of(4) || k >= cols || w_ih.len() < z.len() * cols {
+        return false;
+    }
+    let (Ok(b), Ok(c), Ok(c2)) = (u32::try_from(z.len() / 4), u32::try_from(h.len()), u32::try_from(cols)) else {
+        return false;
+    };
+    let Some(column) = w_ih.get(k..) else { return false };
+    let args = Blocks {
+        w: w_hh.as_ptr(),
+        x: h.as_ptr(),
+        out: z.as_mut_ptr(),
+        bias: bias.as_ptr(),
+        w2: column.as_ptr(),
+        x2: core::ptr::null(),
+        zeros: ZEROS.as_ptr(),
+        blocks: b,
+        cols: c,
+        cols2: c2,
+        mode: Mode::OneHotGates,
+    };
+    // The column is read at `k + r cols` for r < z.len(), within `w_ih` (checked above), and `x2` not at all: the
+    // unbounded lengths below leave only the bias to `run_blocks`'s check.
+    run_blocks(&args, w_hh.len(), h.len(), z.len(), Some((usize::MAX, usize::MAX, bias.len())))
 }
 
 /// An LSTM's gate pre-activations `z[r] = (dot(w_hh[r], h) + dot(w_ih[r], x)) + bias[r]` for every row of `z`
