@@ -529,23 +529,37 @@ pub(super) fn matvec_blocks(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32],
 pub(super) fn matvec_bias(w: &[f32], x: &[f32], b: &[f32], relu: bool, out: &mut [f32]) -> usize {
     let cols = x.len();
     let rows = w.len().checked_div(cols).map_or(0, |r| r.min(out.len()).min(b.len()));
-    let blocks = rows / 4;
-    let (Ok(n), Ok(c)) = (u32::try_from(blocks), u32::try_from(cols)) else { return 0 };
-    let args = Blocks {
-        w: w.as_ptr(),
-        x: x.as_ptr(),
-        out: out.as_mut_ptr(),
-        bias: b.as_ptr(),
-        w2: core::ptr::null(),
-        x2: core::ptr::null(),
-        zeros: ZEROS.as_ptr(),
-        blocks: n,
-        cols: c,
-        cols2: 0,
-        mode: if relu { Mode::BiasRelu } else { Mode::Bias },
+    let run = |first: usize, blocks: usize, out: &mut [f32]| -> bool {
+        let (Some(w), Some(b), Some(out)) = (w.get(first * cols..), b.get(first..), out.get_mut(first..)) else {
+            return false;
+        };
+        let (Ok(n), Ok(c)) = (u32::try_from(blocks), u32::try_from(cols)) else { return false };
+        let args = Blocks {
+            w: w.as_ptr(),
+            x: x.as_ptr(),
+            out: out.as_mut_ptr(),
+            bias: b.as_ptr(),
+            w2: core::ptr::null(),
+            x2: core::ptr::null(),
+            zeros: ZEROS.as_ptr(),
+            blocks: n,
+            cols: c,
+            cols2: 0,
+            mode: if relu { Mode::BiasRelu } else { Mode::Bias },
+        };
+        // The bias is read four per block, as in Gates mode: `4 blocks` entries.
+        run_blocks(&args, w.len(), x.len(), out.len(), Some((0, 0, b.len())))
     };
-    // The bias is read four per block, as in Gates mode: `4 blocks` entries.
-    if run_blocks(&args, w.len(), x.len(), out.len(), Some((0, 0, b.len()))) { 4 * blocks } else { 0 }
+    if !run(0, rows / 4, out) {
+        return 0;
+    }
+    // The rows after the last whole block: one more block ending at the last row. It computes again up to three
+    // rows of the one before, from scratch (each output is its row's dot product plus bias, then ReLU, never read
+    // back), so they get the same bits again.
+    if rows >= 4 && !rows.is_multiple_of(4) && run(rows - 4, 1, out) {
+        return rows;
+    }
+    4 * (rows / 4)
 }
 
 /// An LSTM's gate pre-activations for a one-hot input `k`: `z[r] = (dot(w_hh[r], h) + w_ih[r][k]) + bias[r]` for
