@@ -8,9 +8,11 @@
 //! horizon chosen at run time (Schydlo et al., "Anticipation in Human-Robot Cooperation", ICRA 2018). The intention
 //! model gives a distribution over intentions after every frame.
 //!
-//! No heap, no `std`, no panics on the API, and no `unsafe` outside the measured assembly kernels: `math`'s f32 dot
-//! product on ARM hard-float targets (VFP, the same operations as the portable code) and the Cortex-M4 kernels of the
-//! fixed-point path ([`fixed::kernel`]), each with its reason measured and documented at the site. Every buffer has a
+//! No heap, no `std`, no panics on the API (the firmware images' call graphs hold no path from the core to a panic:
+//! tested), and no `unsafe` outside the measured kernels: `math`'s f32 matrix products, gate functions and
+//! finiteness checks in VFP assembly on ARM hard-float targets and with AVX2 intrinsics on x86-64 (the same
+//! operations as the portable code), and the Cortex-M4 kernels of the fixed-point path ([`fixed::kernel`]), each with
+//! its reason measured and documented at the site. Every buffer has a
 //! compile-time capacity ([`capacity`]) and every failure is an [`Error`] or [`LoadError`] value. One order of
 //! floating-point operations, documented in [`math`] and [`lstm`], holds on every target, which is what makes host and
 //! controller outputs bit-identical.

@@ -2,7 +2,8 @@
 //!
 //! The cross-target guarantee rests on this module: every target evaluates exactly these operations in exactly this
 //! order, with IEEE-754 binary32 round-to-nearest-even and no fused multiply-add (Rust never contracts `a * b + c`).
-//! Transcendentals come from `libm`, never from `std` or the platform's C library.
+//! Transcendentals are the crate's own ([`exp`], the gate functions' cubic pieces) or `libm`'s (`logf`), never
+//! `std`'s or the platform's C library's.
 
 /// Number of interleaved partial sums in [`dot`].
 ///
