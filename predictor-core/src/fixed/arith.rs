@@ -49,7 +49,7 @@ fn lerp(t: &[i32], i: usize, rem: i64, bits: u32) -> i64 {
     y0 + round_shift((y1 - y0) * rem, bits)
 }
 
-/// tanh of a Q24 value, in Q15: the table [`TANH_Q15`] (steps of 1/64 on [0, 8]) interpolated linearly, odd
+/// tanh of a Q24 value, in Q15: the table `TANH_Q15` (steps of 1/64 on [0, 8]) interpolated linearly, odd
 /// symmetry, 32767 beyond 8. Max error against the exact tanh: 5e-5 (1.5 Q15 steps: interpolation, table and
 /// result rounding; the tests sweep the whole input range).
 #[inline(always)]
@@ -160,7 +160,7 @@ const LOG2E_Q30: i64 = 1_549_082_005;
 const LN2_Q30: i64 = 744_261_118;
 
 /// `exp(d)` for `d <= 0` in Q24, as a Q30 probability: `2^-(d log2 e)` with the fraction's power of two from
-/// [`EXP2_NEG_Q30`] (steps of 1/64, interpolated) and the integer part a rounding shift. 0 below -24 (exp(-24) is
+/// `EXP2_NEG_Q30` (steps of 1/64, interpolated) and the integer part a rounding shift. 0 below -24 (exp(-24) is
 /// under half a Q30 step); `d > 0` is treated as 0. Max error: 2e-5 relative plus one Q30 step.
 #[inline]
 pub fn exp_q30(d: i64) -> i32 {
@@ -180,7 +180,7 @@ pub fn exp_q30(d: i64) -> i32 {
 }
 
 /// `ln(s / 2^30)` in Q24 for a Q30 sum `s >= 2^30`: `log2` from the position of the leading one and the table
-/// [`LOG2_1P_Q24`] (steps of 1/64 of the mantissa, interpolated), times `ln 2`. Max error: 3.2e-5.
+/// `LOG2_1P_Q24` (steps of 1/64 of the mantissa, interpolated), times `ln 2`. Max error: 3.2e-5.
 #[inline]
 pub fn ln_q24(s: u64) -> i64 {
     let s = s.max(1 << P_FRAC);
