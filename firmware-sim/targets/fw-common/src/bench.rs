@@ -138,4 +138,36 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]
     lstm_step(black_box(model.decoder()), CellInput::OneHot(4), &mut state);
     let t1 = w.platform().counter();
     report(w, clock, "lstm_step_onehot", 1, (t0, t1), black_box(state.h.iter().sum()));
+    // The beam search's own bookkeeping: K = 11, N = 8 over a decoder that only copies fixed log-probabilities
+    // (78 decodes, every beam live).
+    struct Fixed([f32; predictor_core::capacity::MAX_VOCAB]);
+    impl predictor_core::Decoder for Fixed {
+        type State = u32;
+        type Score = f32;
+        fn vocab(&self) -> usize {
+            11
+        }
+        fn end_action(&self) -> Option<u8> {
+            None
+        }
+        fn decode(
+            &self,
+            input: usize,
+            state: &mut u32,
+            lp: &mut [f32; predictor_core::capacity::MAX_VOCAB],
+        ) -> Result<(), predictor_core::Error> {
+            *state = state.wrapping_mul(31).wrapping_add(input as u32);
+            *lp = self.0;
+            Ok(())
+        }
+    }
+    let mut lps = [0.0f32; predictor_core::capacity::MAX_VOCAB];
+    fill(&mut lps, 9);
+    lps.iter_mut().for_each(|v| *v = -2.5 + *v * 0.5);
+    let dec = Fixed(lps);
+    let mut slots = [0u32; 11];
+    let t0 = w.platform().counter();
+    let p = predictor_core::beam_search::<_, 11, 8>(black_box(&dec), &0, 11, 8, 11, &mut slots);
+    let t1 = w.platform().counter();
+    report(w, clock, "beam_bookkeeping_78", 78, (t0, t1), black_box(p.map_or(0.0, |p| p.mass)));
 }
