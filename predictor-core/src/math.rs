@@ -328,23 +328,37 @@ fn reduce(acc: [f32; DOT_LANES]) -> f32 {
 /// (checked by a sweep of every 64th f32 in that range in the tests).
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
-    const LOG2E: f32 = core::f32::consts::LOG2_E;
-    // ln 2 split so that n * LN2_HI is exact for |n| < 2^9.
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    const SHIFT: f32 = 12_582_912.0; // 1.5 * 2^23: adding and subtracting it rounds to an integer.
-    let x = x.clamp(EXP_MIN_ARG, EXP_MAX_ARG);
-    let t = x * LOG2E + SHIFT;
-    let n = t - SHIFT;
-    let r = (x - n * LN2_HI) - n * LN2_LO;
-    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let [lo, hi, log2e, shift, ln2_hi, ln2_lo, c720, c120, c24, c6, half, one] = EXP_CONSTANTS;
+    let x = x.clamp(lo, hi);
+    let t = x * log2e + shift;
+    let n = t - shift;
+    let r = (x - n * ln2_hi) - n * ln2_lo;
+    let p = one + r * (one + r * (half + r * (c6 + r * (c24 + r * (c120 + r * c720)))));
     // n is an integer in [-126, 127], held in the low mantissa bits of t = 1.5 * 2^23 + n: the difference of the bit
     // patterns is n itself (an integer operation, where a float-to-int conversion would not vectorise), and the
     // biased exponent n + 127 is in [1, 254].
-    let n_int = t.to_bits().wrapping_sub(SHIFT.to_bits()) as i32;
+    let n_int = t.to_bits().wrapping_sub(shift.to_bits()) as i32;
     let scale = f32::from_bits((n_int.wrapping_add(127) as u32) << 23);
     p * scale
 }
+
+/// [`exp`]'s constants, in the order its assembly twin on ARM hard-float targets reads them: the clamp's ends,
+/// log2 e, 1.5 * 2^23 (adding and subtracting it rounds to an integer), ln 2 split so that `n * LN2_HI` is exact for
+/// |n| < 2^9, and the Taylor coefficients 1/720, 1/120, 1/24, 1/6, 1/2, 1.
+pub(crate) const EXP_CONSTANTS: [f32; 12] = [
+    EXP_MIN_ARG,
+    EXP_MAX_ARG,
+    core::f32::consts::LOG2_E,
+    12_582_912.0,
+    0.693_359_4,
+    -2.121_944_4e-4,
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+];
 
 /// Smallest argument [`exp`] distinguishes (its result there is about 1.6e-38, the smallest normal range).
 pub const EXP_MIN_ARG: f32 = -87.0;
@@ -509,9 +523,13 @@ pub fn tanh_in_place(v: &mut [f32]) {
     }
 }
 
-/// `v[i] = exp(v[i] - m)` for every element, as [`sigmoid_in_place`] does for [`sigmoid`].
+/// `v[i] = exp(v[i] - m)` for every element, as [`sigmoid_in_place`] does for [`sigmoid`] (on ARM hard-float
+/// targets an assembly loop of the same operations: a fifth of the compiled loop's flash).
 #[inline(never)]
 pub fn exp_shifted_in_place(v: &mut [f32], m: f32) {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    kernel::exp_shifted(v, m);
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
     for x in v.iter_mut() {
         *x = exp(*x - m);
     }

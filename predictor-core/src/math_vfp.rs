@@ -788,3 +788,81 @@ pub(super) fn all_finite(v: &[f32]) -> bool {
     // SAFETY: the loop reads exactly the `v.len()` f32 at `v`, once each, and uses only AAPCS scratch registers.
     unsafe { predictor_core_vfp_all_finite(v.as_ptr(), v.len()) != 0 }
 }
+
+unsafe extern "C" {
+    /// `v[i] = exp(v[i] - m)` for the `n` f32 at `v`, with `super::EXP_CONSTANTS` at `c`.
+    fn predictor_core_vfp_exp_shifted(v: *mut f32, n: usize, c: *const f32, m: f32);
+}
+
+// `super::exp` of `v[i] - m`, the same operations in the same order: the clamp (`mi`: less than and ordered, `gt`:
+// greater than and ordered, so NaN stays NaN, as in `f32::clamp`), `t = 1.5 * 2^23 + x log2 e` (VMLA: product
+// rounded, then the sum), `n = t - 1.5 * 2^23`, `r = (x - n LN2_HI) - n LN2_LO` (VMLS: product rounded, then the
+// difference), Horner's six steps, and `p * 2^n` with `2^n` built from the bits of `t`. Registers: r0 elements, r1
+// count, r2 `127 << 23`, r3 bits, r12 bits(1.5 * 2^23); s0 the argument (then r), s1 t, s2 n, s3-s4 Horner, s5 2^n,
+// s6 m (the AAPCS passes it in s0), s16-s27 the constants (s16-s27 saved and restored).
+core::arch::global_asm!(
+    ".syntax unified",
+    ".thumb",
+    ".fpu fpv4-sp-d16",
+    ".section .text.predictor_core_vfp_exp_shifted,\"ax\",%progbits",
+    ".global predictor_core_vfp_exp_shifted",
+    ".type predictor_core_vfp_exp_shifted,%function",
+    ".thumb_func",
+    "predictor_core_vfp_exp_shifted:",
+    "cmp r1, #0",
+    "beq 2f",
+    "vpush {{s16-s27}}",
+    "vmov.f32 s6, s0",
+    "vldmia r2, {{s16-s27}}",
+    "vmov r12, s19",
+    "mov r2, #0x3f800000",
+    "1:",
+    "vldmia r0, {{s0}}",
+    "vsub.f32 s0, s0, s6",
+    "vcmp.f32 s0, s16",
+    "vmrs APSR_nzcv, fpscr",
+    "it mi",
+    "vmovmi.f32 s0, s16",
+    "vcmp.f32 s0, s17",
+    "vmrs APSR_nzcv, fpscr",
+    "it gt",
+    "vmovgt.f32 s0, s17",
+    "vmov.f32 s1, s19",
+    "vmla.f32 s1, s0, s18",
+    "vsub.f32 s2, s1, s19",
+    "vmls.f32 s0, s2, s20",
+    "vmls.f32 s0, s2, s21",
+    "vmov.f32 s3, s23",
+    "vmla.f32 s3, s0, s22",
+    "vmov.f32 s4, s24",
+    "vmla.f32 s4, s0, s3",
+    "vmov.f32 s3, s25",
+    "vmla.f32 s3, s0, s4",
+    "vmov.f32 s4, s26",
+    "vmla.f32 s4, s0, s3",
+    "vmov.f32 s3, s27",
+    "vmla.f32 s3, s0, s4",
+    "vmov.f32 s4, s27",
+    "vmla.f32 s4, s0, s3",
+    "vmov r3, s1",
+    "sub r3, r3, r12",
+    "add r3, r2, r3, lsl #23",
+    "vmov s5, r3",
+    "vmul.f32 s0, s4, s5",
+    "vstmia r0!, {{s0}}",
+    "subs r1, r1, #1",
+    "bne 1b",
+    "vpop {{s16-s27}}",
+    "2:",
+    "bx lr",
+    ".size predictor_core_vfp_exp_shifted, . - predictor_core_vfp_exp_shifted",
+    ".text",
+);
+
+/// `v[i] = exp(v[i] - m)` for every element, by the loop above.
+#[inline(always)]
+pub(super) fn exp_shifted(v: &mut [f32], m: f32) {
+    // SAFETY: the loop reads and writes exactly the `v.len()` f32 at `v`, once each, and reads the twelve constants of
+    // EXP_CONSTANTS; it saves and restores the callee-saved s16-s27 it uses and otherwise uses scratch registers.
+    unsafe { predictor_core_vfp_exp_shifted(v.as_mut_ptr(), v.len(), super::EXP_CONSTANTS.as_ptr(), m) }
+}

@@ -80,6 +80,19 @@ pub fn sigmoid_pre(z: i32, l: u32) -> i16 {
     Gate::for_sigmoid(l).sigmoid(z) as i16
 }
 
+/// `TANH_Q15` with one more entry of 32767 (its last value), for the clamped read of [`Gate::tanh`]. (Built at
+/// compile time: an index out of range would be a compile error, never a panic.)
+#[allow(clippy::indexing_slicing)]
+static TANH_PAD: [i16; TANH_Q15.len() + 1] = {
+    let mut t = [i16::MAX; TANH_Q15.len() + 1];
+    let mut k = 0;
+    while k < TANH_Q15.len() {
+        t[k] = TANH_Q15[k];
+        k += 1;
+    }
+    t
+};
+
 /// The table reading of [`tanh_pre`] and [`sigmoid_pre`] for the pre-activations of one layer (`l` fixed), its
 /// shifts worked out once: `tanh` of `z >> pre` with `sh` bits below the table step.
 #[derive(Clone, Copy, Debug)]
@@ -112,16 +125,16 @@ impl Gate {
     pub fn tanh(self, z: i32) -> i32 {
         let z = z >> self.pre;
         let a = z.unsigned_abs();
-        let idx = (a >> self.sh) as usize;
-        let y = match (TANH_Q15.get(idx), TANH_Q15.get(idx + 1)) {
-            (Some(&y0), Some(&y1)) if idx < TANH_Q15.len() - 1 => {
-                let (y0, y1) = (i32::from(y0), i32::from(y1));
-                // |y1 - y0| <= 512 and the remainder is below 2^18: the product fits i32.
-                let rem = (a & self.mask) as i32;
-                y0 + (((y1 - y0) * rem + self.half) >> self.sh)
-            }
-            _ => i32::from(i16::MAX),
+        // Beyond the table (index 512 and up) both entries read are 32767 (the padded copy's last two), so the
+        // interpolation gives 32767 whatever the remainder: one clamp instead of a branch and two checks.
+        let idx = ((a >> self.sh) as usize).min(TANH_Q15.len() - 1);
+        let (y0, y1) = match (TANH_PAD.get(idx), TANH_PAD.get(idx + 1)) {
+            (Some(&y0), Some(&y1)) => (i32::from(y0), i32::from(y1)),
+            _ => (i32::from(i16::MAX), i32::from(i16::MAX)),
         };
+        // |y1 - y0| <= 512 and the remainder is below 2^18: the product fits i32.
+        let rem = (a & self.mask) as i32;
+        let y = y0 + (((y1 - y0) * rem + self.half) >> self.sh);
         if z < 0 { -y } else { y }
     }
 
