@@ -96,13 +96,15 @@ pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], 
 pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
     let (chunks, rest) = v.as_chunks_mut::<8>();
     let table = super::SIGMOID_CUBICS.as_ptr().cast::<f32>();
-    // SAFETY: each gather reads `table[4 k + c]` for `c` in 0..4 and `k = clamp(..) + 128` in 0..=255 (the clamp
-    // below bounds it), within SIGMOID_CUBICS's 1 024 f32; the loads and stores touch exactly one chunk of `v`.
+    // SAFETY: each gather reads the 8 bytes at `table + 16 k` or `table + 16 k + 8` (entry k's two coefficient pairs)
+    // for `k = clamp(..) + 128` in 0..=255 (the clamp below bounds it), within SIGMOID_CUBICS's 4 096 bytes (an
+    // unaligned 64-bit read is allowed to gathers); the loads and stores touch exactly one chunk of `v`.
     unsafe {
         let scale = _mm256_set1_ps(if TANH { 16.0 } else { 8.0 });
         let shift = _mm256_set1_ps(12_582_912.0);
         let (lo, hi) = (_mm256_set1_ps(-128.0), _mm256_set1_ps(127.0));
         let (offset, one) = (_mm256_set1_epi32(128), _mm256_set1_ps(1.0));
+        let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
         for c in chunks.iter_mut() {
             let y = _mm256_mul_ps(_mm256_loadu_ps(c.as_ptr()), scale);
             let t = _mm256_add_ps(y, shift);
@@ -110,11 +112,20 @@ pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
             let f = _mm256_sub_ps(y, n);
             // max/min return their second operand (the bound) for a NaN: the index stays in the table.
             let i = _mm256_cvttps_epi32(_mm256_min_ps(_mm256_max_ps(n, lo), hi));
-            let k = _mm256_slli_epi32::<2>(_mm256_add_epi32(i, offset));
-            let c0 = _mm256_i32gather_ps::<4>(table, k);
-            let c1 = _mm256_i32gather_ps::<4>(table.add(1), k);
-            let c2 = _mm256_i32gather_ps::<4>(table.add(2), k);
-            let c3 = _mm256_i32gather_ps::<4>(table.add(3), k);
+            // Entry k's coefficients as two 64-bit pairs, (c0, c1) and (c2, c3), at pair indices 2k and 2k + 1 (the
+            // scale is 8 bytes): four gathers of four pairs
+            // instead of four of eight floats. The entries are gathered in the order 0, 1, 4, 5 and 2, 3, 6, 7, so
+            // that one shuffle per coefficient puts them back in element order.
+            let k = _mm256_permutevar8x32_epi32(_mm256_slli_epi32::<1>(_mm256_add_epi32(i, offset)), order);
+            let (k_a, k_b) = (_mm256_castsi256_si128(k), _mm256_extracti128_si256::<1>(k));
+            let p01_a = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.cast::<f64>(), k_a));
+            let p01_b = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.cast::<f64>(), k_b));
+            let p23_a = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.add(2).cast::<f64>(), k_a));
+            let p23_b = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.add(2).cast::<f64>(), k_b));
+            let c0 = _mm256_shuffle_ps::<0b10_00_10_00>(p01_a, p01_b);
+            let c1 = _mm256_shuffle_ps::<0b11_01_11_01>(p01_a, p01_b);
+            let c2 = _mm256_shuffle_ps::<0b10_00_10_00>(p23_a, p23_b);
+            let c3 = _mm256_shuffle_ps::<0b11_01_11_01>(p23_a, p23_b);
             let p = _mm256_add_ps(c2, _mm256_mul_ps(f, c3));
             let p = _mm256_add_ps(c1, _mm256_mul_ps(f, p));
             let mut s = _mm256_add_ps(c0, _mm256_mul_ps(f, p));
