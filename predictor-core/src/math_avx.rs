@@ -139,3 +139,43 @@ pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
         *x = if TANH { super::tanh(*x) } else { super::sigmoid(*x) };
     }
 }
+
+/// An LSTM's gates for a one-hot input `k`: `z[r] = (dot(w_hh[r], h) + w_ih[r][k]) + bias[r]` (rows of `w_ih` of
+/// `cols` elements), the recurrent product by [`matvec_blocks`] and the column by gathers, eight rows at a time. False
+/// when `z.len()` is not a multiple of eight or a length or the index does not fit (the caller then computes the
+/// same values the portable way, overwriting whatever was written).
+#[inline(always)]
+pub(super) fn onehot_gates(
+    w_hh: &[f32],
+    h: &[f32],
+    w_ih: &[f32],
+    cols: usize,
+    k: usize,
+    bias: &[f32],
+    z: &mut [f32],
+) -> bool {
+    let rows = z.len();
+    if !rows.is_multiple_of(BLOCK) || k >= cols || w_ih.len() < rows * cols || bias.len() < rows {
+        return false;
+    }
+    let Ok(stride) = i32::try_from(cols) else { return false };
+    if i32::try_from(rows * cols).is_err() || matvec_blocks(w_hh, h.len(), h, z, false) != rows {
+        return false;
+    }
+    let Some(column) = w_ih.get(k..) else { return false };
+    // SAFETY: chunk `c` gathers `column[(8c + j) cols]` for j < 8, the largest being `(rows - 1) cols + k < rows cols
+    // <= w_ih.len()` (checked above; the offsets fit i32, also checked); the loads and stores touch one chunk of `z`
+    // and of `bias` (at least `rows` long).
+    unsafe {
+        let steps = _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), _mm256_set1_epi32(stride));
+        let block = _mm256_set1_epi32(stride * BLOCK as i32);
+        let mut offsets = steps;
+        for (zc, bc) in z.chunks_exact_mut(BLOCK).zip(bias.chunks_exact(BLOCK)) {
+            let col = _mm256_i32gather_ps::<4>(column.as_ptr(), offsets);
+            let v = _mm256_add_ps(_mm256_loadu_ps(zc.as_ptr()), col);
+            _mm256_storeu_ps(zc.as_mut_ptr(), _mm256_add_ps(v, _mm256_loadu_ps(bc.as_ptr())));
+            offsets = _mm256_add_epi32(offsets, block);
+        }
+    }
+    true
+}
