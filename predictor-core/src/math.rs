@@ -127,9 +127,8 @@ pub(crate) fn dense_kernel(w: &[f32], b: &[f32], x: &[f32], cols: usize, relu: b
 }
 
 /// [`lstm_gates_kernel`] for a one-hot input `k`: `z[r] = (dot(w_hh[r], h) + w_ih[r][k]) + bias[r]` (rows of `w_ih`
-/// of `cols` elements), the column gather as [`crate::lstm::lstm_step`] does it: in the VFP kernel on ARM
-/// hard-float targets, by AVX2 gathers on x86-64. False where there is no kernel or its conditions do not hold
-/// (`k < cols` among them); the caller then computes every value of `z` the portable way.
+/// of `cols` elements), the column gather as [`crate::lstm::lstm_step`] does it. False, with `z` untouched, where
+/// there is no kernel or its conditions do not hold (`k < cols` among them).
 #[inline]
 pub(crate) fn lstm_onehot_kernel(
     w_hh: &[f32],
@@ -144,14 +143,7 @@ pub(crate) fn lstm_onehot_kernel(
     {
         kernel::onehot_gates(w_hh, h, w_ih, cols, k, bias, z)
     }
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    {
-        avx::onehot_gates(w_hh, h, w_ih, cols, k, bias, z)
-    }
-    #[cfg(not(any(
-        all(target_arch = "arm", target_abi = "eabihf"),
-        all(target_arch = "x86_64", target_feature = "avx2")
-    )))]
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
     {
         let _ = (w_hh, h, w_ih, cols, k, bias, z);
         false
