@@ -7,8 +7,8 @@
 //!   lanes that cannot be `-0` (a lane starts at `+0`, and a sum is `-0` only when both terms are), so they stay as
 //!   they are; then `(acc[0] + acc[1]) + (acc[2] + acc[3])` per row by two horizontal additions (VHADDPS adds
 //!   adjacent lanes) and an interleave that puts the rows in order.
-//! - the gate functions: `super::cubic_piece` eight elements at a time, each piece's four coefficients read as two 64-bit pairs by gathers. The index is
-//!   computed in the float domain (`clamp(t - 1.5 * 2^23, -128, 127)`), which equals the portable code's clamped
+//! - the gate functions: `super::cubic_piece` eight elements at a time, each piece's four coefficients read as two
+//!   64-bit pairs by gathers. The index is computed in the float domain (`clamp(t - 1.5 * 2^23, -128, 127)`), which equals the portable code's clamped
 //!   difference of bit patterns for every finite input; for NaN and infinite inputs the fraction is NaN and the
 //!   result NaN whichever entry is read (the index only has to stay in the table, which the clamp guarantees).
 //!
