@@ -10,7 +10,8 @@
 //! - the gate functions: `super::cubic_piece` eight elements at a time, each piece's four coefficients read as two
 //!   64-bit pairs by gathers. The index is computed in the float domain (`clamp(t - 1.5 * 2^23, -128, 127)`),
 //!   which equals the portable code's clamped difference of bit patterns for every finite input; for NaN and
-//!   infinite inputs the fraction is NaN and the result NaN whichever entry is read (the index only has to stay in the table, which the clamp guarantees).
+//!   infinite inputs the fraction is NaN and the result NaN whichever entry is read (the index only has to stay in
+//!   the table, which the clamp guarantees).
 //!
 //! Why (`unsafe`: the intrinsics read through raw pointers): measured with `perf` on the no-END worst-case predict
 //! (78 decoder steps), the portable eight-row kernel spent more time on the row bookkeeping and the lane sums
