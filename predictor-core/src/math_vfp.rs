@@ -1,16 +1,20 @@
-//! The multiply-accumulate kernels for ARM hard-float targets (the Cortex-M4F), in VFP assembly.
+//! The arithmetic kernels for ARM hard-float targets (the Cortex-M4F), in VFP assembly: the matrix products
+//! ([`dot4`] for a single block, `predictor_core_vfp_blocks` for whole matrices with the LSTM gates, one-hot gates
+//! and dense-layer modes), the gate functions, exp's loop and the finiteness check.
 //!
-//! The operations are exactly those of the portable kernels in `math.rs`: lane `l` of a row starts at `+0.0` and
+//! The operations are exactly those of the portable code in `math.rs`: lane `l` of a row starts at `+0.0` and
 //! takes `acc = acc + w * x` for element `l` of every chunk in chunk order. `VMLA.F32` is the non-fused
 //! multiply-accumulate (the product is rounded to f32, then the sum is rounded: two roundings, as in Rust's
-//! `acc + w * x`), so results are bit-identical to the portable code on every other target, which the cross-target
-//! tests check on every recorded value.
+//! `acc + w * x`), and `VMLS.F32` likewise for `acc - w * x`, so results are bit-identical to the portable code on
+//! every other target, which the cross-target tests check on every recorded value.
 //!
 //! Why assembly (`unsafe`): LLVM compiles the portable kernels to one `VLDR` per element, with spills, so the
 //! Cortex-M4F encoder step took 4.79 instructions per multiply-accumulate (34 517 per step at F = 32, E = 50,
-//! H = 20). `VLDMIA` loads a whole chunk of four weights in one instruction with the pointer increment folded in,
-//! which the compiler does not form: four rows per pass cost 21 instructions per 16 multiply-accumulates plus the
-//! loop branch, and the tail, the lane sums and the store of four results stay in registers. Measured with `cargo run -p firmware-sim --release -- cost` (see the README's cost table).
+//! H = 20). `VLDMIA` loads a whole chunk of weights in one instruction with the pointer increment folded in, which
+//! the compiler does not form; the whole-matrix kernel keeps the loop over blocks, both products of an LSTM's gates
+//! and the bias in registers. With these kernels the step takes 14 155 instructions (1.97 per multiply-accumulate),
+//! and the gate functions 14.3 (sigmoid) and 17.2 (tanh) instructions per element against 18.4 and 21.9 compiled.
+//! Measured with `cargo run -p firmware-sim --release -- cost` (see the README's cost table).
 
 use super::DOT_LANES;
 use core::arch::asm;
@@ -193,8 +197,8 @@ unsafe extern "C" {
 // the loop over blocks, the two products of an LSTM's gates and the bias stay in registers. Per block: the four row
 // pointers from the first and the row length; `DOT4` leaves the four dot products in s16-s19 and the fourth row
 // pointer at the next block's first row. Two chunks (eight columns) at a time: one VLDMIA of eight inputs, one of
-// eight weights per row, 32 VMLA; two such pairs per loop pass. Registers: r0 args, r1-r4 rows, r5 input, r6 columns, r7 zeros, r8 out,
-// r9 A's next block, r10 B's next block, r11 bias, r12 blocks left, lr counter.
+// eight weights per row, 32 VMLA; two such pairs per loop pass. Registers: r0 args, r1-r4 rows, r5 input,
+// r6 columns, r7 zeros, r8 out, r9 A's next block, r10 B's next block, r11 bias, r12 blocks left, lr counter.
 core::arch::global_asm!(
     ".syntax unified",
     ".thumb",
