@@ -420,8 +420,9 @@ fn cubic_piece(y: f32) -> f32 {
 
 /// The cubic pieces of the logistic function `s(x) = 1 / (1 + e^-x)`, entry `i + 128` for `i = round(8 x)`:
 /// coefficients `[c0, c1, c2, c3]` of the polynomial in `f = 8 x - i`. The entry of -128 (`x <= -15.9375`) is the
-/// constant 0, that of 127 (`x >= 15.8125`) the constant 1; the others interpolate `s` at the four Chebyshev points of `f` in `[-1/2, 1/2]`, computed in f64 at compile time
-/// (the same table on every target) and rounded to f32. 4 KiB of flash.
+/// constant 0, that of 127 (`x >= 15.8125`) the constant 1; the others interpolate `s` at the four Chebyshev points
+/// of `f` in `[-1/2, 1/2]`, computed in f64 at compile time (the same table on every target) and rounded to f32.
+/// 4 KiB of flash.
 pub static SIGMOID_CUBICS: [[f32; 4]; 256] = sigmoid_cubics();
 
 /// `e^x` in f64 for `|x| <= 20`, for the table: `(e^(x/64))^64` with the Taylor series of `e^(x/64)` to degree 16
