@@ -67,7 +67,9 @@ pub struct Header {
     pub crc: u32,
 }
 
-/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), continued from `crc` (start with 0).
+/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), continued from `crc` (start with 0). Out of line: the
+/// loader calls it twice (header, payload), and one copy of its loop is enough.
+#[inline(never)]
 pub fn crc32(crc: u32, bytes: &[u8]) -> u32 {
     // Nibble table: 64 bytes of flash instead of 1 KiB, fast enough for a load-time check.
     // Indexing in a const initialiser is checked at compile time.
