@@ -578,14 +578,21 @@ pub fn log_softmax(z: &mut [f32]) -> f32 {
             m = v;
         }
     }
-    let mut e = [0.0f32; crate::capacity::MAX_VOCAB];
-    let e = e.get_mut(..n).unwrap_or(&mut []);
-    e.copy_from_slice(z);
-    exp_shifted_in_place(e, m);
-    let mut sum = 0.0f32;
-    for &v in e.iter() {
-        sum += v;
-    }
+    // The exps' sum in index order: on ARM hard-float targets one assembly loop (the exps are not kept).
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    let sum = kernel::exp_sum(z, m);
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    let sum = {
+        let mut e = [0.0f32; crate::capacity::MAX_VOCAB];
+        let e = e.get_mut(..n).unwrap_or(&mut []);
+        e.copy_from_slice(z);
+        exp_shifted_in_place(e, m);
+        let mut sum = 0.0f32;
+        for &v in e.iter() {
+            sum += v;
+        }
+        sum
+    };
     let log_sum = libm::logf(sum);
     for v in z.iter_mut() {
         *v = (*v - m) - log_sum;

@@ -796,6 +796,8 @@ pub(super) fn all_finite(v: &[f32]) -> bool {
 unsafe extern "C" {
     /// `v[i] = exp(v[i] - m)` for the `n` f32 at `v`, with `super::EXP_CONSTANTS` at `c`.
     fn predictor_core_vfp_exp_shifted(v: *mut f32, n: usize, c: *const f32, m: f32);
+    /// The sum in index order (from +0) of `exp(v[i] - m)` over the `n` f32 at `v`.
+    fn predictor_core_vfp_exp_sum(v: *const f32, n: usize, c: *const f32, m: f32) -> f32;
 }
 
 // `super::exp` of `v[i] - m`, the same operations in the same order: the clamp (`mi`: less than and ordered, `gt`:
@@ -808,20 +810,8 @@ core::arch::global_asm!(
     ".syntax unified",
     ".thumb",
     ".fpu fpv4-sp-d16",
-    ".section .text.predictor_core_vfp_exp_shifted,\"ax\",%progbits",
-    ".global predictor_core_vfp_exp_shifted",
-    ".type predictor_core_vfp_exp_shifted,%function",
-    ".thumb_func",
-    "predictor_core_vfp_exp_shifted:",
-    "cmp r1, #0",
-    "beq 2f",
-    "vpush {{s16-s27}}",
-    "vmov.f32 s6, s0",
-    "vldmia r2, {{s16-s27}}",
-    "vmov r12, s19",
-    "mov r2, #0x3f800000",
-    "1:",
-    "vldmia r0, {{s0}}",
+    // exp(s0 - s6) into s0.
+    ".macro EXP1",
     "vsub.f32 s0, s0, s6",
     "vcmp.f32 s0, s16",
     "vmrs APSR_nzcv, fpscr",
@@ -853,6 +843,22 @@ core::arch::global_asm!(
     "add r3, r2, r3, lsl #23",
     "vmov s5, r3",
     "vmul.f32 s0, s4, s5",
+    ".endm",
+    ".section .text.predictor_core_vfp_exp_shifted,\"ax\",%progbits",
+    ".global predictor_core_vfp_exp_shifted",
+    ".type predictor_core_vfp_exp_shifted,%function",
+    ".thumb_func",
+    "predictor_core_vfp_exp_shifted:",
+    "cmp r1, #0",
+    "beq 2f",
+    "vpush {{s16-s27}}",
+    "vmov.f32 s6, s0",
+    "vldmia r2, {{s16-s27}}",
+    "vmov r12, s19",
+    "mov r2, #0x3f800000",
+    "1:",
+    "vldmia r0, {{s0}}",
+    "EXP1",
     "vstmia r0!, {{s0}}",
     "subs r1, r1, #1",
     "bne 1b",
@@ -860,6 +866,32 @@ core::arch::global_asm!(
     "2:",
     "bx lr",
     ".size predictor_core_vfp_exp_shifted, . - predictor_core_vfp_exp_shifted",
+    // The sum of the exps in index order from +0 (log-softmax's normaliser), nothing stored; returned in s0.
+    ".section .text.predictor_core_vfp_exp_sum,\"ax\",%progbits",
+    ".global predictor_core_vfp_exp_sum",
+    ".type predictor_core_vfp_exp_sum,%function",
+    ".thumb_func",
+    "predictor_core_vfp_exp_sum:",
+    "movs r3, #0",
+    "vmov s7, r3",
+    "cmp r1, #0",
+    "beq 2f",
+    "vpush {{s16-s27}}",
+    "vmov.f32 s6, s0",
+    "vldmia r2, {{s16-s27}}",
+    "vmov r12, s19",
+    "mov r2, #0x3f800000",
+    "1:",
+    "vldmia r0!, {{s0}}",
+    "EXP1",
+    "vadd.f32 s7, s7, s0",
+    "subs r1, r1, #1",
+    "bne 1b",
+    "vpop {{s16-s27}}",
+    "2:",
+    "vmov.f32 s0, s7",
+    "bx lr",
+    ".size predictor_core_vfp_exp_sum, . - predictor_core_vfp_exp_sum",
     ".text",
 );
 
@@ -869,4 +901,13 @@ pub(super) fn exp_shifted(v: &mut [f32], m: f32) {
     // SAFETY: the loop reads and writes exactly the `v.len()` f32 at `v`, once each, and reads the twelve constants of
     // EXP_CONSTANTS; it saves and restores the callee-saved s16-s27 it uses and otherwise uses scratch registers.
     unsafe { predictor_core_vfp_exp_shifted(v.as_mut_ptr(), v.len(), super::EXP_CONSTANTS.as_ptr(), m) }
+}
+
+/// `sum_i exp(v[i] - m)`, summed in index order from +0, by the loop above (log-softmax's normaliser, without a
+/// buffer for the exps).
+#[inline(always)]
+pub(super) fn exp_sum(v: &[f32], m: f32) -> f32 {
+    // SAFETY: the loop reads exactly the `v.len()` f32 at `v`, once each, and the twelve constants of EXP_CONSTANTS;
+    // it saves and restores the callee-saved s16-s27 it uses and otherwise uses scratch registers.
+    unsafe { predictor_core_vfp_exp_sum(v.as_ptr(), v.len(), super::EXP_CONSTANTS.as_ptr(), m) }
 }
