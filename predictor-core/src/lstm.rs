@@ -117,7 +117,9 @@ pub fn dense(w: &[f32], b: &[f32], x: &[f32], cols: usize, act: crate::model::Ac
     let done = crate::math::dense_kernel(w, b, x, cols, act == Activation::Relu, out);
     let (w_rest, b_rest) = (w.get(done * cols.max(1)..).unwrap_or(&[]), b.get(done..).unwrap_or(&[]));
     let rest = out.get_mut(done..).unwrap_or(&mut []);
-    matvec(w_rest, cols, x, rest);
+    if !rest.is_empty() {
+        matvec(w_rest, cols, x, rest);
+    }
     for (o, bias) in rest.iter_mut().zip(b_rest) {
         *o += bias;
     }

@@ -495,32 +495,28 @@ const fn sigmoid_cubics() -> [[f32; 4]; 256] {
 /// operations (the same bits) in fewer instructions.
 #[inline(never)]
 pub fn sigmoid_in_place(v: &mut [f32]) {
-    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-    kernel::cubics::<false>(v);
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    avx::cubics::<false>(v);
-    #[cfg(not(any(
-        all(target_arch = "arm", target_abi = "eabihf"),
-        all(target_arch = "x86_64", target_feature = "avx2")
-    )))]
-    for x in v.iter_mut() {
-        *x = sigmoid(*x);
-    }
+    gate_in_place::<false>(v);
 }
 
 /// `v[i] = tanh(v[i])` for every element, as [`sigmoid_in_place`] does for [`sigmoid`].
 #[inline(never)]
 pub fn tanh_in_place(v: &mut [f32]) {
+    gate_in_place::<true>(v);
+}
+
+/// The two gate loops: [`sigmoid`] over `v`, or [`tanh`] when `TANH`, by the target's kernel where it has one.
+#[inline(always)]
+fn gate_in_place<const TANH: bool>(v: &mut [f32]) {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-    kernel::cubics::<true>(v);
+    kernel::cubics::<TANH>(v);
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    avx::cubics::<true>(v);
+    avx::cubics::<TANH>(v);
     #[cfg(not(any(
         all(target_arch = "arm", target_abi = "eabihf"),
         all(target_arch = "x86_64", target_feature = "avx2")
     )))]
     for x in v.iter_mut() {
-        *x = tanh(*x);
+        *x = if TANH { tanh(*x) } else { sigmoid(*x) };
     }
 }
 

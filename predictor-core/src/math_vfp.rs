@@ -12,126 +12,53 @@
 //! Cortex-M4F encoder step took 4.79 instructions per multiply-accumulate (34 517 per step at F = 32, E = 50,
 //! H = 20). `VLDMIA` loads a whole chunk of weights in one instruction with the pointer increment folded in, which
 //! the compiler does not form; the whole-matrix kernel keeps the loop over blocks, both products of an LSTM's gates
-//! and the bias in registers. With these kernels the step takes 14 155 instructions (1.97 per multiply-accumulate),
+//! and the bias in registers. With these kernels the step takes 14 090 instructions (1.96 per multiply-accumulate),
 //! and the gate functions 14.3 (sigmoid) and 17.2 (tanh) instructions per element against 18.4 and 21.9 compiled.
 //! Measured with `cargo run -p firmware-sim --release -- cost` (see the README's cost table).
-
-use super::DOT_LANES;
-use core::arch::asm;
 
 /// Sixteen zeros: one `VLDMIA` clears sixteen accumulators.
 static ZEROS: [f32; 16] = [0.0; 16];
 
+/// The arguments of `predictor_core_vfp_dot4`, read from memory by offset (the assembly names them).
+#[repr(C)]
+struct Dot4 {
+    rows: [*const f32; 4],
+    x: *const f32,
+    cols: u32,
+    zeros: *const f32,
+    out: *mut f32,
+}
+
+const _: () = {
+    use core::mem::offset_of;
+    assert!(offset_of!(Dot4, rows) == 0 && offset_of!(Dot4, x) == 16 && offset_of!(Dot4, cols) == 20);
+    assert!(offset_of!(Dot4, zeros) == 24 && offset_of!(Dot4, out) == 28);
+};
+
+unsafe extern "C" {
+    /// The four dot products of [`dot4`] by the block kernel's `DOT4` (four row pointers of any origin).
+    fn predictor_core_vfp_dot4(args: *const Dot4);
+}
+
 /// Four rows' dot products with `x` in [`super::dot`]'s order: the lanes over whole chunks, the elements after the last
 /// whole chunk added to lanes `0..` in order, then `(acc[0] + acc[1]) + (acc[2] + acc[3])`. Every row is read over
-/// `x.len()` elements; a row shorter than `x` gives zeros (the caller passes rows of `x`'s length).
+/// `x.len()` elements; a row shorter than `x` gives zeros (the caller passes rows of `x`'s length). The rows need not
+/// be contiguous (the padded last group of a matrix repeats a row), so this is the block kernel's `DOT4` called with
+/// the four row pointers given.
 #[inline(always)]
 pub(super) fn dot4(rows: [&[f32]; 4], x: &[f32]) -> [f32; 4] {
-    let [r0, r1, r2, r3] = rows;
     let len = x.len();
-    if r0.len() < len || r1.len() < len || r2.len() < len || r3.len() < len {
+    let Ok(cols) = u32::try_from(len) else { return [0.0; 4] };
+    if rows.iter().any(|r| r.len() < len) {
         return [0.0; 4];
     }
-    let (n, t) = (len / DOT_LANES, len % DOT_LANES);
     let mut out = [0.0f32; 4];
-    // SAFETY: the four rows and `x` each hold at least `len = 4 n + t` f32 (checked above); the loop reads exactly `n`
-    // chunks of four from each, advancing one chunk per pass, and the tail reads the `t <= 3` elements after them;
-    // `ZEROS` holds the sixteen f32 read; the four results are stored to `out`. Stable Rust cannot name the
-    // float registers as operands or clobbers (the `sreg` class needs the unstable `vfp2` feature), so the kernel saves
-    // s0-s27 on the stack first and restores them last: the float registers are unchanged as the compiler sees them,
-    // and the pointer and counter operands and the flags are the only registers written.
-    unsafe {
-        asm!(
-            "vpush {{s0-s27}}",
-            "vldmia {z}, {{s0-s15}}",
-            "cmp {n}, #0",
-            "beq 3f",
-            "2:",
-            "vldmia {x}!, {{s16-s19}}",
-            "vldmia {p0}!, {{s20-s23}}",
-            "vldmia {p1}!, {{s24-s27}}",
-            "vmla.f32 s0, s20, s16",
-            "vmla.f32 s1, s21, s17",
-            "vmla.f32 s2, s22, s18",
-            "vmla.f32 s3, s23, s19",
-            "vldmia {p2}!, {{s20-s23}}",
-            "vmla.f32 s4, s24, s16",
-            "vmla.f32 s5, s25, s17",
-            "vmla.f32 s6, s26, s18",
-            "vmla.f32 s7, s27, s19",
-            "vldmia {p3}!, {{s24-s27}}",
-            "vmla.f32 s8, s20, s16",
-            "vmla.f32 s9, s21, s17",
-            "vmla.f32 s10, s22, s18",
-            "vmla.f32 s11, s23, s19",
-            "vmla.f32 s12, s24, s16",
-            "vmla.f32 s13, s25, s17",
-            "vmla.f32 s14, s26, s18",
-            "vmla.f32 s15, s27, s19",
-            "subs {n}, {n}, #1",
-            "bne 2b",
-            "3:",
-            // The tail: element j of each row goes to lane j.
-            "cmp {t}, #0",
-            "beq 4f",
-            "vldr s16, [{x}]",
-            "vldr s20, [{p0}]",
-            "vldr s21, [{p1}]",
-            "vldr s22, [{p2}]",
-            "vldr s23, [{p3}]",
-            "vmla.f32 s0, s20, s16",
-            "vmla.f32 s4, s21, s16",
-            "vmla.f32 s8, s22, s16",
-            "vmla.f32 s12, s23, s16",
-            "cmp {t}, #1",
-            "beq 4f",
-            "vldr s16, [{x}, #4]",
-            "vldr s20, [{p0}, #4]",
-            "vldr s21, [{p1}, #4]",
-            "vldr s22, [{p2}, #4]",
-            "vldr s23, [{p3}, #4]",
-            "vmla.f32 s1, s20, s16",
-            "vmla.f32 s5, s21, s16",
-            "vmla.f32 s9, s22, s16",
-            "vmla.f32 s13, s23, s16",
-            "cmp {t}, #2",
-            "beq 4f",
-            "vldr s16, [{x}, #8]",
-            "vldr s20, [{p0}, #8]",
-            "vldr s21, [{p1}, #8]",
-            "vldr s22, [{p2}, #8]",
-            "vldr s23, [{p3}, #8]",
-            "vmla.f32 s2, s20, s16",
-            "vmla.f32 s6, s21, s16",
-            "vmla.f32 s10, s22, s16",
-            "vmla.f32 s14, s23, s16",
-            "4:",
-            // (acc[0] + acc[1]) + (acc[2] + acc[3]) per row, into s16-s19.
-            "vadd.f32 s20, s0, s1",
-            "vadd.f32 s21, s2, s3",
-            "vadd.f32 s16, s20, s21",
-            "vadd.f32 s20, s4, s5",
-            "vadd.f32 s21, s6, s7",
-            "vadd.f32 s17, s20, s21",
-            "vadd.f32 s20, s8, s9",
-            "vadd.f32 s21, s10, s11",
-            "vadd.f32 s18, s20, s21",
-            "vadd.f32 s20, s12, s13",
-            "vadd.f32 s21, s14, s15",
-            "vadd.f32 s19, s20, s21",
-            "vstmia {o}, {{s16-s19}}",
-            "vpop {{s0-s27}}",
-            z = in(reg) ZEROS.as_ptr(),
-            o = in(reg) out.as_mut_ptr(),
-            t = in(reg) t,
-            x = inout(reg) x.as_ptr() => _,
-            p0 = inout(reg) r0.as_ptr() => _,
-            p1 = inout(reg) r1.as_ptr() => _,
-            p2 = inout(reg) r2.as_ptr() => _,
-            p3 = inout(reg) r3.as_ptr() => _,
-            n = inout(reg) n => _,
-        );
-    }
+    let args =
+        Dot4 { rows: rows.map(<[f32]>::as_ptr), x: x.as_ptr(), cols, zeros: ZEROS.as_ptr(), out: out.as_mut_ptr() };
+    // SAFETY: the four rows and `x` each hold at least `cols` f32 (checked above) and `DOT4` reads exactly `cols` from
+    // each; `zeros` is ZEROS (sixteen f32); the four results are stored to `out`. The function follows the AAPCS (it
+    // saves and restores r4-r7 and s16-s31) and touches no other memory.
+    unsafe { predictor_core_vfp_dot4(&args) };
     out
 }
 
@@ -476,6 +403,28 @@ core::arch::global_asm!(
     "vpop {{s16-s31}}",
     "pop {{r4-r11, pc}}",
     ".size predictor_core_vfp_blocks, . - predictor_core_vfp_blocks",
+    // Four rows given by pointer (`dot4`): r0 args, then DOT4's registers (r1-r4 rows, r5 input, r6 columns,
+    // r7 zeros, lr counter); r0 survives DOT4.
+    ".section .text.predictor_core_vfp_dot4,\"ax\",%progbits",
+    ".global predictor_core_vfp_dot4",
+    ".type predictor_core_vfp_dot4,%function",
+    ".thumb_func",
+    "predictor_core_vfp_dot4:",
+    "push {{r4-r7, lr}}",
+    "vpush {{s16-s31}}",
+    "ldr r1, [r0, #0]",
+    "ldr r2, [r0, #4]",
+    "ldr r3, [r0, #8]",
+    "ldr r4, [r0, #12]",
+    "ldr r5, [r0, #16]",
+    "ldr r6, [r0, #20]",
+    "ldr r7, [r0, #24]",
+    "DOT4",
+    "ldr r3, [r0, #28]",
+    "vstmia r3, {{s16-s19}}",
+    "vpop {{s16-s31}}",
+    "pop {{r4-r7, pc}}",
+    ".size predictor_core_vfp_dot4, . - predictor_core_vfp_dot4",
     ".text",
 );
 
