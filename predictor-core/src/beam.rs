@@ -13,13 +13,15 @@
 //! distribution, the lowest id on ties.
 //!
 //! # Memory
-//! `K` decoder states, updated in place: each step advances every live hypothesis's state; the first child of a
-//! parent inherits its state slot, further children get a copy in a slot freed by a parent without children.
+//! `K` decoder states, updated in place. The children of one hypothesis start from the same state, so they share its
+//! slot and the decoder's preparation for that state (the float model's recurrent product, one matrix-vector
+//! product per parent instead of one per child); at each step the last of them advances in the slot itself, the
+//! others in copies in slots that no live hypothesis needs any more.
 
-use crate::capacity::{MAX_EXHAUSTIVE_HORIZON, MAX_VOCAB};
+use crate::capacity::{MAX_EXHAUSTIVE_HORIZON, MAX_HIDDEN, MAX_VOCAB};
 use crate::encoder::Encoder;
 use crate::error::{Error, Field};
-use crate::lstm::{CellInput, LstmState, dense};
+use crate::lstm::{LstmState, dense, recurrent, step_shared};
 use crate::math::log_softmax;
 use crate::model::{Activation, DecoderStart, Model, ModelKind};
 use heapless::Vec;
@@ -57,31 +59,59 @@ impl Score for f32 {
 
 /// What beam search needs of a decoder: one step from a state and an input to the next action's log-probabilities.
 /// The float [`Model`] and the fixed-point [`crate::fixed::QModel`] implement it.
+///
+/// The steps from one state with different inputs may share work ([`Decoder::share`]): beam search expands a
+/// hypothesis into up to `K` children, so the float model's recurrent product `W_hh h` is computed once per
+/// hypothesis instead of once per child.
 pub trait Decoder {
     /// The decoder state of one hypothesis.
     type State: Copy;
     /// The log-probability scalar.
     type Score: Score;
+    /// What the steps from one state share (`()` when nothing is).
+    type Shared;
+    /// An initial `Shared` value (its contents do not matter: [`Decoder::share`] overwrites them).
+    const SHARED: Self::Shared;
     /// Number of actions V (END included).
     fn vocab(&self) -> usize;
     /// The END action, when the model has one.
     fn end_action(&self) -> Option<u8>;
+    /// Prepares the steps from `state` into `shared`: called before [`Decoder::decode`] from this state.
+    fn share(&self, state: &Self::State, shared: &mut Self::Shared);
     /// Advances `state` with the input index `input` (an action, or V for START) and writes the log-probabilities of
-    /// the next action into the first V entries of `lp`. Fails when the state or the log-probabilities overflow.
-    fn decode(&self, input: usize, state: &mut Self::State, lp: &mut [Self::Score; MAX_VOCAB]) -> Result<(), Error>;
+    /// the next action into the first V entries of `lp`; `shared` was prepared by [`Decoder::share`] from the value
+    /// `state` holds. Fails when the state or the log-probabilities overflow.
+    fn decode(
+        &self,
+        shared: &Self::Shared,
+        input: usize,
+        state: &mut Self::State,
+        lp: &mut [Self::Score; MAX_VOCAB],
+    ) -> Result<(), Error>;
 }
 
 impl Decoder for Model<'_> {
     type State = LstmState;
     type Score = f32;
+    type Shared = [f32; 4 * MAX_HIDDEN];
+    const SHARED: [f32; 4 * MAX_HIDDEN] = [0.0; 4 * MAX_HIDDEN];
     fn vocab(&self) -> usize {
         usize::from(self.dims().vocab)
     }
     fn end_action(&self) -> Option<u8> {
         self.dims().end_action()
     }
-    fn decode(&self, input: usize, state: &mut LstmState, lp: &mut [f32; MAX_VOCAB]) -> Result<(), Error> {
-        decoder_step(self, input, state, lp);
+    fn share(&self, state: &LstmState, shared: &mut [f32; 4 * MAX_HIDDEN]) {
+        recurrent(&self.decoder, &state.h, shared);
+    }
+    fn decode(
+        &self,
+        shared: &[f32; 4 * MAX_HIDDEN],
+        input: usize,
+        state: &mut LstmState,
+        lp: &mut [f32; MAX_VOCAB],
+    ) -> Result<(), Error> {
+        decoder_step_shared(self, shared, input, state, lp);
         if crate::math::all_finite(lp.get(..self.vocab()).unwrap_or(lp)) { Ok(()) } else { Err(Error::NonFiniteState) }
     }
 }
@@ -169,18 +199,36 @@ pub(crate) fn first_input_for(dims: &crate::model::Dims, last_action: Option<u8>
 /// (the first V entries). A non-finite gate (an overflow) makes the log-probabilities NaN, which the callers
 /// check.
 pub fn decoder_step(model: &Model<'_>, input: usize, state: &mut LstmState, lp: &mut [f32; MAX_VOCAB]) {
+    let mut r = [0.0f32; 4 * MAX_HIDDEN];
+    recurrent(&model.decoder, &state.h, &mut r);
+    decoder_step_shared(model, &r, input, state, lp);
+}
+
+/// [`decoder_step`] given the recurrent product `r` of `state.h` (beam search's children of one hypothesis share it).
+fn decoder_step_shared(
+    model: &Model<'_>,
+    r: &[f32; 4 * MAX_HIDDEN],
+    input: usize,
+    state: &mut LstmState,
+    lp: &mut [f32; MAX_VOCAB],
+) {
     let dims = model.dims();
     let v = usize::from(dims.vocab);
-    crate::lstm::step(&model.decoder, CellInput::OneHot(input), state, false);
+    step_shared(&model.decoder, r, input, state);
     let out = lp.get_mut(..v).unwrap_or(&mut []);
     dense(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), Activation::Identity, out);
     log_softmax(out);
 }
 
+/// The slot of a hypothesis without a state (a finished one): no slot index, K <= 255.
+const NO_SLOT: u8 = u8::MAX;
+
 #[derive(Clone, Copy, Debug)]
 struct Hyp<const N: usize, S> {
     actions: [u8; N],
     score: S,
+    /// The slot of the state before this hypothesis's next step (its parent's state after its own step); `NO_SLOT`
+    /// once finished.
     slot: u8,
     finished: bool,
 }
@@ -210,9 +258,9 @@ impl<S: Score> Candidate<S> {
     }
 }
 
-/// Inserts `c` into the best-first list `list`, keeping at most `width` entries. Always inlined: it runs V times per
-/// decoder step, and a call would cost more than its early rejection.
-#[inline(always)]
+/// Inserts `c` into the best-first list `list`, keeping at most `width` entries. Out of line (one copy of its code):
+/// the expansion loop calls it only for candidates at or above a full list's last score.
+#[inline(never)]
 fn offer<const K: usize, S: Score>(list: &mut Vec<Candidate<S>, K>, c: Candidate<S>, width: usize) {
     // A full list rejects most candidates: one comparison with its last entry decides.
     if list.len() >= width
@@ -286,7 +334,9 @@ pub fn beam_search<D: Decoder, const K: usize, const N: usize>(
     search_from_slot0(model, first, horizon, width, slots)
 }
 
-/// [`beam_search`] with the context already in `slots[0]`.
+/// [`beam_search`] with the context already in `slots[0]`. Out of line: its frame (hypotheses, candidates, the
+/// decoder's shared product) then never stacks on top of the encoder's, which a prediction runs first.
+#[inline(never)]
 pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
     model: &D,
     first: usize,
@@ -303,62 +353,84 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
     let mut hyps: Vec<Hyp<N, D::Score>, K> = Vec::new();
     let _ = hyps.push(Hyp { actions: [0; N], score: D::Score::ZERO, slot: 0, finished: false });
     let mut lp = [D::Score::ZERO; MAX_VOCAB];
+    let mut shared = D::SHARED;
     for t in 0..horizon {
         let mut cands: Vec<Candidate<D::Score>, K> = Vec::new();
+        // Finished hypotheses have one continuation, END, and no state.
         for (p, hyp) in hyps.iter().enumerate() {
-            let parent = p as u8; // p < K <= 255 (checked in check_request)
             if hyp.finished {
                 let action = end.unwrap_or(0);
-                offer(&mut cands, Candidate { parent, action, score: hyp.score, step: D::Score::ZERO }, width);
-                continue;
-            }
-            let input = if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) };
-            let Some(state) = slots.get_mut(usize::from(hyp.slot)) else { continue };
-            model.decode(input, state, &mut lp)?;
-            for (a, &step) in lp.iter().take(v).enumerate() {
-                let c = Candidate { parent, action: a as u8, score: hyp.score.extend(step), step };
+                let c = Candidate { parent: p as u8, action, score: hyp.score, step: D::Score::ZERO };
                 offer(&mut cands, c, width);
             }
         }
-        // Assign state slots: first children inherit, the others copy into slots no surviving parent holds.
-        let mut children = [0u8; K];
-        for c in cands.iter() {
-            if let Some(n) = children.get_mut(usize::from(c.parent)) {
-                *n += 1;
-            }
-        }
+        // The live hypotheses grouped by the slot that holds their state before this step (the children of one
+        // parent share it): groups in the order of their best member, members in rank order. A group's states share
+        // the decoder's preparation ([`Decoder::share`]); its last member's step overwrites the slot, the others step
+        // in copies in free slots (held by no live hypothesis). Finished hypotheses hold no slot (`NO_SLOT`).
         let mut held = [false; K];
-        for (hyp, &n) in hyps.iter().zip(children.iter()) {
-            if n > 0
-                && let Some(h) = held.get_mut(usize::from(hyp.slot))
-            {
+        for hyp in hyps.iter() {
+            if let Some(h) = held.get_mut(usize::from(hyp.slot)) {
                 *h = true;
             }
         }
-        let mut first_taken = [false; K];
+        let mut order: Vec<u8, K> = Vec::new();
+        for (p, hyp) in hyps.iter().enumerate() {
+            if !hyp.finished && !hyps.iter().take(p).any(|h| h.slot == hyp.slot) {
+                for (q, _) in hyps.iter().enumerate().skip(p).filter(|(_, h)| h.slot == hyp.slot) {
+                    let _ = order.push(q as u8); // at most one entry per hypothesis: within K
+                }
+            }
+        }
+        let mut dst = [NO_SLOT; K];
+        let mut prev = NO_SLOT;
+        for (i, &q) in order.iter().enumerate() {
+            let Some(hyp) = hyps.get(usize::from(q)) else { continue };
+            let src = usize::from(hyp.slot);
+            if hyp.slot != prev {
+                let Some(state) = slots.get(src) else { continue };
+                model.share(state, &mut shared);
+                prev = hyp.slot;
+            }
+            let last = order.get(i + 1).and_then(|&n| hyps.get(usize::from(n))).is_none_or(|n| n.slot != hyp.slot);
+            let slot = if last {
+                src
+            } else {
+                let Some(free) = held.iter().position(|&h| !h) else { continue };
+                if let Some(h) = held.get_mut(free) {
+                    *h = true;
+                }
+                copy_slot(slots, src, free);
+                free
+            };
+            if let Some(d) = dst.get_mut(usize::from(q)) {
+                *d = slot as u8; // slot < K <= 255
+            }
+            let input = if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) };
+            let Some(state) = slots.get_mut(slot) else { continue };
+            model.decode(&shared, input, state, &mut lp)?;
+            // A full list's last score: a candidate below it is rejected by one comparison (most are).
+            let mut bar = if cands.len() >= width { cands.last().map(|c| c.score) } else { None };
+            for (a, &step) in lp.iter().take(v).enumerate() {
+                let score = hyp.score.extend(step);
+                if let Some(b) = bar
+                    && score < b
+                {
+                    continue;
+                }
+                offer(&mut cands, Candidate { parent: q, action: a as u8, score, step }, width);
+                bar = if cands.len() >= width { cands.last().map(|c| c.score) } else { None };
+            }
+        }
         let mut next: Vec<Hyp<N, D::Score>, K> = Vec::new();
         for c in cands.iter() {
             let Some(parent) = hyps.get(usize::from(c.parent)) else { continue };
-            let taken = first_taken.get_mut(usize::from(c.parent));
-            let slot = match taken {
-                Some(t) if !*t => {
-                    *t = true;
-                    parent.slot
-                }
-                _ => {
-                    let Some(free) = held.iter().position(|&h| !h) else { continue };
-                    if let Some(h) = held.get_mut(free) {
-                        *h = true;
-                    }
-                    copy_slot(slots, usize::from(parent.slot), free);
-                    free as u8
-                }
-            };
             let mut actions = parent.actions;
             if let Some(a) = actions.get_mut(t) {
                 *a = c.action;
             }
             let finished = parent.finished || Some(c.action) == end;
+            let slot = if finished { NO_SLOT } else { dst.get(usize::from(c.parent)).copied().unwrap_or(NO_SLOT) };
             let _ = next.push(Hyp { actions, score: c.score, slot, finished });
         }
         hyps = next;

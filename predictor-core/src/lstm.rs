@@ -47,38 +47,123 @@ pub enum CellInput<'x> {
 /// Returns false, leaving `state` as it was, when a gate is not finite (a product overflowed: NaN). Otherwise the new
 /// state is finite whenever the old one is (`|c'| <= |c| + 1`, `|h'| <= 1`), so a caller that keeps its state finite
 /// needs neither a copy to roll back to nor a check of the new state.
+#[inline]
 pub fn lstm_step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmState) -> bool {
-    step(w, input, state, true)
+    // Resolved where the input kind is known (the encoders' dense steps do not carry the one-hot code).
+    match input {
+        CellInput::Dense(x) => step_dense(w, x, state),
+        CellInput::OneHot(k) => step_onehot(w, k, state),
+    }
 }
 
-/// [`lstm_step`], with the check of the gates only when `check` (the decoder's callers check the log-probabilities
-/// its state leads to, which a non-finite gate makes NaN; without the check the step always returns true). One
-/// function for both, so its code exists once.
-pub(crate) fn step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmState, check: bool) -> bool {
+/// [`lstm_step`] for a dense input.
+fn step_dense(w: &LstmWeights<'_>, x: &[f32], state: &mut LstmState) -> bool {
     let h = w.hidden;
     let mut z = [0.0f32; 4 * MAX_HIDDEN];
     let zs = z.get_mut(..4 * h).unwrap_or(&mut []);
     let hs = state.h.get(..h).unwrap_or(&state.h);
-    let done = match input {
-        CellInput::Dense(x) => crate::math::lstm_gates_kernel(w.w_hh, hs, w.w_ih, w.input, x, w.bias, zs),
-        CellInput::OneHot(k) => crate::math::lstm_onehot_kernel(w.w_hh, hs, w.w_ih, w.input, k, w.bias, zs),
-    };
-    if !done {
+    if !crate::math::lstm_gates_kernel(w.w_hh, hs, w.w_ih, w.input, x, w.bias, zs) {
         // The recurrent product first, then the input product added onto it, then the bias: IEEE addition is
         // commutative, so this is bit for bit `(x_r + dot(w_hh[r], h)) + bias[r]`, and needs one gate buffer.
         matvec(w.w_hh, h, &state.h, zs);
-        match input {
-            CellInput::Dense(x) => matvec_add(w.w_ih, w.input, x, zs),
-            CellInput::OneHot(k) => {
-                for (zr, row) in zs.iter_mut().zip(w.w_ih.chunks_exact(w.input.max(1))) {
-                    *zr += row.get(k).copied().unwrap_or(0.0);
-                }
-            }
-        }
+        matvec_add(w.w_ih, w.input, x, zs);
         for (zr, b) in zs.iter_mut().zip(w.bias) {
             *zr += b;
         }
     }
+    cell(zs, state)
+}
+
+/// [`lstm_step`] for a one-hot input: the recurrent product into the gate buffer, then the column and the bias
+/// added in place (the rows' operations of [`step_shared`], which the decoder uses).
+#[inline(never)]
+fn step_onehot(w: &LstmWeights<'_>, k: usize, state: &mut LstmState) -> bool {
+    let mut z = [0.0f32; 4 * MAX_HIDDEN];
+    recurrent(w, &state.h, &mut z);
+    let zs = z.get_mut(..4 * w.hidden).unwrap_or(&mut []);
+    add_column(w, k, zs);
+    cell(zs, state)
+}
+
+/// The recurrent product of the cell `w` for the hidden state `h`: `r[row] = dot(w_hh[row], h)` for the 4H gate
+/// rows. Every one-hot step from one state shares it, so beam search computes it once per hypothesis and reuses it
+/// for each of its children ([`step_shared`]).
+pub(crate) fn recurrent(w: &LstmWeights<'_>, h: &[f32; MAX_HIDDEN], r: &mut [f32; 4 * MAX_HIDDEN]) {
+    let n = w.hidden;
+    matvec(w.w_hh, n, h.get(..n).unwrap_or(h), r.get_mut(..4 * n).unwrap_or(&mut []));
+}
+
+/// The one-hot step with input `k` from `state`, given `r`, the [`recurrent`] product of `state.h`: bit for bit
+/// [`lstm_step`] with `CellInput::OneHot(k)` (the gates are `(r[row] + w_ih[row][k]) + bias[row]`), without the
+/// gates' check (a non-finite gate makes the state NaN, which the decoder's callers find in the log-probabilities). On ARM hard-float targets one assembly function does the whole step unit by unit,
+/// without a gate buffer; elsewhere the gates go through a copy of `r`.
+pub(crate) fn step_shared(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize, state: &mut LstmState) {
+    let n = w.hidden.min(MAX_HIDDEN);
+    let (h, c) = (state.h.get_mut(..n).unwrap_or(&mut []), state.c.get_mut(..n).unwrap_or(&mut []));
+    let done = crate::math::lstm_child_kernel(r.get(..4 * n).unwrap_or(r), w.w_ih, w.input, k, w.bias, h, c);
+    // The kernel's lengths hold for every model (validated at construction); a state it cannot advance is made
+    // NaN, which the decoder's callers report.
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    if !done {
+        state.h.iter_mut().for_each(|v| *v = f32::NAN);
+    }
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    if !done {
+        step_shared_portable(w, r, k, state);
+    }
+}
+
+/// [`step_shared`] on targets without the kernel: gate block by gate block, in the state itself (its `h` is spent
+/// once `r` is computed) and one block of scratch `t`, with no 4H gate buffer: `t = f`, `c = c * t`, `t = i`,
+/// `h = g`, `c = c + (t * h)` (that is `(f * c) + (i * g)`), `t = o`, `h = tanh(c)`, `h = h * t`.
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+#[inline]
+fn step_shared_portable(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize, state: &mut LstmState) {
+    let n = w.hidden.min(MAX_HIDDEN);
+    let mut t = [0.0f32; MAX_HIDDEN];
+    let t = t.get_mut(..n).unwrap_or(&mut []);
+    let (h, c) = (state.h.get_mut(..n).unwrap_or(&mut []), state.c.get_mut(..n).unwrap_or(&mut []));
+    for gate in [1, 0, 2, 3] {
+        // Rows of the gate (0 i, 1 f, 2 g, 3 o) with input k: (r + column) + bias.
+        let rows = gate * n..(gate + 1) * n;
+        let cols = w.input.max(1);
+        let column = w.w_ih.get(rows.start * cols..).unwrap_or(&[]).chunks_exact(cols);
+        let (rs, bs) = (r.get(rows.clone()).unwrap_or(&[]), w.bias.get(rows).unwrap_or(&[]));
+        let out = if gate == 2 { &mut *h } else { &mut *t };
+        for (((o, &rr), &b), row) in out.iter_mut().zip(rs).zip(bs).zip(column) {
+            *o = (rr + row.get(k).copied().unwrap_or(0.0)) + b;
+        }
+        if gate == 2 {
+            tanh_in_place(out)
+        } else {
+            sigmoid_in_place(out)
+        }
+        match gate {
+            1 => c.iter_mut().zip(t.iter()).for_each(|(cj, &f)| *cj *= f),
+            2 => c.iter_mut().zip(t.iter().zip(h.iter())).for_each(|(cj, (&i, &g))| *cj += i * g),
+            3 => {
+                h.iter_mut().zip(c.iter()).for_each(|(hj, &cj)| *hj = cj);
+                tanh_in_place(h);
+                h.iter_mut().zip(t.iter()).for_each(|(hj, &o)| *hj *= o);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// `z[row] = (z[row] + w_ih[row][k]) + bias[row]`: the one-hot input's column gathered onto the recurrent product,
+/// then the bias (an index beyond the input width reads as a zero column).
+#[inline(always)]
+fn add_column(w: &LstmWeights<'_>, k: usize, zs: &mut [f32]) {
+    for ((zr, row), b) in zs.iter_mut().zip(w.w_ih.chunks_exact(w.input.max(1))).zip(w.bias) {
+        *zr = (*zr + row.get(k).copied().unwrap_or(0.0)) + b;
+    }
+}
+
+/// The gate functions over the pre-activations `zs` (4H), then the state update; false, with `state` untouched,
+/// when a gate is not finite.
+fn cell(zs: &mut [f32], state: &mut LstmState) -> bool {
+    let h = zs.len() / 4;
     // The gate functions in place, block by block (i, f: sigmoid; g: tanh; o: sigmoid): one loop per function,
     // which a vector unit runs several units at a time (element by element the same operations, so the same bits on
     // every target).
@@ -89,7 +174,7 @@ pub(crate) fn step(w: &LstmWeights<'_>, input: CellInput<'_>, state: &mut LstmSt
         tanh_in_place(g_);
         sigmoid_in_place(o_);
     }
-    if check && !all_finite(zs) {
+    if !all_finite(zs) {
         return false;
     }
     let (if_, rest) = zs.split_at_mut((2 * h).min(zs.len()));
@@ -178,5 +263,34 @@ mod tests {
         assert!(lstm_step(&w, CellInput::OneHot(1), &mut a));
         assert!(lstm_step(&w, CellInput::Dense(&[0.0, 1.0, 0.0]), &mut b));
         assert_eq!(a, b);
+    }
+
+    /// The decoder's step from a shared recurrent product is bit for bit the one-hot step, at hidden sizes that are
+    /// and are not multiples of four, for every input index including one beyond the matrix (a zero column).
+    #[test]
+    fn shared_step_equals_one_hot_step() {
+        for hidden in [1usize, 3, 4, 5, 20] {
+            let input = 7;
+            let n = 4 * hidden;
+            let w_ih: [f32; 4 * 20 * 7] = core::array::from_fn(|k| (k as f32 * 0.37).sin() * 2.0);
+            let w_hh: [f32; 4 * 20 * 20] = core::array::from_fn(|k| (k as f32 * 0.11).cos());
+            let bias: [f32; 4 * 20] = core::array::from_fn(|k| k as f32 * 0.05 - 0.4);
+            let (w_ih, w_hh, bias) = (&w_ih[..n * input], &w_hh[..n * hidden], &bias[..n]);
+            let w = LstmWeights { w_ih, w_hh, bias, input, hidden };
+            let mut s0 = LstmState::ZERO;
+            for j in 0..hidden {
+                s0.h[j] = (j as f32 * 0.7).sin();
+                s0.c[j] = (j as f32 * 1.3).cos() * 3.0;
+            }
+            let mut r = [0.0f32; 4 * MAX_HIDDEN];
+            recurrent(&w, &s0.h, &mut r);
+            for k in 0..=input {
+                let (mut a, mut b) = (s0, s0);
+                assert!(lstm_step(&w, CellInput::OneHot(k), &mut a));
+                step_shared(&w, &r, k, &mut b);
+                assert_eq!(a.h.map(f32::to_bits), b.h.map(f32::to_bits), "h, hidden {hidden}, k {k}");
+                assert_eq!(a.c.map(f32::to_bits), b.c.map(f32::to_bits), "c, hidden {hidden}, k {k}");
+            }
+        }
     }
 }

@@ -126,26 +126,26 @@ pub(crate) fn dense_kernel(w: &[f32], b: &[f32], x: &[f32], cols: usize, relu: b
     }
 }
 
-/// [`lstm_gates_kernel`] for a one-hot input `k`: `z[r] = (dot(w_hh[r], h) + w_ih[r][k]) + bias[r]` (rows of `w_ih`
-/// of `cols` elements), the column gather as [`crate::lstm::lstm_step`] does it. False, with `z` untouched, where
-/// there is no kernel or its conditions do not hold (`k < cols` among them).
+/// [`crate::lstm::step_shared`] by the target's kernel: the one-hot step with input `k` (rows of `w_ih` of `cols`
+/// elements) from the recurrent product `r`, on the units of `h` and `c` (the same length). False, with nothing
+/// written, where there is no kernel or its conditions do not hold (`k < cols` among them).
 #[inline]
-pub(crate) fn lstm_onehot_kernel(
-    w_hh: &[f32],
-    h: &[f32],
+pub(crate) fn lstm_child_kernel(
+    r: &[f32],
     w_ih: &[f32],
     cols: usize,
     k: usize,
     bias: &[f32],
-    z: &mut [f32],
+    h: &mut [f32],
+    c: &mut [f32],
 ) -> bool {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     {
-        kernel::onehot_gates(w_hh, h, w_ih, cols, k, bias, z)
+        kernel::child(r, w_ih, cols, k, bias, h, c)
     }
     #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
     {
-        let _ = (w_hh, h, w_ih, cols, k, bias, z);
+        let _ = (r, w_ih, cols, k, bias, h, c);
         false
     }
 }

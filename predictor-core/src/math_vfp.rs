@@ -1,6 +1,7 @@
 //! The arithmetic kernels for ARM hard-float targets (the Cortex-M4F), in VFP assembly: the matrix products
-//! ([`dot4`] for a single block, `predictor_core_vfp_blocks` for whole matrices with the LSTM gates, one-hot gates
-//! and dense-layer modes), the gate functions, exp's loop and the finiteness check.
+//! ([`dot4`] for a single block, `predictor_core_vfp_blocks` for whole matrices with the LSTM gates and dense-layer
+//! modes), the gate functions, a decoder step from a shared recurrent product (`predictor_core_vfp_child`), exp's
+//! loop and the finiteness check.
 //!
 //! The operations are exactly those of the portable code in `math.rs`: lane `l` of a row starts at `+0.0` and
 //! takes `acc = acc + w * x` for element `l` of every chunk in chunk order. `VMLA.F32` is the non-fused
@@ -77,9 +78,6 @@ enum Mode {
     /// `out[r] = relu(v[r] + bias[r])` with `relu(y) = 0` for `y <= 0`, `y` otherwise (NaN passes):
     /// [`crate::model::Activation::apply`]'s ReLU.
     BiasRelu = 4,
-    /// `out[r] = (v[r] + w2[r * cols2]) + bias[r]`: an LSTM's gates for a one-hot input, `w2` pointing at the input
-    /// matrix's column (rows of `cols2` elements).
-    OneHotGates = 5,
 }
 
 // The offsets the assembly reads.
@@ -342,8 +340,6 @@ core::arch::global_asm!(
     "vstmia r8!, {{s16-s19}}",
     "b 8f",
     "10:",
-    "cmp lr, #5",
-    "beq 12f",
     // Bias, then ReLU in mode 4: `vcmp` against zero, and `ls` (less or equal, false for NaN) replaces by +0.
     "vldmia r11!, {{s20-s23}}",
     "vadd.f32 s16, s16, s20",
@@ -373,29 +369,6 @@ core::arch::global_asm!(
     "11:",
     "vstmia r8!, {{s16-s19}}",
     "b 8f",
-    "12:",
-    // One-hot gates: the column's four entries (stride cols2 elements) added, then the bias.
-    "ldr r6, [r0, #36]",
-    "lsls r6, r6, #2",
-    "mov r3, r10",
-    "vldr s20, [r3]",
-    "add r3, r3, r6",
-    "vldr s21, [r3]",
-    "add r3, r3, r6",
-    "vldr s22, [r3]",
-    "add r3, r3, r6",
-    "vldr s23, [r3]",
-    "add r10, r3, r6",
-    "vadd.f32 s16, s16, s20",
-    "vadd.f32 s17, s17, s21",
-    "vadd.f32 s18, s18, s22",
-    "vadd.f32 s19, s19, s23",
-    "vldmia r11!, {{s20-s23}}",
-    "vadd.f32 s16, s16, s20",
-    "vadd.f32 s17, s17, s21",
-    "vadd.f32 s18, s18, s22",
-    "vadd.f32 s19, s19, s23",
-    "vstmia r8!, {{s16-s19}}",
     "8:",
     "subs r12, r12, #1",
     "bne 1b",
@@ -442,9 +415,7 @@ fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: 
         // (each row pointer advances `cols` elements per block); `x` holds `cols` f32, read once per block; `out` holds
         // `4 blocks` f32, written (and in Add and Gates mode read) four per block; in Gates mode B holds `4 blocks`
         // rows of `cols2`, `x2` `cols2` f32 and `bias` `4 blocks` f32, read likewise (in the Bias modes only `bias`,
-        // whose length is checked the same way, with `cols2 = 0`; in OneHotGates mode the column `w2 + r cols2`,
-        // r < 4 blocks, which the caller checked within its matrix, and `bias`). `zeros` is ZEROS (sixteen
-        // f32). The function follows the AAPCS (it saves and restores r4-r11 and s16-s31) and touches no other memory.
+        // whose length is checked the same way, with `cols2 = 0`). `zeros` is ZEROS (sixteen f32). The function follows the AAPCS (it saves and restores r4-r11 and s16-s31) and touches no other memory.
         unsafe { predictor_core_vfp_blocks(args) };
     }
     ok
@@ -513,44 +484,6 @@ pub(super) fn matvec_bias(w: &[f32], x: &[f32], b: &[f32], relu: bool, out: &mut
         return rows;
     }
     4 * (rows / 4)
-}
-
-/// An LSTM's gate pre-activations for a one-hot input `k`: `z[r] = (dot(w_hh[r], h) + w_ih[r][k]) + bias[r]` for
-/// every row of `z` (`z.len()` a multiple of four; `w_ih` rows of `cols` elements, `k < cols`). False (nothing
-/// written) when a length or the index does not fit.
-#[inline]
-pub(super) fn onehot_gates(
-    w_hh: &[f32],
-    h: &[f32],
-    w_ih: &[f32],
-    cols: usize,
-    k: usize,
-    bias: &[f32],
-    z: &mut [f32],
-) -> bool {
-    if !z.len().is_multiple_of(4) || k >= cols || w_ih.len() < z.len() * cols {
-        return false;
-    }
-    let (Ok(b), Ok(c), Ok(c2)) = (u32::try_from(z.len() / 4), u32::try_from(h.len()), u32::try_from(cols)) else {
-        return false;
-    };
-    let Some(column) = w_ih.get(k..) else { return false };
-    let args = Blocks {
-        w: w_hh.as_ptr(),
-        x: h.as_ptr(),
-        out: z.as_mut_ptr(),
-        bias: bias.as_ptr(),
-        w2: column.as_ptr(),
-        x2: core::ptr::null(),
-        zeros: ZEROS.as_ptr(),
-        blocks: b,
-        cols: c,
-        cols2: c2,
-        mode: Mode::OneHotGates,
-    };
-    // The column is read at `k + r cols` for r < z.len(), within `w_ih` (checked above), and `x2` not at all: the
-    // unbounded lengths below leave only the bias to `run_blocks`'s check.
-    run_blocks(&args, w_hh.len(), h.len(), z.len(), Some((usize::MAX, usize::MAX, bias.len())))
 }
 
 /// An LSTM's gate pre-activations `z[r] = (dot(w_hh[r], h) + dot(w_ih[r], x)) + bias[r]` for every row of `z`
@@ -859,4 +792,202 @@ pub(super) fn exp_sum(v: &[f32], m: f32) -> f32 {
     // SAFETY: the loop reads exactly the `v.len()` f32 at `v`, once each, and the twelve constants of EXP_CONSTANTS;
     // it saves and restores the callee-saved s16-s27 it uses and otherwise uses scratch registers.
     unsafe { predictor_core_vfp_exp_sum(v.as_ptr(), v.len(), super::EXP_CONSTANTS.as_ptr(), m) }
+}
+
+/// The arguments of `predictor_core_vfp_child`, read from memory by offset (the assembly names them).
+#[repr(C)]
+struct Child {
+    /// The recurrent product, 4n f32 in gate-block order (i, f, g, o).
+    r: *const f32,
+    /// The input matrix's column: `w_ih + k`, rows `stride` bytes apart.
+    col: *const f32,
+    /// The 4n biases.
+    bias: *const f32,
+    /// The n hidden values (written).
+    h: *mut f32,
+    /// The n cell values (read, then written).
+    c: *mut f32,
+    /// The gate functions' table, entry 128 (`SIGMOID_CUBICS`).
+    mid: *const f32,
+    n: u32,
+    stride: u32,
+}
+
+const _: () = {
+    use core::mem::offset_of;
+    assert!(offset_of!(Child, r) == 0 && offset_of!(Child, col) == 4 && offset_of!(Child, bias) == 8);
+    assert!(offset_of!(Child, h) == 12 && offset_of!(Child, c) == 16 && offset_of!(Child, mid) == 20);
+    assert!(offset_of!(Child, n) == 24 && offset_of!(Child, stride) == 28);
+};
+
+unsafe extern "C" {
+    /// One LSTM step for a one-hot input from a recurrent product (`crate::lstm::step_shared`'s operations).
+    fn predictor_core_vfp_child(args: *const Child);
+}
+
+// `crate::lstm::step_shared` in one function: unit by unit, the gates' pre-activations `(r + column) + bias` (the
+// column read with the matrix's row stride), the gate functions (the operations of `PIECE` above: scale, index,
+// Horner's VMLAs; tanh as `2 s - 1` at scale 16), `c = (f * c) + (i * g)`, then in a second pass
+// `h = o * tanh(c)`. No gate buffer: the pre-activations stay in registers. Registers: r1 r (gate i, unit j), r2
+// the table's middle, r3 index, r4 bias (gate i, unit j), r5 column (gate i, unit j), r6 stride, r7 4n (bytes
+// between gate blocks of r and bias), r8 n stride (between gate blocks of the column), r9 c, r10 h, r11 count,
+// r12 bits(1.5 * 2^23), lr address; s0-s2 pre-activations, s3 c, s4 temporary, s5 8.0, s6 1.5 * 2^23, s7 one,
+// s8-s11 coefficients (the result in s8), s12-s15 column and bias, s16-s17 gates (saved and restored).
+core::arch::global_asm!(
+    ".syntax unified",
+    ".thumb",
+    ".fpu fpv4-sp-d16",
+    // The piece of \x at scale \scale into s8 (\x is overwritten), then for tanh `(s8 + s8) - 1`.
+    ".macro CHILD_PIECE x, scale, tanh",
+    "vmul.f32 \\x, \\x, \\scale",
+    "vadd.f32 s4, \\x, s6",
+    "vmov r3, s4",
+    "qsub r3, r3, r12",
+    "ssat r3, #8, r3",
+    "add r3, r2, r3, lsl #4",
+    "vsub.f32 s4, s4, s6",
+    "vsub.f32 \\x, \\x, s4",
+    "vldmia r3, {{s8-s11}}",
+    "vmla.f32 s10, \\x, s11",
+    "vmla.f32 s9, \\x, s10",
+    "vmla.f32 s8, \\x, s9",
+    ".if \\tanh",
+    "vadd.f32 s8, s8, s8",
+    "vsub.f32 s8, s8, s7",
+    ".endif",
+    ".endm",
+    ".section .text.predictor_core_vfp_child,\"ax\",%progbits",
+    ".global predictor_core_vfp_child",
+    ".type predictor_core_vfp_child,%function",
+    ".thumb_func",
+    "predictor_core_vfp_child:",
+    "push {{r4-r11, lr}}",
+    "vpush {{s16-s17}}",
+    "ldr r11, [r0, #24]",
+    "cmp r11, #0",
+    "beq 9f",
+    "ldr r1, [r0, #0]",
+    "ldr r5, [r0, #4]",
+    "ldr r4, [r0, #8]",
+    "ldr r10, [r0, #12]",
+    "ldr r9, [r0, #16]",
+    "ldr r2, [r0, #20]",
+    "ldr r6, [r0, #28]",
+    "lsl r7, r11, #2",
+    "mul r8, r11, r6",
+    "movw r12, #0",
+    "movt r12, #0x4b40",
+    "vmov s6, r12",
+    "vmov.f32 s5, #8.0",
+    "vmov.f32 s13, #16.0",
+    "vmov.f32 s7, #1.0",
+    // Pass 1: i, f, g and the cell.
+    "1:",
+    "vldr s0, [r1]",
+    "add lr, r1, r7",
+    "vldr s1, [lr]",
+    "add lr, lr, r7",
+    "vldr s2, [lr]",
+    "vldr s12, [r5]",
+    "add lr, r5, r8",
+    "vldr s14, [lr]",
+    "add lr, lr, r8",
+    "vldr s15, [lr]",
+    "vadd.f32 s0, s0, s12",
+    "vadd.f32 s1, s1, s14",
+    "vadd.f32 s2, s2, s15",
+    "vldr s12, [r4]",
+    "add lr, r4, r7",
+    "vldr s14, [lr]",
+    "add lr, lr, r7",
+    "vldr s15, [lr]",
+    "vadd.f32 s0, s0, s12",
+    "vadd.f32 s1, s1, s14",
+    "vadd.f32 s2, s2, s15",
+    "adds r1, r1, #4",
+    "adds r4, r4, #4",
+    "add r5, r5, r6",
+    "CHILD_PIECE s1, s5, 0",
+    "vmov.f32 s16, s8",
+    "CHILD_PIECE s0, s5, 0",
+    "vmov.f32 s17, s8",
+    "CHILD_PIECE s2, s13, 1",
+    "vldr s3, [r9]",
+    "vmul.f32 s3, s16, s3",
+    "vmul.f32 s8, s17, s8",
+    "vadd.f32 s3, s3, s8",
+    "vstmia r9!, {{s3}}",
+    "subs r11, r11, #1",
+    "bne 1b",
+    // Pass 2: o and the hidden state; the pointers move from gate f to gate o, and back to c's start.
+    "add r1, r1, r7, lsl #1",
+    "add r4, r4, r7, lsl #1",
+    "add r5, r5, r8, lsl #1",
+    "sub r9, r9, r7",
+    "ldr r11, [r0, #24]",
+    "2:",
+    "vldmia r1!, {{s0}}",
+    "vldr s12, [r5]",
+    "vldmia r4!, {{s14}}",
+    "vadd.f32 s0, s0, s12",
+    "vadd.f32 s0, s0, s14",
+    "add r5, r5, r6",
+    "CHILD_PIECE s0, s5, 0",
+    "vmov.f32 s16, s8",
+    "vldmia r9!, {{s1}}",
+    "CHILD_PIECE s1, s13, 1",
+    "vmul.f32 s8, s16, s8",
+    "vstmia r10!, {{s8}}",
+    "subs r11, r11, #1",
+    "bne 2b",
+    "9:",
+    "vpop {{s16-s17}}",
+    "pop {{r4-r11, pc}}",
+    ".size predictor_core_vfp_child, . - predictor_core_vfp_child",
+    ".text",
+);
+
+/// `crate::lstm::step_shared` by the assembly above: the one-hot step with input `k` (rows of `w_ih` of `cols`
+/// elements) from the recurrent product `r`, on the `h.len()` units of `h` and `c`. An index beyond the matrix reads
+/// as a zero column (stride 0 over `ZEROS`: `(r + 0) + bias`, as the portable code adds its zero). False (nothing
+/// written) when a length does not fit.
+#[inline]
+pub(super) fn child(
+    r: &[f32],
+    w_ih: &[f32],
+    cols: usize,
+    k: usize,
+    bias: &[f32],
+    h: &mut [f32],
+    c: &mut [f32],
+) -> bool {
+    let n = h.len();
+    let rows = 4 * n;
+    let fits = c.len() == n && r.len() >= rows && bias.len() >= rows && w_ih.len() >= rows * cols;
+    let (Ok(nn), Ok(stride)) = (u32::try_from(n), u32::try_from(cols * 4)) else { return false };
+    let Some(mid) = super::SIGMOID_CUBICS.get(128..) else { return false };
+    if !fits || mid.is_empty() {
+        return false;
+    }
+    let (col, stride) = match w_ih.get(k..) {
+        Some(column) if k < cols => (column.as_ptr(), stride),
+        _ => (ZEROS.as_ptr(), 0),
+    };
+    let args = Child {
+        r: r.as_ptr(),
+        col,
+        bias: bias.as_ptr(),
+        h: h.as_mut_ptr(),
+        c: c.as_mut_ptr(),
+        mid: mid.as_ptr().cast(),
+        n: nn,
+        stride,
+    };
+    // SAFETY: checked above: `r` and `bias` hold 4n f32, read once each; the column is read at `k + row cols` for
+    // row < 4n, within `w_ih` (4n rows of `cols`, k < cols), or at ZEROS[0] for every row (stride 0); `c` is read
+    // and written and `h` written at n f32 each (distinct: two `&mut`); the table is read at `mid + 16 i` for i in
+    // -128..=127 as in `cubics`. The function follows the AAPCS (r4-r11 and s16-s17 saved and restored) and
+    // touches no other memory.
+    unsafe { predictor_core_vfp_child(&args) };
+    true
 }

@@ -30,13 +30,16 @@ impl Score for i32 {
 impl Decoder for QModel<'_> {
     type State = QState;
     type Score = i32;
+    type Shared = ();
+    const SHARED: () = ();
     fn vocab(&self) -> usize {
         usize::from(self.dims().vocab)
     }
     fn end_action(&self) -> Option<u8> {
         self.dims().end_action()
     }
-    fn decode(&self, input: usize, state: &mut QState, lp: &mut [i32; MAX_VOCAB]) -> Result<(), Error> {
+    fn share(&self, _: &QState, _: &mut ()) {}
+    fn decode(&self, _: &(), input: usize, state: &mut QState, lp: &mut [i32; MAX_VOCAB]) -> Result<(), Error> {
         qlstm_step(&self.decoder, QInput::OneHot(input), state);
         let v = self.vocab();
         let mut logits = [0i32; MAX_VOCAB];

@@ -144,14 +144,18 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]
     impl predictor_core::Decoder for Fixed {
         type State = u32;
         type Score = f32;
+        type Shared = ();
+        const SHARED: () = ();
         fn vocab(&self) -> usize {
             11
         }
+        fn share(&self, _: &u32, _: &mut ()) {}
         fn end_action(&self) -> Option<u8> {
             None
         }
         fn decode(
             &self,
+            _: &(),
             input: usize,
             state: &mut u32,
             lp: &mut [f32; predictor_core::capacity::MAX_VOCAB],
