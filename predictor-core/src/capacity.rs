@@ -7,7 +7,8 @@
 //! Memory (f32 path), with `S = 2 * MAX_HIDDEN * 4` bytes per LSTM state (h and c):
 //! - encoder: one state `S` plus gate scratch `4 * MAX_HIDDEN * 4` and an embedding `MAX_EMBED * 4`;
 //! - window: `W * MAX_EMBED * 4` (the window keeps each frame's embedding, so a frame is embedded once);
-//! - beam search: `K` decoder states `K * S`, two prefix tables `2 * K * N` bytes and `K` scores;
+//! - beam search: `K` decoder states `K * S`, two prefix tables `2 * K * N` bytes, `K` scores and, on its stack, the
+//!   recurrent product its children share, `4 * MAX_HIDDEN * 4` bytes;
 //! - the weights live in a caller-provided `&[f32]` of exactly [`crate::Dims::param_count`] values;
 //! - planner: a [`crate::Plan`] (`MAX_PLAN_HORIZON` bytes, a value, an index) and `MAX_PLAN_HORIZON` bytes of
 //!   enumeration; the cooperation model's tables live in caller-provided buffers of S x V x R bytes and S x V x R

@@ -71,7 +71,7 @@ fn step_dense(w: &LstmWeights<'_>, x: &[f32], state: &mut LstmState) -> bool {
             *zr += b;
         }
     }
-    cell(zs, state)
+    cell(zs, state, true)
 }
 
 /// [`lstm_step`] for a one-hot input: the recurrent product into the gate buffer, then the column and the bias
@@ -82,7 +82,7 @@ fn step_onehot(w: &LstmWeights<'_>, k: usize, state: &mut LstmState) -> bool {
     recurrent(w, &state.h, &mut z);
     let zs = z.get_mut(..4 * w.hidden).unwrap_or(&mut []);
     add_column(w, k, zs);
-    cell(zs, state)
+    cell(zs, state, true)
 }
 
 /// The recurrent product of the cell `w` for the hidden state `h`: `r[row] = dot(w_hh[row], h)` for the 4H gate
@@ -107,7 +107,18 @@ pub(crate) fn step_shared(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usi
     if !done {
         state.h.iter_mut().for_each(|v| *v = f32::NAN);
     }
-    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    #[cfg(target_arch = "x86_64")]
+    if !done {
+        // x86-64: through a gate buffer, so that the gate functions run over whole blocks in vector registers.
+        let mut z = [0.0f32; 4 * MAX_HIDDEN];
+        let zs = z.get_mut(..4 * n).unwrap_or(&mut []);
+        let cols = w.input.max(1);
+        for (((zr, &rr), row), b) in zs.iter_mut().zip(r.iter()).zip(w.w_ih.chunks_exact(cols)).zip(w.bias) {
+            *zr = (rr + row.get(k).copied().unwrap_or(0.0)) + b;
+        }
+        cell(zs, state, false);
+    }
+    #[cfg(not(any(target_arch = "x86_64", all(target_arch = "arm", target_abi = "eabihf"))))]
     if !done {
         step_shared_portable(w, r, k, state);
     }
@@ -116,7 +127,7 @@ pub(crate) fn step_shared(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usi
 /// [`step_shared`] on targets without the kernel: gate block by gate block, in the state itself (its `h` is spent
 /// once `r` is computed) and one block of scratch `t`, with no 4H gate buffer: `t = f`, `c = c * t`, `t = i`,
 /// `h = g`, `c = c + (t * h)` (that is `(f * c) + (i * g)`), `t = o`, `h = tanh(c)`, `h = h * t`.
-#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+#[cfg(any(test, not(any(target_arch = "x86_64", all(target_arch = "arm", target_abi = "eabihf")))))]
 #[inline]
 fn step_shared_portable(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize, state: &mut LstmState) {
     let n = w.hidden.min(MAX_HIDDEN);
@@ -160,9 +171,9 @@ fn add_column(w: &LstmWeights<'_>, k: usize, zs: &mut [f32]) {
     }
 }
 
-/// The gate functions over the pre-activations `zs` (4H), then the state update; false, with `state` untouched,
-/// when a gate is not finite.
-fn cell(zs: &mut [f32], state: &mut LstmState) -> bool {
+/// The gate functions over the pre-activations `zs` (4H), then the state update; with `check`, false and `state`
+/// untouched when a gate is not finite.
+fn cell(zs: &mut [f32], state: &mut LstmState, check: bool) -> bool {
     let h = zs.len() / 4;
     // The gate functions in place, block by block (i, f: sigmoid; g: tanh; o: sigmoid): one loop per function,
     // which a vector unit runs several units at a time (element by element the same operations, so the same bits on
@@ -174,7 +185,7 @@ fn cell(zs: &mut [f32], state: &mut LstmState) -> bool {
         tanh_in_place(g_);
         sigmoid_in_place(o_);
     }
-    if !all_finite(zs) {
+    if check && !all_finite(zs) {
         return false;
     }
     let (if_, rest) = zs.split_at_mut((2 * h).min(zs.len()));
@@ -290,6 +301,11 @@ mod tests {
                 step_shared(&w, &r, k, &mut b);
                 assert_eq!(a.h.map(f32::to_bits), b.h.map(f32::to_bits), "h, hidden {hidden}, k {k}");
                 assert_eq!(a.c.map(f32::to_bits), b.c.map(f32::to_bits), "c, hidden {hidden}, k {k}");
+                // The gate-by-gate path of the targets without a kernel (RV32), on this host too.
+                let mut p = s0;
+                step_shared_portable(&w, &r, k, &mut p);
+                assert_eq!(a.h.map(f32::to_bits), p.h.map(f32::to_bits), "portable h, hidden {hidden}, k {k}");
+                assert_eq!(a.c.map(f32::to_bits), p.c.map(f32::to_bits), "portable c, hidden {hidden}, k {k}");
             }
         }
     }
