@@ -126,9 +126,11 @@ pub(crate) fn step_shared(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usi
 
 /// [`step_shared`] on targets without the kernel: gate block by gate block, in the state itself (its `h` is spent
 /// once `r` is computed) and one block of scratch `t`, with no 4H gate buffer: `t = f`, `c = c * t`, `t = i`,
-/// `h = g`, `c = c + (t * h)` (that is `(f * c) + (i * g)`), `t = o`, `h = tanh(c)`, `h = h * t`.
+/// `h = g`, `c = c + (t * h)` (that is `(f * c) + (i * g)`), `t = o`, `h = tanh(c)`, `h = h * t`. Out of line,
+/// so that its scratch is not in the frame of the decoder step that also calls the projection (RV32's peak stack
+/// 2 128 -> 1 928 bytes).
 #[cfg(any(test, not(any(target_arch = "x86_64", all(target_arch = "arm", target_abi = "eabihf")))))]
-#[inline]
+#[inline(never)]
 fn step_shared_portable(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize, state: &mut LstmState) {
     let n = w.hidden.min(MAX_HIDDEN);
     let mut t = [0.0f32; MAX_HIDDEN];
