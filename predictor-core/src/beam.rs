@@ -5,7 +5,9 @@
 //! Hypotheses are action prefixes scored by their summed log-probability, `score = score_parent + log p(a | prefix)`
 //! (one f32 addition per step, in step order). At each step every live hypothesis is expanded by every action and the
 //! best `K` candidates are kept. A hypothesis that has emitted END (when the model has one) is finished: END is
-//! absorbing, so it has a single continuation, END, with probability 1 and its score unchanged.
+//! absorbing, so it has a single continuation, END, with probability 1 and its score unchanged. A hypothesis whose
+//! score is already below the last of `K` candidates found so far is not expanded (its children cannot score more than
+//! it): the beams are those of the full expansion, and a decoder step that would have overflowed there is not run.
 //!
 //! **Tie-break** (deterministic, the same on every target): candidate `a` ranks before `b` when
 //! `a.score > b.score`; on equal scores, when `a`'s parent ranked higher; then when `a`'s own step log-probability is
@@ -80,7 +82,9 @@ pub trait Decoder {
     fn share(&self, state: &Self::State, shared: &mut Self::Shared);
     /// Advances `state` with the input index `input` (an action, or V for START) and writes the log-probabilities of
     /// the next action into the first V entries of `lp`; `shared` was prepared by [`Decoder::share`] from the value
-    /// `state` holds. Fails when the state or the log-probabilities overflow.
+    /// `state` holds. Fails when the state or the log-probabilities overflow. The log-probabilities are at most zero:
+    /// beam search relies on it to skip, without a step, a hypothesis whose score is already below a full candidate
+    /// list's last (none of its children could enter).
     fn decode(
         &self,
         shared: &Self::Shared,
@@ -386,6 +390,14 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
         let mut prev = NO_SLOT;
         for (i, &q) in order.iter().enumerate() {
             let Some(hyp) = hyps.get(usize::from(q)) else { continue };
+            // A hypothesis below a full list's last score cannot place a child (a step's log-probability is at most
+            // zero, so a child scores at most its parent): skipped without a decoder step, the same result.
+            if cands.len() >= width
+                && let Some(last) = cands.last()
+                && hyp.score < last.score
+            {
+                continue;
+            }
             let src = usize::from(hyp.slot);
             if hyp.slot != prev {
                 let Some(state) = slots.get(src) else { continue };

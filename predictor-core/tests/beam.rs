@@ -228,3 +228,66 @@ fn window_keeps_only_the_last_w_frames() {
     }
     assert_ne!(all.context().unwrap(), long.context().unwrap());
 }
+
+/// Beam search written plainly: every hypothesis decoded from its own state copy, every candidate collected, sorted by
+/// the documented order (score, then the parent's rank, then the step's log-probability, then the action id), the
+/// best `width` kept. No sharing between children, no skipping of hypotheses.
+fn plain_beam(model: &Model<'_>, ctx: &LstmState, first: usize, n: usize, width: usize) -> Vec<(Vec<u8>, u32)> {
+    let v = model.dims().vocab as usize;
+    let end = model.dims().end_action();
+    // (actions, score, state, finished)
+    let mut hyps: Vec<(Vec<u8>, f32, LstmState, bool)> = vec![(Vec::new(), 0.0, *ctx, false)];
+    for _ in 0..n {
+        let mut cands: Vec<(f32, usize, f32, u8, LstmState)> = Vec::new();
+        for (p, (actions, score, state, finished)) in hyps.iter().enumerate() {
+            if *finished {
+                cands.push((*score, p, 0.0, end.unwrap(), *state));
+                continue;
+            }
+            let mut s = *state;
+            let mut lps = [0.0f32; MAX_VOCAB];
+            let input = actions.last().map_or(first, |&a| usize::from(a));
+            decoder_step(model, input, &mut s, &mut lps);
+            for (a, &lp) in lps[..v].iter().enumerate() {
+                cands.push((*score + lp, p, lp, a as u8, s));
+            }
+        }
+        cands.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(y.2.total_cmp(&x.2)).then(x.3.cmp(&y.3)));
+        cands.truncate(width);
+        hyps = cands
+            .into_iter()
+            .map(|(score, p, _, a, s)| {
+                let mut actions = hyps[p].0.clone();
+                actions.push(a);
+                let finished = hyps[p].3 || Some(a) == end;
+                (actions, score, s, finished)
+            })
+            .collect();
+    }
+    hyps.into_iter().map(|(a, s, _, _)| (a, s.to_bits())).collect()
+}
+
+/// The search's sharing of a parent's recurrent product among its children and its skipping of hypotheses that
+/// cannot place a child change nothing: the same beams, bit for bit, as the plain search above, on peaked models
+/// (where children of one parent fill the list and most hypotheses fall below it) and flat ones.
+#[test]
+fn beam_search_equals_the_plain_search() {
+    let mut g = Gen(11);
+    for seed in 0..24u64 {
+        let has_end = seed % 2 == 0;
+        let gain = [0.3f32, 1.0, 3.0, 6.0][(seed % 4) as usize];
+        let d = anticipation_dims(4, 6, 5, 6, has_end, ContextMode::Streaming);
+        let params = g.vec(d.param_count(), gain);
+        let model = Model::new(d, &params).unwrap();
+        let mut ant: Anticipator<'_, 0, 8, 7> = Anticipator::new(model).unwrap();
+        ant.step(&g.vec(4, 1.0)).unwrap();
+        ant.step(&g.vec(4, 1.0)).unwrap();
+        let ctx = ant.context().unwrap();
+        for width in [2usize, 3, 5, 8] {
+            let pred = ant.predict(7, width, None).unwrap();
+            let ours: Vec<(Vec<u8>, u32)> =
+                pred.beams.iter().map(|b| (b.actions.to_vec(), b.log_prob.to_bits())).collect();
+            assert_eq!(ours, plain_beam(&model, &ctx, 6, 7, width), "seed {seed}, width {width}");
+        }
+    }
+}
