@@ -89,7 +89,7 @@ fn matvec_impl(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], add: bool) {
     if x.len() < cols {
         // A short input reads as zero-padded: dot over the common prefix, row by row.
         for (o, row) in out.iter_mut().zip(w.chunks(cols)) {
-            put(o, dot(row, x), add);
+            put(o, dot_rows_fn(row, x), add);
         }
         return;
     }
@@ -103,10 +103,35 @@ fn matvec_impl(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], add: bool) {
         let row = |k: usize| w.get((4 * g + k) * cols..(4 * g + k + 1) * cols).unwrap_or(&[]);
         let last = group.len().saturating_sub(1);
         let rows = [row(0), row(1.min(last)), row(2.min(last)), row(last)];
-        for (o, v) in group.iter_mut().zip(kernel::dot4(rows, x)) {
+        // On ARM hard-float targets row by row through one out-of-line `dot` (the block kernel's operations, so the
+        // same bits; these tails are off the predictor's paths and do not need assembly), a group with a row shorter
+        // than `x` giving zeros as `dot4` does on the other targets.
+        #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+        let v = {
+            let mut v = [0.0f32; 4];
+            if rows.iter().all(|r| r.len() >= x.len()) {
+                for (vi, r) in v.iter_mut().zip(rows) {
+                    *vi = dot_rows_fn(r, x);
+                }
+            }
+            v
+        };
+        #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+        let v = kernel::dot4(rows, x);
+        for (o, v) in group.iter_mut().zip(v) {
             put(o, v, add);
         }
     }
+}
+
+/// [`dot`] where it is matvec's fallback (short inputs and, on ARM, the tail rows): on ARM hard-float targets one
+/// small VFP loop with the same operations.
+#[inline]
+fn dot_rows_fn(a: &[f32], b: &[f32]) -> f32 {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    return kernel::dot(a, b);
+    #[allow(unreachable_code)]
+    dot(a, b)
 }
 
 /// A dense layer's rows by a target's kernel, where it has one: `out[r] = dot(w[r], x) + b[r]` (then

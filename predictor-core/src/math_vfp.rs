@@ -1,5 +1,5 @@
 //! The arithmetic kernels for ARM hard-float targets (the Cortex-M4F), in VFP assembly: the matrix products
-//! ([`dot4`] for a single block, `predictor_core_vfp_blocks` for whole matrices with the LSTM gates and dense-layer
+//! (`predictor_core_vfp_blocks` for whole matrices with the LSTM gates and dense-layer
 //! modes), the gate functions, a decoder step from a shared recurrent product (`predictor_core_vfp_child`), exp's
 //! loop and the finiteness check.
 //!
@@ -19,49 +19,6 @@
 
 /// Sixteen zeros: one `VLDMIA` clears sixteen accumulators.
 static ZEROS: [f32; 16] = [0.0; 16];
-
-/// The arguments of `predictor_core_vfp_dot4`, read from memory by offset (the assembly names them).
-#[repr(C)]
-struct Dot4 {
-    rows: [*const f32; 4],
-    x: *const f32,
-    cols: u32,
-    zeros: *const f32,
-    out: *mut f32,
-}
-
-const _: () = {
-    use core::mem::offset_of;
-    assert!(offset_of!(Dot4, rows) == 0 && offset_of!(Dot4, x) == 16 && offset_of!(Dot4, cols) == 20);
-    assert!(offset_of!(Dot4, zeros) == 24 && offset_of!(Dot4, out) == 28);
-};
-
-unsafe extern "C" {
-    /// The four dot products of [`dot4`] by the block kernel's `DOT4` (four row pointers of any origin).
-    fn predictor_core_vfp_dot4(args: *const Dot4);
-}
-
-/// Four rows' dot products with `x` in [`super::dot`]'s order: the lanes over whole chunks, the elements after the last
-/// whole chunk added to lanes `0..` in order, then `(acc[0] + acc[1]) + (acc[2] + acc[3])`. Every row is read over
-/// `x.len()` elements; a row shorter than `x` gives zeros (the caller passes rows of `x`'s length). The rows need not
-/// be contiguous (the padded last group of a matrix repeats a row), so this is the block kernel's `DOT4` called with
-/// the four row pointers given.
-#[inline(always)]
-pub(super) fn dot4(rows: [&[f32]; 4], x: &[f32]) -> [f32; 4] {
-    let len = x.len();
-    let Ok(cols) = u32::try_from(len) else { return [0.0; 4] };
-    if rows.iter().any(|r| r.len() < len) {
-        return [0.0; 4];
-    }
-    let mut out = [0.0f32; 4];
-    let args =
-        Dot4 { rows: rows.map(<[f32]>::as_ptr), x: x.as_ptr(), cols, zeros: ZEROS.as_ptr(), out: out.as_mut_ptr() };
-    // SAFETY: the four rows and `x` each hold at least `cols` f32 (checked above) and `DOT4` reads exactly `cols` from
-    // each; `zeros` is ZEROS (sixteen f32); the four results are stored to `out`. The function follows the AAPCS (it
-    // saves and restores r4-r7 and s16-s31) and touches no other memory.
-    unsafe { predictor_core_vfp_dot4(&args) };
-    out
-}
 
 /// What [`predictor_core_vfp_blocks`] does with each block's four dot products `v` (matrix A against `x`).
 #[repr(u32)]
@@ -113,7 +70,7 @@ struct Blocks {
 }
 
 unsafe extern "C" {
-    /// Runs `args.blocks` blocks of four rows: the dot products of [`dot4`] (the same operations in the same
+    /// Runs `args.blocks` blocks of four rows: the dot products of `super::dot` (the same operations in the same
     /// order, so the same bits), then [`Mode`]'s combination.
     fn predictor_core_vfp_blocks(args: *const Blocks);
 }
@@ -376,28 +333,6 @@ core::arch::global_asm!(
     "vpop {{s16-s31}}",
     "pop {{r4-r11, pc}}",
     ".size predictor_core_vfp_blocks, . - predictor_core_vfp_blocks",
-    // Four rows given by pointer (`dot4`): r0 args, then DOT4's registers (r1-r4 rows, r5 input, r6 columns,
-    // r7 zeros, lr counter); r0 survives DOT4.
-    ".section .text.predictor_core_vfp_dot4,\"ax\",%progbits",
-    ".global predictor_core_vfp_dot4",
-    ".type predictor_core_vfp_dot4,%function",
-    ".thumb_func",
-    "predictor_core_vfp_dot4:",
-    "push {{r4-r7, lr}}",
-    "vpush {{s16-s31}}",
-    "ldr r1, [r0, #0]",
-    "ldr r2, [r0, #4]",
-    "ldr r3, [r0, #8]",
-    "ldr r4, [r0, #12]",
-    "ldr r5, [r0, #16]",
-    "ldr r6, [r0, #20]",
-    "ldr r7, [r0, #24]",
-    "DOT4",
-    "ldr r3, [r0, #28]",
-    "vstmia r3, {{s16-s19}}",
-    "vpop {{s16-s31}}",
-    "pop {{r4-r7, pc}}",
-    ".size predictor_core_vfp_dot4, . - predictor_core_vfp_dot4",
     ".text",
 );
 
@@ -990,4 +925,70 @@ pub(super) fn child(
     // touches no other memory.
     unsafe { predictor_core_vfp_child(&args) };
     true
+}
+
+unsafe extern "C" {
+    /// `super::dot` of the `n` f32 at `a` and at `b`.
+    fn predictor_core_vfp_dot(a: *const f32, b: *const f32, n: usize) -> f32;
+}
+
+// `super::dot` for one pair of vectors (the matrix products' tail rows and short inputs): lane `l` takes element `l`
+// of every chunk of four (`VMLA`: product rounded, then the sum), the one to three elements after the last chunk go
+// to lanes 0.. in order, then `(acc[0] + acc[1]) + (acc[2] + acc[3])`. Only AAPCS scratch registers (r0-r3,
+// s0-s11); the result in s0.
+core::arch::global_asm!(
+    ".syntax unified",
+    ".thumb",
+    ".fpu fpv4-sp-d16",
+    ".section .text.predictor_core_vfp_dot,\"ax\",%progbits",
+    ".global predictor_core_vfp_dot",
+    ".type predictor_core_vfp_dot,%function",
+    ".thumb_func",
+    "predictor_core_vfp_dot:",
+    "movs r3, #0",
+    "vmov d0, r3, r3",
+    "vmov d1, r3, r3",
+    "lsrs r3, r2, #2",
+    "beq 2f",
+    "1:",
+    "vldmia r0!, {{s4-s7}}",
+    "vldmia r1!, {{s8-s11}}",
+    "vmla.f32 s0, s4, s8",
+    "vmla.f32 s1, s5, s9",
+    "vmla.f32 s2, s6, s10",
+    "vmla.f32 s3, s7, s11",
+    "subs r3, r3, #1",
+    "bne 1b",
+    "2:",
+    "ands r2, r2, #3",
+    "beq 4f",
+    "vldmia r0!, {{s4}}",
+    "vldmia r1!, {{s8}}",
+    "vmla.f32 s0, s4, s8",
+    "subs r2, r2, #1",
+    "beq 4f",
+    "vldmia r0!, {{s4}}",
+    "vldmia r1!, {{s8}}",
+    "vmla.f32 s1, s4, s8",
+    "subs r2, r2, #1",
+    "beq 4f",
+    "vldmia r0!, {{s4}}",
+    "vldmia r1!, {{s8}}",
+    "vmla.f32 s2, s4, s8",
+    "4:",
+    "vadd.f32 s4, s0, s1",
+    "vadd.f32 s5, s2, s3",
+    "vadd.f32 s0, s4, s5",
+    "bx lr",
+    ".size predictor_core_vfp_dot, . - predictor_core_vfp_dot",
+    ".text",
+);
+
+/// `super::dot(a, b)` by the loop above, over `min(a.len(), b.len())` elements.
+#[inline(always)]
+pub(super) fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let n = a.len().min(b.len());
+    // SAFETY: the loop reads exactly `n` f32 at `a` and at `b` (both at least `n` long), once each, and uses only
+    // AAPCS scratch registers.
+    unsafe { predictor_core_vfp_dot(a.as_ptr(), b.as_ptr(), n) }
 }
