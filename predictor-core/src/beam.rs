@@ -266,28 +266,34 @@ impl<S: Score> Candidate<S> {
 /// the expansion loop calls it only for candidates at or above a full list's last score.
 #[inline(never)]
 fn offer<const K: usize, S: Score>(list: &mut Vec<Candidate<S>, K>, c: Candidate<S>, width: usize) {
-    // A full list rejects most candidates: one comparison with its last entry decides.
-    if list.len() >= width
-        && let Some(last) = list.last()
-        && !c.ranks_before(last)
-    {
-        return;
-    }
-    let pos = list.iter().position(|x| c.ranks_before(x)).unwrap_or(list.len());
-    if pos >= width {
-        return;
-    }
+    // A full list rejects most candidates: one comparison with its last entry decides; one that enters drops it.
     if list.len() >= width {
-        list.pop();
-    }
-    // Append, then carry the new entry into place by swaps along the tail: `Vec::insert` would keep a panic path for
-    // an index beyond the length (the compiler cannot rule it out) and, like a rotation, call memmove (1.5 KB of
-    // flash for this one use). The push cannot fail: the list is below its width, at most K.
-    if list.push(c).is_ok() {
-        let mut carry = c;
-        for slot in list.iter_mut().skip(pos) {
-            core::mem::swap(slot, &mut carry);
+        match list.last() {
+            Some(last) if c.ranks_before(last) => {
+                list.pop();
+            }
+            _ => return,
         }
+    }
+    // Append, then move the entries that `c` ranks before one place back, from the end, and put `c` in the hole:
+    // one pass of compare-and-move (insertion sort's step), no search from the front, no swap, no memmove. The push
+    // cannot fail: the list is below its width, at most K.
+    if list.push(c).is_err() {
+        return;
+    }
+    let s = list.as_mut_slice();
+    let mut hole = s.len().saturating_sub(1);
+    while let Some(&prev) = hole.checked_sub(1).and_then(|j| s.get(j)) {
+        if !c.ranks_before(&prev) {
+            break;
+        }
+        if let Some(slot) = s.get_mut(hole) {
+            *slot = prev;
+        }
+        hole -= 1;
+    }
+    if let Some(slot) = s.get_mut(hole) {
+        *slot = c;
     }
 }
 
