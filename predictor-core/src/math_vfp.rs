@@ -628,16 +628,19 @@ core::arch::global_asm!(
     ".thumb",
     ".fpu fpv4-sp-d16",
     // exp(s0 - s6) into s0.
-    ".macro EXP1",
+    // \upper = 0 leaves out the clamp at the top, for arguments known to be at most 0 (or NaN), where it never acts.
+    ".macro EXP1 upper=1",
     "vsub.f32 s0, s0, s6",
     "vcmp.f32 s0, s16",
     "vmrs APSR_nzcv, fpscr",
     "it mi",
     "vmovmi.f32 s0, s16",
+    ".if \\upper",
     "vcmp.f32 s0, s17",
     "vmrs APSR_nzcv, fpscr",
     "it gt",
     "vmovgt.f32 s0, s17",
+    ".endif",
     "vmov.f32 s1, s19",
     "vmla.f32 s1, s0, s18",
     "vsub.f32 s2, s1, s19",
@@ -683,7 +686,8 @@ core::arch::global_asm!(
     "2:",
     "bx lr",
     ".size predictor_core_vfp_exp_shifted, . - predictor_core_vfp_exp_shifted",
-    // The sum of the exps in index order from +0 (log-softmax's normaliser), nothing stored; returned in s0.
+    // The sum of the exps in index order from +0 (log-softmax's normaliser), nothing stored; returned in s0. Its
+    // arguments `v[i] - m` are at most 0 or NaN (`m` is the largest element by `>`), so the top clamp is left out.
     ".section .text.predictor_core_vfp_exp_sum,\"ax\",%progbits",
     ".global predictor_core_vfp_exp_sum",
     ".type predictor_core_vfp_exp_sum,%function",
@@ -700,7 +704,7 @@ core::arch::global_asm!(
     "mov r2, #0x3f800000",
     "1:",
     "vldmia r0!, {{s0}}",
-    "EXP1",
+    "EXP1 0",
     "vadd.f32 s7, s7, s0",
     "subs r1, r1, #1",
     "bne 1b",
@@ -721,7 +725,8 @@ pub(super) fn exp_shifted(v: &mut [f32], m: f32) {
 }
 
 /// `sum_i exp(v[i] - m)`, summed in index order from +0, by the loop above (log-softmax's normaliser, without a
-/// buffer for the exps).
+/// buffer for the exps). `m` must be the largest element by `>` (every `v[i] - m` at most 0 or NaN, where exp's top
+/// clamp never acts, so the loop leaves it out).
 #[inline(always)]
 pub(super) fn exp_sum(v: &[f32], m: f32) -> f32 {
     // SAFETY: the loop reads exactly the `v.len()` f32 at `v`, once each, and the twelve constants of EXP_CONSTANTS;
