@@ -262,38 +262,74 @@ impl<S: Score> Candidate<S> {
     }
 }
 
-/// Inserts `c` into the best-first list `list`, keeping at most `width` entries. Out of line (one copy of its code):
-/// the expansion loop calls it only for candidates at or above a full list's last score.
-#[inline(never)]
-fn offer<const K: usize, S: Score>(list: &mut Vec<Candidate<S>, K>, c: Candidate<S>, width: usize) {
-    // A full list rejects most candidates: one comparison with its last entry decides; one that enters drops it.
-    if list.len() >= width {
-        match list.last() {
-            Some(last) if c.ranks_before(last) => {
-                list.pop();
+/// The best candidates of a step, at most `K`: the entries where they arrived (`items`) and their ranks, best first,
+/// as indices (`order`), so that an insertion moves bytes, not 12-byte candidates.
+struct Cands<S, const K: usize> {
+    items: [Candidate<S>; K],
+    order: [u8; K],
+    len: usize,
+}
+
+impl<S: Score, const K: usize> Cands<S, K> {
+    fn new() -> Self {
+        let none = Candidate { parent: 0, action: 0, score: S::ZERO, step: S::ZERO };
+        Cands { items: [none; K], order: [0; K], len: 0 }
+    }
+
+    /// The candidate of rank `i`.
+    #[inline(always)]
+    fn rank(&self, i: usize) -> Option<&Candidate<S>> {
+        self.order.get(i).and_then(|&e| self.items.get(usize::from(e)))
+    }
+
+    /// The last kept candidate's score when `width` are kept: a candidate below it cannot enter.
+    #[inline(always)]
+    fn bar(&self, width: usize) -> Option<S> {
+        if self.len >= width { self.rank(self.len.wrapping_sub(1)).map(|c| c.score) } else { None }
+    }
+
+    /// The candidates best first.
+    fn iter(&self) -> impl Iterator<Item = &Candidate<S>> {
+        (0..self.len).filter_map(|i| self.rank(i))
+    }
+
+    /// Keeps `c` if it is among the best `width` (at most K): a full list's last entry is dropped for it. Its rank is
+    /// found from the end, moving each index it passes one place back (one compare and one byte per rank). Out of line
+    /// (one copy of its code): the expansion loop calls it only for candidates at or above the bar.
+    #[inline(never)]
+    fn offer(&mut self, c: Candidate<S>, width: usize) {
+        let width = width.min(K);
+        let entry = if self.len >= width {
+            // Full: `c` takes the last one's entry if it ranks before it.
+            match self.rank(self.len.wrapping_sub(1)) {
+                Some(last) if c.ranks_before(last) => {}
+                _ => return,
             }
-            _ => return,
+            self.len -= 1;
+            self.order.get(self.len).copied()
+        } else {
+            // Not full: the entries 0..len are taken (each index once in `order`), so `len` is free.
+            u8::try_from(self.len).ok()
+        };
+        let Some(entry) = entry else { return };
+        if let Some(item) = self.items.get_mut(usize::from(entry)) {
+            *item = c;
         }
-    }
-    // Append, then move the entries that `c` ranks before one place back, from the end, and put `c` in the hole:
-    // one pass of compare-and-move (insertion sort's step), no search from the front, no swap, no memmove. The push
-    // cannot fail: the list is below its width, at most K.
-    if list.push(c).is_err() {
-        return;
-    }
-    let s = list.as_mut_slice();
-    let mut hole = s.len().saturating_sub(1);
-    while let Some(&prev) = hole.checked_sub(1).and_then(|j| s.get(j)) {
-        if !c.ranks_before(&prev) {
-            break;
+        let mut hole = self.len;
+        while let Some(prev) = hole.checked_sub(1).and_then(|j| self.order.get(j)).copied() {
+            match self.items.get(usize::from(prev)) {
+                Some(p) if c.ranks_before(p) => {}
+                _ => break,
+            }
+            if let Some(o) = self.order.get_mut(hole) {
+                *o = prev;
+            }
+            hole -= 1;
         }
-        if let Some(slot) = s.get_mut(hole) {
-            *slot = prev;
+        if let Some(o) = self.order.get_mut(hole) {
+            *o = entry;
         }
-        hole -= 1;
-    }
-    if let Some(slot) = s.get_mut(hole) {
-        *slot = c;
+        self.len += 1;
     }
 }
 
@@ -365,13 +401,13 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
     let mut lp = [D::Score::ZERO; MAX_VOCAB];
     let mut shared = D::SHARED;
     for t in 0..horizon {
-        let mut cands: Vec<Candidate<D::Score>, K> = Vec::new();
+        let mut cands: Cands<D::Score, K> = Cands::new();
         // Finished hypotheses have one continuation, END, and no state.
         for (p, hyp) in hyps.iter().enumerate() {
             if hyp.finished {
                 let action = end.unwrap_or(0);
                 let c = Candidate { parent: p as u8, action, score: hyp.score, step: D::Score::ZERO };
-                offer(&mut cands, c, width);
+                cands.offer(c, width);
             }
         }
         // The live hypotheses grouped by the slot that holds their state before this step (the children of one
@@ -398,9 +434,8 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
             let Some(hyp) = hyps.get(usize::from(q)) else { continue };
             // A hypothesis below a full list's last score cannot place a child (a step's log-probability is at most
             // zero, so a child scores at most its parent): skipped without a decoder step, the same result.
-            if cands.len() >= width
-                && let Some(last) = cands.last()
-                && hyp.score < last.score
+            if let Some(bar) = cands.bar(width)
+                && hyp.score < bar
             {
                 continue;
             }
@@ -428,7 +463,7 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
             let Some(state) = slots.get_mut(slot) else { continue };
             model.decode(&shared, input, state, &mut lp)?;
             // A full list's last score: a candidate below it is rejected by one comparison (most are).
-            let mut bar = if cands.len() >= width { cands.last().map(|c| c.score) } else { None };
+            let mut bar = cands.bar(width);
             for (a, &step) in lp.iter().take(v).enumerate() {
                 let score = hyp.score.extend(step);
                 if let Some(b) = bar
@@ -436,8 +471,8 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
                 {
                     continue;
                 }
-                offer(&mut cands, Candidate { parent: q, action: a as u8, score, step }, width);
-                bar = if cands.len() >= width { cands.last().map(|c| c.score) } else { None };
+                cands.offer(Candidate { parent: q, action: a as u8, score, step }, width);
+                bar = cands.bar(width);
             }
         }
         let mut next: Vec<Hyp<N, D::Score>, K> = Vec::new();
