@@ -365,6 +365,9 @@ fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: 
 pub(super) fn matvec_blocks(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32], add: bool) -> usize {
     let cols = x.len();
     let rows = w.len().checked_div(cols).map_or(0, |r| r.min(out.len()));
+    if cols == 20 && !add && rows >= 2 {
+        return rows20(w, x, out, rows & !1);
+    }
     let blocks = rows / 4;
     let (Ok(b), Ok(c)) = (u32::try_from(blocks), u32::try_from(cols)) else { return 0 };
     let args = Blocks {
@@ -998,4 +1001,92 @@ pub(super) fn dot(a: &[f32], b: &[f32]) -> f32 {
     // SAFETY: the loop reads exactly `n` f32 at `a` and at `b` (both at least `n` long), once each, and uses only
     // AAPCS scratch registers.
     unsafe { predictor_core_vfp_dot(a.as_ptr(), b.as_ptr(), n) }
+}
+
+unsafe extern "C" {
+    /// `out[r] = dot(w[r], x)` for `pairs` pairs of rows of twenty columns.
+    fn predictor_core_vfp_rows20(w: *const f32, x: *const f32, out: *mut f32, pairs: u32, zeros: *const f32);
+}
+
+// The products of twenty columns (the paper's hidden size: the recurrent product `W_hh h` of every beam parent) with
+// `x` held in s12-s31 for the whole matrix, two rows per pass: each row's five chunks of four by one `VLDMIA` of four
+// weights and four `VMLA`s into its four lanes (lane l takes element l of every chunk, in chunk order), then
+// `(acc[0] + acc[1]) + (acc[2] + acc[3])`: `super::dot`'s operations. Against the four-row block kernel, no reload of
+// `x` and no tail or mode handling per block: 60 instructions per pair of rows. Registers: r0 rows (both rows of a
+// pair are consecutive, so one pointer), r1 x, r2 out, r3 pairs left, stack argument zeros (into r12); s0-s7 the
+// lanes, s8-s11 weights, s12-s31 x (s16-s31 saved and restored).
+core::arch::global_asm!(
+    ".syntax unified",
+    ".thumb",
+    ".fpu fpv4-sp-d16",
+    ".macro ROW20 a0, a1, a2, a3",
+    "vldmia r0!, {{s8-s11}}",
+    "vmla.f32 \\a0, s8, s12",
+    "vmla.f32 \\a1, s9, s13",
+    "vmla.f32 \\a2, s10, s14",
+    "vmla.f32 \\a3, s11, s15",
+    "vldmia r0!, {{s8-s11}}",
+    "vmla.f32 \\a0, s8, s16",
+    "vmla.f32 \\a1, s9, s17",
+    "vmla.f32 \\a2, s10, s18",
+    "vmla.f32 \\a3, s11, s19",
+    "vldmia r0!, {{s8-s11}}",
+    "vmla.f32 \\a0, s8, s20",
+    "vmla.f32 \\a1, s9, s21",
+    "vmla.f32 \\a2, s10, s22",
+    "vmla.f32 \\a3, s11, s23",
+    "vldmia r0!, {{s8-s11}}",
+    "vmla.f32 \\a0, s8, s24",
+    "vmla.f32 \\a1, s9, s25",
+    "vmla.f32 \\a2, s10, s26",
+    "vmla.f32 \\a3, s11, s27",
+    "vldmia r0!, {{s8-s11}}",
+    "vmla.f32 \\a0, s8, s28",
+    "vmla.f32 \\a1, s9, s29",
+    "vmla.f32 \\a2, s10, s30",
+    "vmla.f32 \\a3, s11, s31",
+    ".endm",
+    ".section .text.predictor_core_vfp_rows20,\"ax\",%progbits",
+    ".global predictor_core_vfp_rows20",
+    ".type predictor_core_vfp_rows20,%function",
+    ".thumb_func",
+    "predictor_core_vfp_rows20:",
+    "cmp r3, #0",
+    "beq 2f",
+    "ldr r12, [sp]",
+    "vpush {{s16-s31}}",
+    "vldmia r1, {{s12-s31}}",
+    "1:",
+    "vldmia r12, {{s0-s7}}",
+    "ROW20 s0, s1, s2, s3",
+    "ROW20 s4, s5, s6, s7",
+    "vadd.f32 s8, s0, s1",
+    "vadd.f32 s9, s2, s3",
+    "vadd.f32 s8, s8, s9",
+    "vadd.f32 s10, s4, s5",
+    "vadd.f32 s11, s6, s7",
+    "vadd.f32 s9, s10, s11",
+    "vstmia r2!, {{s8-s9}}",
+    "subs r3, r3, #1",
+    "bne 1b",
+    "vpop {{s16-s31}}",
+    "2:",
+    "bx lr",
+    ".size predictor_core_vfp_rows20, . - predictor_core_vfp_rows20",
+    ".text",
+);
+
+/// The first `rows` (even) rows of the twenty-column matrix `w` against `x` (twenty f32) by the loop above; returns
+/// `rows`, or 0 (nothing written) when a length does not fit.
+#[inline]
+fn rows20(w: &[f32], x: &[f32], out: &mut [f32], rows: usize) -> usize {
+    let Ok(pairs) = u32::try_from(rows / 2) else { return 0 };
+    if x.len() < 20 || w.len() < rows * 20 || out.len() < rows {
+        return 0;
+    }
+    // SAFETY: checked above: `w` holds `rows` rows of twenty f32, read once each in order; `x` twenty f32, read once;
+    // `out` `rows` f32, written once each; `zeros` is ZEROS (the first eight read). The function follows the AAPCS
+    // (s16-s31 saved and restored; r0-r3, r12, s0-s15 scratch) and touches no other memory.
+    unsafe { predictor_core_vfp_rows20(w.as_ptr(), x.as_ptr(), out.as_mut_ptr(), pairs, ZEROS.as_ptr()) };
+    rows
 }
