@@ -35,6 +35,8 @@ use heapless::Vec;
 pub trait Score: Copy + PartialOrd + core::fmt::Debug {
     /// The log-probability of the empty prefix (0).
     const ZERO: Self;
+    /// A value no score is below (the bar of a candidate list that is not full).
+    const MIN: Self;
     /// The score of a prefix extended by a step: `self + step`.
     fn extend(self, step: Self) -> Self;
     /// The probability `exp(self)` of a log-probability.
@@ -45,6 +47,7 @@ pub trait Score: Copy + PartialOrd + core::fmt::Debug {
 
 impl Score for f32 {
     const ZERO: f32 = 0.0;
+    const MIN: f32 = f32::NEG_INFINITY;
     #[inline]
     fn extend(self, step: f32) -> f32 {
         self + step
@@ -282,10 +285,13 @@ impl<S: Score, const K: usize> Cands<S, K> {
         self.order.get(i).and_then(|&e| self.items.get(usize::from(e)))
     }
 
-    /// The last kept candidate's score when `width` are kept: a candidate below it cannot enter.
+    /// The last kept candidate's score when `width` are kept, else [`Score::MIN`]: a candidate below it cannot enter.
     #[inline(always)]
-    fn bar(&self, width: usize) -> Option<S> {
-        if self.len >= width { self.rank(self.len.wrapping_sub(1)).map(|c| c.score) } else { None }
+    fn bar(&self, width: usize) -> S {
+        match self.rank(self.len.wrapping_sub(1)) {
+            Some(c) if self.len >= width => c.score,
+            _ => S::MIN,
+        }
     }
 
     /// The candidates best first.
@@ -297,7 +303,14 @@ impl<S: Score, const K: usize> Cands<S, K> {
     /// found from the end, moving each index it passes one place back (one compare and one byte per rank). Out of line
     /// (one copy of its code): the expansion loop calls it only for candidates at or above the bar.
     #[inline(never)]
-    fn offer(&mut self, c: Candidate<S>, width: usize) {
+    fn offer(&mut self, c: Candidate<S>, width: usize) -> S {
+        self.insert(c, width);
+        self.bar(width)
+    }
+
+    /// [`Cands::offer`]'s insertion.
+    #[inline(always)]
+    fn insert(&mut self, c: Candidate<S>, width: usize) {
         let width = width.min(K);
         let entry = if self.len >= width {
             // Full: `c` takes the last one's entry if it ranks before it.
@@ -407,7 +420,7 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
             if hyp.finished {
                 let action = end.unwrap_or(0);
                 let c = Candidate { parent: p as u8, action, score: hyp.score, step: D::Score::ZERO };
-                cands.offer(c, width);
+                let _ = cands.offer(c, width);
             }
         }
         // The live hypotheses grouped by the slot that holds their state before this step (the children of one
@@ -434,9 +447,7 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
             let Some(hyp) = hyps.get(usize::from(q)) else { continue };
             // A hypothesis below a full list's last score cannot place a child (a step's log-probability is at most
             // zero, so a child scores at most its parent): skipped without a decoder step, the same result.
-            if let Some(bar) = cands.bar(width)
-                && hyp.score < bar
-            {
+            if hyp.score < cands.bar(width) {
                 continue;
             }
             let src = usize::from(hyp.slot);
@@ -463,16 +474,13 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
             let Some(state) = slots.get_mut(slot) else { continue };
             model.decode(&shared, input, state, &mut lp)?;
             // A full list's last score: a candidate below it is rejected by one comparison (most are).
-            let mut bar = cands.bar(width);
-            for (a, &step) in lp.iter().take(v).enumerate() {
-                let score = hyp.score.extend(step);
-                if let Some(b) = bar
-                    && score < b
-                {
+            let (mut bar, base) = (cands.bar(width), hyp.score);
+            for (a, &step) in lp.get(..v).unwrap_or(&[]).iter().enumerate() {
+                let score = base.extend(step);
+                if score < bar {
                     continue;
                 }
-                cands.offer(Candidate { parent: q, action: a as u8, score, step }, width);
-                bar = cands.bar(width);
+                bar = cands.offer(Candidate { parent: q, action: a as u8, score, step }, width);
             }
         }
         let mut next: Vec<Hyp<N, D::Score>, K> = Vec::new();

@@ -13,6 +13,7 @@ use crate::model::{ContextMode, ModelKind};
 /// Fixed-point scores: log-probabilities in Q16 nats (saturating sums), probabilities in Q30.
 impl Score for i32 {
     const ZERO: i32 = 0;
+    const MIN: i32 = i32::MIN;
     #[inline]
     fn extend(self, step: i32) -> i32 {
         self.saturating_add(step)
