@@ -328,18 +328,21 @@ impl<S: Score, const K: usize> Cands<S, K> {
         if let Some(item) = self.items.get_mut(usize::from(entry)) {
             *item = c;
         }
-        let mut hole = self.len;
-        while let Some(prev) = hole.checked_sub(1).and_then(|j| self.order.get(j)).copied() {
+        // The ranks 0..=len, the last one free: `hole` moves down from it while `c` ranks before the one above.
+        let Some(window) = self.order.get_mut(..=self.len) else { return };
+        let mut hole = window.len() - 1;
+        while hole > 0 {
+            let Some(&prev) = window.get(hole - 1) else { break };
             match self.items.get(usize::from(prev)) {
                 Some(p) if c.ranks_before(p) => {}
                 _ => break,
             }
-            if let Some(o) = self.order.get_mut(hole) {
+            if let Some(o) = window.get_mut(hole) {
                 *o = prev;
             }
             hole -= 1;
         }
-        if let Some(o) = self.order.get_mut(hole) {
+        if let Some(o) = window.get_mut(hole) {
             *o = entry;
         }
         self.len += 1;
