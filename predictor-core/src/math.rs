@@ -152,8 +152,8 @@ pub(crate) fn dense_kernel(w: &[f32], b: &[f32], x: &[f32], cols: usize, relu: b
 }
 
 /// [`crate::lstm::step_shared`] by the target's kernel: the one-hot step with input `k` (rows of `w_ih` of `cols`
-/// elements) from the recurrent product `r`, on the units of `h` and `c` (the same length). False, with nothing
-/// written, where there is no kernel or its conditions do not hold (`k < cols` among them).
+/// elements) from the recurrent product `r`, on the units of `h` and `c` (the same length); an index beyond the
+/// matrix reads as a zero column. False, with nothing written, where there is no kernel or a length does not fit.
 #[inline]
 pub(crate) fn lstm_child_kernel(
     r: &[f32],
