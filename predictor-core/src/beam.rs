@@ -499,6 +499,13 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
         }
         hyps = next;
     }
+    Ok(beams_of(&hyps, horizon))
+}
+
+/// The prediction of the final hypotheses (their first `horizon` actions, most probable first). Out of line: the
+/// result is built in the caller's return slot, not in a copy on the search's frame.
+#[inline(never)]
+fn beams_of<const K: usize, const N: usize, S: Score>(hyps: &[Hyp<N, S>], horizon: usize) -> Prediction<K, N, S> {
     let mut out = Prediction::new();
     for hyp in hyps.iter() {
         let prob = hyp.score.prob();
@@ -506,7 +513,7 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
         let _ = out.beams.push(Beam { actions, log_prob: hyp.score, prob });
         out.mass = out.mass.add_prob(prob);
     }
-    Ok(out)
+    out
 }
 
 /// Visits every action sequence of `horizon` steps with its summed log-probability (computed in the same order as
