@@ -74,14 +74,15 @@ fn step_dense(w: &LstmWeights<'_>, x: &[f32], state: &mut LstmState) -> bool {
     cell(zs, state, true)
 }
 
-/// [`lstm_step`] for a one-hot input: the recurrent product into the gate buffer, then the column and the bias
-/// added in place (the rows' operations of [`step_shared`], which the decoder uses).
+/// [`lstm_step`] for a one-hot input: the recurrent product, then the column and the bias onto it in the gate buffer
+/// (the rows' operations of [`step_shared`], which the decoder uses). Not on the decoder's path: the second buffer
+/// adds nothing to a prediction's stack.
 #[inline(never)]
 fn step_onehot(w: &LstmWeights<'_>, k: usize, state: &mut LstmState) -> bool {
-    let mut z = [0.0f32; 4 * MAX_HIDDEN];
-    recurrent(w, &state.h, &mut z);
+    let (mut r, mut z) = ([0.0f32; 4 * MAX_HIDDEN], [0.0f32; 4 * MAX_HIDDEN]);
+    recurrent(w, &state.h, &mut r);
     let zs = z.get_mut(..4 * w.hidden).unwrap_or(&mut []);
-    add_column(w, k, zs);
+    pre_activations(w, k, 0, &r, zs);
     cell(zs, state, true)
 }
 
@@ -112,10 +113,7 @@ pub(crate) fn step_shared(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usi
         // x86-64: through a gate buffer, so that the gate functions run over whole blocks in vector registers.
         let mut z = [0.0f32; 4 * MAX_HIDDEN];
         let zs = z.get_mut(..4 * n).unwrap_or(&mut []);
-        let cols = w.input.max(1);
-        for (((zr, &rr), row), b) in zs.iter_mut().zip(r.iter()).zip(w.w_ih.chunks_exact(cols)).zip(w.bias) {
-            *zr = (rr + row.get(k).copied().unwrap_or(0.0)) + b;
-        }
+        pre_activations(w, k, 0, r, zs);
         cell(zs, state, false);
     }
     #[cfg(not(any(target_arch = "x86_64", all(target_arch = "arm", target_abi = "eabihf"))))]
@@ -138,14 +136,8 @@ fn step_shared_portable(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize
     let (h, c) = (state.h.get_mut(..n).unwrap_or(&mut []), state.c.get_mut(..n).unwrap_or(&mut []));
     for gate in [1, 0, 2, 3] {
         // Rows of the gate (0 i, 1 f, 2 g, 3 o) with input k: (r + column) + bias.
-        let rows = gate * n..(gate + 1) * n;
-        let cols = w.input.max(1);
-        let column = w.w_ih.get(rows.start * cols..).unwrap_or(&[]).chunks_exact(cols);
-        let (rs, bs) = (r.get(rows.clone()).unwrap_or(&[]), w.bias.get(rows).unwrap_or(&[]));
         let out = if gate == 2 { &mut *h } else { &mut *t };
-        for (((o, &rr), &b), row) in out.iter_mut().zip(rs).zip(bs).zip(column) {
-            *o = (rr + row.get(k).copied().unwrap_or(0.0)) + b;
-        }
+        pre_activations(w, k, gate * n, r.get(gate * n..).unwrap_or(&[]), out);
         if gate == 2 {
             tanh_in_place(out)
         } else {
@@ -164,12 +156,16 @@ fn step_shared_portable(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize
     }
 }
 
-/// `z[row] = (z[row] + w_ih[row][k]) + bias[row]`: the one-hot input's column gathered onto the recurrent product,
-/// then the bias (an index beyond the input width reads as a zero column).
+/// `out[i] = (r[i] + w_ih[first + i][k]) + bias[first + i]`: the one-hot input's column gathered onto the recurrent
+/// product `r` of the gate rows from `first` on, then the bias (an index beyond the input width reads as a zero
+/// column). The portable form of every one-hot pre-activation (the M4F's child kernel does the same operations).
 #[inline(always)]
-fn add_column(w: &LstmWeights<'_>, k: usize, zs: &mut [f32]) {
-    for ((zr, row), b) in zs.iter_mut().zip(w.w_ih.chunks_exact(w.input.max(1))).zip(w.bias) {
-        *zr = (*zr + row.get(k).copied().unwrap_or(0.0)) + b;
+fn pre_activations(w: &LstmWeights<'_>, k: usize, first: usize, r: &[f32], out: &mut [f32]) {
+    let cols = w.input.max(1);
+    let column = w.w_ih.get(first * cols..).unwrap_or(&[]).chunks_exact(cols);
+    let bias = w.bias.get(first..).unwrap_or(&[]);
+    for (((o, &rr), row), b) in out.iter_mut().zip(r).zip(column).zip(bias) {
+        *o = (rr + row.get(k).copied().unwrap_or(0.0)) + b;
     }
 }
 
