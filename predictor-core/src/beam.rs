@@ -23,9 +23,9 @@
 use crate::capacity::{MAX_EXHAUSTIVE_HORIZON, MAX_HIDDEN, MAX_VOCAB};
 use crate::encoder::Encoder;
 use crate::error::{Error, Field};
-use crate::lstm::{LstmState, dense, recurrent, step_shared};
-use crate::math::log_softmax;
-use crate::model::{Activation, DecoderStart, Model, ModelKind};
+use crate::lstm::{LstmState, recurrent, step_shared};
+use crate::math::dense_log_softmax;
+use crate::model::{DecoderStart, Model, ModelKind};
 use heapless::Vec;
 
 /// The scalar of a beam search: a log-probability that adds along a prefix, and the probability it stands for.
@@ -223,8 +223,7 @@ fn decoder_step_shared(
     let v = usize::from(dims.vocab);
     step_shared(&model.decoder, r, input, state);
     let out = lp.get_mut(..v).unwrap_or(&mut []);
-    dense(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), Activation::Identity, out);
-    log_softmax(out);
+    dense_log_softmax(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), out);
 }
 
 /// The slot of a hypothesis without a state (a finished one): no slot index, K <= 255.

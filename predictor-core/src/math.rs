@@ -614,11 +614,33 @@ pub fn log_softmax(z: &mut [f32]) -> f32 {
         }
         sum
     };
+    normalise(z, m, sum)
+}
+
+/// The end of [`log_softmax`]: `z[i] = (z[i] - m) - ln(sum)` with `libm::logf`; returns `m + ln(sum)`. Out of line:
+/// one copy of `logf` for both of its callers.
+#[inline(never)]
+fn normalise(z: &mut [f32], m: f32, sum: f32) -> f32 {
     let log_sum = libm::logf(sum);
     for v in z.iter_mut() {
         *v = (*v - m) - log_sum;
     }
     m + log_sum
+}
+
+/// The log-probabilities of a dense layer's outputs: `out = log_softmax(dot(w[r], x) + b[r])` over the rows of `out`
+/// (`cols` columns), exactly [`crate::lstm::dense`] (identity activation) and then [`log_softmax`], so the same bits;
+/// returns the log-normaliser. On ARM hard-float targets with twenty columns (the paper's hidden size: every
+/// decoder step's projection) one assembly kernel computes the logits, their largest and the exps' sum, with `x` in
+/// registers throughout (the dense layer's block kernel, its tail rows and the log-softmax's loops took 1 430
+/// instructions per step with 11 actions, this 800; measured with `cargo run -p firmware-sim --release -- cost`).
+pub fn dense_log_softmax(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut [f32]) -> f32 {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    if let Some((m, sum)) = kernel::head20(w, b, x, cols, out) {
+        return normalise(out, m, sum);
+    }
+    crate::lstm::dense(w, b, x, cols, crate::model::Activation::Identity, out);
+    log_softmax(out)
 }
 
 /// In-place softmax through [`log_softmax`]: `p[i] = exp(log_softmax(z)[i])`, so a probability and its reported

@@ -461,33 +461,35 @@ unsafe extern "C" {
 }
 
 // The gate functions (`super::sigmoid`, `super::tanh`: `cubic_piece(scale x)`, tanh then `(s + s) - 1`), the same
-// operations in the same order: `y = x * scale`, `t = y + 1.5 * 2^23`, `i = sat(bits(t) - bits(1.5 * 2^23))` (QSUB),
-// clamped to -128..=127 (SSAT), `f = y - (t - 1.5 * 2^23)`, and Horner's VMLAs on the four coefficients loaded by
-// one VLDMIA from `mid + 16 i`. Four elements per pass (one VLDMIA in, four stores out), then one at a time.
-// Only s0-s15 and r0-r3, r12 are used (AAPCS scratch registers): nothing to save. Registers: r0 elements, r1 count,
-// r2 the table's middle, r3 index, r12 bits(1.5 * 2^23); s0-s3 elements, s4 temporary, s5 scale, s6 1.5 * 2^23,
-// s7 one, s8-s11 coefficients.
+// values by the same float operations: `y = x * scale`; the piece `i` as `round(y)` by VCVTR (the FPSCR's
+// round-to-nearest-even, saturating), clamped to -128..=127 (SSAT); `f = y - float(round(y))`; Horner's VMLAs on
+// the four coefficients loaded by one VLDMIA from `mid + 16 i`. For |y| < 2^22 `round(y)` and `f` are exactly the
+// portable `t - 1.5 * 2^23` and `y - (t - 1.5 * 2^23)`; beyond, both pick a flat piece (whose zero coefficients
+// make the finite `f` irrelevant), and an infinite `y` gives NaN in both (one instruction fewer per element than
+// the portable code's sequence, whose 1.5 * 2^23 shift and QSUB took two). Four elements per pass (one VLDMIA in,
+// four stores out), then one at a time. Only s0-s15 and r0-r3 are used (AAPCS scratch registers): nothing to save.
+// Registers: r0 elements, r1 count, r2 the table's middle, r3 index; s0-s3 elements, s4 temporary, s5 scale, s7 one,
+// s8-s11 coefficients.
 core::arch::global_asm!(
     ".syntax unified",
     ".thumb",
     ".fpu fpv4-sp-d16",
-    // One element in \r: the result in s8.
-    ".macro PIECE r, tanh, scale=s5",
+    // One element in \r: the result in \c0 (the coefficients in \c0-\c3, four consecutive registers).
+    ".macro PIECE r, tanh, scale=s5, c0=s8, c1=s9, c2=s10, c3=s11",
     "vmul.f32 \\r, \\r, \\scale",
-    "vadd.f32 s4, \\r, s6",
+    "vcvtr.s32.f32 s4, \\r",
     "vmov r3, s4",
-    "qsub r3, r3, r12",
     "ssat r3, #8, r3",
     "add r3, r2, r3, lsl #4",
-    "vsub.f32 s4, s4, s6",
+    "vcvt.f32.s32 s4, s4",
     "vsub.f32 \\r, \\r, s4",
-    "vldmia r3, {{s8-s11}}",
-    "vmla.f32 s10, \\r, s11",
-    "vmla.f32 s9, \\r, s10",
-    "vmla.f32 s8, \\r, s9",
+    "vldmia r3, {{\\c0-\\c3}}",
+    "vmla.f32 \\c2, \\r, \\c3",
+    "vmla.f32 \\c1, \\r, \\c2",
+    "vmla.f32 \\c0, \\r, \\c1",
     ".if \\tanh",
-    "vadd.f32 s8, s8, s8",
-    "vsub.f32 s8, s8, s7",
+    "vadd.f32 \\c0, \\c0, \\c0",
+    "vsub.f32 \\c0, \\c0, s7",
     ".endif",
     ".endm",
     ".macro CUBICS name, scale, tanh",
@@ -496,9 +498,6 @@ core::arch::global_asm!(
     ".type \\name,%function",
     ".thumb_func",
     "\\name:",
-    "movw r12, #0",
-    "movt r12, #0x4b40",
-    "vmov s6, r12",
     "vmov.f32 s5, #\\scale",
     "vmov.f32 s7, #1.0",
     "lsrs r3, r1, #2",
@@ -537,15 +536,16 @@ core::arch::global_asm!(
     // `h = o * tanh(c)`. No gate buffer: the pre-activations stay in registers. Registers: r1 r (gate i, unit j), r2
     // the table's middle, r3 index, r4 bias (gate i, unit j), r5 column (gate i, unit j), r6 stride, r7 4n (bytes
     // between gate blocks of r and bias), r8 n stride (between gate blocks of the column), r9 c, r10 h, r11 count,
-    // r12 bits(1.5 * 2^23), lr address; s0-s2 pre-activations, s3 c, s4 temporary, s5 8.0, s6 1.5 * 2^23, s7 one,
-    // s8-s11 coefficients (the result in s8), s12-s15 column and bias, s16-s17 gates (saved and restored).
+    // lr address; s0-s2 pre-activations, s3 c, s4 temporary, s5 8.0, s7 one, s8-s11 the g gate's coefficients (and
+    // tanh(c)'s), s12-s15 column and bias, s16-s19 the f and o gates', s20-s23 the i gate's (s16-s23 saved and
+    // restored; each gate's value stays in its first coefficient register, no copy).
     ".section .text.predictor_core_vfp_child,\"ax\",%progbits",
     ".global predictor_core_vfp_child",
     ".type predictor_core_vfp_child,%function",
     ".thumb_func",
     "predictor_core_vfp_child:",
     "push {{r4-r11, lr}}",
-    "vpush {{s16-s17}}",
+    "vpush {{s16-s23}}",
     "ldr r11, [r0, #24]",
     "cmp r11, #0",
     "beq 9f",
@@ -558,9 +558,6 @@ core::arch::global_asm!(
     "ldr r6, [r0, #28]",
     "lsl r7, r11, #2",
     "mul r8, r11, r6",
-    "movw r12, #0",
-    "movt r12, #0x4b40",
-    "vmov s6, r12",
     "vmov.f32 s5, #8.0",
     "vmov.f32 s13, #16.0",
     "vmov.f32 s7, #1.0",
@@ -590,14 +587,12 @@ core::arch::global_asm!(
     "adds r1, r1, #4",
     "adds r4, r4, #4",
     "add r5, r5, r6",
-    "PIECE s1, 0",
-    "vmov.f32 s16, s8",
-    "PIECE s0, 0",
-    "vmov.f32 s17, s8",
+    "PIECE s1, 0, s5, s16, s17, s18, s19",
+    "PIECE s0, 0, s5, s20, s21, s22, s23",
     "PIECE s2, 1, s13",
     "vldr s3, [r9]",
     "vmul.f32 s3, s16, s3",
-    "vmul.f32 s8, s17, s8",
+    "vmul.f32 s8, s20, s8",
     "vadd.f32 s3, s3, s8",
     "vstmia r9!, {{s3}}",
     "subs r11, r11, #1",
@@ -615,8 +610,7 @@ core::arch::global_asm!(
     "vadd.f32 s0, s0, s12",
     "vadd.f32 s0, s0, s14",
     "add r5, r5, r6",
-    "PIECE s0, 0",
-    "vmov.f32 s16, s8",
+    "PIECE s0, 0, s5, s16, s17, s18, s19",
     "vldmia r9!, {{s1}}",
     "PIECE s1, 1, s13",
     "vmul.f32 s8, s16, s8",
@@ -624,7 +618,7 @@ core::arch::global_asm!(
     "subs r11, r11, #1",
     "bne 2b",
     "9:",
-    "vpop {{s16-s17}}",
+    "vpop {{s16-s23}}",
     "pop {{r4-r11, pc}}",
     ".size predictor_core_vfp_child, . - predictor_core_vfp_child",
     ".text",
@@ -993,28 +987,28 @@ core::arch::global_asm!(
     ".syntax unified",
     ".thumb",
     ".fpu fpv4-sp-d16",
-    ".macro ROW20 a0, a1, a2, a3",
-    "vldmia r0!, {{s8-s11}}",
+    ".macro ROW20 p, a0, a1, a2, a3",
+    "vldmia \\p!, {{s8-s11}}",
     "vmla.f32 \\a0, s8, s12",
     "vmla.f32 \\a1, s9, s13",
     "vmla.f32 \\a2, s10, s14",
     "vmla.f32 \\a3, s11, s15",
-    "vldmia r0!, {{s8-s11}}",
+    "vldmia \\p!, {{s8-s11}}",
     "vmla.f32 \\a0, s8, s16",
     "vmla.f32 \\a1, s9, s17",
     "vmla.f32 \\a2, s10, s18",
     "vmla.f32 \\a3, s11, s19",
-    "vldmia r0!, {{s8-s11}}",
+    "vldmia \\p!, {{s8-s11}}",
     "vmla.f32 \\a0, s8, s20",
     "vmla.f32 \\a1, s9, s21",
     "vmla.f32 \\a2, s10, s22",
     "vmla.f32 \\a3, s11, s23",
-    "vldmia r0!, {{s8-s11}}",
+    "vldmia \\p!, {{s8-s11}}",
     "vmla.f32 \\a0, s8, s24",
     "vmla.f32 \\a1, s9, s25",
     "vmla.f32 \\a2, s10, s26",
     "vmla.f32 \\a3, s11, s27",
-    "vldmia r0!, {{s8-s11}}",
+    "vldmia \\p!, {{s8-s11}}",
     "vmla.f32 \\a0, s8, s28",
     "vmla.f32 \\a1, s9, s29",
     "vmla.f32 \\a2, s10, s30",
@@ -1032,8 +1026,8 @@ core::arch::global_asm!(
     "vldmia r1, {{s12-s31}}",
     "1:",
     "vldmia r12, {{s0-s7}}",
-    "ROW20 s0, s1, s2, s3",
-    "ROW20 s4, s5, s6, s7",
+    "ROW20 r0, s0, s1, s2, s3",
+    "ROW20 r0, s4, s5, s6, s7",
     "vadd.f32 s8, s0, s1",
     "vadd.f32 s9, s2, s3",
     "vadd.f32 s8, s8, s9",
@@ -1047,6 +1041,50 @@ core::arch::global_asm!(
     "2:",
     "bx lr",
     ".size predictor_core_vfp_rows20, . - predictor_core_vfp_rows20",
+    // The decoder's head (`super::dense_log_softmax`): for each row, its lanes from ZEROS, `ROW20`, the lane sum,
+    // then `+ bias[r]`, stored, and the largest so far by `>` (`gt`: greater and ordered, so NaN never wins; the
+    // first of equal ones stays); then a tail call of `predictor_core_vfp_exp_sum` over the stored logits with that
+    // largest one. Registers: r0 args, r1 rows (weights), r2 bias, r3 out, r4 rows left, r12 zeros; s0-s3 lanes,
+    // s5 the largest, s8-s11 weights and sums, s12-s31 x (s16-s31 saved and restored).
+    ".section .text.predictor_core_vfp_head20,\"ax\",%progbits",
+    ".global predictor_core_vfp_head20",
+    ".type predictor_core_vfp_head20,%function",
+    ".thumb_func",
+    "predictor_core_vfp_head20:",
+    "push {{r4, lr}}",
+    "vpush {{s16-s31}}",
+    "ldr r1, [r0, #4]",
+    "vldmia r1, {{s12-s31}}",
+    "ldr r1, [r0, #0]",
+    "ldr r2, [r0, #8]",
+    "ldr r3, [r0, #12]",
+    "ldr r12, [r0, #16]",
+    "ldr r4, [r0, #24]",
+    "vldr s5, [r0, #28]",
+    "1:",
+    "vldmia r12, {{s0-s3}}",
+    "ROW20 r1, s0, s1, s2, s3",
+    "vadd.f32 s8, s0, s1",
+    "vadd.f32 s9, s2, s3",
+    "vadd.f32 s8, s8, s9",
+    "vldmia r2!, {{s9}}",
+    "vadd.f32 s8, s8, s9",
+    "vstmia r3!, {{s8}}",
+    "vcmp.f32 s8, s5",
+    "vmrs APSR_nzcv, fpscr",
+    "it gt",
+    "vmovgt.f32 s5, s8",
+    "subs r4, r4, #1",
+    "bne 1b",
+    "vstr s5, [r0, #28]",
+    "vmov.f32 s0, s5",
+    "ldr r1, [r0, #24]",
+    "ldr r2, [r0, #20]",
+    "ldr r0, [r0, #12]",
+    "vpop {{s16-s31}}",
+    "pop {{r4, lr}}",
+    "b predictor_core_vfp_exp_sum",
+    ".size predictor_core_vfp_head20, . - predictor_core_vfp_head20",
     ".text",
 );
 
@@ -1063,4 +1101,65 @@ fn rows20(w: &[f32], x: &[f32], out: &mut [f32], rows: usize) -> usize {
     // (s16-s31 saved and restored; r0-r3, r12, s0-s15 scratch) and touches no other memory.
     unsafe { predictor_core_vfp_rows20(w.as_ptr(), x.as_ptr(), out.as_mut_ptr(), pairs, ZEROS.as_ptr()) };
     rows
+}
+
+/// The arguments of `predictor_core_vfp_head20`, read from memory by offset (the assembly names them).
+#[repr(C)]
+struct Head {
+    /// `rows` rows of twenty f32.
+    w: *const f32,
+    /// The twenty inputs.
+    x: *const f32,
+    /// `rows` biases.
+    bias: *const f32,
+    /// `rows` logits (written).
+    out: *mut f32,
+    /// ZEROS.
+    zeros: *const f32,
+    /// `super::EXP_CONSTANTS`.
+    consts: *const f32,
+    rows: u32,
+    /// In: `-inf`; out: the largest logit by `>`.
+    max: f32,
+}
+
+const _: () = {
+    use core::mem::offset_of;
+    assert!(offset_of!(Head, w) == 0 && offset_of!(Head, x) == 4 && offset_of!(Head, bias) == 8);
+    assert!(offset_of!(Head, out) == 12 && offset_of!(Head, zeros) == 16 && offset_of!(Head, consts) == 20);
+    assert!(offset_of!(Head, rows) == 24 && offset_of!(Head, max) == 28);
+};
+
+unsafe extern "C" {
+    /// The logits of a twenty-column dense layer, their largest and the sum of their exps (see the assembly).
+    fn predictor_core_vfp_head20(args: *mut Head) -> f32;
+}
+
+/// `out[r] = dot(w[r], x) + b[r]` for every row of `out` (twenty columns), then the largest of them by `>` (the
+/// first of equal ones; NaN never wins) and `sum_r exp(out[r] - m)` in row order: `super::dense_log_softmax`'s
+/// logits, maximum and normaliser by the assembly above, as `(m, sum)`. `None` (nothing written) when a length does
+/// not fit or `out` is empty or longer than the vocabulary's capacity (what `super::log_softmax` handles).
+#[inline]
+pub(super) fn head20(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut [f32]) -> Option<(f32, f32)> {
+    let rows = out.len();
+    let fits = cols == 20 && x.len() >= 20 && w.len() >= rows * 20 && b.len() >= rows;
+    if !fits || rows == 0 || rows > crate::capacity::MAX_VOCAB {
+        return None;
+    }
+    let mut args = Head {
+        w: w.as_ptr(),
+        x: x.as_ptr(),
+        bias: b.as_ptr(),
+        out: out.as_mut_ptr(),
+        zeros: ZEROS.as_ptr(),
+        consts: super::EXP_CONSTANTS.as_ptr(),
+        rows: u32::try_from(rows).ok()?,
+        max: f32::NEG_INFINITY,
+    };
+    // SAFETY: checked above: `w` holds `rows` rows of twenty f32, read once each in order; `x` twenty f32 and `b`
+    // `rows` f32, read; `out` `rows` f32, written, then read by the exps' loop; ZEROS (four read) and the twelve
+    // EXP_CONSTANTS read; `args.max` written. The functions follow the AAPCS (r4 and s16-s31 saved and restored by
+    // the head, s16-s27 by the exps' loop) and touch no other memory.
+    let sum = unsafe { predictor_core_vfp_head20(&mut args) };
+    Some((args.max, sum))
 }
