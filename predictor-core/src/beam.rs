@@ -18,7 +18,8 @@
 //! `K` decoder states, updated in place. The children of one hypothesis start from the same state, so they share its
 //! slot and the decoder's preparation for that state (the float model's recurrent product, one matrix-vector
 //! product per parent instead of one per child); at each step the last of them advances in the slot itself, the
-//! others in copies in slots that no live hypothesis needs any more.
+//! others from it into slots that no live hypothesis needs any more (the decoder reads the parent's state where it
+//! is: no copy).
 
 use crate::capacity::{MAX_EXHAUSTIVE_HORIZON, MAX_HIDDEN, MAX_VOCAB};
 use crate::encoder::Encoder;
@@ -83,15 +84,17 @@ pub trait Decoder {
     fn end_action(&self) -> Option<u8>;
     /// Prepares the steps from `state` into `shared`: called before [`Decoder::decode`] from this state.
     fn share(&self, state: &Self::State, shared: &mut Self::Shared);
-    /// Advances `state` with the input index `input` (an action, or V for START) and writes the log-probabilities of
-    /// the next action into the first V entries of `lp`; `shared` was prepared by [`Decoder::share`] from the value
-    /// `state` holds. Fails when the state or the log-probabilities overflow. The log-probabilities are at most zero:
-    /// beam search relies on it to skip, without a step, a hypothesis whose score is already below a full candidate
-    /// list's last (none of its children could enter).
+    /// Advances a state with the input index `input` (an action, or V for START) into `state` and writes the
+    /// log-probabilities of the next action into the first V entries of `lp`. The step starts from the state
+    /// `shared` was prepared from by [`Decoder::share`]: `from` when given (`state`'s contents then do not matter: a
+    /// free slot), else the value `state` holds (a step in place). Fails when the state or the log-probabilities
+    /// overflow. The log-probabilities are at most zero: beam search relies on it to skip, without a step, a
+    /// hypothesis whose score is already below a full candidate list's last (none of its children could enter).
     fn decode(
         &self,
         shared: &Self::Shared,
         input: usize,
+        from: Option<&Self::State>,
         state: &mut Self::State,
         lp: &mut [Self::Score; MAX_VOCAB],
     ) -> Result<(), Error>;
@@ -115,10 +118,11 @@ impl Decoder for Model<'_> {
         &self,
         shared: &[f32; 4 * MAX_HIDDEN],
         input: usize,
+        from: Option<&LstmState>,
         state: &mut LstmState,
         lp: &mut [f32; MAX_VOCAB],
     ) -> Result<(), Error> {
-        decoder_step_shared(self, shared, input, state, lp);
+        decoder_step_shared(self, shared, input, from, state, lp);
         if crate::math::all_finite(lp.get(..self.vocab()).unwrap_or(lp)) { Ok(()) } else { Err(Error::NonFiniteState) }
     }
 }
@@ -208,20 +212,22 @@ pub(crate) fn first_input_for(dims: &crate::model::Dims, last_action: Option<u8>
 pub fn decoder_step(model: &Model<'_>, input: usize, state: &mut LstmState, lp: &mut [f32; MAX_VOCAB]) {
     let mut r = [0.0f32; 4 * MAX_HIDDEN];
     recurrent(&model.decoder, &state.h, &mut r);
-    decoder_step_shared(model, &r, input, state, lp);
+    decoder_step_shared(model, &r, input, None, state, lp);
 }
 
-/// [`decoder_step`] given the recurrent product `r` of `state.h` (beam search's children of one hypothesis share it).
+/// [`decoder_step`] given the recurrent product `r` of the parent's `h` (beam search's children of one hypothesis
+/// share it), from `from` into `state` (in place when `from` is `None`).
 fn decoder_step_shared(
     model: &Model<'_>,
     r: &[f32; 4 * MAX_HIDDEN],
     input: usize,
+    from: Option<&LstmState>,
     state: &mut LstmState,
     lp: &mut [f32; MAX_VOCAB],
 ) {
     let dims = model.dims();
     let v = usize::from(dims.vocab);
-    step_shared(&model.decoder, r, input, state);
+    step_shared(&model.decoder, r, input, from, state);
     let out = lp.get_mut(..v).unwrap_or(&mut []);
     dense_log_softmax(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), out);
 }
@@ -348,23 +354,14 @@ impl<S: Score, const K: usize> Cands<S, K> {
     }
 }
 
-/// `slots[to] = slots[from]` as a memcpy: through a temporary, or two borrows split from one slice, the compiler
-/// sees a possible overlap and calls memmove (1.5 KB of flash for this one use); [`assign`]'s two reference
-/// parameters cannot alias. Nothing happens for equal or out-of-range indices.
-fn copy_slot<S: Copy>(slots: &mut [S], from: usize, to: usize) {
+/// `(&slots[from], &mut slots[to])` for distinct indices in range, else `None`.
+fn split_pair<S>(slots: &mut [S], from: usize, to: usize) -> Option<(&S, &mut S)> {
     if from == to {
-        return;
+        return None;
     }
-    let Some((lo, hi)) = slots.split_at_mut_checked(from.max(to)) else { return };
-    if let (Some(a), Some(b)) = (lo.get_mut(from.min(to)), hi.first_mut()) {
-        if from < to { assign(b, a) } else { assign(a, b) }
-    }
-}
-
-/// `*dst = *src`, out of line so that the copy keeps its parameters' no-alias guarantee.
-#[inline(never)]
-fn assign<S: Copy>(dst: &mut S, src: &S) {
-    *dst = *src;
+    let (lo, hi) = slots.split_at_mut_checked(from.max(to))?;
+    let (a, b) = (lo.get_mut(from.min(to))?, hi.first_mut()?);
+    Some(if from < to { (a, b) } else { (b, a) })
 }
 
 /// Checks a (horizon, width) request against the capacities `N`, `K`.
@@ -428,7 +425,7 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
         // The live hypotheses grouped by the slot that holds their state before this step (the children of one
         // parent share it): groups in the order of their best member, members in rank order. A group's states share
         // the decoder's preparation ([`Decoder::share`]); its last member's step overwrites the slot, the others step
-        // in copies in free slots (held by no live hypothesis). Finished hypotheses hold no slot (`NO_SLOT`).
+        // from it into free slots (held by no live hypothesis). Finished hypotheses hold no slot (`NO_SLOT`).
         let mut held = [false; K];
         for hyp in hyps.iter() {
             if let Some(h) = held.get_mut(usize::from(hyp.slot)) {
@@ -466,15 +463,20 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
                 if let Some(h) = held.get_mut(free) {
                     *h = true;
                 }
-                copy_slot(slots, src, free);
                 free
             };
             if let Some(d) = dst.get_mut(usize::from(q)) {
                 *d = slot as u8; // slot < K <= 255
             }
             let input = if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) };
-            let Some(state) = slots.get_mut(slot) else { continue };
-            model.decode(&shared, input, state, &mut lp)?;
+            // The last member steps in place; the others from the parent's slot into a free one (no copy).
+            if last {
+                let Some(state) = slots.get_mut(slot) else { continue };
+                model.decode(&shared, input, None, state, &mut lp)?;
+            } else {
+                let Some((parent, state)) = split_pair(slots, src, slot) else { continue };
+                model.decode(&shared, input, Some(parent), state, &mut lp)?;
+            }
             // A full list's last score: a candidate below it is rejected by one comparison (most are).
             let (mut bar, base) = (cands.bar(width), hyp.score);
             for (a, &step) in lp.get(..v).unwrap_or(&[]).iter().enumerate() {

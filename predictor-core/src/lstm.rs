@@ -98,10 +98,25 @@ pub(crate) fn recurrent(w: &LstmWeights<'_>, h: &[f32; MAX_HIDDEN], r: &mut [f32
 /// [`lstm_step`] with `CellInput::OneHot(k)` (the gates are `(r[row] + w_ih[row][k]) + bias[row]`), without the
 /// gates' check (a non-finite gate makes the state NaN, which the decoder's callers find in the log-probabilities). On ARM hard-float targets one assembly function does the whole step unit by unit,
 /// without a gate buffer; elsewhere the gates go through a copy of `r`.
-pub(crate) fn step_shared(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize, state: &mut LstmState) {
+///
+/// `from`: the state `r` was computed from, when it is not `state` itself; the step then reads its cell and writes
+/// the whole of `state` (whose contents do not matter). On ARM hard-float targets the kernel reads the parent's cell
+/// where it is, so a hypothesis's children need no copy of its state; elsewhere the cell is copied first.
+pub(crate) fn step_shared(
+    w: &LstmWeights<'_>,
+    r: &[f32; 4 * MAX_HIDDEN],
+    k: usize,
+    from: Option<&LstmState>,
+    state: &mut LstmState,
+) {
     let n = w.hidden.min(MAX_HIDDEN);
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    if let Some(parent) = from {
+        state.c = parent.c;
+    }
+    let c_in = from.map(|p| p.c.get(..n).unwrap_or(&[]));
     let (h, c) = (state.h.get_mut(..n).unwrap_or(&mut []), state.c.get_mut(..n).unwrap_or(&mut []));
-    let done = crate::math::lstm_child_kernel(r.get(..4 * n).unwrap_or(r), w.w_ih, w.input, k, w.bias, h, c);
+    let done = crate::math::lstm_child_kernel(r.get(..4 * n).unwrap_or(r), w.w_ih, w.input, k, w.bias, c_in, h, c);
     // The kernel's lengths hold for every model (validated at construction); a state it cannot advance is made
     // NaN, which the decoder's callers report.
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
@@ -296,7 +311,14 @@ mod tests {
             for k in 0..=input {
                 let (mut a, mut b) = (s0, s0);
                 assert!(lstm_step(&w, CellInput::OneHot(k), &mut a));
-                step_shared(&w, &r, k, &mut b);
+                step_shared(&w, &r, k, None, &mut b);
+                // From the parent into a state of other contents (a beam search's free slot): the same values.
+                let mut d = LstmState { h: [9.0; MAX_HIDDEN], c: [-9.0; MAX_HIDDEN] };
+                step_shared(&w, &r, k, Some(&s0), &mut d);
+                for j in 0..hidden {
+                    assert_eq!(a.h[j].to_bits(), d.h[j].to_bits(), "h from the parent, hidden {hidden}, k {k}");
+                    assert_eq!(a.c[j].to_bits(), d.c[j].to_bits(), "c from the parent, hidden {hidden}, k {k}");
+                }
                 assert_eq!(a.h.map(f32::to_bits), b.h.map(f32::to_bits), "h, hidden {hidden}, k {k}");
                 assert_eq!(a.c.map(f32::to_bits), b.c.map(f32::to_bits), "c, hidden {hidden}, k {k}");
                 // The gate-by-gate path of the targets without a kernel (RV32), on this host too.

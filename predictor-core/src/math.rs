@@ -152,25 +152,28 @@ pub(crate) fn dense_kernel(w: &[f32], b: &[f32], x: &[f32], cols: usize, relu: b
 }
 
 /// [`crate::lstm::step_shared`] by the target's kernel: the one-hot step with input `k` (rows of `w_ih` of `cols`
-/// elements) from the recurrent product `r`, on the units of `h` and `c` (the same length); an index beyond the
-/// matrix reads as a zero column. False, with nothing written, where there is no kernel or a length does not fit.
+/// elements) from the recurrent product `r` and the cell `c_in` (`c` itself when `None`), into the units of `h` and
+/// `c` (the same length); an index beyond the matrix reads as a zero column. False, with nothing written, where
+/// there is no kernel or a length does not fit.
 #[inline]
+#[allow(clippy::too_many_arguments)] // the kernel's inputs, each a distinct slice
 pub(crate) fn lstm_child_kernel(
     r: &[f32],
     w_ih: &[f32],
     cols: usize,
     k: usize,
     bias: &[f32],
+    c_in: Option<&[f32]>,
     h: &mut [f32],
     c: &mut [f32],
 ) -> bool {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     {
-        kernel::child(r, w_ih, cols, k, bias, h, c)
+        kernel::child(r, w_ih, cols, k, bias, c_in, h, c)
     }
     #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
     {
-        let _ = (r, w_ih, cols, k, bias, h, c);
+        let _ = (r, w_ih, cols, k, bias, c_in, h, c);
         false
     }
 }

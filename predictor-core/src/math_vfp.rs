@@ -535,8 +535,8 @@ core::arch::global_asm!(
     // (`PIECE`, sigmoid at scale 8 in s5, tanh at scale 16 in s13), `c = (f * c) + (i * g)`, then in a second pass
     // `h = o * tanh(c)`. No gate buffer: the pre-activations stay in registers. Registers: r1 r (gate i, unit j), r2
     // the table's middle, r3 index, r4 bias (gate i, unit j), r5 column (gate i, unit j), r6 stride, r7 4n (bytes
-    // between gate blocks of r and bias), r8 n stride (between gate blocks of the column), r9 c, r10 h, r11 count,
-    // lr address; s0-s2 pre-activations, s3 c, s4 temporary, s5 8.0, s7 one, s8-s11 the g gate's coefficients (and
+    // between gate blocks of r and bias), r8 n stride (between gate blocks of the column), r9 c (written), r10 h,
+    // r11 count, r12 the parent's c (read; r9's start when in place), lr address; s0-s2 pre-activations, s3 c, s4 temporary, s5 8.0, s7 one, s8-s11 the g gate's coefficients (and
     // tanh(c)'s), s12-s15 column and bias, s16-s19 the f and o gates', s20-s23 the i gate's (s16-s23 saved and
     // restored; each gate's value stays in its first coefficient register, no copy).
     ".section .text.predictor_core_vfp_child,\"ax\",%progbits",
@@ -556,6 +556,7 @@ core::arch::global_asm!(
     "ldr r9, [r0, #16]",
     "ldr r2, [r0, #20]",
     "ldr r6, [r0, #28]",
+    "ldr r12, [r0, #32]",
     "lsl r7, r11, #2",
     "mul r8, r11, r6",
     "vmov.f32 s5, #8.0",
@@ -590,7 +591,7 @@ core::arch::global_asm!(
     "PIECE s1, 0, s5, s16, s17, s18, s19",
     "PIECE s0, 0, s5, s20, s21, s22, s23",
     "PIECE s2, 1, s13",
-    "vldr s3, [r9]",
+    "vldmia r12!, {{s3}}",
     "vmul.f32 s3, s16, s3",
     "vmul.f32 s8, s20, s8",
     "vadd.f32 s3, s3, s8",
@@ -840,19 +841,21 @@ struct Child {
     bias: *const f32,
     /// The n hidden values (written).
     h: *mut f32,
-    /// The n cell values (read, then written).
+    /// The n cell values (written).
     c: *mut f32,
     /// The gate functions' table, entry 128 (`SIGMOID_CUBICS`).
     mid: *const f32,
     n: u32,
     stride: u32,
+    /// The n cell values of the parent (read; `c` itself for a step in place).
+    c_in: *const f32,
 }
 
 const _: () = {
     use core::mem::offset_of;
     assert!(offset_of!(Child, r) == 0 && offset_of!(Child, col) == 4 && offset_of!(Child, bias) == 8);
     assert!(offset_of!(Child, h) == 12 && offset_of!(Child, c) == 16 && offset_of!(Child, mid) == 20);
-    assert!(offset_of!(Child, n) == 24 && offset_of!(Child, stride) == 28);
+    assert!(offset_of!(Child, n) == 24 && offset_of!(Child, stride) == 28 && offset_of!(Child, c_in) == 32);
 };
 
 unsafe extern "C" {
@@ -861,22 +864,25 @@ unsafe extern "C" {
 }
 
 /// `crate::lstm::step_shared` by the assembly above: the one-hot step with input `k` (rows of `w_ih` of `cols`
-/// elements) from the recurrent product `r`, on the `h.len()` units of `h` and `c`. An index beyond the matrix reads
-/// as a zero column (stride 0 over `ZEROS`: `(r + 0) + bias`, as the portable code adds its zero). False (nothing
-/// written) when a length does not fit.
+/// elements) from the recurrent product `r` and the cell `c_in` (`c` itself when `None`), into the `h.len()` units
+/// of `h` and `c`. An index beyond the matrix reads as a zero column (stride 0 over `ZEROS`: `(r + 0) + bias`, as
+/// the portable code adds its zero). False (nothing written) when a length does not fit.
 #[inline]
+#[allow(clippy::too_many_arguments)] // the kernel's inputs, each a distinct slice
 pub(super) fn child(
     r: &[f32],
     w_ih: &[f32],
     cols: usize,
     k: usize,
     bias: &[f32],
+    c_in: Option<&[f32]>,
     h: &mut [f32],
     c: &mut [f32],
 ) -> bool {
     let n = h.len();
     let rows = 4 * n;
-    let fits = c.len() == n && r.len() >= rows && bias.len() >= rows && w_ih.len() >= rows * cols;
+    let fits = c.len() == n && c_in.is_none_or(|ci| ci.len() >= n);
+    let fits = fits && r.len() >= rows && bias.len() >= rows && w_ih.len() >= rows * cols;
     let (Ok(nn), Ok(stride)) = (u32::try_from(n), u32::try_from(cols * 4)) else { return false };
     let Some(mid) = super::SIGMOID_CUBICS.get(128..) else { return false };
     if !fits || mid.is_empty() {
@@ -891,15 +897,17 @@ pub(super) fn child(
         col,
         bias: bias.as_ptr(),
         h: h.as_mut_ptr(),
+        c_in: c_in.map_or(c.as_ptr(), <[f32]>::as_ptr),
         c: c.as_mut_ptr(),
         mid: mid.as_ptr().cast(),
         n: nn,
         stride,
     };
     // SAFETY: checked above: `r` and `bias` hold 4n f32, read once each; the column is read at `k + row cols` for
-    // row < 4n, within `w_ih` (4n rows of `cols`, k < cols), or at ZEROS[0] for every row (stride 0); `c` is read
-    // and written and `h` written at n f32 each (distinct: two `&mut`); the table is read at `mid + 16 i` for i in
-    // -128..=127 as in `cubics`. The function follows the AAPCS (r4-r11 and s16-s17 saved and restored) and
+    // row < 4n, within `w_ih` (4n rows of `cols`, k < cols), or at ZEROS[0] for every row (stride 0); `c_in` is
+    // read (element j before `c`'s element j is written, so `c` itself is fine), `c` and `h` written at n f32 each
+    // (distinct: two `&mut`, and `c_in` a shared borrow of neither); the table is read at `mid + 16 i` for i in
+    // -128..=127 as in `cubics`. The function follows the AAPCS (r4-r11 and s16-s23 saved and restored) and
     // touches no other memory.
     unsafe { predictor_core_vfp_child(&args) };
     true

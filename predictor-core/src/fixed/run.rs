@@ -40,7 +40,17 @@ impl Decoder for QModel<'_> {
         self.dims().end_action()
     }
     fn share(&self, _: &QState, _: &mut ()) {}
-    fn decode(&self, _: &(), input: usize, state: &mut QState, lp: &mut [i32; MAX_VOCAB]) -> Result<(), Error> {
+    fn decode(
+        &self,
+        _: &(),
+        input: usize,
+        from: Option<&QState>,
+        state: &mut QState,
+        lp: &mut [i32; MAX_VOCAB],
+    ) -> Result<(), Error> {
+        if let Some(parent) = from {
+            *state = *parent;
+        }
         qlstm_step(&self.decoder, QInput::OneHot(input), state);
         let v = self.vocab();
         let mut logits = [0i32; MAX_VOCAB];

@@ -157,9 +157,13 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]
             &self,
             _: &(),
             input: usize,
+            from: Option<&u32>,
             state: &mut u32,
             lp: &mut [f32; predictor_core::capacity::MAX_VOCAB],
         ) -> Result<(), predictor_core::Error> {
+            if let Some(parent) = from {
+                *state = *parent;
+            }
             *state = state.wrapping_mul(31).wrapping_add(input as u32);
             *lp = self.0;
             Ok(())
