@@ -122,8 +122,7 @@ impl Decoder for Model<'_> {
         state: &mut LstmState,
         lp: &mut [f32; MAX_VOCAB],
     ) -> Result<(), Error> {
-        decoder_step_shared(self, shared, input, from, state, lp);
-        if crate::math::all_finite(lp.get(..self.vocab()).unwrap_or(lp)) { Ok(()) } else { Err(Error::NonFiniteState) }
+        if decoder_step_shared(self, shared, input, from, state, lp) { Ok(()) } else { Err(Error::NonFiniteState) }
     }
 }
 
@@ -212,11 +211,11 @@ pub(crate) fn first_input_for(dims: &crate::model::Dims, last_action: Option<u8>
 pub fn decoder_step(model: &Model<'_>, input: usize, state: &mut LstmState, lp: &mut [f32; MAX_VOCAB]) {
     let mut r = [0.0f32; 4 * MAX_HIDDEN];
     recurrent(&model.decoder, &state.h, &mut r);
-    decoder_step_shared(model, &r, input, None, state, lp);
+    let _finite = decoder_step_shared(model, &r, input, None, state, lp);
 }
 
 /// [`decoder_step`] given the recurrent product `r` of the parent's `h` (beam search's children of one hypothesis
-/// share it), from `from` into `state` (in place when `from` is `None`).
+/// share it), from `from` into `state` (in place when `from` is `None`). False when a log-probability is not finite.
 fn decoder_step_shared(
     model: &Model<'_>,
     r: &[f32; 4 * MAX_HIDDEN],
@@ -224,12 +223,12 @@ fn decoder_step_shared(
     from: Option<&LstmState>,
     state: &mut LstmState,
     lp: &mut [f32; MAX_VOCAB],
-) {
+) -> bool {
     let dims = model.dims();
     let v = usize::from(dims.vocab);
     step_shared(&model.decoder, r, input, from, state);
     let out = lp.get_mut(..v).unwrap_or(&mut []);
-    dense_log_softmax(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), out);
+    dense_log_softmax(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), out).is_some()
 }
 
 /// The slot of a hypothesis without a state (a finished one): no slot index, K <= 255.

@@ -410,29 +410,31 @@ pub const EXP_MAX_ULP: u32 = 3;
 /// fraction); the callers report a non-finite state as arithmetic overflow.
 #[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
-    cubic_piece(x * 8.0)
+    cubic_piece(x * 8.0, &SIGMOID_CUBICS)
 }
 
 /// Bound on the absolute error of [`sigmoid`] against the `libm::expf` formula.
 pub const SIGMOID_MAX_ABS_ERROR: f32 = 1.2e-7;
 
-/// Hyperbolic tangent as `2 sigmoid(2x) - 1` through the same pieces (`y = 16 x`): no exp, no branch; -1 at and below
-/// -7.96875, 1 at and above 7.90625.
+/// Hyperbolic tangent by piecewise cubics as [`sigmoid`], with `y = 16 x` and pieces of its own ([`TANH_CUBICS`],
+/// intervals of width 1/16): no exp, no branch; -1 below -7.90625 and 1 above 7.90625 (`|16 x| > 126.5`), and odd
+/// exactly: `tanh(-x) = -tanh(x)` bit for bit (but for the sign of a zero result). (Its own table,
+/// rather than `2 sigmoid(2x) - 1` through the sigmoid's, saves that final addition and subtraction: two instructions
+/// per element on the Cortex-M4F, where the LSTM steps evaluate 40 tanh per step at H = 20, for 4 KiB of flash.)
 ///
 /// Maximum absolute error against `libm::tanhf` over all finite f32 inputs: [`TANH_MAX_ABS_ERROR`] (checked by a
 /// sweep in the tests). NaN and `|x| >= 2^124` give NaN, as for [`sigmoid`].
 #[inline(always)]
 pub fn tanh(x: f32) -> f32 {
-    let s = cubic_piece(x * 16.0);
-    (s + s) - 1.0
+    cubic_piece(x * 16.0, &TANH_CUBICS)
 }
 
 /// Bound on `|tanh(x) - libm::tanhf(x)|` over every finite f32.
 pub const TANH_MAX_ABS_ERROR: f32 = 3.0e-7;
 
-/// The logistic function at `y / 8` from its piece (see [`sigmoid`]).
+/// The function of `table` at its piece of `y` (see [`sigmoid`]).
 #[inline(always)]
-fn cubic_piece(y: f32) -> f32 {
+fn cubic_piece(y: f32, table: &[[f32; 4]; 256]) -> f32 {
     const SHIFT: f32 = 12_582_912.0; // 1.5 * 2^23
     let t = y + SHIFT;
     // For |y| < 2^22, t holds round(y) in its low mantissa bits and the difference of the bit patterns is round(y);
@@ -442,7 +444,7 @@ fn cubic_piece(y: f32) -> f32 {
     let f = y - (t - SHIFT);
     // The clamp keeps the index in the table: the fallback is never taken and the compiler emits no check.
     let k = (i.clamp(-128, 127) + 128) as usize;
-    let [c0, c1, c2, c3] = SIGMOID_CUBICS.get(k).copied().unwrap_or([0.0; 4]);
+    let [c0, c1, c2, c3] = table.get(k).copied().unwrap_or([0.0; 4]);
     c0 + f * (c1 + f * (c2 + f * c3))
 }
 
@@ -451,7 +453,13 @@ fn cubic_piece(y: f32) -> f32 {
 /// constant 0, that of 127 (`x >= 15.8125`) the constant 1; the others interpolate `s` at the four Chebyshev points
 /// of `f` in `[-1/2, 1/2]`, computed in f64 at compile time (the same table on every target) and rounded to f32.
 /// 4 KiB of flash.
-pub static SIGMOID_CUBICS: [[f32; 4]; 256] = sigmoid_cubics();
+pub static SIGMOID_CUBICS: [[f32; 4]; 256] = cubics(false);
+
+/// The cubic pieces of `tanh`, entry `i + 128` for `i = round(16 x)`, as [`SIGMOID_CUBICS`] (interpolating
+/// `tanh((i + f) / 16) = 1 - 2 / (1 + e^((i + f) / 8))` at the same four points of `f`); the entry of -128 is the
+/// constant -1, as is that of -127, and that of 127 the constant 1; the negative pieces mirror the positive ones.
+/// 4 KiB of flash.
+pub static TANH_CUBICS: [[f32; 4]; 256] = cubics(true);
 
 /// `e^x` in f64 for `|x| <= 20`, for the table: `(e^(x/64))^64` with the Taylor series of `e^(x/64)` to degree 16
 /// (relative error below 1e-14).
@@ -473,19 +481,31 @@ const fn exp_f64(x: f64) -> f64 {
 
 // Evaluated at compile time only: an index out of range would be a compile error, never a panic at run time.
 #[allow(clippy::indexing_slicing)]
-const fn sigmoid_cubics() -> [[f32; 4]; 256] {
+const fn cubics(tanh: bool) -> [[f32; 4]; 256] {
     // cos(pi/8) and cos(3 pi/8): the Chebyshev points of [-1, 1] are +-C1, +-C3.
     const C1: f64 = 0.923_879_532_511_286_7;
     const C3: f64 = 0.382_683_432_365_089_8;
     let mut t = [[0.0f32; 4]; 256];
     t[255] = [1.0, 0.0, 0.0, 0.0];
-    let mut i = -127i32;
+    if tanh {
+        t[0] = [-1.0, 0.0, 0.0, 0.0];
+    }
+    // tanh's table is odd to its ends: its piece -127 is flat (-1) as 127 is (1).
+    let mut i = if tanh { -126i32 } else { -127 };
+    if tanh {
+        t[1] = [-1.0, 0.0, 0.0, 0.0];
+    }
     while i < 127 {
+        // tanh is odd: a negative piece is its mirror's with the even coefficients negated, and the middle piece is
+        // odd (c0 = c2 = 0), so tanh(-x) = -tanh(x) exactly and tanh(0) = 0 (computed, c0 would be rounding noise).
+        let mirror = tanh && i < 0;
+        let piece = if mirror { -i } else { i };
         let n = [0.5 * C1, 0.5 * C3, -0.5 * C3, -0.5 * C1];
         let mut v = [0.0f64; 4];
         let mut j = 0;
         while j < 4 {
-            v[j] = 1.0 / (1.0 + exp_f64(-(i as f64 + n[j]) / 8.0));
+            let u = (piece as f64 + n[j]) / 8.0;
+            v[j] = if tanh { 1.0 - 2.0 / (1.0 + exp_f64(u)) } else { 1.0 / (1.0 + exp_f64(-u)) };
             j += 1;
         }
         // Newton's divided differences, then the Newton form expanded to monomials in f.
@@ -511,6 +531,12 @@ const fn sigmoid_cubics() -> [[f32; 4]; 256] {
             next[0] += adds[s];
             c = next;
             s += 1;
+        }
+        if tanh && i == 0 {
+            (c[0], c[2]) = (0.0, 0.0);
+        }
+        if mirror {
+            (c[0], c[2]) = (-c[0], -c[2]);
         }
         t[(i + 128) as usize] = [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32];
         i += 1;
@@ -617,33 +643,40 @@ pub fn log_softmax(z: &mut [f32]) -> f32 {
         }
         sum
     };
-    normalise(z, m, sum)
+    normalise(z, m, sum).0
 }
 
-/// The end of [`log_softmax`]: `z[i] = (z[i] - m) - ln(sum)` with `libm::logf`; returns `m + ln(sum)`. Out of line:
-/// one copy of `logf` for both of its callers.
+/// The end of [`log_softmax`]: `z[i] = (z[i] - m) - ln(sum)` with `libm::logf`; returns `m + ln(sum)` and whether
+/// every new `z[i]` is finite (by [`all_finite`]'s sum of `z[i] * 0`, in the same loop). Out of line: one copy of
+/// `logf` for both of its callers.
 #[inline(never)]
-fn normalise(z: &mut [f32], m: f32, sum: f32) -> f32 {
+fn normalise(z: &mut [f32], m: f32, sum: f32) -> (f32, bool) {
     let log_sum = libm::logf(sum);
+    let mut probe = 0.0f32;
     for v in z.iter_mut() {
         *v = (*v - m) - log_sum;
+        probe += *v * 0.0;
     }
-    m + log_sum
+    (m + log_sum, probe == 0.0)
 }
 
 /// The log-probabilities of a dense layer's outputs: `out = log_softmax(dot(w[r], x) + b[r])` over the rows of `out`
 /// (`cols` columns), exactly [`crate::lstm::dense`] (identity activation) and then [`log_softmax`], so the same bits;
-/// returns the log-normaliser. On ARM hard-float targets with twenty columns (the paper's hidden size: every
+/// returns the log-normaliser, or `None` when a log-probability is not finite (an overflow; the outputs are written
+/// all the same). On ARM hard-float targets with twenty columns (the paper's hidden size: every
 /// decoder step's projection) one assembly kernel computes the logits, their largest and the exps' sum, with `x` in
 /// registers throughout (the dense layer's block kernel, its tail rows and the log-softmax's loops took 1 430
 /// instructions per step with 11 actions, this 800; measured with `cargo run -p firmware-sim --release -- cost`).
-pub fn dense_log_softmax(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut [f32]) -> f32 {
+pub fn dense_log_softmax(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut [f32]) -> Option<f32> {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     if let Some((m, sum)) = kernel::head20(w, b, x, cols, out) {
-        return normalise(out, m, sum);
+        let (norm, finite) = normalise(out, m, sum);
+        return finite.then_some(norm);
     }
     crate::lstm::dense(w, b, x, cols, crate::model::Activation::Identity, out);
-    log_softmax(out)
+    let norm = log_softmax(out);
+    let n = out.len().min(crate::capacity::MAX_VOCAB);
+    all_finite(out.get(..n).unwrap_or(&[])).then_some(norm)
 }
 
 /// In-place softmax through [`log_softmax`]: `p[i] = exp(log_softmax(z)[i])`, so a probability and its reported
@@ -801,6 +834,8 @@ mod tests {
                 return;
             }
             let ours = tanh(x);
+            // Odd, exactly: the table's negative pieces mirror the positive ones.
+            assert_eq!(tanh(-x).to_bits(), (-ours).to_bits() & !(u32::from(ours == 0.0) << 31), "tanh(-{x})");
             let err = (ours - libm::tanhf(x)).abs();
             assert!((-1.0..=1.0).contains(&ours), "tanh({x}) = {ours}");
             worst = worst.max(err);

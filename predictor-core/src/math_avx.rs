@@ -96,15 +96,15 @@ pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], 
 #[inline(always)]
 pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
     let (chunks, rest) = v.as_chunks_mut::<8>();
-    let table = super::SIGMOID_CUBICS.as_ptr().cast::<f32>();
+    let table = if TANH { &super::TANH_CUBICS } else { &super::SIGMOID_CUBICS }.as_ptr().cast::<f32>();
     // SAFETY: each gather reads the 8 bytes at `table + 16 k` or `table + 16 k + 8` (entry k's two coefficient pairs)
-    // for `k = clamp(..) + 128` in 0..=255 (the clamp below bounds it), within SIGMOID_CUBICS's 4 096 bytes (an
+    // for `k = clamp(..) + 128` in 0..=255 (the clamp below bounds it), within the table's 4 096 bytes (an
     // unaligned 64-bit read is allowed to gathers); the loads and stores touch exactly one chunk of `v`.
     unsafe {
         let scale = _mm256_set1_ps(if TANH { 16.0 } else { 8.0 });
         let shift = _mm256_set1_ps(12_582_912.0);
         let (lo, hi) = (_mm256_set1_ps(-128.0), _mm256_set1_ps(127.0));
-        let (offset, one) = (_mm256_set1_epi32(128), _mm256_set1_ps(1.0));
+        let offset = _mm256_set1_epi32(128);
         let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
         for c in chunks.iter_mut() {
             let y = _mm256_mul_ps(_mm256_loadu_ps(c.as_ptr()), scale);
@@ -129,10 +129,7 @@ pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
             let c3 = _mm256_shuffle_ps::<0b11_01_11_01>(p23_a, p23_b);
             let p = _mm256_add_ps(c2, _mm256_mul_ps(f, c3));
             let p = _mm256_add_ps(c1, _mm256_mul_ps(f, p));
-            let mut s = _mm256_add_ps(c0, _mm256_mul_ps(f, p));
-            if TANH {
-                s = _mm256_sub_ps(_mm256_add_ps(s, s), one);
-            }
+            let s = _mm256_add_ps(c0, _mm256_mul_ps(f, p));
             _mm256_storeu_ps(c.as_mut_ptr(), s);
         }
     }

@@ -460,7 +460,7 @@ unsafe extern "C" {
     fn predictor_core_vfp_tanh(v: *mut f32, n: usize, mid: *const f32);
 }
 
-// The gate functions (`super::sigmoid`, `super::tanh`: `cubic_piece(scale x)`, tanh then `(s + s) - 1`), the same
+// The gate functions (`super::sigmoid`, `super::tanh`: `cubic_piece(scale x)` on the function's table), the same
 // values by the same float operations: `y = x * scale`; the piece `i` as `round(y)` by VCVTR (the FPSCR's
 // round-to-nearest-even, saturating), clamped to -128..=127 (SSAT); `f = y - float(round(y))`; Horner's VMLAs on
 // the four coefficients loaded by one VLDMIA from `mid + 16 i`. For |y| < 2^22 `round(y)` and `f` are exactly the
@@ -474,43 +474,39 @@ core::arch::global_asm!(
     ".syntax unified",
     ".thumb",
     ".fpu fpv4-sp-d16",
-    // One element in \r: the result in \c0 (the coefficients in \c0-\c3, four consecutive registers).
-    ".macro PIECE r, tanh, scale=s5, c0=s8, c1=s9, c2=s10, c3=s11",
+    // One element in \r: the result in \c0 (the coefficients in \c0-\c3, four consecutive registers), from the
+    // table whose middle entry is at \tab.
+    ".macro PIECE r, tab=r2, scale=s5, c0=s8, c1=s9, c2=s10, c3=s11",
     "vmul.f32 \\r, \\r, \\scale",
     "vcvtr.s32.f32 s4, \\r",
     "vmov r3, s4",
     "ssat r3, #8, r3",
-    "add r3, r2, r3, lsl #4",
+    "add r3, \\tab, r3, lsl #4",
     "vcvt.f32.s32 s4, s4",
     "vsub.f32 \\r, \\r, s4",
     "vldmia r3, {{\\c0-\\c3}}",
     "vmla.f32 \\c2, \\r, \\c3",
     "vmla.f32 \\c1, \\r, \\c2",
     "vmla.f32 \\c0, \\r, \\c1",
-    ".if \\tanh",
-    "vadd.f32 \\c0, \\c0, \\c0",
-    "vsub.f32 \\c0, \\c0, s7",
-    ".endif",
     ".endm",
-    ".macro CUBICS name, scale, tanh",
+    ".macro CUBICS name, scale",
     ".section .text.\\name,\"ax\",%progbits",
     ".global \\name",
     ".type \\name,%function",
     ".thumb_func",
     "\\name:",
     "vmov.f32 s5, #\\scale",
-    "vmov.f32 s7, #1.0",
     "lsrs r3, r1, #2",
     "beq 2f",
     "1:",
     "vldmia r0, {{s0-s3}}",
-    "PIECE s0, \\tanh",
+    "PIECE s0",
     "vstmia r0!, {{s8}}",
-    "PIECE s1, \\tanh",
+    "PIECE s1",
     "vstmia r0!, {{s8}}",
-    "PIECE s2, \\tanh",
+    "PIECE s2",
     "vstmia r0!, {{s8}}",
-    "PIECE s3, \\tanh",
+    "PIECE s3",
     "vstmia r0!, {{s8}}",
     "subs r1, r1, #4",
     "cmp r1, #4",
@@ -520,7 +516,7 @@ core::arch::global_asm!(
     "beq 3f",
     "4:",
     "vldmia r0, {{s0}}",
-    "PIECE s0, \\tanh",
+    "PIECE s0",
     "vstmia r0!, {{s8}}",
     "subs r1, r1, #1",
     "bne 4b",
@@ -528,15 +524,16 @@ core::arch::global_asm!(
     "bx lr",
     ".size \\name, . - \\name",
     ".endm",
-    "CUBICS predictor_core_vfp_sigmoid, 8.0, 0",
-    "CUBICS predictor_core_vfp_tanh, 16.0, 1",
+    "CUBICS predictor_core_vfp_sigmoid, 8.0",
+    "CUBICS predictor_core_vfp_tanh, 16.0",
     // `crate::lstm::step_shared` in one function (in this block, so that it shares `PIECE`): unit by unit, the
     // gates' pre-activations `(r + column) + bias` (the column read with the matrix's row stride), the gate functions
     // (`PIECE`, sigmoid at scale 8 in s5, tanh at scale 16 in s13), `c = (f * c) + (i * g)`, then in a second pass
-    // `h = o * tanh(c)`. No gate buffer: the pre-activations stay in registers. Registers: r1 r (gate i, unit j), r2
-    // the table's middle, r3 index, r4 bias (gate i, unit j), r5 column (gate i, unit j), r6 stride, r7 4n (bytes
+    // `h = o * tanh(c)`. No gate buffer: the pre-activations stay in registers. Registers: r0 the tanh table's
+    // middle (after the arguments are read), r1 r (gate i, unit j), r2 the sigmoid table's middle, r3 index, r4 bias (gate i, unit j), r5 column (gate i, unit j), r6 stride, r7 4n (bytes
     // between gate blocks of r and bias), r8 n stride (between gate blocks of the column), r9 c (written), r10 h,
-    // r11 count, r12 the parent's c (read; r9's start when in place), lr address; s0-s2 pre-activations, s3 c, s4 temporary, s5 8.0, s7 one, s8-s11 the g gate's coefficients (and
+    // r11 count, r12 the parent's c (read; r9's start when in place), lr address; s0-s2 pre-activations, s3 c, s4
+    // temporary, s5 8.0, s8-s11 the g gate's coefficients (and
     // tanh(c)'s), s12-s15 column and bias, s16-s19 the f and o gates', s20-s23 the i gate's (s16-s23 saved and
     // restored; each gate's value stays in its first coefficient register, no copy).
     ".section .text.predictor_core_vfp_child,\"ax\",%progbits",
@@ -557,11 +554,11 @@ core::arch::global_asm!(
     "ldr r2, [r0, #20]",
     "ldr r6, [r0, #28]",
     "ldr r12, [r0, #32]",
+    "ldr r0, [r0, #36]",
     "lsl r7, r11, #2",
     "mul r8, r11, r6",
     "vmov.f32 s5, #8.0",
     "vmov.f32 s13, #16.0",
-    "vmov.f32 s7, #1.0",
     // Pass 1: i, f, g and the cell.
     "1:",
     "vldr s0, [r1]",
@@ -588,9 +585,9 @@ core::arch::global_asm!(
     "adds r1, r1, #4",
     "adds r4, r4, #4",
     "add r5, r5, r6",
-    "PIECE s1, 0, s5, s16, s17, s18, s19",
-    "PIECE s0, 0, s5, s20, s21, s22, s23",
-    "PIECE s2, 1, s13",
+    "PIECE s1, r2, s5, s16, s17, s18, s19",
+    "PIECE s0, r2, s5, s20, s21, s22, s23",
+    "PIECE s2, r0, s13",
     "vldmia r12!, {{s3}}",
     "vmul.f32 s3, s16, s3",
     "vmul.f32 s8, s20, s8",
@@ -603,7 +600,7 @@ core::arch::global_asm!(
     "add r4, r4, r7, lsl #1",
     "add r5, r5, r8, lsl #1",
     "sub r9, r9, r7",
-    "ldr r11, [r0, #24]",
+    "lsr r11, r7, #2",
     "2:",
     "vldmia r1!, {{s0}}",
     "vldr s12, [r5]",
@@ -611,9 +608,9 @@ core::arch::global_asm!(
     "vadd.f32 s0, s0, s12",
     "vadd.f32 s0, s0, s14",
     "add r5, r5, r6",
-    "PIECE s0, 0, s5, s16, s17, s18, s19",
+    "PIECE s0, r2, s5, s16, s17, s18, s19",
     "vldmia r9!, {{s1}}",
-    "PIECE s1, 1, s13",
+    "PIECE s1, r0, s13",
     "vmul.f32 s8, s16, s8",
     "vstmia r10!, {{s8}}",
     "subs r11, r11, #1",
@@ -628,13 +625,14 @@ core::arch::global_asm!(
 /// `v[i] = sigmoid(v[i])` (`TANH`: `tanh(v[i])`) for every element, by the assembly loops above.
 #[inline(always)]
 pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
-    let mid = super::SIGMOID_CUBICS.get(128..).unwrap_or(&[]);
+    let table = if TANH { &super::TANH_CUBICS } else { &super::SIGMOID_CUBICS };
+    let mid = table.get(128..).unwrap_or(&[]);
     if mid.is_empty() {
         return;
     }
     // SAFETY: the loops read and write exactly the `v.len()` f32 at `v` (each once, in order), and read four f32 at
-    // `mid + 16 i` bytes for `i` in -128..=127 (the saturation guarantees the range), which lie in SIGMOID_CUBICS
-    // (`mid` is its entry 128 of 256). They use only the AAPCS scratch registers (r0-r3, r12, s0-s15, flags).
+    // `mid + 16 i` bytes for `i` in -128..=127 (the saturation guarantees the range), which lie in the function's
+    // table (`mid` is its entry 128 of 256). They use only the AAPCS scratch registers (r0-r3, s0-s15, flags).
     unsafe {
         if TANH {
             predictor_core_vfp_tanh(v.as_mut_ptr(), v.len(), mid.as_ptr().cast());
@@ -843,12 +841,14 @@ struct Child {
     h: *mut f32,
     /// The n cell values (written).
     c: *mut f32,
-    /// The gate functions' table, entry 128 (`SIGMOID_CUBICS`).
+    /// The sigmoid's table, entry 128 (`SIGMOID_CUBICS`).
     mid: *const f32,
     n: u32,
     stride: u32,
     /// The n cell values of the parent (read; `c` itself for a step in place).
     c_in: *const f32,
+    /// The tanh's table, entry 128 (`TANH_CUBICS`).
+    mid_tanh: *const f32,
 }
 
 const _: () = {
@@ -856,6 +856,7 @@ const _: () = {
     assert!(offset_of!(Child, r) == 0 && offset_of!(Child, col) == 4 && offset_of!(Child, bias) == 8);
     assert!(offset_of!(Child, h) == 12 && offset_of!(Child, c) == 16 && offset_of!(Child, mid) == 20);
     assert!(offset_of!(Child, n) == 24 && offset_of!(Child, stride) == 28 && offset_of!(Child, c_in) == 32);
+    assert!(offset_of!(Child, mid_tanh) == 36);
 };
 
 unsafe extern "C" {
@@ -884,8 +885,10 @@ pub(super) fn child(
     let fits = c.len() == n && c_in.is_none_or(|ci| ci.len() >= n);
     let fits = fits && r.len() >= rows && bias.len() >= rows && w_ih.len() >= rows * cols;
     let (Ok(nn), Ok(stride)) = (u32::try_from(n), u32::try_from(cols * 4)) else { return false };
-    let Some(mid) = super::SIGMOID_CUBICS.get(128..) else { return false };
-    if !fits || mid.is_empty() {
+    let (Some(mid), Some(mid_tanh)) = (super::SIGMOID_CUBICS.get(128..), super::TANH_CUBICS.get(128..)) else {
+        return false;
+    };
+    if !fits || mid.is_empty() || mid_tanh.is_empty() {
         return false;
     }
     let (col, stride) = match w_ih.get(k..) {
@@ -900,14 +903,15 @@ pub(super) fn child(
         c_in: c_in.map_or(c.as_ptr(), <[f32]>::as_ptr),
         c: c.as_mut_ptr(),
         mid: mid.as_ptr().cast(),
+        mid_tanh: mid_tanh.as_ptr().cast(),
         n: nn,
         stride,
     };
     // SAFETY: checked above: `r` and `bias` hold 4n f32, read once each; the column is read at `k + row cols` for
     // row < 4n, within `w_ih` (4n rows of `cols`, k < cols), or at ZEROS[0] for every row (stride 0); `c_in` is
     // read (element j before `c`'s element j is written, so `c` itself is fine), `c` and `h` written at n f32 each
-    // (distinct: two `&mut`, and `c_in` a shared borrow of neither); the table is read at `mid + 16 i` for i in
-    // -128..=127 as in `cubics`. The function follows the AAPCS (r4-r11 and s16-s23 saved and restored) and
+    // (distinct: two `&mut`, and `c_in` a shared borrow of neither); the tables are read at `mid + 16 i` and
+    // `mid_tanh + 16 i` for i in -128..=127 as in `cubics`. The function follows the AAPCS (r4-r11 and s16-s23 saved and restored) and
     // touches no other memory.
     unsafe { predictor_core_vfp_child(&args) };
     true
