@@ -425,20 +425,42 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
         // parent share it): groups in the order of their best member, members in rank order. A group's states share
         // the decoder's preparation ([`Decoder::share`]); its last member's step overwrites the slot, the others step
         // from it into free slots (held by no live hypothesis). Finished hypotheses hold no slot (`NO_SLOT`).
+        // By counting: each slot's group in the order of first appearance (rank order), the groups' sizes, their
+        // first positions, then every live hypothesis at its group's next position (a stable sort by group).
         let mut held = [false; K];
+        let mut group = [NO_SLOT; K];
+        let mut size = [0u8; K];
+        let mut groups = 0u8;
         for hyp in hyps.iter() {
-            if let Some(h) = held.get_mut(usize::from(hyp.slot)) {
-                *h = true;
+            let (Some(h), Some(g)) = (held.get_mut(usize::from(hyp.slot)), group.get_mut(usize::from(hyp.slot))) else {
+                continue; // finished: no slot
+            };
+            *h = true;
+            if *g == NO_SLOT {
+                *g = groups;
+                groups += 1;
+            }
+            if let Some(n) = size.get_mut(usize::from(*g)) {
+                *n += 1;
             }
         }
-        let mut order: Vec<u8, K> = Vec::new();
+        let mut next_at = [0u8; K];
+        let mut live = 0u8;
+        for (at, &n) in next_at.iter_mut().zip(size.iter()).take(usize::from(groups)) {
+            *at = live;
+            live += n;
+        }
+        let mut order = [0u8; K];
         for (p, hyp) in hyps.iter().enumerate() {
-            if !hyp.finished && !hyps.iter().take(p).any(|h| h.slot == hyp.slot) {
-                for (q, _) in hyps.iter().enumerate().skip(p).filter(|(_, h)| h.slot == hyp.slot) {
-                    let _ = order.push(q as u8); // at most one entry per hypothesis: within K
+            let Some(&g) = group.get(usize::from(hyp.slot)) else { continue };
+            if let Some(at) = next_at.get_mut(usize::from(g)) {
+                if let Some(o) = order.get_mut(usize::from(*at)) {
+                    *o = p as u8; // p < K <= 255
                 }
+                *at += 1;
             }
         }
+        let order = order.get(..usize::from(live)).unwrap_or(&[]);
         let mut dst = [NO_SLOT; K];
         let mut prev = NO_SLOT;
         for (i, &q) in order.iter().enumerate() {
