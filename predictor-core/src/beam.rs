@@ -269,43 +269,63 @@ impl<S: Score> Candidate<S> {
     }
 }
 
-/// The best candidates of a step, at most `K`: the entries where they arrived (`items`) and their ranks, best first,
-/// as indices (`order`), so that an insertion moves bytes, not 12-byte candidates.
+/// The best candidates of a step, at most `K`, best first: their scores in one array, which an insertion's walk
+/// compares in order, and the rest of each in another, moved along with them.
 struct Cands<S, const K: usize> {
-    items: [Candidate<S>; K],
-    order: [u8; K],
+    score: [S; K],
+    rest: [Rest<S>; K],
     len: usize,
+}
+
+/// A candidate without its score: its step's log-probability and `parent | action << 8` in one word (no padding,
+/// so that an insertion's walk moves it as two words).
+#[derive(Clone, Copy, Debug)]
+struct Rest<S> {
+    step: S,
+    tag: u32,
+}
+
+impl<S: Score> Candidate<S> {
+    /// The candidate of `score` and `rest`.
+    #[inline(always)]
+    fn of(score: S, rest: Rest<S>) -> Self {
+        Candidate { parent: rest.tag as u8, action: (rest.tag >> 8) as u8, score, step: rest.step }
+    }
+
+    /// [`Candidate::ranks_before`] the candidate of `score` and `rest`, the scores compared first: one comparison
+    /// when `self` scores higher (an insertion's usual step), the rest of the order only on equal scores.
+    #[inline(always)]
+    fn ranks_before_parts(&self, score: S, rest: &Rest<S>) -> bool {
+        if self.score > score {
+            return true;
+        }
+        self.score == score && self.ranks_before(&Candidate::of(score, *rest))
+    }
 }
 
 impl<S: Score, const K: usize> Cands<S, K> {
     fn new() -> Self {
-        let none = Candidate { parent: 0, action: 0, score: S::ZERO, step: S::ZERO };
-        Cands { items: [none; K], order: [0; K], len: 0 }
-    }
-
-    /// The candidate of rank `i`.
-    #[inline(always)]
-    fn rank(&self, i: usize) -> Option<&Candidate<S>> {
-        self.order.get(i).and_then(|&e| self.items.get(usize::from(e)))
+        Cands { score: [S::ZERO; K], rest: [Rest { step: S::ZERO, tag: 0 }; K], len: 0 }
     }
 
     /// The last kept candidate's score when `width` are kept, else [`Score::MIN`]: a candidate below it cannot enter.
     #[inline(always)]
     fn bar(&self, width: usize) -> S {
-        match self.rank(self.len.wrapping_sub(1)) {
-            Some(c) if self.len >= width => c.score,
+        match self.score.get(self.len.wrapping_sub(1)) {
+            Some(&s) if self.len >= width => s,
             _ => S::MIN,
         }
     }
 
     /// The candidates best first.
-    fn iter(&self) -> impl Iterator<Item = &Candidate<S>> {
-        (0..self.len).filter_map(|i| self.rank(i))
+    fn iter(&self) -> impl Iterator<Item = Candidate<S>> + '_ {
+        self.score.iter().zip(self.rest.iter()).take(self.len).map(|(&s, &r)| Candidate::of(s, r))
     }
 
     /// Keeps `c` if it is among the best `width` (at most K): a full list's last entry is dropped for it. Its rank is
-    /// found from the end, moving each index it passes one place back (one compare and one byte per rank). Out of line
-    /// (one copy of its code): the expansion loop calls it only for candidates at or above the bar.
+    /// found from the end, moving each entry it passes one place back (one comparison of scores per rank, the rest
+    /// of the order only on a tie). Out of line (one copy of its code): the expansion loop calls it only for
+    /// candidates at or above the bar. Returns the new bar.
     #[inline(never)]
     fn offer(&mut self, c: Candidate<S>, width: usize) -> S {
         self.insert(c, width);
@@ -316,40 +336,31 @@ impl<S: Score, const K: usize> Cands<S, K> {
     #[inline(always)]
     fn insert(&mut self, c: Candidate<S>, width: usize) {
         let width = width.min(K);
-        let entry = if self.len >= width {
-            // Full: `c` takes the last one's entry if it ranks before it.
-            match self.rank(self.len.wrapping_sub(1)) {
-                Some(last) if c.ranks_before(last) => {}
+        let mut hole = self.len;
+        if hole >= width {
+            // Full: `c` takes the last one's place if it ranks before it.
+            hole = width.wrapping_sub(1);
+            match (self.score.get(hole), self.rest.get(hole)) {
+                (Some(&s), Some(r)) if c.ranks_before_parts(s, r) => {}
                 _ => return,
             }
-            self.len -= 1;
-            self.order.get(self.len).copied()
         } else {
-            // Not full: the entries 0..len are taken (each index once in `order`), so `len` is free.
-            u8::try_from(self.len).ok()
-        };
-        let Some(entry) = entry else { return };
-        if let Some(item) = self.items.get_mut(usize::from(entry)) {
-            *item = c;
+            self.len += 1;
         }
-        // The ranks 0..=len, the last one free: `hole` moves down from it while `c` ranks before the one above.
-        let Some(window) = self.order.get_mut(..=self.len) else { return };
-        let mut hole = window.len() - 1;
-        while hole > 0 {
-            let Some(&prev) = window.get(hole - 1) else { break };
-            match self.items.get(usize::from(prev)) {
-                Some(p) if c.ranks_before(p) => {}
-                _ => break,
+        while let Some(prev) = hole.checked_sub(1) {
+            let (Some(&s), Some(&r)) = (self.score.get(prev), self.rest.get(prev)) else { break };
+            if !c.ranks_before_parts(s, &r) {
+                break;
             }
-            if let Some(o) = window.get_mut(hole) {
-                *o = prev;
+            if let (Some(ds), Some(dr)) = (self.score.get_mut(hole), self.rest.get_mut(hole)) {
+                (*ds, *dr) = (s, r);
             }
-            hole -= 1;
+            hole = prev;
         }
-        if let Some(o) = window.get_mut(hole) {
-            *o = entry;
+        if let (Some(ds), Some(dr)) = (self.score.get_mut(hole), self.rest.get_mut(hole)) {
+            *ds = c.score;
+            *dr = Rest { step: c.step, tag: u32::from(c.parent) | u32::from(c.action) << 8 };
         }
-        self.len += 1;
     }
 }
 
