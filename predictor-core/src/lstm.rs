@@ -74,7 +74,7 @@ fn step_dense(w: &LstmWeights<'_>, x: &[f32], state: &mut LstmState) -> bool {
     cell(zs, state, true)
 }
 
-/// [`lstm_step`] for a one-hot input: the recurrent product, then the column and the bias onto it in the gate buffer
+/// [`lstm_step`] for a one-hot input: the recurrent product with the bias, then the column onto it in the gate buffer
 /// (the rows' operations of [`step_shared`], which the decoder uses). Not on the decoder's path: the second buffer
 /// adds nothing to a prediction's stack.
 #[inline(never)]
@@ -86,16 +86,25 @@ fn step_onehot(w: &LstmWeights<'_>, k: usize, state: &mut LstmState) -> bool {
     cell(zs, state, true)
 }
 
-/// The recurrent product of the cell `w` for the hidden state `h`: `r[row] = dot(w_hh[row], h)` for the 4H gate
-/// rows. Every one-hot step from one state shares it, so beam search computes it once per hypothesis and reuses it
-/// for each of its children ([`step_shared`]).
+/// The recurrent product of the cell `w` for the hidden state `h`, with the bias: `r[row] = dot(w_hh[row], h) +
+/// bias[row]` for the 4H gate rows. Every one-hot step from one state shares it, so beam search computes it once per
+/// hypothesis and reuses it for each of its children ([`step_shared`]), whose gates are then `r[row] +
+/// w_ih[row][k]`: one addition per gate of a child, the bias's added once per parent. On ARM hard-float targets one
+/// assembly kernel (twenty columns, `h` in registers).
 pub(crate) fn recurrent(w: &LstmWeights<'_>, h: &[f32; MAX_HIDDEN], r: &mut [f32; 4 * MAX_HIDDEN]) {
     let n = w.hidden;
-    matvec(w.w_hh, n, h.get(..n).unwrap_or(h), r.get_mut(..4 * n).unwrap_or(&mut []));
+    let (h, r) = (h.get(..n).unwrap_or(h), r.get_mut(..4 * n).unwrap_or(&mut []));
+    if crate::math::recurrent_kernel(w.w_hh, h, w.bias, r) {
+        return;
+    }
+    matvec(w.w_hh, n, h, r);
+    for (v, b) in r.iter_mut().zip(w.bias) {
+        *v += b;
+    }
 }
 
 /// The one-hot step with input `k` from `state`, given `r`, the [`recurrent`] product of `state.h`: bit for bit
-/// [`lstm_step`] with `CellInput::OneHot(k)` (the gates are `(r[row] + w_ih[row][k]) + bias[row]`), without the
+/// [`lstm_step`] with `CellInput::OneHot(k)` (the gates are `r[row] + w_ih[row][k]`, the bias in `r`), without the
 /// gates' check (a non-finite gate makes the state NaN, which the decoder's callers find in the log-probabilities). On ARM hard-float targets one assembly function does the whole step unit by unit,
 /// without a gate buffer; elsewhere the gates go through a copy of `r`.
 ///
@@ -116,7 +125,7 @@ pub(crate) fn step_shared(
     }
     let c_in = from.map(|p| p.c.get(..n).unwrap_or(&[]));
     let (h, c) = (state.h.get_mut(..n).unwrap_or(&mut []), state.c.get_mut(..n).unwrap_or(&mut []));
-    let done = crate::math::lstm_child_kernel(r.get(..4 * n).unwrap_or(r), w.w_ih, w.input, k, w.bias, c_in, h, c);
+    let done = crate::math::lstm_child_kernel(r.get(..4 * n).unwrap_or(r), w.w_ih, w.input, k, c_in, h, c);
     // The kernel's lengths hold for every model (validated at construction); a state it cannot advance is made
     // NaN, which the decoder's callers report.
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
@@ -150,7 +159,7 @@ fn step_shared_portable(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize
     let t = t.get_mut(..n).unwrap_or(&mut []);
     let (h, c) = (state.h.get_mut(..n).unwrap_or(&mut []), state.c.get_mut(..n).unwrap_or(&mut []));
     for gate in [1, 0, 2, 3] {
-        // Rows of the gate (0 i, 1 f, 2 g, 3 o) with input k: (r + column) + bias.
+        // Rows of the gate (0 i, 1 f, 2 g, 3 o) with input k: r + column (the bias is in r).
         let out = if gate == 2 { &mut *h } else { &mut *t };
         pre_activations(w, k, gate * n, r.get(gate * n..).unwrap_or(&[]), out);
         if gate == 2 {
@@ -171,16 +180,15 @@ fn step_shared_portable(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize
     }
 }
 
-/// `out[i] = (r[i] + w_ih[first + i][k]) + bias[first + i]`: the one-hot input's column gathered onto the recurrent
-/// product `r` of the gate rows from `first` on, then the bias (an index beyond the input width reads as a zero
+/// `out[i] = r[i] + w_ih[first + i][k]`: the one-hot input's column gathered onto the recurrent product with the
+/// bias, `r`, of the gate rows from `first` on ([`recurrent`]; an index beyond the input width reads as a zero
 /// column). The portable form of every one-hot pre-activation (the M4F's child kernel does the same operations).
 #[inline(always)]
 fn pre_activations(w: &LstmWeights<'_>, k: usize, first: usize, r: &[f32], out: &mut [f32]) {
     let cols = w.input.max(1);
     let column = w.w_ih.get(first * cols..).unwrap_or(&[]).chunks_exact(cols);
-    let bias = w.bias.get(first..).unwrap_or(&[]);
-    for (((o, &rr), row), b) in out.iter_mut().zip(r).zip(column).zip(bias) {
-        *o = (rr + row.get(k).copied().unwrap_or(0.0)) + b;
+    for ((o, &rr), row) in out.iter_mut().zip(r).zip(column) {
+        *o = rr + row.get(k).copied().unwrap_or(0.0);
     }
 }
 
@@ -286,7 +294,12 @@ mod tests {
         let mut b = a;
         assert!(lstm_step(&w, CellInput::OneHot(1), &mut a));
         assert!(lstm_step(&w, CellInput::Dense(&[0.0, 1.0, 0.0]), &mut b));
-        assert_eq!(a, b);
+        // The one-hot gates are `(W_hh h + b) + column`, the dense ones `(W_hh h + W_ih x) + b`: the same sums, an
+        // ulp or so apart by the order of the additions.
+        for j in 0..h {
+            assert!((a.h[j] - b.h[j]).abs() < 1e-6 && (a.c[j] - b.c[j]).abs() < 1e-6, "unit {j}: {a:?} {b:?}");
+        }
+        assert_ne!(a.h[0], 0.0);
     }
 
     /// The decoder's step from a shared recurrent product is bit for bit the one-hot step, at hidden sizes that are

@@ -151,29 +151,43 @@ pub(crate) fn dense_kernel(w: &[f32], b: &[f32], x: &[f32], cols: usize, relu: b
     }
 }
 
-/// [`crate::lstm::step_shared`] by the target's kernel: the one-hot step with input `k` (rows of `w_ih` of `cols`
-/// elements) from the recurrent product `r` and the cell `c_in` (`c` itself when `None`), into the units of `h` and
-/// `c` (the same length); an index beyond the matrix reads as a zero column. False, with nothing written, where
-/// there is no kernel or a length does not fit.
+/// [`crate::lstm::recurrent`] by the target's kernel: `r[row] = dot(w_hh[row], h) + bias[row]` for every row of
+/// `r`, each product in [`dot`]'s order. False, with nothing written, where there is no kernel or a length does not
+/// fit (the caller then computes the same with [`matvec`] and the bias).
 #[inline]
-#[allow(clippy::too_many_arguments)] // the kernel's inputs, each a distinct slice
+pub(crate) fn recurrent_kernel(w_hh: &[f32], h: &[f32], bias: &[f32], r: &mut [f32]) -> bool {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    {
+        kernel::rows20_bias(w_hh, h, bias, r)
+    }
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    {
+        let _ = (w_hh, h, bias, r);
+        false
+    }
+}
+
+/// [`crate::lstm::step_shared`] by the target's kernel: the one-hot step with input `k` (rows of `w_ih` of `cols`
+/// elements) from the recurrent product with the bias `r` and the cell `c_in` (`c` itself when `None`), into the
+/// units of `h` and `c` (the same length); an index beyond the matrix reads as a zero column. False, with nothing
+/// written, where there is no kernel or a length does not fit.
+#[inline]
 pub(crate) fn lstm_child_kernel(
     r: &[f32],
     w_ih: &[f32],
     cols: usize,
     k: usize,
-    bias: &[f32],
     c_in: Option<&[f32]>,
     h: &mut [f32],
     c: &mut [f32],
 ) -> bool {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     {
-        kernel::child(r, w_ih, cols, k, bias, c_in, h, c)
+        kernel::child(r, w_ih, cols, k, c_in, h, c)
     }
     #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
     {
-        let _ = (r, w_ih, cols, k, bias, c_in, h, c);
+        let _ = (r, w_ih, cols, k, c_in, h, c);
         false
     }
 }

@@ -365,9 +365,6 @@ fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: 
 pub(super) fn matvec_blocks(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32], add: bool) -> usize {
     let cols = x.len();
     let rows = w.len().checked_div(cols).map_or(0, |r| r.min(out.len()));
-    if cols == 20 && !add && rows >= 2 {
-        return rows20(w, x, out, rows & !1);
-    }
     let blocks = rows / 4;
     let (Ok(b), Ok(c)) = (u32::try_from(blocks), u32::try_from(cols)) else { return 0 };
     let args = Blocks {
@@ -527,15 +524,16 @@ core::arch::global_asm!(
     "CUBICS predictor_core_vfp_sigmoid, 8.0",
     "CUBICS predictor_core_vfp_tanh, 16.0",
     // `crate::lstm::step_shared` in one function (in this block, so that it shares `PIECE`): unit by unit, the
-    // gates' pre-activations `(r + column) + bias` (the column read with the matrix's row stride), the gate functions
-    // (`PIECE`, sigmoid at scale 8 in s5, tanh at scale 16 in s13), `c = (f * c) + (i * g)`, then in a second pass
-    // `h = o * tanh(c)`. No gate buffer: the pre-activations stay in registers. Registers: r0 the tanh table's
-    // middle (after the arguments are read), r1 r (gate i, unit j), r2 the sigmoid table's middle, r3 index, r4 bias (gate i, unit j), r5 column (gate i, unit j), r6 stride, r7 4n (bytes
-    // between gate blocks of r and bias), r8 n stride (between gate blocks of the column), r9 c (written), r10 h,
-    // r11 count, r12 the parent's c (read; r9's start when in place), lr address; s0-s2 pre-activations, s3 c, s4
-    // temporary, s5 8.0, s8-s11 the g gate's coefficients (and
-    // tanh(c)'s), s12-s15 column and bias, s16-s19 the f and o gates', s20-s23 the i gate's (s16-s23 saved and
-    // restored; each gate's value stays in its first coefficient register, no copy).
+    // gates' pre-activations `r + column` (`r` the recurrent product with the bias, one pointer per gate block; the
+    // column read with the matrix's row stride), the gate functions (`PIECE`, sigmoid at scale 8 in s5, tanh at
+    // scale 16 in s13), `c = (f * c) + (i * g)`, then in a second pass `h = o * tanh(c)`. No gate buffer: the
+    // pre-activations stay in registers. Registers: r0 the tanh table's middle (after the arguments are read), r1, r4
+    // and lr r's gates i, f and g (then o), unit j, r2 the sigmoid table's middle, r3 index and column address, r5
+    // column (gate i, unit j), r6 stride, r7 4n (bytes between gate blocks of r), r8 n stride (between gate blocks
+    // of the column), r9 c (written), r10 h, r11 count, r12 the parent's c (read; r9's start when in place); s0-s2
+    // pre-activations, s3 c, s4 temporary, s5 8.0, s8-s11 the g gate's coefficients (and tanh(c)'s), s12-s15
+    // column, s16-s19 the f and o gates', s20-s23 the i gate's (s16-s23 saved and restored; each gate's value stays
+    // in its first coefficient register, no copy).
     ".section .text.predictor_core_vfp_child,\"ax\",%progbits",
     ".global predictor_core_vfp_child",
     ".type predictor_core_vfp_child,%function",
@@ -543,47 +541,36 @@ core::arch::global_asm!(
     "predictor_core_vfp_child:",
     "push {{r4-r11, lr}}",
     "vpush {{s16-s23}}",
-    "ldr r11, [r0, #24]",
+    "ldr r11, [r0, #20]",
     "cmp r11, #0",
     "beq 9f",
     "ldr r1, [r0, #0]",
     "ldr r5, [r0, #4]",
-    "ldr r4, [r0, #8]",
-    "ldr r10, [r0, #12]",
-    "ldr r9, [r0, #16]",
-    "ldr r2, [r0, #20]",
-    "ldr r6, [r0, #28]",
-    "ldr r12, [r0, #32]",
-    "ldr r0, [r0, #36]",
+    "ldr r10, [r0, #8]",
+    "ldr r9, [r0, #12]",
+    "ldr r2, [r0, #16]",
+    "ldr r6, [r0, #24]",
+    "ldr r12, [r0, #28]",
+    "ldr r0, [r0, #32]",
     "lsl r7, r11, #2",
     "mul r8, r11, r6",
+    "add r4, r1, r7",
+    "add lr, r4, r7",
     "vmov.f32 s5, #8.0",
     "vmov.f32 s13, #16.0",
     // Pass 1: i, f, g and the cell.
     "1:",
-    "vldr s0, [r1]",
-    "add lr, r1, r7",
-    "vldr s1, [lr]",
-    "add lr, lr, r7",
-    "vldr s2, [lr]",
+    "vldmia r1!, {{s0}}",
+    "vldmia r4!, {{s1}}",
+    "vldmia lr!, {{s2}}",
     "vldr s12, [r5]",
-    "add lr, r5, r8",
-    "vldr s14, [lr]",
-    "add lr, lr, r8",
-    "vldr s15, [lr]",
+    "add r3, r5, r8",
+    "vldr s14, [r3]",
+    "add r3, r3, r8",
+    "vldr s15, [r3]",
     "vadd.f32 s0, s0, s12",
     "vadd.f32 s1, s1, s14",
     "vadd.f32 s2, s2, s15",
-    "vldr s12, [r4]",
-    "add lr, r4, r7",
-    "vldr s14, [lr]",
-    "add lr, lr, r7",
-    "vldr s15, [lr]",
-    "vadd.f32 s0, s0, s12",
-    "vadd.f32 s1, s1, s14",
-    "vadd.f32 s2, s2, s15",
-    "adds r1, r1, #4",
-    "adds r4, r4, #4",
     "add r5, r5, r6",
     "PIECE s1, r2, s5, s16, s17, s18, s19",
     "PIECE s0, r2, s5, s20, s21, s22, s23",
@@ -595,18 +582,15 @@ core::arch::global_asm!(
     "vstmia r9!, {{s3}}",
     "subs r11, r11, #1",
     "bne 1b",
-    // Pass 2: o and the hidden state; the pointers move from gate f to gate o, and back to c's start.
-    "add r1, r1, r7, lsl #1",
-    "add r4, r4, r7, lsl #1",
+    // Pass 2: o and the hidden state; gate g's pointer has reached gate o's block, the column moves from gate f's
+    // rows to gate o's, and c back to its start.
     "add r5, r5, r8, lsl #1",
     "sub r9, r9, r7",
     "lsr r11, r7, #2",
     "2:",
-    "vldmia r1!, {{s0}}",
+    "vldmia lr!, {{s0}}",
     "vldr s12, [r5]",
-    "vldmia r4!, {{s14}}",
     "vadd.f32 s0, s0, s12",
-    "vadd.f32 s0, s0, s14",
     "add r5, r5, r6",
     "PIECE s0, r2, s5, s16, s17, s18, s19",
     "vldmia r9!, {{s1}}",
@@ -831,12 +815,10 @@ pub(super) fn exp_sum(v: &[f32], m: f32) -> f32 {
 /// The arguments of `predictor_core_vfp_child`, read from memory by offset (the assembly names them).
 #[repr(C)]
 struct Child {
-    /// The recurrent product, 4n f32 in gate-block order (i, f, g, o).
+    /// The recurrent product with the bias, 4n f32 in gate-block order (i, f, g, o).
     r: *const f32,
     /// The input matrix's column: `w_ih + k`, rows `stride` bytes apart.
     col: *const f32,
-    /// The 4n biases.
-    bias: *const f32,
     /// The n hidden values (written).
     h: *mut f32,
     /// The n cell values (written).
@@ -853,10 +835,9 @@ struct Child {
 
 const _: () = {
     use core::mem::offset_of;
-    assert!(offset_of!(Child, r) == 0 && offset_of!(Child, col) == 4 && offset_of!(Child, bias) == 8);
-    assert!(offset_of!(Child, h) == 12 && offset_of!(Child, c) == 16 && offset_of!(Child, mid) == 20);
-    assert!(offset_of!(Child, n) == 24 && offset_of!(Child, stride) == 28 && offset_of!(Child, c_in) == 32);
-    assert!(offset_of!(Child, mid_tanh) == 36);
+    assert!(offset_of!(Child, r) == 0 && offset_of!(Child, col) == 4 && offset_of!(Child, h) == 8);
+    assert!(offset_of!(Child, c) == 12 && offset_of!(Child, mid) == 16 && offset_of!(Child, n) == 20);
+    assert!(offset_of!(Child, stride) == 24 && offset_of!(Child, c_in) == 28 && offset_of!(Child, mid_tanh) == 32);
 };
 
 unsafe extern "C" {
@@ -865,17 +846,15 @@ unsafe extern "C" {
 }
 
 /// `crate::lstm::step_shared` by the assembly above: the one-hot step with input `k` (rows of `w_ih` of `cols`
-/// elements) from the recurrent product `r` and the cell `c_in` (`c` itself when `None`), into the `h.len()` units
-/// of `h` and `c`. An index beyond the matrix reads as a zero column (stride 0 over `ZEROS`: `(r + 0) + bias`, as
-/// the portable code adds its zero). False (nothing written) when a length does not fit.
+/// elements) from the recurrent product with the bias `r` and the cell `c_in` (`c` itself when `None`), into the
+/// `h.len()` units of `h` and `c`. An index beyond the matrix reads as a zero column (stride 0 over `ZEROS`:
+/// `r + 0`, as the portable code adds its zero). False (nothing written) when a length does not fit.
 #[inline]
-#[allow(clippy::too_many_arguments)] // the kernel's inputs, each a distinct slice
 pub(super) fn child(
     r: &[f32],
     w_ih: &[f32],
     cols: usize,
     k: usize,
-    bias: &[f32],
     c_in: Option<&[f32]>,
     h: &mut [f32],
     c: &mut [f32],
@@ -883,7 +862,7 @@ pub(super) fn child(
     let n = h.len();
     let rows = 4 * n;
     let fits = c.len() == n && c_in.is_none_or(|ci| ci.len() >= n);
-    let fits = fits && r.len() >= rows && bias.len() >= rows && w_ih.len() >= rows * cols;
+    let fits = fits && r.len() >= rows && w_ih.len() >= rows * cols;
     let (Ok(nn), Ok(stride)) = (u32::try_from(n), u32::try_from(cols * 4)) else { return false };
     let (Some(mid), Some(mid_tanh)) = (super::SIGMOID_CUBICS.get(128..), super::TANH_CUBICS.get(128..)) else {
         return false;
@@ -898,7 +877,6 @@ pub(super) fn child(
     let args = Child {
         r: r.as_ptr(),
         col,
-        bias: bias.as_ptr(),
         h: h.as_mut_ptr(),
         c_in: c_in.map_or(c.as_ptr(), <[f32]>::as_ptr),
         c: c.as_mut_ptr(),
@@ -907,7 +885,7 @@ pub(super) fn child(
         n: nn,
         stride,
     };
-    // SAFETY: checked above: `r` and `bias` hold 4n f32, read once each; the column is read at `k + row cols` for
+    // SAFETY: checked above: `r` holds 4n f32, read once each; the column is read at `k + row cols` for
     // row < 4n, within `w_ih` (4n rows of `cols`, k < cols), or at ZEROS[0] for every row (stride 0); `c_in` is
     // read (element j before `c`'s element j is written, so `c` itself is fine), `c` and `h` written at n f32 each
     // (distinct: two `&mut`, and `c_in` a shared borrow of neither); the tables are read at `mid + 16 i` and
@@ -984,17 +962,25 @@ pub(super) fn dot(a: &[f32], b: &[f32]) -> f32 {
 }
 
 unsafe extern "C" {
-    /// `out[r] = dot(w[r], x)` for `pairs` pairs of rows of twenty columns.
-    fn predictor_core_vfp_rows20(w: *const f32, x: *const f32, out: *mut f32, pairs: u32, zeros: *const f32);
+    /// `out[r] = dot(w[r], x) + bias[r]` for `pairs` pairs of rows of twenty columns.
+    fn predictor_core_vfp_rows20(
+        w: *const f32,
+        x: *const f32,
+        out: *mut f32,
+        pairs: u32,
+        zeros: *const f32,
+        bias: *const f32,
+    );
 }
 
-// The products of twenty columns (the paper's hidden size: the recurrent product `W_hh h` of every beam parent) with
-// `x` held in s12-s31 for the whole matrix, two rows per pass: each row's five chunks of four by one `VLDMIA` of four
-// weights and four `VMLA`s into its four lanes (lane l takes element l of every chunk, in chunk order), then
-// `(acc[0] + acc[1]) + (acc[2] + acc[3])`: `super::dot`'s operations. Against the four-row block kernel, no reload of
-// `x` and no tail or mode handling per block: 60 instructions per pair of rows. Registers: r0 rows (both rows of a
-// pair are consecutive, so one pointer), r1 x, r2 out, r3 pairs left, stack argument zeros (into r12); s0-s7 the
-// lanes, s8-s11 weights, s12-s31 x (s16-s31 saved and restored).
+// The products of twenty columns with the bias (the paper's hidden size: the recurrent product `W_hh h + b` of every
+// beam parent) with `x` held in s12-s31 for the whole matrix, two rows per pass: each row's five chunks of four by
+// one `VLDMIA` of four weights and four `VMLA`s into its four lanes (lane l takes element l of every chunk, in chunk
+// order), then `(acc[0] + acc[1]) + (acc[2] + acc[3])`: `super::dot`'s operations, then `+ bias[r]`. Against the
+// four-row block kernel, no reload of `x` and no tail or mode handling per block: 63 instructions per pair of rows.
+// Registers: r0 rows (both rows of a pair are consecutive, so one pointer), r1 x, r2 out, r3 pairs left, stack
+// arguments zeros (into r12) and bias (into r4, saved and restored); s0-s7 the lanes, s8-s11 weights and sums,
+// s12-s31 x (s16-s31 saved and restored).
 core::arch::global_asm!(
     ".syntax unified",
     ".thumb",
@@ -1033,7 +1019,9 @@ core::arch::global_asm!(
     "predictor_core_vfp_rows20:",
     "cmp r3, #0",
     "beq 2f",
-    "ldr r12, [sp]",
+    "push {{r4, lr}}",
+    "ldr r12, [sp, #8]",
+    "ldr r4, [sp, #12]",
     "vpush {{s16-s31}}",
     "vldmia r1, {{s12-s31}}",
     "1:",
@@ -1046,10 +1034,14 @@ core::arch::global_asm!(
     "vadd.f32 s10, s4, s5",
     "vadd.f32 s11, s6, s7",
     "vadd.f32 s9, s10, s11",
+    "vldmia r4!, {{s10-s11}}",
+    "vadd.f32 s8, s8, s10",
+    "vadd.f32 s9, s9, s11",
     "vstmia r2!, {{s8-s9}}",
     "subs r3, r3, #1",
     "bne 1b",
     "vpop {{s16-s31}}",
+    "pop {{r4, pc}}",
     "2:",
     "bx lr",
     ".size predictor_core_vfp_rows20, . - predictor_core_vfp_rows20",
@@ -1100,19 +1092,22 @@ core::arch::global_asm!(
     ".text",
 );
 
-/// The first `rows` (even) rows of the twenty-column matrix `w` against `x` (twenty f32) by the loop above; returns
-/// `rows`, or 0 (nothing written) when a length does not fit.
+/// `r[row] = dot(w[row], x) + bias[row]` for the rows of `r` (an even number) of the twenty-column matrix `w`
+/// against `x` (twenty f32) by the loop above: the recurrent product with the bias, `crate::lstm::recurrent`. False
+/// (nothing written) when a length does not fit.
 #[inline]
-fn rows20(w: &[f32], x: &[f32], out: &mut [f32], rows: usize) -> usize {
-    let Ok(pairs) = u32::try_from(rows / 2) else { return 0 };
-    if x.len() < 20 || w.len() < rows * 20 || out.len() < rows {
-        return 0;
+pub(super) fn rows20_bias(w: &[f32], x: &[f32], bias: &[f32], r: &mut [f32]) -> bool {
+    let rows = r.len();
+    let Ok(pairs) = u32::try_from(rows / 2) else { return false };
+    if x.len() != 20 || rows == 0 || !rows.is_multiple_of(2) || w.len() < rows * 20 || bias.len() < rows {
+        return false;
     }
     // SAFETY: checked above: `w` holds `rows` rows of twenty f32, read once each in order; `x` twenty f32, read once;
-    // `out` `rows` f32, written once each; `zeros` is ZEROS (the first eight read). The function follows the AAPCS
-    // (s16-s31 saved and restored; r0-r3, r12, s0-s15 scratch) and touches no other memory.
-    unsafe { predictor_core_vfp_rows20(w.as_ptr(), x.as_ptr(), out.as_mut_ptr(), pairs, ZEROS.as_ptr()) };
-    rows
+    // `bias` `rows` f32, read once each; `r` `rows` f32, written once each; `zeros` is ZEROS (the first eight read).
+    // The function follows the AAPCS (r4 and s16-s31 saved and restored; r0-r3, r12, s0-s15 scratch) and touches no
+    // other memory.
+    unsafe { predictor_core_vfp_rows20(w.as_ptr(), x.as_ptr(), r.as_mut_ptr(), pairs, ZEROS.as_ptr(), bias.as_ptr()) };
+    true
 }
 
 /// The arguments of `predictor_core_vfp_head20`, read from memory by offset (the assembly names them).
