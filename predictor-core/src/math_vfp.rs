@@ -1,7 +1,8 @@
 //! The arithmetic kernels for ARM hard-float targets (the Cortex-M4F), in VFP assembly: the matrix products
 //! (`predictor_core_vfp_blocks` for whole matrices with the LSTM gates and dense-layer
-//! modes), the gate functions, a decoder step from a shared recurrent product (`predictor_core_vfp_child`), exp's
-//! loop and the finiteness check.
+//! modes, `predictor_core_vfp_rows20` for the decoder's recurrent product with its bias), the gate functions, a
+//! decoder step from a shared recurrent product (`predictor_core_vfp_child`), the decoder's head (logits, their
+//! largest and the exps' sum: `predictor_core_vfp_head20`), exp's loop and the finiteness check.
 //!
 //! The operations are exactly those of the portable code in `math.rs`: lane `l` of a row starts at `+0.0` and
 //! takes `acc = acc + w * x` for element `l` of every chunk in chunk order. `VMLA.F32` is the non-fused
@@ -13,8 +14,10 @@
 //! Cortex-M4F encoder step took 4.79 instructions per multiply-accumulate (34 517 per step at F = 32, E = 50,
 //! H = 20). `VLDMIA` loads a whole chunk of weights in one instruction with the pointer increment folded in, which
 //! the compiler does not form; the whole-matrix kernel keeps the loop over blocks, both products of an LSTM's gates
-//! and the bias in registers. With these kernels the step takes 14 090 instructions (1.96 per multiply-accumulate),
-//! and the gate functions 14.3 (sigmoid) and 17.2 (tanh) instructions per element against 18.4 and 21.9 compiled.
+//! and the bias in registers. With these kernels the step takes 13 968 instructions (1.94 per multiply-accumulate),
+//! and the gate functions 13.3 (sigmoid) and 14.1 (tanh) instructions per element against 18.4 and 21.9 compiled.
+//! The decoder's kernels (the child step, the 20-column recurrent product with its bias, the head) bring the full
+//! prediction (K = 11, N = 8) to 386 212 instructions.
 //! Measured with `cargo run -p firmware-sim --release -- cost` (see the README's cost table).
 
 /// Sixteen zeros: one `VLDMIA` clears sixteen accumulators.
