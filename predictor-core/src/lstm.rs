@@ -109,7 +109,7 @@ pub(crate) fn recurrent(w: &LstmWeights<'_>, h: &[f32; MAX_HIDDEN], r: &mut [f32
 /// without a gate buffer; elsewhere the gates go through a copy of `r`.
 ///
 /// `from`: the state `r` was computed from, when it is not `state` itself; the step then reads its cell and writes
-/// the whole of `state` (whose contents do not matter). On ARM hard-float targets the kernel reads the parent's cell
+/// the H units of `state`'s `h` and `c` (whose contents before do not matter). On ARM hard-float targets the kernel reads the parent's cell
 /// where it is, so a hypothesis's children need no copy of its state; elsewhere the cell is copied first.
 pub(crate) fn step_shared(
     w: &LstmWeights<'_>,
@@ -300,6 +300,22 @@ mod tests {
             assert!((a.h[j] - b.h[j]).abs() < 1e-6 && (a.c[j] - b.c[j]).abs() < 1e-6, "unit {j}: {a:?} {b:?}");
         }
         assert_ne!(a.h[0], 0.0);
+    }
+
+    /// The one-hot order by hand: `(W_hh h + b) + column` with `W_hh h = 1`, `b = 3e-8` (below half an ulp of 1) and
+    /// a column of -1 gives gates of exactly 0, so tanh(g) = 0 and c' = 0; the dense order `(W_hh h + W_ih x) + b`
+    /// with the same one-hot vector gives 3e-8 and a c' of about 1.5e-8.
+    #[test]
+    fn one_hot_gates_add_the_bias_to_the_recurrent_product_first() {
+        let (w_ih, w_hh, bias) = ([-1.0f32, 0.0, -1.0, 0.0, -1.0, 0.0, -1.0, 0.0], [1.0f32; 4], [3e-8f32; 4]);
+        let w = LstmWeights { w_ih: &w_ih, w_hh: &w_hh, bias: &bias, input: 2, hidden: 1 };
+        let mut a = LstmState::ZERO;
+        a.h[0] = 1.0;
+        let mut b = a;
+        assert!(lstm_step(&w, CellInput::OneHot(0), &mut a));
+        assert_eq!((a.c[0], a.h[0]), (0.0, 0.0));
+        assert!(lstm_step(&w, CellInput::Dense(&[1.0, 0.0]), &mut b));
+        assert!((b.c[0] - 1.5e-8).abs() < 1e-9, "{}", b.c[0]);
     }
 
     /// The decoder's step from a shared recurrent product is bit for bit the one-hot step, at hidden sizes that are
