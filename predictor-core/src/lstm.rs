@@ -8,7 +8,7 @@
 //! `h' = o * tanh(c')`, all with the old `h` and `c` (the state is updated after every gate is computed).
 
 use crate::capacity::MAX_HIDDEN;
-use crate::math::{all_finite, matvec, matvec_add, sigmoid_in_place, tanh_in_place};
+use crate::math::{all_finite, matvec, matvec_add, tanh_in_place};
 use crate::model::LstmWeights;
 
 /// The hidden and cell state of one LSTM, sized by [`MAX_HIDDEN`]; only the first H entries are used and the rest
@@ -165,7 +165,7 @@ fn step_shared_portable(w: &LstmWeights<'_>, r: &[f32; 4 * MAX_HIDDEN], k: usize
         if gate == 2 {
             tanh_in_place(out)
         } else {
-            sigmoid_in_place(out)
+            crate::math::sigmoid_in_place(out)
         }
         match gate {
             1 => c.iter_mut().zip(t.iter()).for_each(|(cj, &f)| *cj *= f),
@@ -196,16 +196,9 @@ fn pre_activations(w: &LstmWeights<'_>, k: usize, first: usize, r: &[f32], out: 
 /// untouched when a gate is not finite.
 fn cell(zs: &mut [f32], state: &mut LstmState, check: bool) -> bool {
     let h = zs.len() / 4;
-    // The gate functions in place, block by block (i, f: sigmoid; g: tanh; o: sigmoid): one loop per function,
-    // which a vector unit runs several units at a time (element by element the same operations, so the same bits on
-    // every target).
-    {
-        let (if_, rest) = zs.split_at_mut((2 * h).min(zs.len()));
-        let (g_, o_) = rest.split_at_mut(h.min(rest.len()));
-        sigmoid_in_place(if_);
-        tanh_in_place(g_);
-        sigmoid_in_place(o_);
-    }
+    // The gate functions in place (i, f: sigmoid; g: tanh; o: sigmoid), which a vector unit runs several units at a
+    // time (element by element the same operations, so the same bits on every target).
+    crate::math::gates_in_place(zs, h);
     if check && !all_finite(zs) {
         return false;
     }
@@ -216,7 +209,12 @@ fn cell(zs: &mut [f32], state: &mut LstmState, check: bool) -> bool {
     for (((cj, &i), &f), &g) in c.iter_mut().zip(gi).zip(gf).zip(g_.iter()) {
         *cj = (f * *cj) + (i * g);
     }
-    // tanh(c') into the g block, which is spent, then h' = o * tanh(c').
+    // tanh(c') into the g block, which is spent (on x86-64 into a buffer of whole vectors of eight, the lanes after
+    // c' computed and not used), then h' = o * tanh(c').
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    let mut buf = [0.0f32; MAX_HIDDEN];
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    let g_ = buf.get_mut(..h.next_multiple_of(8)).unwrap_or(g_);
     for (t, &cj) in g_.iter_mut().zip(c.iter()) {
         *t = cj;
     }

@@ -424,7 +424,7 @@ pub const EXP_MAX_ULP: u32 = 3;
 /// fraction); the callers report a non-finite state as arithmetic overflow.
 #[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
-    cubic_piece(x * 8.0, &SIGMOID_CUBICS)
+    cubic_piece(x * 8.0, SIGMOID_CUBICS)
 }
 
 /// Bound on the absolute error of [`sigmoid`] against the `libm::expf` formula.
@@ -440,7 +440,7 @@ pub const SIGMOID_MAX_ABS_ERROR: f32 = 1.2e-7;
 /// sweep in the tests). NaN and `|x| >= 2^124` give NaN, as for [`sigmoid`].
 #[inline(always)]
 pub fn tanh(x: f32) -> f32 {
-    cubic_piece(x * 16.0, &TANH_CUBICS)
+    cubic_piece(x * 16.0, TANH_CUBICS)
 }
 
 /// Bound on `|tanh(x) - libm::tanhf(x)|` over every finite f32.
@@ -467,13 +467,20 @@ fn cubic_piece(y: f32, table: &[[f32; 4]; 256]) -> f32 {
 /// constant 0, that of 127 (`x >= 15.8125`) the constant 1; the others interpolate `s` at the four Chebyshev points
 /// of `f` in `[-1/2, 1/2]`, computed in f64 at compile time (the same table on every target) and rounded to f32.
 /// 4 KiB of flash.
-pub static SIGMOID_CUBICS: [[f32; 4]; 256] = cubics(false);
+pub static SIGMOID_CUBICS: &[[f32; 4]; 256] = &GATE_CUBICS[0];
 
 /// The cubic pieces of `tanh`, entry `i + 128` for `i = round(16 x)`, as [`SIGMOID_CUBICS`] (interpolating
 /// `tanh((i + f) / 16) = 1 - 2 / (1 + e^((i + f) / 8))` at the same four points of `f`); the entry of -128 is the
 /// constant -1, as is that of -127, and that of 127 the constant 1; the negative pieces mirror the positive ones.
 /// 4 KiB of flash.
-pub static TANH_CUBICS: [[f32; 4]; 256] = cubics(true);
+pub static TANH_CUBICS: &[[f32; 4]; 256] = &GATE_CUBICS[1];
+
+/// The two tables in one array, [`SIGMOID_CUBICS`] then [`TANH_CUBICS`] (tanh's entry `k` is entry `256 + k` from
+/// the sigmoid's start), so that a vector unit reads a mix of both with one base: the LSTM's gate functions in one
+/// pass over the gate block.
+// The indices are constants, evaluated at compile time: an index out of range would not compile.
+#[allow(clippy::indexing_slicing)]
+pub static GATE_CUBICS: [[[f32; 4]; 256]; 2] = [cubics(false), cubics(true)];
 
 /// `e^x` in f64 for `|x| <= 20`, for the table: `(e^(x/64))^64` with the Taylor series of `e^(x/64)` to degree 16
 /// (relative error below 1e-14).
@@ -585,6 +592,25 @@ fn gate_in_place<const TANH: bool>(v: &mut [f32]) {
     )))]
     for x in v.iter_mut() {
         *x = if TANH { tanh(*x) } else { sigmoid(*x) };
+    }
+}
+
+/// An LSTM's gate functions in place over its pre-activations `z` (blocks i, f, g, o of `h` elements): tanh on the
+/// g block, the sigmoid on the others, element by element the same values as [`sigmoid_in_place`] and
+/// [`tanh_in_place`] block by block. On x86-64 with AVX2 one pass of eight elements at a time across the blocks
+/// (each lane with its function's scale and table), so a block's length need not be a multiple of eight.
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "avx2"), inline(never))]
+#[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx2")), inline(always))]
+pub fn gates_in_place(z: &mut [f32], h: usize) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    avx::gates(z, h);
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    {
+        let (if_, rest) = z.split_at_mut((2 * h).min(z.len()));
+        let (g_, o_) = rest.split_at_mut(h.min(rest.len()));
+        sigmoid_in_place(if_);
+        tanh_in_place(g_);
+        sigmoid_in_place(o_);
     }
 }
 
@@ -769,6 +795,26 @@ mod tests {
                 assert_eq!(s[k].to_bits(), sigmoid(xs[k]).to_bits(), "sigmoid({})", xs[k]);
                 assert_eq!(t[k].to_bits(), tanh(xs[k]).to_bits(), "tanh({})", xs[k]);
             }
+        }
+    }
+
+    /// The gate block's pass against the scalar functions (tanh on the third quarter, the sigmoid elsewhere), for
+    /// every hidden size up to the capacity: blocks that do and do not end on a vector boundary.
+    #[test]
+    fn gate_block_equals_the_scalar_functions() {
+        let special = [0.0, -0.0, 1e-40, -1e-40, 15.9, -15.9, 1e30, -1e30, 3e38, -3e38, f32::INFINITY, f32::NAN];
+        for h in 1..=crate::capacity::MAX_HIDDEN {
+            let z: [f32; 4 * crate::capacity::MAX_HIDDEN] = core::array::from_fn(|k| match k % 29 {
+                j if j < special.len() => special[j],
+                j => (j as f32 - 20.0) * (0.7 + k as f32 * 0.01),
+            });
+            let mut g = z;
+            gates_in_place(&mut g[..4 * h], h);
+            for k in 0..4 * h {
+                let want = if (2 * h..3 * h).contains(&k) { tanh(z[k]) } else { sigmoid(z[k]) };
+                assert_eq!(g[k].to_bits(), want.to_bits(), "h {h}, element {k} ({})", z[k]);
+            }
+            assert!(g[4 * h..].iter().zip(&z[4 * h..]).all(|(a, b)| a.to_bits() == b.to_bits()), "beyond, h {h}");
         }
     }
 

@@ -92,48 +92,92 @@ pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], 
     done
 }
 
+/// `super::cubic_piece` of eight elements `x`, each with its own scale (8 for the sigmoid, 16 for tanh) and table
+/// (`first`: the index of its table's first entry in `GATE_CUBICS`, 0 for the sigmoid's, 256 for tanh's).
+///
+/// # Safety
+/// Every lane of `first` must be 0 or 256.
+#[inline(always)]
+unsafe fn pieces8(x: __m256, scale: __m256, first: __m256i) -> __m256 {
+    let table = super::GATE_CUBICS.as_ptr().cast::<f32>();
+    // SAFETY: each gather reads the 8 bytes at `table + 16 e` or `table + 16 e + 8` (entry e's two coefficient pairs)
+    // for `e = first + clamp(..) + 128`, within 0..512 (the clamp bounds the second term to 0..=255 and the caller
+    // `first` to 0 or 256), inside GATE_CUBICS's 8 192 bytes (an unaligned 64-bit read is allowed to gathers).
+    unsafe {
+        let shift = _mm256_set1_ps(12_582_912.0);
+        let (lo, hi) = (_mm256_set1_ps(-128.0), _mm256_set1_ps(127.0));
+        let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
+        let y = _mm256_mul_ps(x, scale);
+        let t = _mm256_add_ps(y, shift);
+        let n = _mm256_sub_ps(t, shift);
+        let f = _mm256_sub_ps(y, n);
+        // max/min return their second operand (the bound) for a NaN: the index stays in the table.
+        let i = _mm256_cvttps_epi32(_mm256_min_ps(_mm256_max_ps(n, lo), hi));
+        // Entry e's coefficients as two 64-bit pairs, (c0, c1) and (c2, c3), at pair indices 2e and 2e + 1 (the
+        // scale is 8 bytes): four gathers of four pairs instead of four of eight floats. The entries are gathered in
+        // the order 0, 1, 4, 5 and 2, 3, 6, 7, so that one shuffle per coefficient puts them back in element order.
+        let e = _mm256_add_epi32(_mm256_add_epi32(i, _mm256_set1_epi32(128)), first);
+        let k = _mm256_permutevar8x32_epi32(_mm256_slli_epi32::<1>(e), order);
+        let (k_a, k_b) = (_mm256_castsi256_si128(k), _mm256_extracti128_si256::<1>(k));
+        let p01_a = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.cast::<f64>(), k_a));
+        let p01_b = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.cast::<f64>(), k_b));
+        let p23_a = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.add(2).cast::<f64>(), k_a));
+        let p23_b = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.add(2).cast::<f64>(), k_b));
+        let c0 = _mm256_shuffle_ps::<0b10_00_10_00>(p01_a, p01_b);
+        let c1 = _mm256_shuffle_ps::<0b11_01_11_01>(p01_a, p01_b);
+        let c2 = _mm256_shuffle_ps::<0b10_00_10_00>(p23_a, p23_b);
+        let c3 = _mm256_shuffle_ps::<0b11_01_11_01>(p23_a, p23_b);
+        let p = _mm256_add_ps(c2, _mm256_mul_ps(f, c3));
+        let p = _mm256_add_ps(c1, _mm256_mul_ps(f, p));
+        _mm256_add_ps(c0, _mm256_mul_ps(f, p))
+    }
+}
+
 /// `v[i] = sigmoid(v[i])` (`TANH`: `tanh(v[i])`) for every element: eight at a time by gathers, the rest one by one.
 #[inline(always)]
 pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
     let (chunks, rest) = v.as_chunks_mut::<8>();
-    let table = if TANH { &super::TANH_CUBICS } else { &super::SIGMOID_CUBICS }.as_ptr().cast::<f32>();
-    // SAFETY: each gather reads the 8 bytes at `table + 16 k` or `table + 16 k + 8` (entry k's two coefficient pairs)
-    // for `k = clamp(..) + 128` in 0..=255 (the clamp below bounds it), within the table's 4 096 bytes (an
-    // unaligned 64-bit read is allowed to gathers); the loads and stores touch exactly one chunk of `v`.
+    // SAFETY: `first` is 256 or 0 in every lane; the loads and stores touch exactly one chunk of `v`.
     unsafe {
         let scale = _mm256_set1_ps(if TANH { 16.0 } else { 8.0 });
-        let shift = _mm256_set1_ps(12_582_912.0);
-        let (lo, hi) = (_mm256_set1_ps(-128.0), _mm256_set1_ps(127.0));
-        let offset = _mm256_set1_epi32(128);
-        let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
+        let first = _mm256_set1_epi32(if TANH { 256 } else { 0 });
         for c in chunks.iter_mut() {
-            let y = _mm256_mul_ps(_mm256_loadu_ps(c.as_ptr()), scale);
-            let t = _mm256_add_ps(y, shift);
-            let n = _mm256_sub_ps(t, shift);
-            let f = _mm256_sub_ps(y, n);
-            // max/min return their second operand (the bound) for a NaN: the index stays in the table.
-            let i = _mm256_cvttps_epi32(_mm256_min_ps(_mm256_max_ps(n, lo), hi));
-            // Entry k's coefficients as two 64-bit pairs, (c0, c1) and (c2, c3), at pair indices 2k and 2k + 1 (the
-            // scale is 8 bytes): four gathers of four pairs
-            // instead of four of eight floats. The entries are gathered in the order 0, 1, 4, 5 and 2, 3, 6, 7, so
-            // that one shuffle per coefficient puts them back in element order.
-            let k = _mm256_permutevar8x32_epi32(_mm256_slli_epi32::<1>(_mm256_add_epi32(i, offset)), order);
-            let (k_a, k_b) = (_mm256_castsi256_si128(k), _mm256_extracti128_si256::<1>(k));
-            let p01_a = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.cast::<f64>(), k_a));
-            let p01_b = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.cast::<f64>(), k_b));
-            let p23_a = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.add(2).cast::<f64>(), k_a));
-            let p23_b = _mm256_castpd_ps(_mm256_i32gather_pd::<8>(table.add(2).cast::<f64>(), k_b));
-            let c0 = _mm256_shuffle_ps::<0b10_00_10_00>(p01_a, p01_b);
-            let c1 = _mm256_shuffle_ps::<0b11_01_11_01>(p01_a, p01_b);
-            let c2 = _mm256_shuffle_ps::<0b10_00_10_00>(p23_a, p23_b);
-            let c3 = _mm256_shuffle_ps::<0b11_01_11_01>(p23_a, p23_b);
-            let p = _mm256_add_ps(c2, _mm256_mul_ps(f, c3));
-            let p = _mm256_add_ps(c1, _mm256_mul_ps(f, p));
-            let s = _mm256_add_ps(c0, _mm256_mul_ps(f, p));
-            _mm256_storeu_ps(c.as_mut_ptr(), s);
+            _mm256_storeu_ps(c.as_mut_ptr(), pieces8(_mm256_loadu_ps(c.as_ptr()), scale, first));
         }
     }
     for x in rest.iter_mut() {
         *x = if TANH { super::tanh(*x) } else { super::sigmoid(*x) };
+    }
+}
+
+/// An LSTM's gate functions over its pre-activations `z` (blocks i, f, g, o of `h` each): tanh on the g block, the
+/// sigmoid elsewhere, eight elements at a time whatever block they are in (each lane with its function's scale and
+/// table), the rest one by one. The same values as [`cubics`] block by block, without a partial vector at each
+/// block's end.
+#[inline(always)]
+pub(super) fn gates(z: &mut [f32], h: usize) {
+    let (g_lo, g_hi) = (2 * h, 3 * h);
+    let (chunks, rest) = z.as_chunks_mut::<8>();
+    let done = 8 * chunks.len();
+    let (Ok(lo), Ok(hi)) = (i32::try_from(g_lo), i32::try_from(g_hi)) else { return };
+    // SAFETY: `first` is 256 or 0 in every lane (a comparison mask and 256); the loads and stores touch exactly one
+    // chunk of `z`.
+    unsafe {
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let (lo, hi) = (_mm256_set1_epi32(lo - 1), _mm256_set1_epi32(hi));
+        let (eight, sixteen, tanh_first) = (_mm256_set1_ps(8.0), _mm256_set1_ps(16.0), _mm256_set1_epi32(256));
+        let mut at = _mm256_setzero_si256();
+        for c in chunks.iter_mut() {
+            let index = _mm256_add_epi32(at, lane);
+            let is_g = _mm256_and_si256(_mm256_cmpgt_epi32(index, lo), _mm256_cmpgt_epi32(hi, index));
+            let scale = _mm256_blendv_ps(eight, sixteen, _mm256_castsi256_ps(is_g));
+            let first = _mm256_and_si256(is_g, tanh_first);
+            _mm256_storeu_ps(c.as_mut_ptr(), pieces8(_mm256_loadu_ps(c.as_ptr()), scale, first));
+            at = _mm256_add_epi32(at, _mm256_set1_epi32(8));
+        }
+    }
+    for (j, x) in rest.iter_mut().enumerate() {
+        let index = done + j;
+        *x = if (g_lo..g_hi).contains(&index) { super::tanh(*x) } else { super::sigmoid(*x) };
     }
 }

@@ -612,7 +612,7 @@ core::arch::global_asm!(
 /// `v[i] = sigmoid(v[i])` (`TANH`: `tanh(v[i])`) for every element, by the assembly loops above.
 #[inline(always)]
 pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
-    let table = if TANH { &super::TANH_CUBICS } else { &super::SIGMOID_CUBICS };
+    let table = if TANH { super::TANH_CUBICS } else { super::SIGMOID_CUBICS };
     let mid = table.get(128..).unwrap_or(&[]);
     if mid.is_empty() {
         return;
