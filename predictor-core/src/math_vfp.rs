@@ -17,7 +17,7 @@
 //! and the bias in registers. With these kernels the step takes 13 968 instructions (1.94 per multiply-accumulate),
 //! and the gate functions 13.3 (sigmoid) and 14.1 (tanh) instructions per element against 18.4 and 21.9 compiled.
 //! The decoder's kernels (the child step, the 20-column recurrent product with its bias, the head) bring the full
-//! prediction (K = 11, N = 8) to 386 212 instructions.
+//! prediction (K = 11, N = 8) to 386 283 instructions.
 //! Measured with `cargo run -p firmware-sim --release -- cost` (see the README's cost table).
 
 /// Sixteen zeros: one `VLDMIA` clears sixteen accumulators.
