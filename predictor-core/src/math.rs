@@ -508,14 +508,12 @@ const fn cubics(tanh: bool) -> [[f32; 4]; 256] {
     const C3: f64 = 0.382_683_432_365_089_8;
     let mut t = [[0.0f32; 4]; 256];
     t[255] = [1.0, 0.0, 0.0, 0.0];
+    // tanh's table is odd to its ends: its pieces -128 and -127 are flat (-1) as 127 is (1).
     if tanh {
         t[0] = [-1.0, 0.0, 0.0, 0.0];
-    }
-    // tanh's table is odd to its ends: its piece -127 is flat (-1) as 127 is (1).
-    let mut i = if tanh { -126i32 } else { -127 };
-    if tanh {
         t[1] = [-1.0, 0.0, 0.0, 0.0];
     }
+    let mut i = if tanh { -126i32 } else { -127 };
     while i < 127 {
         // tanh is odd: a negative piece is its mirror's with the even coefficients negated, and the middle piece is
         // odd (c0 = c2 = 0), so tanh(-x) = -tanh(x) exactly and tanh(0) = 0 (computed, c0 would be rounding noise).
@@ -658,6 +656,11 @@ pub fn all_finite(v: &[f32]) -> bool {
 /// Returns the log-normaliser `m + ln(sum)`. An empty slice is left as it is and gives `-inf`. At most
 /// [`crate::capacity::MAX_VOCAB`] elements take part (the vocabulary's capacity); the rest are left as they are.
 pub fn log_softmax(z: &mut [f32]) -> f32 {
+    log_softmax_checked(z).0
+}
+
+/// [`log_softmax`], and whether every log-probability it wrote is finite (from its normalising loop).
+fn log_softmax_checked(z: &mut [f32]) -> (f32, bool) {
     let n = z.len().min(crate::capacity::MAX_VOCAB);
     let z = z.get_mut(..n).unwrap_or(&mut []);
     // The first of the largest elements by `>` (NaN never wins): the same on every target, where `f32::max` is a
@@ -683,7 +686,7 @@ pub fn log_softmax(z: &mut [f32]) -> f32 {
         }
         sum
     };
-    normalise(z, m, sum).0
+    normalise(z, m, sum)
 }
 
 /// The end of [`log_softmax`]: `z[i] = (z[i] - m) - ln(sum)` with `libm::logf`; returns `m + ln(sum)` and whether
@@ -714,9 +717,8 @@ pub fn dense_log_softmax(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut
         return finite.then_some(norm);
     }
     crate::lstm::dense(w, b, x, cols, crate::model::Activation::Identity, out);
-    let norm = log_softmax(out);
-    let n = out.len().min(crate::capacity::MAX_VOCAB);
-    all_finite(out.get(..n).unwrap_or(&[])).then_some(norm)
+    let (norm, finite) = log_softmax_checked(out);
+    finite.then_some(norm)
 }
 
 /// In-place softmax through [`log_softmax`]: `p[i] = exp(log_softmax(z)[i])`, so a probability and its reported
