@@ -630,6 +630,9 @@ pub fn exhaustive(
 pub struct Anticipator<'m, const W: usize, const K: usize, const N: usize> {
     encoder: Encoder<'m, W>,
     slots: [LstmState; K],
+    /// x86-64 with AVX2: the decoder's weights in column-major order, for the beam search's products.
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    columns: crate::columns::Columns,
 }
 
 impl<'m, const W: usize, const K: usize, const N: usize> Anticipator<'m, W, K, N> {
@@ -638,7 +641,12 @@ impl<'m, const W: usize, const K: usize, const N: usize> Anticipator<'m, W, K, N
         if model.dims().kind != ModelKind::Anticipation {
             return Err(Error::WrongModelKind);
         }
-        Ok(Anticipator { encoder: Encoder::new(model)?, slots: [LstmState::ZERO; K] })
+        Ok(Anticipator {
+            encoder: Encoder::new(model)?,
+            slots: [LstmState::ZERO; K],
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+            columns: crate::columns::Columns::new(&model),
+        })
     }
 
     /// Forgets every observed frame.
@@ -672,6 +680,8 @@ impl<'m, const W: usize, const K: usize, const N: usize> Anticipator<'m, W, K, N
             return Err(Error::OutOfRange { field: Field::Beams, value: width, max: K });
         };
         self.encoder.context_into(slot0)?;
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+        let model = &crate::columns::ColumnDecoder { model, columns: &self.columns };
         search_from_slot0(model, first, horizon, width, &mut self.slots)
     }
 

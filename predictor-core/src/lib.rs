@@ -33,6 +33,8 @@
 
 pub mod beam;
 pub mod capacity;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+mod columns;
 pub mod encoder;
 pub mod error;
 pub mod fixed;

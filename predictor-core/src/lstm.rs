@@ -194,7 +194,7 @@ fn pre_activations(w: &LstmWeights<'_>, k: usize, first: usize, r: &[f32], out: 
 
 /// The gate functions over the pre-activations `zs` (4H), then the state update; with `check`, false and `state`
 /// untouched when a gate is not finite.
-fn cell(zs: &mut [f32], state: &mut LstmState, check: bool) -> bool {
+pub(crate) fn cell(zs: &mut [f32], state: &mut LstmState, check: bool) -> bool {
     let h = zs.len() / 4;
     // The gate functions in place (i, f: sigmoid; g: tanh; o: sigmoid), which a vector unit runs several units at a
     // time (element by element the same operations, so the same bits on every target).

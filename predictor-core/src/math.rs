@@ -342,6 +342,15 @@ mod kernel {
     }
 }
 
+/// `out[r] = dot(w[r], x) + b[r]` for every row of `out` (a multiple of eight) from the column-major `wt` (column
+/// `j` at `j * out.len()`): on x86-64 with AVX2, the rows across vector lanes, in [`dot`]'s order for every row, so
+/// the same bits as [`matvec`] and the bias on the row-major matrix (nothing is written when a length does not fit).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[inline]
+pub(crate) fn matvec_columns(wt: &[f32], x: &[f32], b: &[f32], out: &mut [f32]) {
+    avx::matvec_columns(wt, x, b, out);
+}
+
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 #[path = "math_avx.rs"]
 #[allow(unsafe_code)] // AVX2 intrinsics: the measured reason is in the module's documentation.
@@ -693,7 +702,7 @@ fn log_softmax_checked(z: &mut [f32]) -> (f32, bool) {
 /// every new `z[i]` is finite (by [`all_finite`]'s sum of `z[i] * 0`, in the same loop). Out of line: one copy of
 /// `logf` for both of its callers.
 #[inline(never)]
-fn normalise(z: &mut [f32], m: f32, sum: f32) -> (f32, bool) {
+pub(crate) fn normalise(z: &mut [f32], m: f32, sum: f32) -> (f32, bool) {
     let log_sum = libm::logf(sum);
     let mut probe = 0.0f32;
     for v in z.iter_mut() {

@@ -181,3 +181,75 @@ pub(super) fn gates(z: &mut [f32], h: usize) {
         *x = if (g_lo..g_hi).contains(&index) { super::tanh(*x) } else { super::sigmoid(*x) };
     }
 }
+
+/// `out[r] = dot(w[r], x) + bias[r]` for every row of `out` (a multiple of eight), from the column-major `wt`
+/// (column `j`, the `out.len()` values `w[r][j]`, at `j * out.len()`): the rows across the lanes, so no lane sums,
+/// up to three blocks of eight rows per pass (twelve accumulators, a broadcast input and a product fill fourteen of
+/// the sixteen vector registers).
+/// The same operations as the row-major products: row `r`'s four partial sums take `w[r][j] * x[j]` for `j` in
+/// order, `j` into sum `j % 4` (whole chunks of four, then the tail), then `(s0 + s1) + (s2 + s3)`, then the bias.
+/// Nothing is written when a length does not fit (`wt` shorter than `out.len() * x.len()`, `bias` than `out`, or a
+/// row count that is not a multiple of eight).
+#[inline(always)]
+pub(super) fn matvec_columns(wt: &[f32], x: &[f32], bias: &[f32], out: &mut [f32]) {
+    let rows = out.len();
+    if !rows.is_multiple_of(BLOCK) || bias.len() < rows || wt.len() < rows * x.len() {
+        return;
+    }
+    let mut at = 0;
+    while at < rows {
+        // SAFETY: the pass reads `wt[j * rows + at ..][.. 8 NB]` for `j < x.len()`, `bias[at..][..8 NB]` and writes
+        // `out[at..][..8 NB]`, all within the lengths checked above (`at + 8 NB <= rows`).
+        unsafe {
+            let (wt, b, o) = (wt.as_ptr().add(at), bias.as_ptr().add(at), out.as_mut_ptr().add(at));
+            if at + 3 * BLOCK <= rows {
+                columns_pass::<3>(wt, rows, x, b, o);
+                at += 3 * BLOCK;
+            } else if at + 2 * BLOCK <= rows {
+                columns_pass::<2>(wt, rows, x, b, o);
+                at += 2 * BLOCK;
+            } else {
+                columns_pass::<1>(wt, rows, x, b, o);
+                at += BLOCK;
+            }
+        }
+    }
+}
+
+/// `NB` blocks of eight rows of [`matvec_columns`] from `wt` (the first of the rows in column 0; a column every
+/// `stride` values).
+///
+/// # Safety
+/// `wt` must be valid for reads of `8 NB` values at `j * stride` for every `j < x.len()`, `bias` for `8 NB` reads and
+/// `out` for `8 NB` writes.
+#[inline(always)]
+unsafe fn columns_pass<const NB: usize>(wt: *const f32, stride: usize, x: &[f32], bias: *const f32, out: *mut f32) {
+    // SAFETY: the reads and writes are those the caller guarantees.
+    unsafe {
+        let mut acc = [[_mm256_setzero_ps(); 4]; NB];
+        let (chunks, tail) = x.as_chunks::<4>();
+        let mut col = wt;
+        // Element j of x into partial sum j % 4 of each block: whole chunks of four, then the tail.
+        let mut column = |l: usize, xj: f32| {
+            let xv = _mm256_set1_ps(xj);
+            for (k, a) in acc.iter_mut().enumerate() {
+                if let Some(a) = a.get_mut(l) {
+                    *a = _mm256_add_ps(*a, _mm256_mul_ps(_mm256_loadu_ps(col.add(BLOCK * k)), xv));
+                }
+            }
+            col = col.add(stride);
+        };
+        for xs in chunks {
+            for (l, &xj) in xs.iter().enumerate() {
+                column(l, xj);
+            }
+        }
+        for (l, &xj) in tail.iter().enumerate() {
+            column(l, xj);
+        }
+        for (k, [a0, a1, a2, a3]) in acc.into_iter().enumerate() {
+            let s = _mm256_add_ps(_mm256_add_ps(a0, a1), _mm256_add_ps(a2, a3));
+            _mm256_storeu_ps(out.add(BLOCK * k), _mm256_add_ps(s, _mm256_loadu_ps(bias.add(BLOCK * k))));
+        }
+    }
+}

@@ -1,0 +1,235 @@
+//! Column-major copies of the decoder's weights, for the x86-64 build with AVX2: the beam search's products with
+//! the rows across vector lanes.
+//!
+//! The model's matrices are row-major (PyTorch's layout, which the blob keeps and the controller's kernels read with
+//! the input in registers). On x86-64 a row-major product of 20 columns spends as much on lane sums and on pairing
+//! rows into vectors as on the multiplications (about 1 680 instructions for the decoder's 80 x 20 recurrent product);
+//! with a column-major copy the rows lie across the lanes and the product is one broadcast, one multiply and one add
+//! per column and eight rows. Each row's operations stay exactly those of [`crate::math::dot`] (four partial sums,
+//! element `j` into sum `j % 4` in order, then `(s0 + s1) + (s2 + s3)`), so the beams are the same bits as every
+//! other target's. The same holds for the one-hot input's column (contiguous, so a child's gates are one vector
+//! addition per eight) and the projection.
+//!
+//! The copies live in the [`crate::Anticipator`] on this target only: [`Columns`] holds
+//! `(MAX_HIDDEN + MAX_VOCAB + 2) * 4 * MAX_HIDDEN + (MAX_HIDDEN + 1) * PROJ_ROWS` f32 (27 712 bytes with the crate's
+//! capacities), built once when the anticipator is made.
+
+use crate::beam::Decoder;
+use crate::capacity::{MAX_HIDDEN, MAX_VOCAB};
+use crate::error::Error;
+use crate::lstm::{LstmState, cell};
+use crate::math::{exp, matvec_columns, normalise};
+use crate::model::Model;
+
+/// Largest gate row count, 4 H: a multiple of eight, so every column of a padded gate matrix fits.
+const GATE_ROWS: usize = 4 * MAX_HIDDEN;
+/// Rows of the projection's column-major copy: the vocabulary's capacity, a multiple of eight.
+const PROJ_ROWS: usize = MAX_VOCAB;
+const _: () = assert!(GATE_ROWS.is_multiple_of(8) && PROJ_ROWS.is_multiple_of(8));
+/// The column of an input beyond the matrix (a static: a local array would be zeroed on every step).
+static ZERO_COLUMN: [f32; GATE_ROWS] = [0.0; GATE_ROWS];
+
+/// The decoder's weights in column-major order, each column padded with zero rows to a multiple of eight.
+#[derive(Clone)]
+pub(crate) struct Columns {
+    /// Padded gate rows, `(4 H).next_multiple_of(8)`: the stride of `w_hh` and `w_ih`.
+    gates: usize,
+    /// Padded projection rows, `V.next_multiple_of(8)`: the stride of `proj`.
+    actions: usize,
+    /// `w_hh[r][j]` at `j * gates + r`.
+    w_hh: [f32; MAX_HIDDEN * GATE_ROWS],
+    /// `w_ih[r][k]` at `k * gates + r` (the input `k`'s column: a one-hot step's gates are `r + this column`).
+    w_ih: [f32; (MAX_VOCAB + 1) * GATE_ROWS],
+    /// The gate bias, padded.
+    bias: [f32; GATE_ROWS],
+    /// `proj_w[a][j]` at `j * actions + a`.
+    proj: [f32; MAX_HIDDEN * PROJ_ROWS],
+    /// The projection's bias, padded.
+    proj_b: [f32; PROJ_ROWS],
+}
+
+impl core::fmt::Debug for Columns {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Columns").field("gates", &self.gates).field("actions", &self.actions).finish_non_exhaustive()
+    }
+}
+
+/// `dst[j * stride + r] = src[r * cols + j]` for the `rows` rows of the row-major `src` (`cols` columns); entries
+/// out of either slice are skipped (the dimensions are validated: none are).
+fn transpose_into(src: &[f32], rows: usize, cols: usize, stride: usize, dst: &mut [f32]) {
+    for (r, row) in src.chunks_exact(cols.max(1)).take(rows).enumerate() {
+        for (j, &w) in row.iter().enumerate() {
+            if let Some(d) = dst.get_mut(j * stride + r) {
+                *d = w;
+            }
+        }
+    }
+}
+
+impl Columns {
+    /// The copies of `model`'s decoder (an anticipation model, its dimensions within the capacities).
+    pub(crate) fn new(model: &Model<'_>) -> Self {
+        let w = model.decoder;
+        let (rows, v) = (4 * w.hidden, usize::from(model.dims().vocab));
+        let (gates, actions) = (rows.next_multiple_of(8).min(GATE_ROWS), v.next_multiple_of(8).min(PROJ_ROWS));
+        let mut c = Columns {
+            gates,
+            actions,
+            w_hh: [0.0; MAX_HIDDEN * GATE_ROWS],
+            w_ih: [0.0; (MAX_VOCAB + 1) * GATE_ROWS],
+            bias: [0.0; GATE_ROWS],
+            proj: [0.0; MAX_HIDDEN * PROJ_ROWS],
+            proj_b: [0.0; PROJ_ROWS],
+        };
+        transpose_into(w.w_hh, rows, w.hidden, gates, &mut c.w_hh);
+        transpose_into(w.w_ih, rows, w.input, gates, &mut c.w_ih);
+        c.bias.iter_mut().zip(w.bias).for_each(|(d, &b)| *d = b);
+        transpose_into(model.proj_w, v, w.hidden, actions, &mut c.proj);
+        c.proj_b.iter_mut().zip(model.proj_b).for_each(|(d, &b)| *d = b);
+        c
+    }
+}
+
+/// The float model as beam search's decoder through its [`Columns`]: the same steps, bit for bit, as the
+/// [`Decoder`] of [`Model`] itself.
+pub(crate) struct ColumnDecoder<'a, 'm> {
+    /// The model.
+    pub(crate) model: &'a Model<'m>,
+    /// Its decoder's column-major copies.
+    pub(crate) columns: &'a Columns,
+}
+
+impl Decoder for ColumnDecoder<'_, '_> {
+    type State = LstmState;
+    type Score = f32;
+    type Shared = [f32; 4 * MAX_HIDDEN];
+    const SHARED: [f32; 4 * MAX_HIDDEN] = [0.0; 4 * MAX_HIDDEN];
+    fn vocab(&self) -> usize {
+        self.model.vocab()
+    }
+    fn end_action(&self) -> Option<u8> {
+        self.model.end_action()
+    }
+    /// `r = W_hh h + b` ([`crate::lstm::recurrent`]'s values), padded rows included.
+    fn share(&self, state: &LstmState, shared: &mut [f32; 4 * MAX_HIDDEN]) {
+        let c = self.columns;
+        let h = state.h.get(..self.model.decoder.hidden).unwrap_or(&[]);
+        matvec_columns(&c.w_hh, h, &c.bias, shared.get_mut(..c.gates).unwrap_or(&mut []));
+    }
+    /// [`crate::lstm::step_shared`] and the projection's log-softmax: the gates `r + column` (one vector addition
+    /// per eight), the cell, then the logits `proj h + b` by columns and their log-softmax
+    /// ([`crate::math::log_softmax`]'s operations).
+    fn decode(
+        &self,
+        shared: &[f32; 4 * MAX_HIDDEN],
+        input: usize,
+        from: Option<&LstmState>,
+        state: &mut LstmState,
+        lp: &mut [f32; MAX_VOCAB],
+    ) -> Result<(), Error> {
+        let (c, n) = (self.columns, self.model.decoder.hidden);
+        if let Some(parent) = from {
+            state.c = parent.c;
+        }
+        let mut z = [0.0f32; 4 * MAX_HIDDEN];
+        let zs = z.get_mut(..4 * n).unwrap_or(&mut []);
+        // An input beyond the matrix (there is none: the search checks it) reads as a zero column, as elsewhere.
+        let column = c.w_ih.get(input * c.gates..).and_then(|col| col.get(..zs.len())).unwrap_or(&ZERO_COLUMN);
+        for ((zr, &rr), &w) in zs.iter_mut().zip(shared.iter()).zip(column) {
+            *zr = rr + w;
+        }
+        cell(zs, state, false);
+        let mut logits = [0.0f32; PROJ_ROWS];
+        let h = state.h.get(..n).unwrap_or(&[]);
+        matvec_columns(&c.proj, h, &c.proj_b, logits.get_mut(..c.actions).unwrap_or(&mut []));
+        // log_softmax_checked's operations on the first V logits, its exps over whole vectors (the padding's exps
+        // are computed and not used): the first largest by `>`, `e = exp(z - m)`, their sum in index order, then
+        // `(z - m) - ln(sum)`.
+        let v = self.model.vocab().min(PROJ_ROWS);
+        let mut m = f32::NEG_INFINITY;
+        for &l in logits.get(..v).unwrap_or(&[]) {
+            if l > m {
+                m = l;
+            }
+        }
+        let mut e = logits;
+        for x in e.iter_mut() {
+            *x = exp(*x - m);
+        }
+        let mut sum = 0.0f32;
+        for &x in e.get(..v).unwrap_or(&[]) {
+            sum += x;
+        }
+        let out = lp.get_mut(..v).unwrap_or(&mut []);
+        out.iter_mut().zip(logits).for_each(|(o, l)| *o = l);
+        if normalise(out, m, sum).1 { Ok(()) } else { Err(Error::NonFiniteState) }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::model::Dims;
+
+    /// A deterministic spread of weights and states: some large enough to saturate the gate functions.
+    fn values(n: usize, seed: u32, scale: f32) -> impl Iterator<Item = f32> {
+        let mut s = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
+        (0..n).map(move |_| {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * scale
+        })
+    }
+
+    /// Every hidden size up to the capacity (each tail of the four partial sums, an odd block of eight rows) and
+    /// vocabularies from 2 to the capacity: the recurrent product, the step and the log-probabilities equal the
+    /// row-major model's bit for bit, for a step in place and one from a parent.
+    #[test]
+    fn column_decoder_equals_the_models_decoder_bit_for_bit() {
+        let mut params = [0.0f32; 40_000];
+        for hidden in 1..=MAX_HIDDEN as u16 {
+            for vocab in [2u16, 7, 8, 9, 11, MAX_VOCAB as u16] {
+                let dims = Dims { features: 3, embed: 4, hidden, vocab, ..Dims::paper_anticipation(3, vocab) };
+                let p = &mut params[..dims.param_count()];
+                let len = p.len();
+                p.iter_mut().zip(values(len, u32::from(hidden * 31 + vocab), 3.0)).for_each(|(w, v)| *w = v);
+                let model = Model::new(dims, p).unwrap();
+                let columns = Columns::new(&model);
+                let fast = ColumnDecoder { model: &model, columns: &columns };
+                let mut parent = LstmState::ZERO;
+                let n = usize::from(hidden);
+                parent.h[..n].iter_mut().zip(values(n, 7, 2.0)).for_each(|(h, v)| *h = v);
+                parent.c[..n].iter_mut().zip(values(n, 9, 6.0)).for_each(|(c, v)| *c = v);
+                let (mut r_fast, mut r_model) = (<Model<'_> as Decoder>::SHARED, <Model<'_> as Decoder>::SHARED);
+                fast.share(&parent, &mut r_fast);
+                model.share(&parent, &mut r_model);
+                assert_eq!(r_fast[..4 * n].map_bits(), r_model[..4 * n].map_bits(), "H {hidden}");
+                for input in 0..=usize::from(vocab) {
+                    let (mut a, mut b) = (LstmState::ZERO, LstmState::ZERO);
+                    let (mut lp_a, mut lp_b) = ([0.0f32; MAX_VOCAB], [0.0f32; MAX_VOCAB]);
+                    fast.decode(&r_fast, input, Some(&parent), &mut a, &mut lp_a).unwrap();
+                    model.decode(&r_model, input, Some(&parent), &mut b, &mut lp_b).unwrap();
+                    assert_eq!(a.h.map(f32::to_bits), b.h.map(f32::to_bits), "H {hidden} V {vocab} input {input}");
+                    assert_eq!(a.c.map(f32::to_bits), b.c.map(f32::to_bits), "H {hidden} V {vocab} input {input}");
+                    assert_eq!(lp_a.map(f32::to_bits), lp_b.map(f32::to_bits), "H {hidden} V {vocab} input {input}");
+                    let (mut a, mut b) = (parent, parent);
+                    fast.decode(&r_fast, input, None, &mut a, &mut lp_a).unwrap();
+                    model.decode(&r_model, input, None, &mut b, &mut lp_b).unwrap();
+                    assert_eq!(a.h.map(f32::to_bits), b.h.map(f32::to_bits), "in place, H {hidden} input {input}");
+                    assert_eq!(lp_a.map(f32::to_bits), lp_b.map(f32::to_bits), "in place, H {hidden} input {input}");
+                }
+            }
+        }
+    }
+
+    trait Bits {
+        fn map_bits(&self) -> [u32; 4 * MAX_HIDDEN];
+    }
+    impl Bits for [f32] {
+        fn map_bits(&self) -> [u32; 4 * MAX_HIDDEN] {
+            let mut out = [0u32; 4 * MAX_HIDDEN];
+            out.iter_mut().zip(self).for_each(|(o, v)| *o = v.to_bits());
+            out
+        }
+    }
+}
