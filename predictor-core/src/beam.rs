@@ -232,16 +232,16 @@ fn decoder_step_shared(
 }
 
 /// The slot of a hypothesis without a state (a finished one): no slot index, K <= 255.
-const NO_SLOT: u8 = u8::MAX;
+pub(crate) const NO_SLOT: u8 = u8::MAX;
 
 #[derive(Clone, Copy, Debug)]
-struct Hyp<const N: usize, S> {
-    actions: [u8; N],
-    score: S,
+pub(crate) struct Hyp<const N: usize, S> {
+    pub(crate) actions: [u8; N],
+    pub(crate) score: S,
     /// The slot of the state before this hypothesis's next step (its parent's state after its own step); `NO_SLOT`
     /// once finished.
-    slot: u8,
-    finished: bool,
+    pub(crate) slot: u8,
+    pub(crate) finished: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -271,7 +271,7 @@ impl<S: Score> Candidate<S> {
 
 /// The best candidates of a step, at most `K`, best first: their scores in one array, which an insertion's walk
 /// compares in order, and the rest of each in another, moved along with them.
-struct Cands<S, const K: usize> {
+pub(crate) struct Cands<S, const K: usize> {
     score: [S; K],
     rest: [Rest<S>; K],
     len: usize,
@@ -304,13 +304,14 @@ impl<S: Score> Candidate<S> {
 }
 
 impl<S: Score, const K: usize> Cands<S, K> {
-    fn new() -> Self {
+    /// An empty list.
+    pub(crate) fn new() -> Self {
         Cands { score: [S::ZERO; K], rest: [Rest { step: S::ZERO, tag: 0 }; K], len: 0 }
     }
 
     /// The last kept candidate's score when `width` are kept, else [`Score::MIN`]: a candidate below it cannot enter.
     #[inline(always)]
-    fn bar(&self, width: usize) -> S {
+    pub(crate) fn bar(&self, width: usize) -> S {
         match self.score.get(self.len.wrapping_sub(1)) {
             Some(&s) if self.len >= width => s,
             _ => S::MIN,
@@ -418,66 +419,20 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
     if first > v {
         return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
     }
-    let mut hyps: Vec<Hyp<N, D::Score>, K> = Vec::new();
-    let _ = hyps.push(Hyp { actions: [0; N], score: D::Score::ZERO, slot: 0, finished: false });
+    let mut hyps = root::<K, N, D::Score>();
     let mut lp = [D::Score::ZERO; MAX_VOCAB];
     let mut shared = D::SHARED;
     for t in 0..horizon {
         let mut cands: Cands<D::Score, K> = Cands::new();
-        // Finished hypotheses have one continuation, END, and no state.
-        for (p, hyp) in hyps.iter().enumerate() {
-            if hyp.finished {
-                let action = end.unwrap_or(0);
-                let c = Candidate { parent: p as u8, action, score: hyp.score, step: D::Score::ZERO };
-                let _ = cands.offer(c, width);
-            }
-        }
-        // The live hypotheses grouped by the slot that holds their state before this step (the children of one
-        // parent share it): groups in the order of their best member, members in rank order. A group's states share
-        // the decoder's preparation ([`Decoder::share`]); its last member's step overwrites the slot, the others step
-        // from it into free slots (held by no live hypothesis). Finished hypotheses hold no slot (`NO_SLOT`).
-        // By counting: each slot's group in the order of first appearance (rank order), the groups' sizes, their
-        // first positions, then every live hypothesis at its group's next position (a stable sort by group).
-        let mut held = [false; K];
-        let mut group = [NO_SLOT; K];
-        let mut size = [0u8; K];
-        let mut groups = 0u8;
-        for hyp in hyps.iter() {
-            let (Some(h), Some(g)) = (held.get_mut(usize::from(hyp.slot)), group.get_mut(usize::from(hyp.slot))) else {
-                continue; // finished: no slot
-            };
-            *h = true;
-            if *g == NO_SLOT {
-                *g = groups;
-                groups += 1;
-            }
-            if let Some(n) = size.get_mut(usize::from(*g)) {
-                *n += 1;
-            }
-        }
-        let mut next_at = [0u8; K];
-        let mut live = 0u8;
-        for (at, &n) in next_at.iter_mut().zip(size.iter()).take(usize::from(groups)) {
-            *at = live;
-            live += n;
-        }
-        let mut order = [0u8; K];
-        for (p, hyp) in hyps.iter().enumerate() {
-            let Some(&g) = group.get(usize::from(hyp.slot)) else { continue };
-            if let Some(at) = next_at.get_mut(usize::from(g)) {
-                if let Some(o) = order.get_mut(usize::from(*at)) {
-                    *o = p as u8; // p < K <= 255
-                }
-                *at += 1;
-            }
-        }
-        let order = order.get(..usize::from(live)).unwrap_or(&[]);
+        offer_finished(&mut cands, &hyps, end, width);
+        let mut groups = Groups::<K>::EMPTY;
+        group_by_slot(&hyps, &mut groups);
+        let Groups { order, live, held } = &mut groups;
+        let order = order.get(..usize::from(*live)).unwrap_or(&[]);
         let mut dst = [NO_SLOT; K];
         let mut prev = NO_SLOT;
         for (i, &q) in order.iter().enumerate() {
             let Some(hyp) = hyps.get(usize::from(q)) else { continue };
-            // A hypothesis below a full list's last score cannot place a child (a step's log-probability is at most
-            // zero, so a child scores at most its parent): skipped without a decoder step, the same result.
             if hyp.score < cands.bar(width) {
                 continue;
             }
@@ -487,21 +442,17 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
                 model.share(state, &mut shared);
                 prev = hyp.slot;
             }
-            let last = order.get(i + 1).and_then(|&n| hyps.get(usize::from(n))).is_none_or(|n| n.slot != hyp.slot);
+            let last = last_of_group(&hyps, order, i, hyp.slot);
             let slot = if last {
                 src
             } else {
-                let Some(free) = held.iter().position(|&h| !h) else { continue };
-                if let Some(h) = held.get_mut(free) {
-                    *h = true;
-                }
+                let Some(free) = take_free(held) else { continue };
                 free
             };
             if let Some(d) = dst.get_mut(usize::from(q)) {
                 *d = slot as u8; // slot < K <= 255
             }
-            let input = if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) };
-            // The last member steps in place; the others from the parent's slot into a free one (no copy).
+            let input = input_of(hyp, t, first);
             if last {
                 let Some(state) = slots.get_mut(slot) else { continue };
                 model.decode(&shared, input, None, state, &mut lp)?;
@@ -509,36 +460,160 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
                 let Some((parent, state)) = split_pair(slots, src, slot) else { continue };
                 model.decode(&shared, input, Some(parent), state, &mut lp)?;
             }
-            // A full list's last score: a candidate below it is rejected by one comparison (most are).
-            let (mut bar, base) = (cands.bar(width), hyp.score);
-            for (a, &step) in lp.get(..v).unwrap_or(&[]).iter().enumerate() {
-                let score = base.extend(step);
-                if score < bar {
-                    continue;
-                }
-                bar = cands.offer(Candidate { parent: q, action: a as u8, score, step }, width);
-            }
+            expand(&mut cands, q, hyp.score, lp.get(..v).unwrap_or(&[]), width);
         }
-        let mut next: Vec<Hyp<N, D::Score>, K> = Vec::new();
-        for c in cands.iter() {
-            let Some(parent) = hyps.get(usize::from(c.parent)) else { continue };
-            let mut actions = parent.actions;
-            if let Some(a) = actions.get_mut(t) {
-                *a = c.action;
-            }
-            let finished = parent.finished || Some(c.action) == end;
-            let slot = if finished { NO_SLOT } else { dst.get(usize::from(c.parent)).copied().unwrap_or(NO_SLOT) };
-            let _ = next.push(Hyp { actions, score: c.score, slot, finished });
-        }
-        hyps = next;
+        hyps = next_hypotheses(&hyps, &cands, &dst, t, end);
     }
     Ok(beams_of(&hyps, horizon))
+}
+
+/// The search's first hypothesis: the empty prefix, its state in slot 0.
+#[inline(always)]
+pub(crate) fn root<const K: usize, const N: usize, S: Score>() -> Vec<Hyp<N, S>, K> {
+    let mut hyps = Vec::new();
+    let _ = hyps.push(Hyp { actions: [0; N], score: S::ZERO, slot: 0, finished: false });
+    hyps
+}
+
+/// Offers the finished hypotheses' single continuations (END, score unchanged) to a step's candidates.
+#[inline(always)]
+pub(crate) fn offer_finished<const K: usize, const N: usize, S: Score>(
+    cands: &mut Cands<S, K>,
+    hyps: &[Hyp<N, S>],
+    end: Option<u8>,
+    width: usize,
+) {
+    for (p, hyp) in hyps.iter().enumerate() {
+        if hyp.finished {
+            let c = Candidate { parent: p as u8, action: end.unwrap_or(0), score: hyp.score, step: S::ZERO };
+            let _ = cands.offer(c, width);
+        }
+    }
+}
+
+/// The live hypotheses of a step grouped by the slot of their state.
+pub(crate) struct Groups<const K: usize> {
+    /// Hypothesis indices, each group's members together, groups in the order of their first member, members in
+    /// rank order.
+    pub(crate) order: [u8; K],
+    /// Number of live hypotheses (the used part of `order`).
+    pub(crate) live: u8,
+    /// The slots live hypotheses hold (the others are free for children).
+    pub(crate) held: [bool; K],
+}
+
+impl<const K: usize> Groups<K> {
+    /// No hypotheses.
+    pub(crate) const EMPTY: Self = Groups { order: [0; K], live: 0, held: [false; K] };
+}
+
+/// [`Groups`] into `out` (empty) by counting: group ids in rank order, sizes, then each member at its group's next
+/// position. Written through `out` (the search's own value), which on the Cortex-M4F takes fewer instructions than a
+/// returned one.
+#[inline(always)]
+pub(crate) fn group_by_slot<const K: usize, const N: usize, S>(hyps: &[Hyp<N, S>], out: &mut Groups<K>) {
+    let held = &mut out.held;
+    let mut group = [NO_SLOT; K];
+    let mut size = [0u8; K];
+    let mut groups = 0u8;
+    for hyp in hyps.iter() {
+        let (Some(h), Some(g)) = (held.get_mut(usize::from(hyp.slot)), group.get_mut(usize::from(hyp.slot))) else {
+            continue; // finished: no slot
+        };
+        *h = true;
+        if *g == NO_SLOT {
+            *g = groups;
+            groups += 1;
+        }
+        if let Some(n) = size.get_mut(usize::from(*g)) {
+            *n += 1;
+        }
+    }
+    let mut next_at = [0u8; K];
+    let mut live = 0u8;
+    for (at, &n) in next_at.iter_mut().zip(size.iter()).take(usize::from(groups)) {
+        *at = live;
+        live += n;
+    }
+    for (p, hyp) in hyps.iter().enumerate() {
+        let Some(&g) = group.get(usize::from(hyp.slot)) else { continue };
+        if let Some(at) = next_at.get_mut(usize::from(g)) {
+            if let Some(o) = out.order.get_mut(usize::from(*at)) {
+                *o = p as u8; // p < K <= 255
+            }
+            *at += 1;
+        }
+    }
+    out.live = live;
+}
+
+/// Whether `order[i]`, whose state is in `slot`, is the last of its group (its step then runs in the slot).
+#[inline(always)]
+pub(crate) fn last_of_group<const N: usize, S>(hyps: &[Hyp<N, S>], order: &[u8], i: usize, slot: u8) -> bool {
+    order.get(i + 1).and_then(|&n| hyps.get(usize::from(n))).is_none_or(|n| n.slot != slot)
+}
+
+/// The first free slot, now held.
+#[inline(always)]
+pub(crate) fn take_free(held: &mut [bool]) -> Option<usize> {
+    let free = held.iter().position(|&h| !h)?;
+    if let Some(h) = held.get_mut(free) {
+        *h = true;
+    }
+    Some(free)
+}
+
+/// The decoder input of a hypothesis's step `t`: `first` at the first step, else its last action.
+#[inline(always)]
+pub(crate) fn input_of<const N: usize, S>(hyp: &Hyp<N, S>, t: usize, first: usize) -> usize {
+    if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) }
+}
+
+/// Offers the children of hypothesis `q` (score `base`, next-step log-probabilities `lp`), skipping those below
+/// the bar with one comparison each.
+#[inline(always)]
+pub(crate) fn expand<const K: usize, S: Score>(cands: &mut Cands<S, K>, q: u8, base: S, lp: &[S], width: usize) {
+    let mut bar = cands.bar(width);
+    for (a, &step) in lp.iter().enumerate() {
+        let score = base.extend(step);
+        if score < bar {
+            continue;
+        }
+        bar = cands.offer(Candidate { parent: q, action: a as u8, score, step }, width);
+    }
+}
+
+/// The hypotheses after step `t`: the kept candidates in rank order, each with its parent's actions and its own,
+/// in the slot its parent stepped into (`dst`), or none once finished.
+#[inline(always)]
+pub(crate) fn next_hypotheses<const K: usize, const N: usize, S: Score>(
+    hyps: &[Hyp<N, S>],
+    cands: &Cands<S, K>,
+    dst: &[u8; K],
+    t: usize,
+    end: Option<u8>,
+) -> Vec<Hyp<N, S>, K> {
+    let mut next = Vec::new();
+    for c in cands.iter() {
+        let Some(parent) = hyps.get(usize::from(c.parent)) else { continue };
+        let mut actions = parent.actions;
+        if let Some(a) = actions.get_mut(t) {
+            *a = c.action;
+        }
+        let finished = parent.finished || Some(c.action) == end;
+        let slot = if finished { NO_SLOT } else { dst.get(usize::from(c.parent)).copied().unwrap_or(NO_SLOT) };
+        let _ = next.push(Hyp { actions, score: c.score, slot, finished });
+    }
+    next
 }
 
 /// The prediction of the final hypotheses (their first `horizon` actions, most probable first). Out of line: the
 /// result is built in the caller's return slot, not in a copy on the search's frame.
 #[inline(never)]
-fn beams_of<const K: usize, const N: usize, S: Score>(hyps: &[Hyp<N, S>], horizon: usize) -> Prediction<K, N, S> {
+pub(crate) fn beams_of<const K: usize, const N: usize, S: Score>(
+    hyps: &[Hyp<N, S>],
+    horizon: usize,
+) -> Prediction<K, N, S> {
     let mut out = Prediction::new();
     for hyp in hyps.iter() {
         let prob = hyp.score.prob();
@@ -681,7 +756,14 @@ impl<'m, const W: usize, const K: usize, const N: usize> Anticipator<'m, W, K, N
         };
         self.encoder.context_into(slot0)?;
         #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-        let model = &crate::columns::ColumnDecoder { model, columns: &self.columns };
+        return crate::columns::search_batched(
+            &crate::columns::ColumnDecoder { model, columns: &self.columns },
+            first,
+            horizon,
+            width,
+            &mut self.slots,
+        );
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
         search_from_slot0(model, first, horizon, width, &mut self.slots)
     }
 

@@ -10,6 +10,10 @@
 //! - beam search: `K` decoder states `K * S`, two prefix tables `2 * K * N` bytes, `K` scores and, on its stack, the
 //!   recurrent product its children share, `4 * MAX_HIDDEN * 4` bytes;
 //! - the weights live in a caller-provided `&[f32]` of exactly [`crate::Dims::param_count`] values;
+//! - x86-64 builds with AVX2 only (the host): the [`crate::Anticipator`] also holds column-major copies of the
+//!   decoder's weights, `(MAX_HIDDEN + MAX_VOCAB + 2) * 4 * MAX_HIDDEN + (MAX_HIDDEN + 1) * MAX_VOCAB` f32
+//!   (27 712 bytes), and its search keeps every live hypothesis's gates and log-probabilities on its stack,
+//!   `K * (4 * MAX_HIDDEN + MAX_VOCAB) * 4` bytes; the controller targets hold neither;
 //! - planner: a [`crate::Plan`] (`MAX_PLAN_HORIZON` bytes, a value, an index) and `MAX_PLAN_HORIZON` bytes of
 //!   enumeration; the cooperation model's tables live in caller-provided buffers of S x V x R bytes and S x V x R
 //!   f32 ([`crate::CoopDims::table_len`]).

@@ -14,11 +14,14 @@
 //! `(MAX_HIDDEN + MAX_VOCAB + 2) * 4 * MAX_HIDDEN + (MAX_HIDDEN + 1) * PROJ_ROWS` f32 (27 712 bytes with the crate's
 //! capacities), built once when the anticipator is made.
 
-use crate::beam::Decoder;
+use crate::beam::{
+    Cands, Decoder, Groups, NO_SLOT, Prediction, beams_of, check_request, expand, group_by_slot, input_of,
+    last_of_group, next_hypotheses, offer_finished, root, take_free,
+};
 use crate::capacity::{MAX_HIDDEN, MAX_VOCAB};
 use crate::error::Error;
-use crate::lstm::{LstmState, cell};
-use crate::math::{exp, matvec_columns, normalise};
+use crate::lstm::{LstmState, cell, cell_update};
+use crate::math::{exp, gates_in_place, matvec_columns, normalise};
 use crate::model::Model;
 
 /// Largest gate row count, 4 H: a multiple of eight, so every column of a padded gate matrix fits.
@@ -127,18 +130,35 @@ impl Decoder for ColumnDecoder<'_, '_> {
         state: &mut LstmState,
         lp: &mut [f32; MAX_VOCAB],
     ) -> Result<(), Error> {
-        let (c, n) = (self.columns, self.model.decoder.hidden);
+        let n = self.model.decoder.hidden;
         if let Some(parent) = from {
             state.c = parent.c;
         }
         let mut z = [0.0f32; 4 * MAX_HIDDEN];
         let zs = z.get_mut(..4 * n).unwrap_or(&mut []);
+        self.gates_of(shared, input, zs);
+        cell(zs, state, false);
+        if self.head(state, lp) { Ok(()) } else { Err(Error::NonFiniteState) }
+    }
+}
+
+impl ColumnDecoder<'_, '_> {
+    /// The gates `r + column` of the one-hot input `input` (4H values of `z`).
+    #[inline(always)]
+    fn gates_of(&self, r: &[f32; 4 * MAX_HIDDEN], input: usize, z: &mut [f32]) {
         // An input beyond the matrix (there is none: the search checks it) reads as a zero column, as elsewhere.
-        let column = c.w_ih.get(input * c.gates..).and_then(|col| col.get(..zs.len())).unwrap_or(&ZERO_COLUMN);
-        for ((zr, &rr), &w) in zs.iter_mut().zip(shared.iter()).zip(column) {
+        let c = self.columns;
+        let column = c.w_ih.get(input * c.gates..).and_then(|col| col.get(..z.len())).unwrap_or(&ZERO_COLUMN);
+        for ((zr, &rr), &w) in z.iter_mut().zip(r.iter()).zip(column) {
             *zr = rr + w;
         }
-        cell(zs, state, false);
+    }
+
+    /// The next action's log-probabilities from `state.h` into `lp`: the logits `proj h + b` by columns, then
+    /// [`crate::math::log_softmax`]'s operations on the first V. False when one is not finite.
+    #[inline(always)]
+    fn head(&self, state: &LstmState, lp: &mut [f32; MAX_VOCAB]) -> bool {
+        let (c, n) = (self.columns, self.model.decoder.hidden);
         let mut logits = [0.0f32; PROJ_ROWS];
         let h = state.h.get(..n).unwrap_or(&[]);
         matvec_columns(&c.proj, h, &c.proj_b, logits.get_mut(..c.actions).unwrap_or(&mut []));
@@ -162,8 +182,96 @@ impl Decoder for ColumnDecoder<'_, '_> {
         }
         let out = lp.get_mut(..v).unwrap_or(&mut []);
         out.iter_mut().zip(logits).for_each(|(o, l)| *o = l);
-        if normalise(out, m, sum).1 { Ok(()) } else { Err(Error::NonFiniteState) }
+        normalise(out, m, sum).1
     }
+}
+
+/// [`crate::beam::beam_search`] through the column decoder, each step's decoder work in stages across all its live
+/// hypotheses: the recurrent products and gate pre-activations, then the gate functions, the cell updates and the
+/// heads of all, then the candidates. The stages' work for different hypotheses is independent, so the processor
+/// overlaps it, where one hypothesis's step is a chain of dependent operations (gathers, the polynomial, the cell,
+/// the head's sums, the logarithm) that left the processor waiting.
+///
+/// The same beams, bit for bit, as the search one hypothesis at a time: each step's operations are the same, and a
+/// hypothesis that search skips (its score below a full candidate list's last, so none of its children can enter)
+/// is stepped here too, its results unused (an overflow in its step is no error, as it is not there); the slots of
+/// the skipped steps hold no state a later step reads.
+#[inline(never)]
+pub(crate) fn search_batched<const K: usize, const N: usize>(
+    dec: &ColumnDecoder<'_, '_>,
+    first: usize,
+    horizon: usize,
+    width: usize,
+    slots: &mut [LstmState; K],
+) -> Result<Prediction<K, N>, Error> {
+    check_request::<K, N>(horizon, width)?;
+    let (v, end, n) = (dec.vocab(), dec.end_action(), dec.model.decoder.hidden);
+    if first > v {
+        return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
+    }
+    let mut hyps = root::<K, N, f32>();
+    let mut r = [0.0f32; 4 * MAX_HIDDEN];
+    let mut z = [[0.0f32; 4 * MAX_HIDDEN]; K];
+    let mut lp = [[0.0f32; MAX_VOCAB]; K];
+    let mut finite = [false; K];
+    for t in 0..horizon {
+        let mut cands: Cands<f32, K> = Cands::new();
+        offer_finished(&mut cands, &hyps, end, width);
+        let mut groups = Groups::<K>::EMPTY;
+        group_by_slot(&hyps, &mut groups);
+        let Groups { order, live, held } = &mut groups;
+        let order = order.get(..usize::from(*live)).unwrap_or(&[]);
+        let mut dst = [NO_SLOT; K];
+        // The pre-activations, group by group: a group's last member steps in the group's slot, the others in free
+        // slots, into which the parent's cell is copied here, before any step writes a state.
+        let mut prev = NO_SLOT;
+        for ((i, &q), zi) in order.iter().enumerate().zip(z.iter_mut()) {
+            let Some(hyp) = hyps.get(usize::from(q)) else { continue };
+            let src = usize::from(hyp.slot);
+            if hyp.slot != prev {
+                let Some(state) = slots.get(src) else { continue };
+                dec.share(state, &mut r);
+                prev = hyp.slot;
+            }
+            let slot = if last_of_group(&hyps, order, i, hyp.slot) {
+                src
+            } else {
+                let Some(free) = take_free(held) else { continue };
+                let Some(parent_c) = slots.get(src).map(|s| s.c) else { continue };
+                if let Some(s) = slots.get_mut(free) {
+                    s.c = parent_c;
+                }
+                free
+            };
+            if let Some(d) = dst.get_mut(usize::from(q)) {
+                *d = slot as u8; // slot < K <= 255
+            }
+            dec.gates_of(&r, input_of(hyp, t, first), zi.get_mut(..4 * n).unwrap_or(&mut []));
+        }
+        for zi in z.iter_mut().take(order.len()) {
+            gates_in_place(zi.get_mut(..4 * n).unwrap_or(&mut []), n);
+        }
+        for (&q, zi) in order.iter().zip(z.iter_mut()) {
+            let Some(state) = dst.get(usize::from(q)).and_then(|&d| slots.get_mut(usize::from(d))) else { continue };
+            cell_update(zi.get_mut(..4 * n).unwrap_or(&mut []), state);
+        }
+        for ((&q, lpi), ok) in order.iter().zip(lp.iter_mut()).zip(finite.iter_mut()) {
+            let Some(state) = dst.get(usize::from(q)).and_then(|&d| slots.get(usize::from(d))) else { continue };
+            *ok = dec.head(state, lpi);
+        }
+        for ((&q, lpi), &ok) in order.iter().zip(lp.iter()).zip(finite.iter()) {
+            let Some(hyp) = hyps.get(usize::from(q)) else { continue };
+            if hyp.score < cands.bar(width) {
+                continue;
+            }
+            if !ok {
+                return Err(Error::NonFiniteState);
+            }
+            expand(&mut cands, q, hyp.score, lpi.get(..v).unwrap_or(&[]), width);
+        }
+        hyps = next_hypotheses(&hyps, &cands, &dst, t, end);
+    }
+    Ok(beams_of(&hyps, horizon))
 }
 
 #[cfg(test)]
@@ -171,6 +279,7 @@ impl Decoder for ColumnDecoder<'_, '_> {
 mod tests {
     use super::*;
     use crate::model::Dims;
+    use heapless::Vec;
 
     /// A deterministic spread of weights and states: some large enough to saturate the gate functions.
     fn values(n: usize, seed: u32, scale: f32) -> impl Iterator<Item = f32> {
@@ -220,6 +329,63 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The staged search equals the search one hypothesis at a time (through the row-major model and through the
+    /// column decoder) bit for bit: beams, log-probabilities, mass, and the error of an overflowing model, over
+    /// hidden sizes, vocabularies with and without END, every width, and weight scales from flat to peaked (where
+    /// most hypotheses are skipped) to overflowing.
+    #[test]
+    fn staged_search_equals_the_search_one_hypothesis_at_a_time() {
+        use crate::beam::search_from_slot0;
+        let mut params = [0.0f32; 40_000];
+        let mut cases = 0;
+        for (case, (hidden, vocab)) in
+            [(1u16, 2u16), (3, 5), (6, 9), (20, 11), (20, 16), (32, 16), (13, 4)].into_iter().enumerate()
+        {
+            for has_end in [false, true] {
+                for scale in [0.5f32, 3.0, 12.0, 3.0e38] {
+                    let dims =
+                        Dims { features: 3, embed: 4, hidden, vocab, has_end, ..Dims::paper_anticipation(3, vocab) };
+                    let p = &mut params[..dims.param_count()];
+                    let len = p.len();
+                    p.iter_mut()
+                        .zip(values(len, case as u32 * 7 + u32::from(has_end), scale))
+                        .for_each(|(w, v)| *w = v);
+                    let model = Model::new(dims, p).unwrap();
+                    let columns = Columns::new(&model);
+                    let fast = ColumnDecoder { model: &model, columns: &columns };
+                    let mut context = LstmState::ZERO;
+                    let n = usize::from(hidden);
+                    context.h[..n].iter_mut().zip(values(n, 5, 1.5)).for_each(|(h, v)| *h = v);
+                    context.c[..n].iter_mut().zip(values(n, 6, 3.0)).for_each(|(c, v)| *c = v);
+                    for width in 1..=11usize {
+                        let run = |which: u8| {
+                            let mut slots = [context; 11];
+                            let out: Result<Prediction<11, 8>, Error> = match which {
+                                0 => search_batched(&fast, usize::from(vocab), 8, width, &mut slots),
+                                1 => search_from_slot0(&fast, usize::from(vocab), 8, width, &mut slots),
+                                _ => search_from_slot0(&model, usize::from(vocab), 8, width, &mut slots),
+                            };
+                            out.map(|p| {
+                                let beams: Vec<(Vec<u8, 8>, u32), 11> = p
+                                    .beams
+                                    .iter()
+                                    .map(|b| (b.actions.iter().copied().collect(), b.log_prob.to_bits()))
+                                    .collect();
+                                (beams, p.mass.to_bits())
+                            })
+                        };
+                        let staged = run(0);
+                        assert_eq!(staged, run(1), "H {hidden} V {vocab} END {has_end} scale {scale} K {width}");
+                        assert_eq!(staged, run(2), "H {hidden} V {vocab} END {has_end} scale {scale} K {width}");
+                        cases += usize::from(staged.is_err());
+                    }
+                }
+            }
+        }
+        // The overflowing scale reaches the error (so the comparison covers it).
+        assert!(cases > 0);
     }
 
     trait Bits {

@@ -202,6 +202,15 @@ pub(crate) fn cell(zs: &mut [f32], state: &mut LstmState, check: bool) -> bool {
     if check && !all_finite(zs) {
         return false;
     }
+    cell_update(zs, state);
+    true
+}
+
+/// The state update from the gates `zs` (4H, after their functions): `c' = (f * c) + (i * g)`, `h' = o * tanh(c')`
+/// (the g block is spent on tanh(c')).
+#[inline(always)]
+pub(crate) fn cell_update(zs: &mut [f32], state: &mut LstmState) {
+    let h = zs.len() / 4;
     let (if_, rest) = zs.split_at_mut((2 * h).min(zs.len()));
     let (g_, o_) = rest.split_at_mut(h.min(rest.len()));
     let (gi, gf) = if_.split_at(h.min(if_.len()));
@@ -222,7 +231,6 @@ pub(crate) fn cell(zs: &mut [f32], state: &mut LstmState, check: bool) -> bool {
     for ((hj, &t), &o) in state.h.iter_mut().zip(g_.iter()).zip(o_.iter()) {
         *hj = o * t;
     }
-    true
 }
 
 /// `out[r] = act(dot(w[r], x) + b[r])` for each row `r` of the row-major `w` (`out.len()` rows of `cols` columns;
