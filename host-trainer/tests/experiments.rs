@@ -271,6 +271,9 @@ fn files_read_back_to_the_printed_numbers() {
     for name in ["beam-mass/beam-mass.csv", "beam-mass/beam-mass.json", "beam-mass/beam-mass.png"] {
         assert_eq!(std::fs::read(dir.join(name)).unwrap(), std::fs::read(again.join(name)).unwrap(), "{name}");
     }
+    // Passed: nothing left behind (a failure keeps the files to look at).
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_dir_all(&again).unwrap();
 }
 
 #[test]

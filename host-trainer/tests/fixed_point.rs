@@ -120,6 +120,8 @@ fn quantize_inspect_evaluate_predict_from_the_cli() {
     assert!(err.contains("m.int8.model") && err.contains("I8"), "{err}");
     assert!(!err.contains("panicked"));
     assert!(!Path::new(&p("again.model")).exists());
+    // Passed: nothing left behind (a failure keeps the files to look at).
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 /// `anticipate ... | head -1`: the reader goes away; the program exits quietly with status 0 instead of panicking.
