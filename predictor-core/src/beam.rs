@@ -413,12 +413,8 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
     width: usize,
     slots: &mut [D::State; K],
 ) -> Result<Prediction<K, N, D::Score>, Error> {
-    check_request::<K, N>(horizon, width)?;
-    let v = model.vocab();
-    let end = model.end_action();
-    if first > v {
-        return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
-    }
+    check_search::<D, K, N>(model, first, horizon, width)?;
+    let (v, end) = (model.vocab(), model.end_action());
     let mut hyps = root::<K, N, D::Score>();
     let mut lp = [D::Score::ZERO; MAX_VOCAB];
     let mut shared = D::SHARED;
@@ -465,6 +461,23 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
         hyps = next_hypotheses(&hyps, &cands, &dst, t, end);
     }
     Ok(beams_of(&hyps, horizon))
+}
+
+/// Checks a search's request: the horizon and width against the capacities, the first input against the
+/// decoder's (an action or START).
+#[inline(always)]
+pub(crate) fn check_search<D: Decoder, const K: usize, const N: usize>(
+    model: &D,
+    first: usize,
+    horizon: usize,
+    width: usize,
+) -> Result<(), Error> {
+    check_request::<K, N>(horizon, width)?;
+    let v = model.vocab();
+    if first > v {
+        return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
+    }
+    Ok(())
 }
 
 /// The search's first hypothesis: the empty prefix, its state in slot 0.

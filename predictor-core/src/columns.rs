@@ -15,7 +15,7 @@
 //! capacities), built once when the anticipator is made.
 
 use crate::beam::{
-    Cands, Decoder, Groups, NO_SLOT, Prediction, beams_of, check_request, expand, group_by_slot, input_of,
+    Cands, Decoder, Groups, NO_SLOT, Prediction, beams_of, check_search, expand, group_by_slot, input_of,
     last_of_group, next_hypotheses, offer_finished, root, take_free,
 };
 use crate::capacity::{MAX_HIDDEN, MAX_VOCAB};
@@ -204,11 +204,8 @@ pub(crate) fn search_batched<const K: usize, const N: usize>(
     width: usize,
     slots: &mut [LstmState; K],
 ) -> Result<Prediction<K, N>, Error> {
-    check_request::<K, N>(horizon, width)?;
+    check_search::<_, K, N>(dec, first, horizon, width)?;
     let (v, end, n) = (dec.vocab(), dec.end_action(), dec.model.decoder.hidden);
-    if first > v {
-        return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
-    }
     let mut hyps = root::<K, N, f32>();
     let mut r = [0.0f32; 4 * MAX_HIDDEN];
     let mut z = [[0.0f32; 4 * MAX_HIDDEN]; K];
