@@ -1,7 +1,8 @@
 //! The trainer against an outside reference: `../shared/data/reference-cad120-like/` holds a data set from a generator
 //! we did not write and the per-step F1 a PyTorch implementation of the same model reached on it (4-fold CV by
 //! subject, W = 3, N = 8, K = 11, one training seed). Our cross-validation with the reference's setup (no gradient
-//! clipping, PyTorch's pair of LSTM biases) must be at least as good at every step, up to a margin for seed noise.
+//! clipping, PyTorch's pair of LSTM biases) must be at least as good at every step, up to a margin for seed noise, as
+//! that run and as the 10-seed mean of the same setup in PyTorch on this machine type.
 
 use host_trainer::crossval::{CvConfig, CvReport, cross_validate};
 use host_trainer::data::{CsvOptions, read_csv};
@@ -13,6 +14,15 @@ const PYTORCH_GREEDY: [f64; 8] = [0.853, 0.689, 0.506, 0.419, 0.342, 0.306, 0.28
 const PYTORCH_BEAM: [f64; 8] = [0.851, 0.663, 0.454, 0.380, 0.312, 0.276, 0.263, 0.259];
 const PYTORCH_ORACLE: [f64; 8] = [0.923, 0.839, 0.750, 0.711, 0.697, 0.667, 0.658, 0.615];
 const PYTORCH_MASS: f64 = 0.384;
+/// The same setup trained in PyTorch 2.15 on this machine type by `scripts/pytorch_train_reference.py --seeds 0-9`:
+/// the mean over its 10 seeds of the greedy and best-beam F1 per step (the README's comparison), a reference with far
+/// less seed noise than the one-seed run above.
+const TORCH_HERE_GREEDY: [f64; 8] = [0.847, 0.688, 0.517, 0.426, 0.355, 0.302, 0.273, 0.247];
+const TORCH_HERE_BEAM: [f64; 8] = [0.838, 0.656, 0.463, 0.384, 0.310, 0.269, 0.249, 0.238];
+/// How far below the 10-seed PyTorch means our 4-seed mean may be at a step: both trainers' seed standard deviations
+/// are 0.004-0.014 per step, so the difference of a 4-seed and a 10-seed mean has one of about 0.003-0.008; 0.015 is
+/// about two of them at the noisier steps.
+const TORCH_HERE_MARGIN: f64 = 0.015;
 /// Training seeds whose cross-validations are averaged (each fold adds its index to the seed).
 const SEEDS: [u64; 4] = [0, 1000, 2000, 3000];
 /// How far below PyTorch our 4-seed mean may be at a step. PyTorch's figure is one seed's 4-fold mean; over 10 seeds
@@ -44,15 +54,17 @@ fn cross_validation_is_at_least_as_good_as_the_pytorch_reference() {
     let greedy = mean(&reports, |r, s| r.steps[s].greedy.mean);
     let beam = mean(&reports, |r, s| r.steps[s].beam.mean);
     let hindsight = mean(&reports, |r, s| r.steps[s].hindsight.mean);
-    eprintln!("step  greedy (PyTorch)  best beam (PyTorch)  hindsight (PyTorch oracle@11)");
+    eprintln!("step  greedy (PyTorch, PyTorch here)  best beam (PyTorch, PyTorch here)  hindsight (PyTorch oracle@11)");
     for s in 0..8 {
         eprintln!(
-            "{:>4}  {:.3} ({:.3})     {:.3} ({:.3})        {:.3} ({:.3})",
+            "{:>4}  {:.3} ({:.3}, {:.3})     {:.3} ({:.3}, {:.3})        {:.3} ({:.3})",
             s + 1,
             greedy[s],
             PYTORCH_GREEDY[s],
+            TORCH_HERE_GREEDY[s],
             beam[s],
             PYTORCH_BEAM[s],
+            TORCH_HERE_BEAM[s],
             hindsight[s],
             PYTORCH_ORACLE[s]
         );
@@ -71,6 +83,15 @@ fn cross_validation_is_at_least_as_good_as_the_pytorch_reference() {
             s + 1,
             beam[s],
             PYTORCH_BEAM[s]
+        );
+        assert!(
+            greedy[s] >= TORCH_HERE_GREEDY[s] - TORCH_HERE_MARGIN && beam[s] >= TORCH_HERE_BEAM[s] - TORCH_HERE_MARGIN,
+            "step {}: greedy {:.3}, best beam {:.3} vs PyTorch here {:.3}, {:.3}",
+            s + 1,
+            greedy[s],
+            beam[s],
+            TORCH_HERE_GREEDY[s],
+            TORCH_HERE_BEAM[s]
         );
         // PyTorch's oracle@11 is the sequence-level oracle (one beam per window, the one with the most right steps):
         // ours by that definition lands within 0.025 of it (measured: at most 0.022 apart, step 7), while our
