@@ -13,10 +13,14 @@
 //!   infinite inputs the fraction is NaN and the result NaN whichever entry is read (the index only has to stay in
 //!   the table, which the clamp guarantees).
 //!
+//! - the column-major product ([`matvec_columns`], for the decoder's copies in `crate::columns`): eight rows per
+//!   vector, each row's four partial sums in four accumulators, one broadcast input element per column.
+//!
 //! Why (`unsafe`: the intrinsics read through raw pointers): measured with `perf` on the no-END worst-case predict
 //! (78 decoder steps), the portable eight-row kernel spent more time on the row bookkeeping and the lane sums
 //! (shuffles) than on the products, and the gate functions, whose table the compiler reads with scalar loads, took
-//! 28 % of the time.
+//! 28 % of the time; with the row-major block kernel the decoder's 80 x 20 recurrent product took 1 677
+//! instructions (callgrind), the column-major one about 840.
 
 use core::arch::x86_64::*;
 
