@@ -420,7 +420,11 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
     let mut shared = D::SHARED;
     for t in 0..horizon {
         let mut cands: Cands<D::Score, K> = Cands::new();
+        // Finished hypotheses have one continuation, END, and no state.
         offer_finished(&mut cands, &hyps, end, width);
+        // The live ones grouped by the slot that holds their state before this step (the children of one parent
+        // share it). A group's states share the decoder's preparation ([`Decoder::share`]); its last member's step
+        // overwrites the slot, the others step from it into free slots (held by no live hypothesis).
         let mut groups = Groups::<K>::EMPTY;
         group_by_slot(&hyps, &mut groups);
         let Groups { order, live, held } = &mut groups;
@@ -429,6 +433,8 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
         let mut prev = NO_SLOT;
         for (i, &q) in order.iter().enumerate() {
             let Some(hyp) = hyps.get(usize::from(q)) else { continue };
+            // A hypothesis below a full list's last score cannot place a child (a step's log-probability is at most
+            // zero, so a child scores at most its parent): skipped without a decoder step, the same result.
             if hyp.score < cands.bar(width) {
                 continue;
             }
@@ -449,6 +455,7 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
                 *d = slot as u8; // slot < K <= 255
             }
             let input = input_of(hyp, t, first);
+            // The last member steps in place; the others from the parent's slot into a free one (no copy).
             if last {
                 let Some(state) = slots.get_mut(slot) else { continue };
                 model.decode(&shared, input, None, state, &mut lp)?;
@@ -520,8 +527,9 @@ impl<const K: usize> Groups<K> {
     pub(crate) const EMPTY: Self = Groups { order: [0; K], live: 0, held: [false; K] };
 }
 
-/// [`Groups`] into `out` (empty) by counting: group ids in rank order, sizes, then each member at its group's next
-/// position. Written through `out` (the search's own value), which on the Cortex-M4F takes fewer instructions than a
+/// [`Groups`] into `out` (empty) by counting: each slot's group in the order of first appearance (rank order), the
+/// groups' sizes, their first positions, then every live hypothesis at its group's next position (a stable sort by
+/// group). Finished hypotheses hold no slot (`NO_SLOT`). Written through `out` (the search's own value), which on the Cortex-M4F takes fewer instructions than a
 /// returned one.
 #[inline(always)]
 pub(crate) fn group_by_slot<const K: usize, const N: usize, S>(hyps: &[Hyp<N, S>], out: &mut Groups<K>) {
@@ -582,8 +590,8 @@ pub(crate) fn input_of<const N: usize, S>(hyp: &Hyp<N, S>, t: usize, first: usiz
     if t == 0 { first } else { usize::from(hyp.actions.get(t - 1).copied().unwrap_or(0)) }
 }
 
-/// Offers the children of hypothesis `q` (score `base`, next-step log-probabilities `lp`), skipping those below
-/// the bar with one comparison each.
+/// Offers the children of hypothesis `q` (score `base`, next-step log-probabilities `lp`): a full list's last
+/// score rejects a candidate below it with one comparison (most are).
 #[inline(always)]
 pub(crate) fn expand<const K: usize, S: Score>(cands: &mut Cands<S, K>, q: u8, base: S, lp: &[S], width: usize) {
     let mut bar = cands.bar(width);
