@@ -21,7 +21,7 @@ use crate::beam::{
 use crate::capacity::{MAX_HIDDEN, MAX_VOCAB};
 use crate::error::Error;
 use crate::lstm::{LstmState, cell, cell_update};
-use crate::math::{exp, gates_in_place, matvec_columns, normalise};
+use crate::math::{exp, gates_in_place, largest, matvec_columns, normalise};
 use crate::model::Model;
 
 /// Largest gate row count, 4 H: a multiple of eight, so every column of a padded gate matrix fits.
@@ -166,12 +166,7 @@ impl ColumnDecoder<'_, '_> {
         // are computed and not used): the first largest by `>`, `e = exp(z - m)`, their sum in index order, then
         // `(z - m) - ln(sum)`.
         let v = self.model.vocab().min(PROJ_ROWS);
-        let mut m = f32::NEG_INFINITY;
-        for &l in logits.get(..v).unwrap_or(&[]) {
-            if l > m {
-                m = l;
-            }
-        }
+        let m = largest(logits.get(..v).unwrap_or(&[]));
         let mut e = logits;
         for x in e.iter_mut() {
             *x = exp(*x - m);

@@ -668,18 +668,25 @@ pub fn log_softmax(z: &mut [f32]) -> f32 {
     log_softmax_checked(z).0
 }
 
-/// [`log_softmax`], and whether every log-probability it wrote is finite (from its normalising loop).
-fn log_softmax_checked(z: &mut [f32]) -> (f32, bool) {
-    let n = z.len().min(crate::capacity::MAX_VOCAB);
-    let z = z.get_mut(..n).unwrap_or(&mut []);
-    // The first of the largest elements by `>` (NaN never wins): the same on every target, where `f32::max` is a
-    // library call on the Cortex-M4F (fmaxf, about 25 instructions) and leaves the choice between -0 and +0 open.
+/// The first of the largest elements of `z` by `>` (NaN never wins; `-inf` when none is larger): the same on every
+/// target, where `f32::max` is a library call on the Cortex-M4F (fmaxf, about 25 instructions) and leaves the choice
+/// between -0 and +0 open. [`log_softmax`]'s shift.
+#[inline(always)]
+pub(crate) fn largest(z: &[f32]) -> f32 {
     let mut m = f32::NEG_INFINITY;
-    for &v in z.iter() {
+    for &v in z {
         if v > m {
             m = v;
         }
     }
+    m
+}
+
+/// [`log_softmax`], and whether every log-probability it wrote is finite (from its normalising loop).
+fn log_softmax_checked(z: &mut [f32]) -> (f32, bool) {
+    let n = z.len().min(crate::capacity::MAX_VOCAB);
+    let z = z.get_mut(..n).unwrap_or(&mut []);
+    let m = largest(z);
     // The exps' sum in index order: on ARM hard-float targets one assembly loop (the exps are not kept).
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     let sum = kernel::exp_sum(z, m);
