@@ -355,7 +355,7 @@ pub fn measure(targets: &[Target], clock_hz: f64, cpi: f64) -> Result<CostReport
     let streams = cost_streams();
     let p = prepare_with("cost", &streams, fw_common::input::SUITE_FLAG_KERNELS)?;
     let suite_bytes = std::fs::metadata(&p.suite_path).map(|m| m.len()).unwrap_or(0);
-    let blob_bytes = blob_len(&paper_dims()) as u64;
+    let blob_bytes = blob_len(&paper_dims(), &[]) as u64;
     let mut out = Vec::new();
     for &t in targets {
         let run = run_target(&p, t)?;

@@ -4,7 +4,8 @@
 use crate::stream::{LoopSettings, Stream};
 use predictor_core::planner::{coop_blob_len, encode_coop};
 use predictor_core::{
-    Activation, ContextMode, CoopDims, CoopModel, DecoderStart, Dims, Model, ModelKind, blob_len, encode,
+    Activation, ContextMode, CoopDims, CoopModel, DecoderStart, Dims, Model, ModelKind, SectionKind, SectionRef,
+    blob_len, encode,
 };
 
 /// SplitMix64: a tiny seeded generator, identical on every machine.
@@ -91,11 +92,30 @@ pub fn random_params(dims: &Dims, rng: &mut SplitMix, gain: f32) -> Vec<f32> {
     p
 }
 
-/// The blob of a model (panics on dimensions the core rejects: synthetic inputs are built valid).
+/// The blob of a model (panics on dimensions the core rejects: synthetic inputs are built valid), with the
+/// sections a trained model carries, so the targets' loaders check them too: label names (`a0`, `a1`, ..., END's
+/// last), the feature columns' count and hash (no names), and a user section, which the loader skips.
 pub fn blob(dims: Dims, params: &[f32]) -> Vec<u8> {
+    use predictor_core::format::{features_body_len, labels_body_len, write_features_body, write_labels_body};
     let model = Model::new(dims, params).unwrap_or_else(|e| panic!("synthetic model {dims:?}: {e}"));
-    let mut out = vec![0u8; blob_len(&dims)];
-    let n = encode(&model, &mut out).unwrap_or_else(|e| panic!("encode: {e}"));
+    let mut names: Vec<String> = (0..dims.vocab).map(|i| format!("a{i}")).collect();
+    if dims.has_end {
+        if let Some(last) = names.last_mut() {
+            *last = "END".into();
+        }
+    }
+    let columns: Vec<String> = (0..dims.features).map(|i| format!("f{i}")).collect();
+    let mut labels = vec![0u8; labels_body_len(&names)];
+    write_labels_body(&names, &mut labels).unwrap_or_else(|e| panic!("labels: {e}"));
+    let mut features = vec![0u8; features_body_len(&columns, false)];
+    write_features_body(&columns, false, &mut features).unwrap_or_else(|e| panic!("features: {e}"));
+    let sections = [
+        SectionRef::new(SectionKind::Labels, &labels),
+        SectionRef::new(SectionKind::Features, &features),
+        SectionRef { kind: 0x8000, body: b"firmware-sim" },
+    ];
+    let mut out = vec![0u8; blob_len(&dims, &sections)];
+    let n = encode(&model, &sections, &mut out).unwrap_or_else(|e| panic!("encode: {e}"));
     out.truncate(n);
     out
 }
@@ -453,7 +473,7 @@ pub fn fixed_stream(s: &Stream, kind: predictor_core::fixed::WeightKind) -> Stre
     let header = predictor_core::read_header(&s.blob).unwrap_or_else(|e| panic!("{}: {e}", s.name));
     let mut params = vec![0.0f32; header.dims.param_count()];
     let dims = *predictor_core::load(&s.blob, &mut params).unwrap_or_else(|e| panic!("{}: {e}", s.name)).dims();
-    let owned = host_trainer::export::OwnedModel { dims, params };
+    let owned = host_trainer::export::OwnedModel { dims, params, meta: Default::default() };
     let q = host_trainer::quant::quantize_with_frames(&owned, s.frames.iter().map(Vec::as_slice), kind)
         .unwrap_or_else(|e| panic!("{}: {e}", s.name));
     Stream {

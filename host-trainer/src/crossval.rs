@@ -185,7 +185,7 @@ fn run_fold(
     let mut tcfg = cfg.train.clone();
     tcfg.seed = cfg.train.seed.wrapping_add(fold as u64);
     let trained = train_anticipation(ds, &train, &tcfg, &mut |s| progress(fold, s))?;
-    let owned = OwnedModel { dims: trained.dims, params: trained.params };
+    let owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
     let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
     let eval = evaluate_anticipation(&model, ds, test, cfg.beams, cfg.train.horizon)?;
     let blob_bytes = owned.to_blob()?.len();

@@ -43,6 +43,13 @@ impl fmt::Display for AppError {
             AppError::Data(e) => write!(f, "{e}"),
             AppError::Train(e) => write!(f, "{e}"),
             AppError::Eval(e) => write!(f, "{e}"),
+            AppError::Model { path, error: predictor_core::LoadError::UnsupportedVersion(1) } => write!(
+                f,
+                "{}: a model blob of format version 1, which this version no longer reads: convert it with \
+                 `anticipate upgrade {} NEW --labels a,b,...` (the label names in id order)",
+                path.display(),
+                path.display()
+            ),
             AppError::Model { path, error } => write!(f, "{}: not a usable model blob: {error}", path.display()),
             AppError::Capacity(m) => write!(f, "{m}"),
             AppError::Io { path, error } => write!(f, "{}: {error}", path.display()),

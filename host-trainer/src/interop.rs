@@ -460,7 +460,7 @@ pub fn import_safetensors(
         return Err(r.err(first, format!("not part of the model: {why}")));
     }
     debug_assert_eq!(params.len(), dims.param_count());
-    Ok(OwnedModel { dims, params })
+    Ok(OwnedModel { dims, params, meta: Default::default() })
 }
 
 /// Appends one cell's `weight_ih`, `weight_hh` and combined bias, checking their shapes.

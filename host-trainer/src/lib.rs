@@ -10,6 +10,7 @@ pub mod experiments;
 pub mod export;
 pub mod fuzz;
 pub mod interop;
+pub mod meta;
 pub mod planning;
 pub mod plot;
 pub mod quant;

@@ -44,6 +44,11 @@ impl QuantizedModel {
         fixed::load(&self.blob)
     }
 
+    /// The model's metadata sections.
+    pub fn meta(&self) -> Result<crate::meta::ModelMeta, LoadError> {
+        predictor_core::format::Blob::parse(&self.blob).map(|b| crate::meta::ModelMeta::from_blob(&b))
+    }
+
     /// Writes the blob to `path` atomically.
     pub fn save(&self, path: &Path) -> Result<usize, AppError> {
         crate::data::write_atomic(path, &self.blob)?;
@@ -305,8 +310,12 @@ pub fn quantize_with_frames<'f>(
     }
     let proj_parts = [(p(l.proj_w), h)];
     push_layer(&mut payload, layer("proj", v, &proj_parts, p(l.proj_b), H_FRAC, Z_FRAC), kind, per_matrix)?;
-    let mut blob = vec![0u8; HEADER_LEN + payload.len()];
-    let n = encode_raw(&d, kind.scalar(), &payload, &mut blob)
+    // The float model's sections (labels, features, recipe, training record) carry over unchanged.
+    let bodies = model.meta.section_bodies()?;
+    let sections = crate::meta::section_refs(&bodies);
+    let area: usize = sections.iter().map(|s| predictor_core::format::section_len(s.body.len())).sum();
+    let mut blob = vec![0u8; HEADER_LEN + payload.len() + area];
+    let n = encode_raw(&d, kind.scalar(), &payload, &sections, &mut blob)
         .map_err(|e| AppError::Capacity(format!("cannot encode the fixed-point model: {e}")))?;
     blob.truncate(n);
     let q = QuantizedModel { blob };
@@ -328,7 +337,7 @@ mod tests {
         // E and H odd, V + 1 odd: every part needs a padding column, 4H is a multiple of 4, E and V are not.
         let dims = Dims { features: 3, embed: 5, hidden: 3, vocab: 2, ..Dims::paper_anticipation(3, 2) };
         let params: Vec<f32> = (0..dims.param_count()).map(|i| ((i * 37 % 23) as f32 - 11.0) / 16.0).collect();
-        let owned = OwnedModel { dims, params };
+        let owned = OwnedModel { dims, params, meta: Default::default() };
         let frames = [[0.5f32, -0.25, 1.0]; 4];
         let q = quantize_with_frames(&owned, frames.iter().map(|f| &f[..]), WeightKind::I8).unwrap();
         let model = q.model().unwrap();

@@ -131,10 +131,15 @@ fn bad_inputs_give_one_clear_error() {
     std::fs::write(&corrupt, &blob).unwrap();
     assert_clean_error(&run(&["inspect", "--model", p(&corrupt)]), &["corrupt.model", "checksum"]);
     let mut blob = std::fs::read(&model).unwrap();
-    blob[4] = 2;
-    let v2 = d.join("v2.model");
-    std::fs::write(&v2, &blob).unwrap();
-    assert_clean_error(&run(&["evaluate", "--model", p(&v2)]), &["v2.model", "version 2"]);
+    blob[4] = 3;
+    let v3 = d.join("v3.model");
+    std::fs::write(&v3, &blob).unwrap();
+    assert_clean_error(&run(&["evaluate", "--model", p(&v3)]), &["v3.model", "version 3"]);
+    // A version-1 blob: refused with the command that converts it.
+    blob[4] = 1;
+    let v1 = d.join("v1.model");
+    std::fs::write(&v1, &blob).unwrap();
+    assert_clean_error(&run(&["evaluate", "--model", p(&v1)]), &["v1.model", "version 1", "anticipate upgrade"]);
     // A model that does not match the data.
     let acti = run(&["evaluate", "--model", p(&model), "--builtin", "acticipate-like"]);
     assert_clean_error(&acti, &["features"]);

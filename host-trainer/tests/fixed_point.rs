@@ -51,7 +51,7 @@ fn quantized_intention_model_keeps_its_accuracy() {
     // The intention experiments' settings: small batches, no early stopping (the best-validation epoch is kept).
     let cfg = TrainConfig { max_epochs: 40, batch: 8, patience: 0, ..TrainConfig::default() };
     let trained = train_intention(&ds, &train, &cfg, &mut |_| {}).unwrap();
-    let owned = OwnedModel { dims: trained.dims, params: trained.params };
+    let owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
     let f32_eval = evaluate_intention(&owned.model().unwrap(), &ds, &test).unwrap();
     for kind in [WeightKind::I8, WeightKind::I16] {
         let q = quantize(&owned, &ds, &train, kind).unwrap();

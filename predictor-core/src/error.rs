@@ -89,7 +89,7 @@ pub enum LoadError {
         /// Computed over the bytes.
         computed: u32,
     },
-    /// The payload is not a valid postcard weight sequence.
+    /// A fixed-point weight area whose leading bytes (formats, layout) are invalid.
     Payload,
     /// The payload holds a different number of weights than the dimensions imply.
     ParamCount {
@@ -118,7 +118,7 @@ pub enum LoadError {
         /// The blob's scalar kind.
         found: crate::format::ScalarKind,
     },
-    /// A fixed-point payload of another length than its dimensions imply.
+    /// Weights of another length in bytes than the dimensions and scalar kind imply.
     PayloadLength {
         /// Implied by the dimensions.
         expected: usize,
@@ -130,6 +130,18 @@ pub enum LoadError {
         /// The layer, in payload order (see `fixed::model::BIAS_NAMES`).
         block: u8,
     },
+    /// A section record that is malformed, or a known section whose body breaks its rule ([`crate::format::sections`]).
+    Section {
+        /// The record's kind code.
+        kind: u16,
+        /// The record's offset from the blob's start.
+        offset: usize,
+        /// What is wrong.
+        fault: crate::format::SectionFault,
+    },
+    /// The blob does not start on a 4-byte boundary, so its f32 weights cannot be read in place (load it by copying,
+    /// [`crate::format::load`], or place it aligned).
+    Misaligned,
     /// A fixed-point layer's requantization shifts out of their documented ranges (`L <= 18`, `17 <= S <= 32`).
     BadRequant {
         /// The layer, in payload order (see `fixed::model::MATRIX_NAMES`).
@@ -144,7 +156,9 @@ impl fmt::Display for LoadError {
         match *self {
             LoadError::Truncated { needed, got } => write!(f, "blob truncated: needs {needed} bytes, has {got}"),
             LoadError::BadMagic => write!(f, "not a model blob (bad magic)"),
-            LoadError::UnsupportedVersion(v) => write!(f, "unsupported format version {v}"),
+            LoadError::UnsupportedVersion(v) => {
+                write!(f, "unsupported format version {v} (this core reads {})", crate::format::FORMAT_VERSION)
+            }
             LoadError::UnknownValue { field, value } => write!(f, "unknown {field} value {value}"),
             LoadError::ZeroDimension(d) => write!(f, "dimension {d} is zero"),
             LoadError::DimensionTooLarge { field, value, capacity } => {
@@ -154,7 +168,7 @@ impl fmt::Display for LoadError {
             LoadError::Checksum { stored, computed } => {
                 write!(f, "checksum mismatch: stored {stored:08x}, computed {computed:08x}")
             }
-            LoadError::Payload => write!(f, "payload is not a valid weight sequence"),
+            LoadError::Payload => write!(f, "the weights are not a valid fixed-point layout"),
             LoadError::ParamCount { expected, got } => {
                 write!(f, "payload holds {got} weights, dimensions imply {expected}")
             }
@@ -167,12 +181,31 @@ impl fmt::Display for LoadError {
                 write!(f, "the blob holds {found:?} weights, which this loader does not read")
             }
             LoadError::PayloadLength { expected, got } => {
-                write!(f, "fixed-point payload is {got} bytes, dimensions imply {expected}")
+                write!(f, "the weights take {got} bytes, the dimensions imply {expected}")
             }
             LoadError::BadBiasShift { block } => {
                 let name = crate::fixed::model::BIAS_NAMES.get(usize::from(block)).copied().unwrap_or("?");
                 write!(f, "shift of {name} is beyond {}", crate::fixed::model::MAX_BIAS_SHIFT)
             }
+            LoadError::Section { kind, offset, fault } => {
+                use crate::format::{SectionFault, SectionKind};
+                match SectionKind::from_code(kind) {
+                    Some(k) => write!(f, "{} section at byte {offset}: ", k.name())?,
+                    None => write!(f, "section of kind {kind} at byte {offset}: ")?,
+                }
+                match fault {
+                    SectionFault::Truncated => write!(f, "runs past the end of the blob"),
+                    SectionFault::Checksum => write!(f, "checksum mismatch"),
+                    SectionFault::Padding => write!(f, "a reserved or padding byte is not zero"),
+                    SectionFault::ZeroKind => write!(f, "kind 0 is invalid"),
+                    SectionFault::Duplicate => write!(f, "appears twice"),
+                    SectionFault::Count { expected, got } => {
+                        write!(f, "lists {got} names, the model has {expected}")
+                    }
+                    SectionFault::Body => write!(f, "malformed body"),
+                }
+            }
+            LoadError::Misaligned => write!(f, "the blob is not 4-byte aligned; its weights cannot be read in place"),
             LoadError::BadRequant { block, row } => {
                 let name = crate::fixed::MATRIX_NAMES.get(usize::from(block)).copied().unwrap_or("?");
                 write!(f, "requantization of {name} row {row} is out of range")

@@ -247,7 +247,7 @@ impl RefModel {
         self.proj.write(&mut p, self.per_matrix);
         let mut out = vec![0u8; HEADER_LEN + p.len()];
         let scalar = self.kind.scalar();
-        let n = encode_raw(&self.dims, scalar, &p, &mut out).unwrap();
+        let n = encode_raw(&self.dims, scalar, &p, &[], &mut out).unwrap();
         assert_eq!(n, out.len());
         out
     }
@@ -532,7 +532,7 @@ fn malformed_fixed_payloads_name_their_fault() {
     // Rewrite the payload and re-seal the header so only the payload check can fail.
     let reseal = |payload: &[u8]| {
         let mut out = vec![0u8; HEADER_LEN + payload.len()];
-        encode_raw(&d, WeightKind::I8.scalar(), payload, &mut out).unwrap();
+        encode_raw(&d, WeightKind::I8.scalar(), payload, &[], &mut out).unwrap();
         out
     };
     let payload = &good[HEADER_LEN..];

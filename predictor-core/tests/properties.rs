@@ -47,8 +47,8 @@ proptest! {
         let params = g.vec(d.param_count(), scale);
         let model = Model::new(d, &params).unwrap();
         // Blob round trip for every random model.
-        let mut blob = vec![0u8; blob_len(&d)];
-        encode(&model, &mut blob).unwrap();
+        let mut blob = vec![0u8; blob_len(&d, &[])];
+        encode(&model, &[], &mut blob).unwrap();
         let mut buf = vec![0.0f32; d.param_count()];
         prop_assert_eq!(*load(&blob, &mut buf).unwrap().dims(), d);
 
@@ -101,8 +101,8 @@ proptest! {
         let mut g = common::Gen(seed);
         let params = g.vec(d.param_count(), 1.0);
         let model = Model::new(d, &params).unwrap();
-        let mut blob = vec![0u8; blob_len(&d)];
-        encode(&model, &mut blob).unwrap();
+        let mut blob = vec![0u8; blob_len(&d, &[])];
+        encode(&model, &[], &mut blob).unwrap();
         let i = at.index(blob.len());
         blob[i] ^= x;
         let mut buf = vec![0.0f32; 1024];
@@ -122,8 +122,8 @@ proptest! {
         let mut g = common::Gen(seed);
         let params = g.vec(d.param_count(), 1.0);
         let model = Model::new(d, &params).unwrap();
-        let mut blob = vec![0u8; blob_len(&d)];
-        encode(&model, &mut blob).unwrap();
+        let mut blob = vec![0u8; blob_len(&d, &[])];
+        encode(&model, &[], &mut blob).unwrap();
         let mut buf = vec![0.0f32; d.param_count()];
         let n = cut.index(blob.len());
         prop_assert!(load(&blob[..n], &mut buf).is_err(), "truncation to {} of {} bytes accepted", n, blob.len());
@@ -144,8 +144,8 @@ proptest! {
         let mut g = common::Gen(seed);
         let params = g.vec(d.param_count(), 2.0);
         let model = Model::new(d, &params).unwrap();
-        let mut blob = vec![0u8; blob_len(&d)];
-        encode(&model, &mut blob).unwrap();
+        let mut blob = vec![0u8; blob_len(&d, &[])];
+        encode(&model, &[], &mut blob).unwrap();
         let i = at.index(blob.len() - 3);
         for (k, b) in mask.to_le_bytes().into_iter().enumerate() {
             blob[i + k] ^= b;

@@ -54,7 +54,7 @@ fn trained(kind: ModelKind) -> Trained {
         ModelKind::Intention => train_intention(&ds, &all, &cfg, &mut |_| {}),
     }
     .unwrap();
-    let owned = OwnedModel { dims: t.dims, params: t.params };
+    let owned = OwnedModel { dims: t.dims, params: t.params, meta: Default::default() };
     let mut blobs = vec![("f32".to_string(), owned.to_blob().unwrap())];
     for (name, wk) in [("int8", WeightKind::I8), ("int16", WeightKind::I16)] {
         blobs.push((name.to_string(), quantize(&owned, &ds, &all, wk).unwrap().blob));

@@ -1,8 +1,9 @@
-//! The trainer against an outside reference: `../shared/data/reference-cad120-like/` holds a data set from a generator
-//! we did not write and the per-step F1 a PyTorch implementation of the same model reached on it (4-fold CV by
-//! subject, W = 3, N = 8, K = 11, one training seed). Our cross-validation with the reference's setup (no gradient
-//! clipping, PyTorch's pair of LSTM biases) must be at least as good at every step, up to a margin for seed noise, as
-//! that run and as the 10-seed mean of the same setup in PyTorch on this machine type.
+//! The trainer against an outside reference: `data/reference-cad120-like/` (in this repository, so the test runs on any
+//! clone) holds a data set from a generator we did not write and, in its README, the per-step F1 a PyTorch
+//! implementation of the same model reached on it (4-fold CV by subject, W = 3, N = 8, K = 11, one training seed). Our
+//! cross-validation with the reference's setup (no gradient clipping, PyTorch's pair of LSTM biases) must be at least
+//! as good at every step, up to a margin for seed noise, as that run and as the 10-seed mean of the same setup in
+//! PyTorch on this machine type.
 
 use host_trainer::crossval::{CvConfig, CvReport, cross_validate};
 use host_trainer::data::{CsvOptions, read_csv};
@@ -38,7 +39,7 @@ fn mean(reports: &[CvReport], f: impl Fn(&CvReport, usize) -> f64) -> Vec<f64> {
 
 #[test]
 fn cross_validation_is_at_least_as_good_as_the_pytorch_reference() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/reference-cad120-like/data.csv");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/reference-cad120-like/data.csv");
     assert!(path.exists(), "the reference data set is missing at {}", path.display());
     let ds = read_csv(&path, &CsvOptions { rate_hz: Some(5.0), ..Default::default() }).unwrap();
     assert_eq!(ds.sequences.len(), 120);
@@ -126,7 +127,7 @@ fn evaluation_is_the_controllers_inference() {
     let all: Vec<usize> = (0..ds.sequences.len()).collect();
     let cfg = TrainConfig { max_epochs: 3, patience: 0, ..Default::default() };
     let trained = train_anticipation(&ds, &all, &cfg, &mut |_| {}).unwrap();
-    let owned = OwnedModel { dims: trained.dims, params: trained.params };
+    let owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
     let blob = owned.to_blob().unwrap();
     let mut buf = vec![0.0f32; owned.dims.param_count()];
     let loaded = predictor_core::load(&blob, &mut buf).unwrap();

@@ -92,6 +92,31 @@ impl DataArgs {
     }
 }
 
+impl DataArgs {
+    /// The recipe of the feature columns this selection builds from `ds` (written into a trained model's blob).
+    pub fn recipe(&self, ds: &Dataset) -> crate::meta::Recipe {
+        let source = if let Some(p) = &self.data {
+            format!("csv:{}", p.display())
+        } else if let Some(d) = &self.cad120_skeleton {
+            format!("cad120-skeleton:{}", d.display())
+        } else if let Some(d) = &self.cad120_segments {
+            format!("cad120-segments:{}", d.display())
+        } else if let Some(p) = &self.acticipate {
+            format!("acticipate:{}", p.display())
+        } else {
+            let which = self.builtin.unwrap_or(Builtin::Cad120Like);
+            let name = which.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default();
+            format!("builtin:{name}:seed={}", self.data_seed)
+        };
+        crate::meta::Recipe {
+            source,
+            rate_hz: ds.rate_hz,
+            select_prefixes: self.features.clone(),
+            label_onehot: self.label_onehot,
+        }
+    }
+}
+
 /// A built-in data set.
 pub fn builtin(which: Builtin, seed: u64) -> Dataset {
     match which {

@@ -19,6 +19,7 @@ use crate::data::{self, Dataset};
 use crate::error::AppError;
 use crate::eval::HostRunner;
 use crate::export::{AnyModel, OwnedModel};
+use crate::meta::ModelMeta;
 use crate::train::{self, EpochStats, TrainConfig};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -285,7 +286,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                 KindArg::Intention => ModelKind::Intention,
             };
             let trained = train_all(&ds, &cfg, kind, checkpoint.as_deref(), quiet)?;
-            let owned = OwnedModel { dims: trained.dims, params: trained.params };
+            let meta = ModelMeta::for_training(&ds, &trained.dims, data.recipe(&ds), &cfg);
+            let owned = OwnedModel { dims: trained.dims, params: trained.params, meta };
             let bytes = owned.save(&out)?;
             println!(
                 "trained the {kind:?} model on {} sequences: {} epochs (kept epoch {}), wrote {} ({bytes} bytes)",
@@ -403,7 +405,8 @@ fn main_job(
     print!("\n{}", report.table());
     let trained = train_all(&ds, &cfg, ModelKind::Anticipation, None, quiet)?;
     std::fs::create_dir_all(out).map_err(|error| AppError::Io { path: out.to_path_buf(), error })?;
-    let owned = OwnedModel { dims: trained.dims, params: trained.params };
+    let meta = ModelMeta::for_training(&ds, &trained.dims, data.recipe(&ds), &cfg);
+    let owned = OwnedModel { dims: trained.dims, params: trained.params, meta };
     let model_path = out.join(format!("{}.model", ds.name));
     let bytes = owned.save(&model_path)?;
     let all: Vec<usize> = (0..ds.sequences.len()).collect();

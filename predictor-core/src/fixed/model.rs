@@ -2,7 +2,7 @@
 //!
 //! # Payload of a fixed-point blob (scalar kind 1 = int8, 2 = int16)
 //! Fixed-width little-endian, so the controller reads the weights where they lie, without a RAM copy. Every block
-//! starts at a multiple of 4 bytes from the start of the blob (the header is 28 bytes), so the weights of a
+//! starts at a multiple of 4 bytes from the start of the blob (the header is 32 bytes), so the weights of a
 //! word-aligned blob are word-aligned.
 //!
 //! | bytes | content |
@@ -42,7 +42,7 @@
 //! `rs(A m, S)` is the rounded high word of `A * (m 2^(32 - S))`, a 32-bit multiplier below 2^31.
 
 use crate::error::LoadError;
-use crate::format::{HEADER_LEN, ScalarKind, read_header};
+use crate::format::{Blob, ScalarKind};
 use crate::model::{Dims, ModelKind};
 
 /// The payload layout this core reads (the fourth payload byte).
@@ -289,14 +289,15 @@ pub fn payload_len(dims: &Dims, kind: WeightKind, per_matrix: bool) -> usize {
 /// Loads a fixed-point blob in place: checks the header, checksum, payload length and every layer header. The
 /// returned model borrows `blob`.
 pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
-    let header = read_header(blob)?;
+    let blob = Blob::parse(blob)?;
+    let header = *blob.header();
     let kind = match header.scalar {
         ScalarKind::I8 => WeightKind::I8,
         ScalarKind::I16 => WeightKind::I16,
         ScalarKind::F32 => return Err(LoadError::ScalarKindMismatch { found: ScalarKind::F32 }),
     };
     let dims = header.dims;
-    let payload = blob.get(HEADER_LEN..).unwrap_or(&[]);
+    let payload = blob.weights();
     let (frac_in, frac_emb, per_matrix) = match payload.get(..4) {
         Some(&[fi, fe, g, LAYOUT]) if fi <= 15 && fe <= 15 && g <= 1 => (u32::from(fi), u32::from(fe), g == 1),
         _ => return Err(LoadError::Payload),

@@ -170,6 +170,8 @@ pub fn load_error_code(e: &LoadError) -> u32 {
         LoadError::PayloadLength { .. } => 15,
         LoadError::BadBiasShift { .. } => 16,
         LoadError::BadRequant { .. } => 17,
+        LoadError::Section { .. } => 18,
+        LoadError::Misaligned => 19,
     }
 }
 

@@ -1,0 +1,436 @@
+//! The model blob, format version 2: a fixed little-endian header, the weights, then optional typed sections.
+//!
+//! | offset | size | field |
+//! |---:|---:|---|
+//! | 0 | 4 | magic `b"ANTM"` |
+//! | 4 | 2 | format version, [`FORMAT_VERSION`] |
+//! | 6 | 1 | scalar kind: 0 = f32, 1 = fixed point with int8 weights, 2 = with int16 weights ([`crate::fixed`]) |
+//! | 7 | 1 | model kind: 0 = anticipation, 1 = intention |
+//! | 8 | 2 | F, features |
+//! | 10 | 2 | E, embedding |
+//! | 12 | 2 | H, hidden |
+//! | 14 | 2 | V, vocabulary (END included when the model has one) |
+//! | 16 | 1 | embedding activation: 0 = identity, 1 = ReLU, 2 = tanh |
+//! | 17 | 1 | flags: bit 0 = last action is END, bit 1 = decoder starts from the last observed action |
+//! | 18 | 2 | W, window (0 = streaming context) |
+//! | 20 | 4 | weights length in bytes |
+//! | 24 | 4 | sections length in bytes, a multiple of 4 (0: no sections) |
+//! | 28 | 4 | CRC-32 (IEEE 802.3) of bytes 0..28 followed by the weights |
+//! | 32 | .. | the weights: for f32, each weight as 4 little-endian bytes in the flat layout of [`crate::model`], nothing else; for the fixed-point kinds, the layout of [`crate::fixed::model`] |
+//! | 32 + weights length | .. | the sections ([`sections`]): labels, feature columns, recipe, training record, ... |
+//!
+//! Every weight matrix of every scalar kind starts at a multiple of 4 bytes from the blob's start (the header is 32
+//! bytes, an f32 takes 4, the fixed-point blocks are padded to 4), so in a blob that lies on a 4-byte boundary, in
+//! flash or in RAM, the f32 weights are a `&[f32]` of the blob itself: [`load_in_place`] returns them without a
+//! copy. [`load`] copies them into a caller-provided buffer instead, for a blob at any address.
+//!
+//! The header's checksum covers the header and the weights, so a flipped dimension bit is caught even when the
+//! weight count still matches; each section carries a checksum of its own, so a controller that reads none of them
+//! still knows they are intact, and a truncated section area is caught by the length in the checked header.
+//! Loading validates in this order: length, magic, version, total length, checksum, header values, dimensions
+//! against the capacities, the sections, the weights' length, finiteness.
+//!
+//! Version 1 (a 28-byte header and a postcard sequence of the weights, no sections) is refused with
+//! [`LoadError::UnsupportedVersion`]; the host's `anticipate upgrade OLD NEW` converts such a blob.
+
+pub mod sections;
+
+pub use sections::{
+    Features, Names, Section, SectionFault, SectionKind, SectionRef, Sections, feature_hash, features_body_len,
+    labels_body_len, section_len, write_features_body, write_labels_body,
+};
+
+use crate::error::{Error, Field, LoadError};
+use crate::model::{Activation, ContextMode, DecoderStart, Dims, Model, ModelKind};
+
+/// The first four bytes of every blob.
+pub const MAGIC: [u8; 4] = *b"ANTM";
+/// The format version this core writes and reads.
+pub const FORMAT_VERSION: u16 = 2;
+/// Header length in bytes (a multiple of 4: the weights after it stay word-aligned).
+pub const HEADER_LEN: usize = 32;
+/// The header bytes the checksum covers before the weights (every field but the checksum itself).
+const CHECKED_HEADER: usize = 28;
+
+/// The kind of scalar the weights are stored as.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScalarKind {
+    /// IEEE-754 binary32.
+    F32,
+    /// Fixed point with int8 weights (see [`crate::fixed`]).
+    I8,
+    /// Fixed point with int16 weights (see [`crate::fixed`]).
+    I16,
+}
+
+impl ScalarKind {
+    /// The header byte.
+    pub const fn byte(self) -> u8 {
+        match self {
+            ScalarKind::F32 => 0,
+            ScalarKind::I8 => 1,
+            ScalarKind::I16 => 2,
+        }
+    }
+}
+
+/// A decoded, checked header.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Header {
+    /// Scalar kind of the weights.
+    pub scalar: ScalarKind,
+    /// The model's dimensions.
+    pub dims: Dims,
+    /// Length of the weights in bytes.
+    pub weights_len: usize,
+    /// Length of the section area in bytes.
+    pub sections_len: usize,
+    /// The stored checksum.
+    pub crc: u32,
+}
+
+/// A checked blob: its header, its weight bytes and its sections, all borrowed from the blob.
+#[derive(Clone, Copy, Debug)]
+pub struct Blob<'a> {
+    header: Header,
+    weights: &'a [u8],
+    sections: &'a [u8],
+}
+
+/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), continued from `crc` (start with 0). Out of line: the
+/// loader calls it for the header, the weights and every section, and one copy of its loop is enough.
+#[inline(never)]
+pub fn crc32(crc: u32, bytes: &[u8]) -> u32 {
+    // Nibble table: 64 bytes of flash instead of 1 KiB, fast enough for a load-time check.
+    // Indexing in a const initialiser is checked at compile time.
+    #[allow(clippy::indexing_slicing)]
+    const TABLE: [u32; 16] = {
+        let mut t = [0u32; 16];
+        let mut i = 0;
+        while i < 16 {
+            let mut c = i as u32;
+            let mut k = 0;
+            while k < 4 {
+                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+                k += 1;
+            }
+            t[i] = c;
+            i += 1;
+        }
+        t
+    };
+    let mut c = !crc;
+    for &b in bytes {
+        c ^= u32::from(b);
+        for _ in 0..2 {
+            let idx = (c & 0xF) as usize;
+            c = (c >> 4) ^ TABLE.get(idx).copied().unwrap_or(0);
+        }
+    }
+    !c
+}
+
+/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
+pub(crate) fn u16_at(b: &[u8], at: usize) -> u16 {
+    match b.get(at..at + 2) {
+        Some(&[x, y]) => u16::from_le_bytes([x, y]),
+        _ => 0,
+    }
+}
+
+/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
+pub(crate) fn u32_at(b: &[u8], at: usize) -> u32 {
+    match b.get(at..at + 4) {
+        Some(&[a, b1, c, d]) => u32::from_le_bytes([a, b1, c, d]),
+        _ => 0,
+    }
+}
+
+/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
+pub(crate) fn byte_at(b: &[u8], at: usize) -> u8 {
+    b.get(at).copied().unwrap_or(0)
+}
+
+/// The checksum a blob's header should hold: CRC-32 of its first 28 bytes and of the weights its header announces
+/// (as far as the blob holds them). For tools that edit a header on purpose (tests, fuzzing) and reseal it.
+pub fn header_crc(blob: &[u8]) -> u32 {
+    let weights_len = u32_at(blob, 20) as usize;
+    let end = HEADER_LEN.saturating_add(weights_len).min(blob.len());
+    crc32(crc32(0, blob.get(..CHECKED_HEADER).unwrap_or(&[])), blob.get(HEADER_LEN..end).unwrap_or(&[]))
+}
+
+/// Reads and checks the header, the checksum over header and weights, and every section, without touching the
+/// weights' values.
+pub fn read_header(blob: &[u8]) -> Result<Header, LoadError> {
+    Blob::parse(blob).map(|b| b.header)
+}
+
+impl<'a> Blob<'a> {
+    /// Checks a blob: header, checksum, dimensions, and every section's frame, checksum and (for the kinds this
+    /// core knows) body. The weights' count and values are checked by the loaders.
+    pub fn parse(blob: &'a [u8]) -> Result<Blob<'a>, LoadError> {
+        if blob.len() < HEADER_LEN {
+            return Err(LoadError::Truncated { needed: HEADER_LEN, got: blob.len() });
+        }
+        if blob.get(0..4) != Some(&MAGIC[..]) {
+            return Err(LoadError::BadMagic);
+        }
+        let version = u16_at(blob, 4);
+        if version != FORMAT_VERSION {
+            return Err(LoadError::UnsupportedVersion(version));
+        }
+        let weights_len = u32_at(blob, 20) as usize;
+        let sections_len = u32_at(blob, 24) as usize;
+        let total = HEADER_LEN.saturating_add(weights_len).saturating_add(sections_len);
+        if blob.len() < total {
+            return Err(LoadError::Truncated { needed: total, got: blob.len() });
+        }
+        if blob.len() > total {
+            return Err(LoadError::TrailingBytes);
+        }
+        let stored = u32_at(blob, 28);
+        let computed = header_crc(blob);
+        if stored != computed {
+            return Err(LoadError::Checksum { stored, computed });
+        }
+        let dims = header_dims(blob)?;
+        let scalar = match byte_at(blob, 6) {
+            0 => ScalarKind::F32,
+            1 => ScalarKind::I8,
+            2 => ScalarKind::I16,
+            value => return Err(LoadError::UnknownValue { field: Field::ScalarKind, value }),
+        };
+        let weights_end = HEADER_LEN + weights_len;
+        let weights = blob.get(HEADER_LEN..weights_end).unwrap_or(&[]);
+        let sections = blob.get(weights_end..).unwrap_or(&[]);
+        sections::check(sections, weights_end, &dims)?;
+        Ok(Blob { header: Header { scalar, dims, weights_len, sections_len, crc: stored }, weights, sections })
+    }
+
+    /// The checked header.
+    pub fn header(&self) -> &Header {
+        &self.header
+    }
+
+    /// The weight bytes (their layout depends on the scalar kind).
+    pub fn weights(&self) -> &'a [u8] {
+        self.weights
+    }
+
+    /// Every section, in blob order (each already checked by [`Blob::parse`]).
+    pub fn sections(&self) -> Sections<'a> {
+        Sections::new(self.sections, HEADER_LEN + self.header.weights_len)
+    }
+
+    /// The body of the section of `kind`, if the blob has one.
+    pub fn section(&self, kind: SectionKind) -> Option<&'a [u8]> {
+        self.sections().find(|s| s.kind == kind.code()).map(|s| s.body)
+    }
+
+    /// The label names in id order (END's name last when the model has END), if the blob carries them.
+    pub fn labels(&self) -> Option<Names<'a>> {
+        self.section(SectionKind::Labels).map(Names::of_labels)
+    }
+
+    /// The feature columns' count, hash and (optionally) names, if the blob carries them.
+    pub fn features(&self) -> Option<Features<'a>> {
+        self.section(SectionKind::Features).map(Features::of_body)
+    }
+
+    /// The recipe that builds the feature columns from the data (UTF-8 text, the trainer writes JSON).
+    pub fn recipe(&self) -> Option<&'a str> {
+        self.section(SectionKind::Recipe).and_then(|b| core::str::from_utf8(b).ok())
+    }
+
+    /// The training record: configuration and data fingerprint (UTF-8 text, the trainer writes JSON).
+    pub fn training(&self) -> Option<&'a str> {
+        self.section(SectionKind::Training).and_then(|b| core::str::from_utf8(b).ok())
+    }
+
+    /// The probability temperature (a reserved section: this core checks it, the search does not apply it yet).
+    pub fn temperature(&self) -> Option<f32> {
+        match self.section(SectionKind::Temperature) {
+            Some(&[a, b, c, d]) => Some(f32::from_le_bytes([a, b, c, d])),
+            _ => None,
+        }
+    }
+
+    /// The number of f32 weights, checked: the blob holds f32 weights, exactly as many as its dimensions imply.
+    fn f32_count(&self) -> Result<usize, LoadError> {
+        if self.header.scalar != ScalarKind::F32 {
+            return Err(LoadError::ScalarKindMismatch { found: self.header.scalar });
+        }
+        let n = self.header.dims.param_count();
+        if self.weights.len() != 4 * n {
+            return Err(LoadError::PayloadLength { expected: 4 * n, got: self.weights.len() });
+        }
+        Ok(n)
+    }
+}
+
+/// The dimensions in a header whose length and checksum were checked.
+fn header_dims(blob: &[u8]) -> Result<Dims, LoadError> {
+    let kind = match byte_at(blob, 7) {
+        0 => ModelKind::Anticipation,
+        1 => ModelKind::Intention,
+        value => return Err(LoadError::UnknownValue { field: Field::ModelKind, value }),
+    };
+    let activation = match byte_at(blob, 16) {
+        0 => Activation::Identity,
+        1 => Activation::Relu,
+        2 => Activation::Tanh,
+        value => return Err(LoadError::UnknownValue { field: Field::Activation, value }),
+    };
+    let flags = byte_at(blob, 17);
+    if flags & !0b11 != 0 {
+        return Err(LoadError::UnknownValue { field: Field::Flags, value: flags });
+    }
+    let window = u16_at(blob, 18);
+    let dims = Dims {
+        kind,
+        features: u16_at(blob, 8),
+        embed: u16_at(blob, 10),
+        hidden: u16_at(blob, 12),
+        vocab: u16_at(blob, 14),
+        activation,
+        has_end: flags & 1 != 0,
+        decoder_start: if flags & 2 != 0 { DecoderStart::LastObserved } else { DecoderStart::StartToken },
+        context: if window == 0 { ContextMode::Streaming } else { ContextMode::Window(window) },
+    };
+    dims.validate()?;
+    Ok(dims)
+}
+
+/// Loads an f32 blob by copying its weights into `params` (which must hold at least the model's weight count; see
+/// [`read_header`] and [`Dims::param_count`]) and returns the validated model borrowing it. Works for a blob at any
+/// address; [`load_in_place`] avoids the copy for a word-aligned one.
+pub fn load<'a>(blob: &[u8], params: &'a mut [f32]) -> Result<Model<'a>, LoadError> {
+    let b = Blob::parse(blob)?;
+    let needed = b.f32_count()?;
+    let got = params.len();
+    let Some(buf) = params.get_mut(..needed) else {
+        return Err(LoadError::BufferTooSmall { needed, got });
+    };
+    for (w, bytes) in buf.iter_mut().zip(b.weights.chunks_exact(4)) {
+        *w = f32::from_le_bytes(<[u8; 4]>::try_from(bytes).unwrap_or([0; 4]));
+    }
+    Model::new(b.header.dims, params.get(..needed).unwrap_or(&[]))
+}
+
+/// Loads an f32 blob in place: the model's weights are a slice of `blob` itself (no copy, no buffer), so a blob in
+/// flash is run from flash. The blob must start on a 4-byte boundary ([`LoadError::Misaligned`] otherwise; [`load`]
+/// reads a blob at any address).
+///
+/// Only on little-endian targets (every target of this project): the weights are stored little-endian, and the cast
+/// of their bytes to `f32` (by `bytemuck`, checked for alignment and length) reads them in the target's own order.
+#[cfg(target_endian = "little")]
+pub fn load_in_place(blob: &[u8]) -> Result<Model<'_>, LoadError> {
+    let b = Blob::parse(blob)?;
+    b.f32_count()?;
+    let weights: &[f32] = bytemuck::try_cast_slice(b.weights).map_err(|_| LoadError::Misaligned)?;
+    Model::new(b.header.dims, weights)
+}
+
+/// Length of an f32 blob for a model with these dimensions and sections.
+pub fn blob_len(dims: &Dims, sections: &[SectionRef<'_>]) -> usize {
+    HEADER_LEN + 4 * dims.param_count() + sections::area_len(sections)
+}
+
+/// Writes the f32 blob of `model` with `sections` into `out` and returns its length. The sections' bodies are
+/// written as given: a reader checks them ([`Blob::parse`]), so a writer should parse what it wrote.
+pub fn encode(model: &Model<'_>, sections: &[SectionRef<'_>], out: &mut [u8]) -> Result<usize, Error> {
+    let dims = model.dims();
+    let weights_len = 4 * dims.param_count();
+    let needed = blob_len(dims, sections);
+    let got = out.len();
+    let Some(out) = out.get_mut(..needed) else {
+        return Err(Error::BufferTooSmall { needed, got });
+    };
+    let (head, rest) = out.split_at_mut(HEADER_LEN);
+    let (weights, area) = rest.split_at_mut(weights_len);
+    for (bytes, w) in weights.chunks_exact_mut(4).zip(model.params()) {
+        bytes.copy_from_slice(&w.to_le_bytes());
+    }
+    sections::write_area(sections, area);
+    head.copy_from_slice(&header_bytes(dims, ScalarKind::F32, weights, area.len()));
+    Ok(needed)
+}
+
+/// Writes a blob of the given scalar kind around already-encoded `weights` (the fixed-point writer on the host
+/// builds the layout of [`crate::fixed::model`] and calls this) and `sections`, and returns its length. The weights
+/// are not checked here; [`load`] and [`crate::fixed::load`] check them.
+pub fn encode_raw(
+    dims: &Dims,
+    scalar: ScalarKind,
+    weights: &[u8],
+    sections: &[SectionRef<'_>],
+    out: &mut [u8],
+) -> Result<usize, Error> {
+    let area_len = sections::area_len(sections);
+    let needed = HEADER_LEN + weights.len() + area_len;
+    let got = out.len();
+    let Some(out) = out.get_mut(..needed) else {
+        return Err(Error::BufferTooSmall { needed, got });
+    };
+    let (head, rest) = out.split_at_mut(HEADER_LEN);
+    let (body, area) = rest.split_at_mut(weights.len());
+    body.copy_from_slice(weights);
+    sections::write_area(sections, area);
+    head.copy_from_slice(&header_bytes(dims, scalar, weights, area_len));
+    Ok(needed)
+}
+
+/// The header for `dims`, `scalar`, `weights` and a section area of `sections_len` bytes, checksum included.
+fn header_bytes(dims: &Dims, scalar: ScalarKind, weights: &[u8], sections_len: usize) -> [u8; HEADER_LEN] {
+    let window = match dims.context {
+        ContextMode::Streaming => 0,
+        ContextMode::Window(w) => w,
+    };
+    let flags = u8::from(dims.has_end) | (u8::from(dims.decoder_start == DecoderStart::LastObserved) << 1);
+    let mut h = [0u8; HEADER_LEN];
+    let fields: [(usize, &[u8]); 13] = [
+        (0, &MAGIC),
+        (4, &FORMAT_VERSION.to_le_bytes()),
+        (6, &[scalar.byte()]),
+        (7, &[if dims.kind == ModelKind::Anticipation { 0 } else { 1 }]),
+        (8, &dims.features.to_le_bytes()),
+        (10, &dims.embed.to_le_bytes()),
+        (12, &dims.hidden.to_le_bytes()),
+        (14, &dims.vocab.to_le_bytes()),
+        (
+            16,
+            &[match dims.activation {
+                Activation::Identity => 0,
+                Activation::Relu => 1,
+                Activation::Tanh => 2,
+            }],
+        ),
+        (17, &[flags]),
+        (18, &window.to_le_bytes()),
+        (20, &(weights.len() as u32).to_le_bytes()),
+        (24, &(sections_len as u32).to_le_bytes()),
+    ];
+    for (at, bytes) in fields {
+        if let Some(dst) = h.get_mut(at..at + bytes.len()) {
+            dst.copy_from_slice(bytes);
+        }
+    }
+    let crc = crc32(crc32(0, h.get(..CHECKED_HEADER).unwrap_or(&[])), weights);
+    if let Some(dst) = h.get_mut(CHECKED_HEADER..HEADER_LEN) {
+        dst.copy_from_slice(&crc.to_le_bytes());
+    }
+    h
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crc32_check_value() {
+        // The standard check value of CRC-32/ISO-HDLC.
+        assert_eq!(crc32(0, b"123456789"), 0xCBF4_3926);
+        assert_eq!(crc32(crc32(0, b"1234"), b"56789"), 0xCBF4_3926);
+    }
+}

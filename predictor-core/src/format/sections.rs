@@ -1,0 +1,469 @@
+//! The typed sections after a blob's weights: what the model means (its labels, its feature columns, how the
+//! columns are built, how it was trained), readable by a controller without heap and skippable by one that needs
+//! none of it.
+//!
+//! The section area is a sequence of records, each starting at a multiple of 4 bytes from the blob's start:
+//!
+//! | offset | size | field |
+//! |---:|---:|---|
+//! | 0 | 2 | kind ([`SectionKind`]; 0 is invalid) |
+//! | 2 | 2 | reserved, 0 |
+//! | 4 | 4 | body length `L` in bytes |
+//! | 8 | 4 | CRC-32 of bytes 0..8 of the record followed by the body |
+//! | 12 | `L` | the body |
+//! | 12 + `L` | 0-3 | zero bytes up to a multiple of 4 |
+//!
+//! Kinds: 1-5 are the ones below; 6..=0x7FFF are reserved for later versions of this format and 0x8000..=0xFFFF for
+//! a user's own sections. A reader skips a kind it does not know (after checking its frame and checksum); a
+//! malformed record, a known kind twice, or a known kind whose body breaks its rule is an error
+//! ([`crate::LoadError::Section`]).
+//!
+//! | kind | body |
+//! |---:|---|
+//! | 1, labels | u16 count (= V, END's name last when the model has END), then each name: u16 length (at least 1), UTF-8 bytes; names distinct |
+//! | 2, features | u16 count (= F), u8 flags (bit 0: the names follow), u8 0, u64 [`feature_hash`] of the names; then, with bit 0, each name: u16 length (at least 1), UTF-8 bytes (the hash must match them) |
+//! | 3, recipe | UTF-8 text: how the feature columns are built from the data (the trainer writes JSON) |
+//! | 4, training | UTF-8 text: the training configuration and a fingerprint of the data (the trainer writes JSON) |
+//! | 5, temperature | f32, finite and positive: the temperature of the probabilities (reserved: checked, not yet applied) |
+//!
+//! All integers little-endian. Feature names are not checked for distinctness here (the host checks them when it
+//! matches columns by name): at F = 4 096 a pairwise check would dominate a controller's load.
+
+use super::{crc32, u16_at, u32_at};
+use crate::error::{Error, LoadError};
+use crate::model::Dims;
+
+/// Bytes of a section record's frame before the body.
+const FRAME: usize = 12;
+/// Bytes of the features body before the names.
+const FEATURES_PREFIX: usize = 12;
+
+/// The section kinds this core knows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SectionKind {
+    /// The label names in id order.
+    Labels,
+    /// The feature columns: count, hash and optionally names.
+    Features,
+    /// How the feature columns are built from the data.
+    Recipe,
+    /// The training configuration and data fingerprint.
+    Training,
+    /// The probabilities' temperature.
+    Temperature,
+}
+
+impl SectionKind {
+    /// Every known kind, in code order.
+    pub const ALL: [SectionKind; 5] = [
+        SectionKind::Labels,
+        SectionKind::Features,
+        SectionKind::Recipe,
+        SectionKind::Training,
+        SectionKind::Temperature,
+    ];
+
+    /// The kind's code in a record.
+    pub const fn code(self) -> u16 {
+        match self {
+            SectionKind::Labels => 1,
+            SectionKind::Features => 2,
+            SectionKind::Recipe => 3,
+            SectionKind::Training => 4,
+            SectionKind::Temperature => 5,
+        }
+    }
+
+    /// The known kind of a code, if any.
+    pub const fn from_code(code: u16) -> Option<SectionKind> {
+        match code {
+            1 => Some(SectionKind::Labels),
+            2 => Some(SectionKind::Features),
+            3 => Some(SectionKind::Recipe),
+            4 => Some(SectionKind::Training),
+            5 => Some(SectionKind::Temperature),
+            _ => None,
+        }
+    }
+
+    /// A short name for messages.
+    pub const fn name(self) -> &'static str {
+        match self {
+            SectionKind::Labels => "labels",
+            SectionKind::Features => "features",
+            SectionKind::Recipe => "recipe",
+            SectionKind::Training => "training",
+            SectionKind::Temperature => "temperature",
+        }
+    }
+}
+
+/// What is wrong with a section record.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SectionFault {
+    /// The record or its body runs past the section area.
+    Truncated,
+    /// The record's CRC-32 does not match.
+    Checksum,
+    /// A reserved field or a padding byte is not zero.
+    Padding,
+    /// Kind 0.
+    ZeroKind,
+    /// A known kind that appeared before.
+    Duplicate,
+    /// A list of another length than the model's dimension (labels against V, features against F).
+    Count {
+        /// The model's dimension.
+        expected: usize,
+        /// The list's length.
+        got: usize,
+    },
+    /// A known kind's body that breaks its rule (length, UTF-8, an empty or repeated name, a hash, a value).
+    Body,
+}
+
+/// A section to write: its kind code (a [`SectionKind::code`] or a user kind from 0x8000) and its body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SectionRef<'a> {
+    /// The kind code.
+    pub kind: u16,
+    /// The body.
+    pub body: &'a [u8],
+}
+
+impl<'a> SectionRef<'a> {
+    /// A section of a known kind.
+    pub const fn new(kind: SectionKind, body: &'a [u8]) -> Self {
+        SectionRef { kind: kind.code(), body }
+    }
+}
+
+/// A section read from a checked blob.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Section<'a> {
+    /// The kind code.
+    pub kind: u16,
+    /// The record's offset from the blob's start.
+    pub offset: usize,
+    /// The body.
+    pub body: &'a [u8],
+}
+
+/// The sections of a checked blob, in order.
+#[derive(Clone, Debug)]
+pub struct Sections<'a> {
+    area: &'a [u8],
+    at: usize,
+    base: usize,
+}
+
+impl<'a> Sections<'a> {
+    /// The records of `area`, which starts `base` bytes into the blob.
+    pub(crate) fn new(area: &'a [u8], base: usize) -> Self {
+        Sections { area, at: 0, base }
+    }
+}
+
+/// The record at `at` of `area`: kind, body range, end (padding included), or why it is malformed.
+fn frame(area: &[u8], at: usize) -> Result<(u16, usize, usize, usize), SectionFault> {
+    if area.len().saturating_sub(at) < FRAME {
+        return Err(SectionFault::Truncated);
+    }
+    let len = u32_at(area, at + 4) as usize;
+    let body = at + FRAME;
+    let body_end = body.checked_add(len).ok_or(SectionFault::Truncated)?;
+    let end = body_end.checked_next_multiple_of(4).ok_or(SectionFault::Truncated)?;
+    if end > area.len() {
+        return Err(SectionFault::Truncated);
+    }
+    Ok((u16_at(area, at), body, body_end, end))
+}
+
+impl<'a> Iterator for Sections<'a> {
+    type Item = Section<'a>;
+    fn next(&mut self) -> Option<Section<'a>> {
+        let (kind, body, body_end, end) = frame(self.area, self.at).ok()?;
+        let s = Section { kind, offset: self.base + self.at, body: self.area.get(body..body_end)? };
+        self.at = end;
+        Some(s)
+    }
+}
+
+/// Checks every record of a section area that starts `base` bytes into the blob.
+pub(crate) fn check(area: &[u8], base: usize, dims: &Dims) -> Result<(), LoadError> {
+    let mut seen = 0u32;
+    let mut at = 0usize;
+    while at < area.len() {
+        let offset = base + at;
+        let kind = u16_at(area, at);
+        let fail = |fault| LoadError::Section { kind, offset, fault };
+        let (_, body, body_end, end) = frame(area, at).map_err(fail)?;
+        let bytes = area.get(body..body_end).unwrap_or(&[]);
+        if crc32(crc32(0, area.get(at..at + 8).unwrap_or(&[])), bytes) != u32_at(area, at + 8) {
+            return Err(fail(SectionFault::Checksum));
+        }
+        if u16_at(area, at + 2) != 0 || area.get(body_end..end).is_some_and(|pad| pad.iter().any(|&b| b != 0)) {
+            return Err(fail(SectionFault::Padding));
+        }
+        if kind == 0 {
+            return Err(fail(SectionFault::ZeroKind));
+        }
+        if let Some(known) = SectionKind::from_code(kind) {
+            let bit = 1u32 << known.code();
+            if seen & bit != 0 {
+                return Err(fail(SectionFault::Duplicate));
+            }
+            seen |= bit;
+            check_body(known, bytes, dims).map_err(fail)?;
+        }
+        at = end;
+    }
+    Ok(())
+}
+
+/// Checks a known kind's body against its rule and the model's dimensions.
+fn check_body(kind: SectionKind, body: &[u8], dims: &Dims) -> Result<(), SectionFault> {
+    match kind {
+        SectionKind::Labels => {
+            let count = usize::from(u16_at(body, 0));
+            if body.len() < 2 {
+                return Err(SectionFault::Body);
+            }
+            if count != usize::from(dims.vocab) {
+                return Err(SectionFault::Count { expected: usize::from(dims.vocab), got: count });
+            }
+            let rest = body.get(2..).unwrap_or(&[]);
+            check_names(rest, count)?;
+            let names = Names { rest, left: count };
+            // V is at most MAX_VOCAB: the pairwise check is a few hundred comparisons.
+            for (i, a) in names.clone().enumerate() {
+                if names.clone().skip(i + 1).any(|b| b == a) {
+                    return Err(SectionFault::Body);
+                }
+            }
+            Ok(())
+        }
+        SectionKind::Features => {
+            let (Some(&flags), Some(&zero)) = (body.get(2), body.get(3)) else {
+                return Err(SectionFault::Body);
+            };
+            if body.len() < FEATURES_PREFIX || flags > 1 || zero != 0 {
+                return Err(SectionFault::Body);
+            }
+            let count = usize::from(u16_at(body, 0));
+            if count != usize::from(dims.features) {
+                return Err(SectionFault::Count { expected: usize::from(dims.features), got: count });
+            }
+            let rest = body.get(FEATURES_PREFIX..).unwrap_or(&[]);
+            if flags == 0 {
+                return if rest.is_empty() { Ok(()) } else { Err(SectionFault::Body) };
+            }
+            check_names(rest, count)?;
+            if feature_hash(Names { rest, left: count }) != u64_at(body, 4) {
+                return Err(SectionFault::Body);
+            }
+            Ok(())
+        }
+        SectionKind::Recipe | SectionKind::Training => {
+            core::str::from_utf8(body).map(|_| ()).map_err(|_| SectionFault::Body)
+        }
+        SectionKind::Temperature => match body {
+            &[a, b, c, d] => {
+                let t = f32::from_le_bytes([a, b, c, d]);
+                if t.is_finite() && t > 0.0 { Ok(()) } else { Err(SectionFault::Body) }
+            }
+            _ => Err(SectionFault::Body),
+        },
+    }
+}
+
+/// Checks that `rest` is exactly `count` names, each a u16 length of at least 1 and that many UTF-8 bytes.
+fn check_names(mut rest: &[u8], count: usize) -> Result<(), SectionFault> {
+    for _ in 0..count {
+        let len = usize::from(u16_at(rest, 0));
+        let Some(name) = rest.get(2..2 + len) else {
+            return Err(SectionFault::Body);
+        };
+        if len == 0 || core::str::from_utf8(name).is_err() {
+            return Err(SectionFault::Body);
+        }
+        rest = rest.get(2 + len..).unwrap_or(&[]);
+    }
+    if rest.is_empty() { Ok(()) } else { Err(SectionFault::Body) }
+}
+
+fn u64_at(b: &[u8], at: usize) -> u64 {
+    u64::from(u32_at(b, at)) | (u64::from(u32_at(b, at + 4)) << 32)
+}
+
+/// A list of names borrowed from a checked section, in order.
+#[derive(Clone, Debug)]
+pub struct Names<'a> {
+    rest: &'a [u8],
+    left: usize,
+}
+
+impl<'a> Names<'a> {
+    /// The names of a checked labels body.
+    pub(crate) fn of_labels(body: &'a [u8]) -> Self {
+        Names { rest: body.get(2..).unwrap_or(&[]), left: usize::from(u16_at(body, 0)) }
+    }
+
+    /// The name with id `i`.
+    pub fn get(&self, i: usize) -> Option<&'a str> {
+        self.clone().nth(i)
+    }
+
+    /// The id of `name`.
+    pub fn id_of(&self, name: &str) -> Option<usize> {
+        Iterator::position(&mut self.clone(), |n| n == name)
+    }
+}
+
+impl<'a> Iterator for Names<'a> {
+    type Item = &'a str;
+    fn next(&mut self) -> Option<&'a str> {
+        if self.left == 0 {
+            return None;
+        }
+        let len = usize::from(u16_at(self.rest, 0));
+        let name = self.rest.get(2..2 + len)?;
+        self.rest = self.rest.get(2 + len..).unwrap_or(&[]);
+        self.left -= 1;
+        core::str::from_utf8(name).ok()
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        (self.left, Some(self.left))
+    }
+}
+
+impl ExactSizeIterator for Names<'_> {}
+
+/// The feature columns a checked blob records.
+#[derive(Clone, Debug)]
+pub struct Features<'a> {
+    /// The number of columns (the model's F).
+    pub count: u16,
+    /// [`feature_hash`] of the columns' names: a controller compares it with its own front end's.
+    pub hash: u64,
+    /// The names, when the blob carries them.
+    pub names: Option<Names<'a>>,
+}
+
+impl<'a> Features<'a> {
+    /// The fields of a checked features body.
+    pub(crate) fn of_body(body: &'a [u8]) -> Self {
+        let count = u16_at(body, 0);
+        let names = (body.get(2) == Some(&1))
+            .then(|| Names { rest: body.get(FEATURES_PREFIX..).unwrap_or(&[]), left: usize::from(count) });
+        Features { count, hash: u64_at(body, 4), names }
+    }
+}
+
+/// FNV-1a (64-bit) of the names in order, each followed by a zero byte: the fingerprint of a feature layout that a
+/// blob carries even without the names.
+pub fn feature_hash<'n>(names: impl IntoIterator<Item = &'n str>) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut h = OFFSET;
+    for name in names {
+        for &b in name.as_bytes().iter().chain(&[0u8]) {
+            h = (h ^ u64::from(b)).wrapping_mul(PRIME);
+        }
+    }
+    h
+}
+
+/// Bytes a section record with a body of `body_len` bytes takes, padding included.
+pub const fn section_len(body_len: usize) -> usize {
+    FRAME + body_len.next_multiple_of(4)
+}
+
+/// Bytes of the section area for `sections`.
+pub(crate) fn area_len(sections: &[SectionRef<'_>]) -> usize {
+    sections.iter().map(|s| section_len(s.body.len())).sum()
+}
+
+/// Writes the records of `sections` into `area` (exactly [`area_len`] bytes).
+pub(crate) fn write_area(sections: &[SectionRef<'_>], area: &mut [u8]) {
+    let mut at = 0usize;
+    for s in sections {
+        let end = at + section_len(s.body.len());
+        if let Some(rec) = area.get_mut(at..end) {
+            rec.fill(0);
+        }
+        let len = (s.body.len() as u32).to_le_bytes();
+        let frame = [s.kind.to_le_bytes()[0], s.kind.to_le_bytes()[1], 0, 0, len[0], len[1], len[2], len[3]];
+        put(area, at, &frame);
+        put(area, at + 8, &crc32(crc32(0, &frame), s.body).to_le_bytes());
+        put(area, at + FRAME, s.body);
+        at = end;
+    }
+}
+
+/// Copies `bytes` into `out` at `at` (nothing when out of range: lengths are computed before writing).
+fn put(out: &mut [u8], at: usize, bytes: &[u8]) {
+    if let Some(dst) = out.get_mut(at..at + bytes.len()) {
+        dst.copy_from_slice(bytes);
+    }
+}
+
+/// Bytes of `names` as a name list (each a u16 length and the bytes).
+fn names_len<S: AsRef<str>>(names: &[S]) -> usize {
+    names.iter().map(|n| 2 + n.as_ref().len()).sum()
+}
+
+/// Writes `names` as a name list into `out` from `at`; an empty or over-long name is refused.
+fn write_names<S: AsRef<str>>(kind: SectionKind, names: &[S], out: &mut [u8], mut at: usize) -> Result<(), Error> {
+    for n in names {
+        let b = n.as_ref().as_bytes();
+        let len = u16::try_from(b.len()).ok().filter(|&l| l > 0).ok_or(body_error(kind))?;
+        put(out, at, &len.to_le_bytes());
+        put(out, at + 2, b);
+        at += 2 + b.len();
+    }
+    Ok(())
+}
+
+fn body_error(kind: SectionKind) -> Error {
+    Error::Load(LoadError::Section { kind: kind.code(), offset: 0, fault: SectionFault::Body })
+}
+
+/// Bytes of the labels body for `names`.
+pub fn labels_body_len<S: AsRef<str>>(names: &[S]) -> usize {
+    2 + names_len(names)
+}
+
+/// Writes the labels body for `names` (in id order) into `out` and returns its length. More than 65 535 names, an
+/// empty name or one over 65 535 bytes is an error; so is a buffer shorter than [`labels_body_len`].
+pub fn write_labels_body<S: AsRef<str>>(names: &[S], out: &mut [u8]) -> Result<usize, Error> {
+    let needed = labels_body_len(names);
+    let got = out.len();
+    let out = out.get_mut(..needed).ok_or(Error::BufferTooSmall { needed, got })?;
+    let count = u16::try_from(names.len()).map_err(|_| body_error(SectionKind::Labels))?;
+    put(out, 0, &count.to_le_bytes());
+    write_names(SectionKind::Labels, names, out, 2)?;
+    Ok(needed)
+}
+
+/// Bytes of the features body for `names`, with or without the names themselves.
+pub fn features_body_len<S: AsRef<str>>(names: &[S], with_names: bool) -> usize {
+    FEATURES_PREFIX + if with_names { names_len(names) } else { 0 }
+}
+
+/// Writes the features body for the columns `names` (count and hash always, the names when `with_names`) into
+/// `out` and returns its length. The same limits as [`write_labels_body`].
+pub fn write_features_body<S: AsRef<str>>(names: &[S], with_names: bool, out: &mut [u8]) -> Result<usize, Error> {
+    let needed = features_body_len(names, with_names);
+    let got = out.len();
+    let out = out.get_mut(..needed).ok_or(Error::BufferTooSmall { needed, got })?;
+    let count = u16::try_from(names.len()).map_err(|_| body_error(SectionKind::Features))?;
+    put(out, 0, &count.to_le_bytes());
+    put(out, 2, &[u8::from(with_names), 0]);
+    put(out, 4, &feature_hash(names.iter().map(AsRef::as_ref)).to_le_bytes());
+    if with_names {
+        write_names(SectionKind::Features, names, out, FEATURES_PREFIX)?;
+    }
+    Ok(needed)
+}
