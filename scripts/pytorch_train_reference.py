@@ -2,7 +2,7 @@
 """The anticipation model trained and cross-validated in PyTorch, as the outside reference describes its setup.
 
 A check of `anticipate cross-validate` against PyTorch on the same machine, with as many training seeds as wanted:
-`../shared/data/reference-cad120-like/README.md` gives the figures of one PyTorch run (one seed); this script runs
+`data/reference-cad120-like/README.md` gives the figures of one PyTorch run (one seed); this script runs
 the setup that README describes, so that both trainers' seed-to-seed spread can be compared.
 
 Setup (from that README): windows of W = 3 past frames -> N = 8 future actions at every frame with at least one
@@ -208,7 +208,7 @@ def seeds_of(text):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", default=os.path.join(os.path.dirname(__file__), "../../shared/data/reference-cad120-like/data.csv"))
+    ap.add_argument("--data", default=os.path.join(os.path.dirname(__file__), "../data/reference-cad120-like/data.csv"))
     ap.add_argument("--seeds", default="0", help="training seeds, e.g. 0-9 or 0,3,5")
     ap.add_argument("--json", help="write every fold's figures here")
     ap.add_argument("--safetensors", help="write each fold's model into this directory")

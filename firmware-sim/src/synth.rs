@@ -99,10 +99,10 @@ pub fn blob(dims: Dims, params: &[f32]) -> Vec<u8> {
     use predictor_core::format::{features_body_len, labels_body_len, write_features_body, write_labels_body};
     let model = Model::new(dims, params).unwrap_or_else(|e| panic!("synthetic model {dims:?}: {e}"));
     let mut names: Vec<String> = (0..dims.vocab).map(|i| format!("a{i}")).collect();
-    if dims.has_end {
-        if let Some(last) = names.last_mut() {
-            *last = "END".into();
-        }
+    if dims.has_end
+        && let Some(last) = names.last_mut()
+    {
+        *last = "END".into();
     }
     let columns: Vec<String> = (0..dims.features).map(|i| format!("f{i}")).collect();
     let mut labels = vec![0u8; labels_body_len(&names)];
