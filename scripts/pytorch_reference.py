@@ -255,10 +255,14 @@ def run(case, backend, out_dir):
         assert gap > 1e-4, f"{case['name']}: near-tie of {gap} between beams; choose another seed"
     else:
         ref["intention"] = [[float(x) for x in p] for p in model.intention(frames, W)]
+    # The label names in id order (END's last when the model has END): `anticipate import` refuses a model without.
+    V = case["V"]
+    labels = [f"a{i}" for i in range(V - 1)] + ["END"] if case["end"] else [f"a{i}" for i in range(V)]
     meta = dict(kind=case["kind"], activation=case["activation"], end=case["end"],
-                decoder_start=case["decoder_start"], window=W)
+                decoder_start=case["decoder_start"], window=W, labels=labels)
     os.makedirs(out_dir, exist_ok=True)
-    # The options the shapes cannot carry go into a name map next to the file (the test passes it to the importer).
+    # The options and names the shapes cannot carry go into a name map next to the file (the test passes it to the
+    # importer; a safetensors file can carry the names itself, as `save_file(..., metadata={"labels": json.dumps(labels)})`).
     with open(os.path.join(out_dir, case["name"] + ".map.json"), "w") as f:
         json.dump(meta, f, indent=1, sort_keys=True)
         f.write("\n")

@@ -23,8 +23,9 @@ accuracy) over the steps whose true action is a real one, the 11 beams' probabil
 
 With `--safetensors DIR` each fold's model is written as `DIR/seed<S>-fold<G>.safetensors` under the names
 `anticipate import` reads (`embed.*`, `encoder.*`, `decoder.*`, `proj.*`), so the core's own evaluation of the same
-weights can be compared with this script's. Label ids are the label names in sorted order (END = 10, START = 11):
-give the CSV a `# labels:` line in that order when evaluating an imported model.
+weights can be compared with this script's. Label ids are the label names in sorted order (END = 10, START = 11); each
+file's `__metadata__` entry `labels` names them in that order (a JSON array, END last), so `anticipate import` gives
+the blob its label names and `anticipate evaluate` matches the CSV's labels to them by name.
 """
 
 import argparse
@@ -135,7 +136,7 @@ def greedy(m, x, end):
     return acts
 
 
-def fold(seqs, features, vocab, test_group, seed, fold_index, save):
+def fold(seqs, features, vocab, test_group, seed, fold_index, save, labels=None):
     end = vocab - 1
     random.seed(seed * 100 + fold_index)
     torch.manual_seed(seed * 100 + fold_index)
@@ -172,7 +173,9 @@ def fold(seqs, features, vocab, test_group, seed, fold_index, save):
     if save:
         from safetensors.torch import save_file
 
-        save_file({k: v.contiguous() for k, v in m.state_dict().items()}, os.path.join(save, f"seed{seed}-fold{fold_index}.safetensors"))
+        # The label names in id order (END last), which `anticipate import` reads from the metadata.
+        metadata = {"labels": json.dumps(labels)} if labels else None
+        save_file({k: v.contiguous() for k, v in m.state_dict().items()}, os.path.join(save, f"seed{seed}-fold{fold_index}.safetensors"), metadata=metadata)
     hits_g, hits_b, ends_b, support, mass = [0] * N, [0] * N, [0] * N, [0] * N, 0.0
     with torch.no_grad():
         for x, y in zip(xs, ys.tolist()):
@@ -221,7 +224,7 @@ def main():
     if args.safetensors:
         os.makedirs(args.safetensors, exist_ok=True)
     seeds = seeds_of(args.seeds)
-    tasks = [(seqs, features, vocab, g, seed, k, args.safetensors) for seed in seeds for k, g in enumerate(groups)]
+    tasks = [(seqs, features, vocab, g, seed, k, args.safetensors, names + ["END"]) for seed in seeds for k, g in enumerate(groups)]
     if args.jobs > 1:
         import multiprocessing
 

@@ -25,18 +25,49 @@
 //! What the file cannot carry as shapes ([`ModelOptions`]: model kind, embedding activation, END flag, decoder start,
 //! window) comes from, in order of precedence: command-line flags, the name-map file, the file's own
 //! `__metadata__` entry `anticipate` (which [`export_safetensors`] writes), and the defaults of the paper's model.
+//!
+//! The label names (in id order: V names, or, for an anticipation model with END, V - 1 names with `END` appended)
+//! and the feature column names (F names, in column order) come, in order of precedence, from `--labels` and
+//! `--features-names`, from the name map's `labels` and `features`, and from the file's `__metadata__` entries
+//! [`LABELS_KEY`] (`labels`) and [`FEATURES_KEY`] (`features`). Each entry is a string (safetensors metadata values
+//! are strings): a JSON array of strings, `["reach", "move", "END"]` (what [`export_safetensors`] writes, and the
+//! form for names with commas), or a comma-separated list, `reach,move,END` (spaces around each name are ignored).
+//! In a name map either form is accepted, or a JSON array itself. In Python:
+//! `save_file(tensors, path, metadata={"labels": json.dumps(names)})`. `anticipate import` refuses a model that
+//! none of them names the labels of.
 
 use crate::export::OwnedModel;
 use predictor_core::{Activation, ContextMode, DecoderStart, Dims, ModelKind};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// The `__metadata__` key under which an exported file records its [`ModelOptions`] (one key, so the file's bytes do
-/// not depend on a hash map's order).
+/// The `__metadata__` key under which an exported file records its [`ModelOptions`] (as one JSON object; the
+/// exporter writes the metadata entries in key order, so the file's bytes do not depend on a hash map's order).
 pub const METADATA_KEY: &str = "anticipate";
+
+/// The `__metadata__` key of the label names in id order (END's last when the model has END), a JSON array of
+/// strings or a comma-separated list (see the module documentation).
+pub const LABELS_KEY: &str = "labels";
+
+/// The `__metadata__` key of the feature column names in order, in the same forms as [`LABELS_KEY`].
+pub const FEATURES_KEY: &str = "features";
+
+/// The names of a metadata entry or name-map string: a JSON array of strings when the text starts with `[`, else a
+/// comma-separated list, each name trimmed of surrounding whitespace. The message of an error says which form failed.
+pub fn parse_name_list(text: &str) -> Result<Vec<String>, String> {
+    let trimmed = text.trim();
+    if trimmed.starts_with('[') {
+        return serde_json::from_str::<Vec<String>>(trimmed)
+            .map_err(|e| format!("not a JSON array of strings ({e}); or give a comma-separated list"));
+    }
+    if trimmed.is_empty() {
+        return Err("empty: give a JSON array of strings or a comma-separated list".into());
+    }
+    Ok(trimmed.split(',').map(|n| n.trim().to_string()).collect())
+}
 
 /// An import or export failure, naming the file and, when there is one, the tensor or field.
 #[derive(Clone, Debug, PartialEq)]
@@ -173,14 +204,19 @@ impl ModelOptions {
     }
 }
 
-/// A name-map file: the module prefixes and any model options, all optional, e.g.
-/// `{"embed": "net.embed", "encoder": "net.enc", "decoder": "net.dec", "proj": "net.out", "window": 3}`.
+/// A name-map file: the module prefixes, any model options, and the label and feature column names, all optional,
+/// e.g. `{"embed": "net.embed", "encoder": "net.enc", "decoder": "net.dec", "proj": "net.out", "window": 3,
+/// "labels": ["reach", "move", "END"]}`.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct MapFile {
     /// The module prefixes.
     pub names: NameMap,
     /// The model options.
     pub options: ModelOptions,
+    /// The label names in id order (key `labels`: a JSON array of strings, or a string as [`parse_name_list`] reads).
+    pub labels: Option<Vec<String>>,
+    /// The feature column names in order (key `features`, in the same forms).
+    pub features: Option<Vec<String>>,
 }
 
 /// The keys of a map file that are module prefixes; every other key is a [`ModelOptions`] field.
@@ -197,16 +233,29 @@ impl MapFile {
     /// Parses map-file JSON: one object whose keys are the prefixes and the [`ModelOptions`] fields.
     pub fn parse(text: &str) -> Result<MapFile, String> {
         let value: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("not a name map: {e}"))?;
-        let serde_json::Value::Object(all) = value else {
+        let serde_json::Value::Object(mut all) = value else {
             return Err("not a name map: expected a JSON object".into());
         };
+        let mut list = |key: &str| -> Result<Option<Vec<String>>, String> {
+            let bad = |why: String| format!("name map: `{key}`: {why}");
+            match all.remove(key) {
+                None => Ok(None),
+                Some(serde_json::Value::String(text)) => parse_name_list(&text).map(Some).map_err(bad),
+                Some(v @ serde_json::Value::Array(_)) => {
+                    serde_json::from_value(v).map(Some).map_err(|e| bad(format!("expected a list of strings ({e})")))
+                }
+                Some(_) => Err(bad("expected a list of strings or a comma-separated string".into())),
+            }
+        };
+        let labels = list(LABELS_KEY)?;
+        let features = list(FEATURES_KEY)?;
         let (prefixes, options): (serde_json::Map<_, _>, serde_json::Map<_, _>) =
             all.into_iter().partition(|(k, _)| PREFIX_KEYS.contains(&k.as_str()));
         let names =
             serde_json::from_value(serde_json::Value::Object(prefixes)).map_err(|e| format!("name map: {e}"))?;
         let options =
             serde_json::from_value(serde_json::Value::Object(options)).map_err(|e| format!("name map: {e}"))?;
-        Ok(MapFile { names, options })
+        Ok(MapFile { names, options, labels, features })
     }
 }
 
@@ -340,13 +389,39 @@ fn dim(r: &Reader<'_>, t: &Tensor, value: usize, what: &str) -> Result<u16, Inte
     u16::try_from(value).map_err(|_| r.err(&t.name, format!("{what} = {value} is beyond any model this core runs")))
 }
 
+/// Label and feature column names given beside a safetensors file (on the command line, in the name map), each with
+/// where it came from, which errors name (`--labels`, "the name map m.json"). A list given here is used instead of
+/// the file's own metadata entry, which is then not read.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct GivenNames {
+    /// The label names in id order, and their source.
+    pub labels: Option<(Vec<String>, String)>,
+    /// The feature column names in order, and their source.
+    pub features: Option<(Vec<String>, String)>,
+}
+
 /// Imports a model from the bytes of a safetensors file (`path` names it in errors). `options` are the caller's
-/// (flags, map file); the file's own metadata and then the defaults fill what they leave open.
+/// (flags, map file); the file's own metadata and then the defaults fill what they leave open. The model's label and
+/// feature column names are the file's metadata entries [`LABELS_KEY`] and [`FEATURES_KEY`], when it has them.
 pub fn import_safetensors(
     bytes: &[u8],
     path: &Path,
     names: &NameMap,
     options: &ModelOptions,
+) -> Result<OwnedModel, InteropError> {
+    import_named(bytes, path, names, options, &GivenNames::default())
+}
+
+/// [`import_safetensors`] with label and feature column names given beside the file, which win over its metadata.
+/// Names of another count than the model's (V labels, or V - 1 with END appended for an anticipation model with END;
+/// F feature columns), empty or repeated are an error naming the file and where the names came from. A model that
+/// nothing names the labels of is returned without them (the CLI refuses it).
+pub fn import_named(
+    bytes: &[u8],
+    path: &Path,
+    names: &NameMap,
+    options: &ModelOptions,
+    given: &GivenNames,
 ) -> Result<OwnedModel, InteropError> {
     let file_err = |message: String| InteropError { path: path.to_path_buf(), tensor: None, message };
     let prefixes = [&names.embed, &names.encoder, &names.decoder, &names.proj];
@@ -460,7 +535,26 @@ pub fn import_safetensors(
         return Err(r.err(first, format!("not part of the model: {why}")));
     }
     debug_assert_eq!(params.len(), dims.param_count());
-    Ok(OwnedModel { dims, params, meta: Default::default() })
+
+    // The names: the caller's, else the file's metadata entry.
+    let entry =
+        |given: &Option<(Vec<String>, String)>, key: &str| -> Result<Option<(Vec<String>, String)>, InteropError> {
+            if let Some(g) = given {
+                return Ok(Some(g.clone()));
+            }
+            let Some(text) = header.metadata().as_ref().and_then(|m| m.get(key)) else { return Ok(None) };
+            let source = format!("metadata `{key}`");
+            let list = parse_name_list(text).map_err(|m| file_err(format!("{source}: {m}")))?;
+            Ok(Some((list, source)))
+        };
+    let mut meta = crate::meta::ModelMeta::default();
+    if let Some((list, source)) = entry(&given.labels, LABELS_KEY)? {
+        meta.labels = Some(crate::meta::label_list(&dims, &list).map_err(|m| file_err(format!("{source}: {m}")))?);
+    }
+    if let Some((list, source)) = entry(&given.features, FEATURES_KEY)? {
+        meta.features = Some(crate::meta::feature_list(&dims, &list).map_err(|m| file_err(format!("{source}: {m}")))?);
+    }
+    Ok(OwnedModel { dims, params, meta })
 }
 
 /// Appends one cell's `weight_ih`, `weight_hh` and combined bias, checking their shapes.
@@ -488,8 +582,10 @@ fn push_cell(
 }
 
 /// The bytes of a safetensors file holding `model` under `names`, LSTM tensors named per `style`: the combined bias as
-/// `bias_ih`, zeros (-0.0) as `bias_hh`, and the model's options as JSON in the metadata entry [`METADATA_KEY`]. The same
-/// model gives the same bytes.
+/// `bias_ih`, zeros (-0.0) as `bias_hh`, the model's options as JSON in the metadata entry [`METADATA_KEY`], and its
+/// label and feature column names (when it has them) as JSON arrays in [`LABELS_KEY`] and [`FEATURES_KEY`], so that
+/// [`import_safetensors`] gives back the same model, names included. The same model gives the same bytes (the
+/// metadata entries in key order).
 pub fn export_safetensors(model: &OwnedModel, names: &NameMap, style: LstmNames) -> Result<Vec<u8>, String> {
     let d = &model.dims;
     let l = d.layout();
@@ -529,9 +625,50 @@ pub fn export_safetensors(model: &OwnedModel, names: &NameMap, style: LstmNames)
         .map(|(n, shape, data)| TensorView::new(Dtype::F32, shape.clone(), data).map(|t| (n.clone(), t)))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| format!("cannot build the tensors: {e}"))?;
-    let options = serde_json::to_string(&ModelOptions::of(d)).map_err(|e| format!("cannot write the metadata: {e}"))?;
-    let metadata = HashMap::from([(METADATA_KEY.to_string(), options)]);
-    safetensors::serialize(views, Some(metadata)).map_err(|e| format!("cannot write the safetensors file: {e}"))
+    let mut metadata = BTreeMap::from([(METADATA_KEY.to_string(), json(&ModelOptions::of(d))?)]);
+    if let Some(labels) = &model.meta.labels {
+        metadata.insert(LABELS_KEY.to_string(), json(labels)?);
+    }
+    if let Some(features) = model.meta.features.as_ref().and_then(|f| f.names.as_ref()) {
+        metadata.insert(FEATURES_KEY.to_string(), json(features)?);
+    }
+    let bytes = safetensors::serialize(views, None).map_err(|e| format!("cannot write the safetensors file: {e}"))?;
+    with_metadata(&bytes, &metadata)
+}
+
+/// The compact JSON text of a metadata value.
+fn json<T: Serialize + ?Sized>(value: &T) -> Result<String, String> {
+    serde_json::to_string(value).map_err(|e| format!("cannot write the metadata: {e}"))
+}
+
+/// `file` (a safetensors file without metadata) with `metadata` as its `__metadata__`, entries in key order: the
+/// safetensors writer takes a `HashMap`, whose order differs from run to run, so the entry is put in its header
+/// here. The header stays padded to a multiple of 8 bytes; the result is checked by parsing it.
+fn with_metadata(file: &[u8], metadata: &BTreeMap<String, String>) -> Result<Vec<u8>, String> {
+    let bad = || "cannot write the safetensors file: the writer's header is not the expected JSON object".to_string();
+    let n = file.get(..8).and_then(|b| <[u8; 8]>::try_from(b).ok()).map(u64::from_le_bytes).ok_or_else(bad)?;
+    let n = usize::try_from(n).map_err(|_| bad())?;
+    let header = file.get(8..8usize.saturating_add(n)).and_then(|h| std::str::from_utf8(h).ok()).ok_or_else(bad)?;
+    let rest = header.trim_end().strip_prefix('{').ok_or_else(bad)?;
+    let entries = serde_json::to_string(metadata).map_err(|e| format!("cannot write the metadata: {e}"))?;
+    let mut text = format!("{{\"__metadata__\":{entries}");
+    if !rest.trim_start().starts_with('}') {
+        text.push(',');
+    }
+    text.push_str(rest);
+    while !text.len().is_multiple_of(8) {
+        text.push(' ');
+    }
+    let mut out = Vec::with_capacity(8 + text.len() + file.len() - 8 - n);
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(text.as_bytes());
+    out.extend_from_slice(&file[8 + n..]);
+    let (_, read) = SafeTensors::read_metadata(&out).map_err(|e| format!("cannot write the safetensors file: {e}"))?;
+    let back: Option<BTreeMap<String, String>> = read.metadata().as_ref().map(|m| m.clone().into_iter().collect());
+    if back.as_ref() != Some(metadata) {
+        return Err("cannot write the safetensors file: its metadata does not read back".into());
+    }
+    Ok(out)
 }
 
 /// True when `bytes` look like a safetensors file (an 8-byte header length, then a JSON object) rather than a

@@ -159,6 +159,8 @@ impl ModelMeta {
     /// or when the model names no labels.
     pub fn conform(&self, ds: &Dataset, dims: &Dims, source: &str, model: &str) -> Result<Dataset, AppError> {
         let usage = |m: String| AppError::Usage(m);
+        // The indexing below relies on the data set's invariants; a data set that breaks them is refused, not a panic.
+        ds.validate().map_err(|e| usage(format!("{source}: {e}")))?;
         let Some(model_labels) = self.real_labels(dims) else {
             return Err(usage(format!(
                 "{model} carries no label names, so the data's labels cannot be matched to its actions: add them \
@@ -248,6 +250,60 @@ impl ModelMeta {
         out.feature_names = names.clone();
         Ok(out)
     }
+}
+
+/// The label list of a model of `dims` from `names` given in id order: V names, or, for an anticipation model with
+/// END, V - 1 names with END's name ([`END_NAME`]) appended. Another count, an empty or repeated name, or a name over
+/// 65 535 bytes is refused with a message that says what was expected (the caller prefixes where the names came from).
+pub fn label_list(dims: &Dims, names: &[String]) -> Result<Vec<String>, String> {
+    let v = usize::from(dims.vocab);
+    let with_end = dims.kind == ModelKind::Anticipation && dims.has_end;
+    let mut out = names.to_vec();
+    if with_end && names.len() + 1 == v {
+        out.push(END_NAME.to_string());
+    } else if names.len() != v {
+        return Err(if with_end {
+            format!(
+                "{} label names for a model of V = {v} actions with END: give {} in id order (END is appended) or all \
+                 {v} (END's last)",
+                names.len(),
+                v - 1
+            )
+        } else {
+            let what = if dims.kind == ModelKind::Anticipation { "actions" } else { "intentions" };
+            format!("{} label names for a model of V = {v} {what}: give {v} in id order", names.len())
+        });
+    }
+    check_names(&out, "label")?;
+    Ok(out)
+}
+
+/// The feature record of a model of `dims` from the names of its F columns in order. Another count, an empty or
+/// repeated name, or a name over 65 535 bytes is refused with a message that says what was expected.
+pub fn feature_list(dims: &Dims, names: &[String]) -> Result<FeatureMeta, String> {
+    let f = usize::from(dims.features);
+    if names.len() != f {
+        return Err(format!("{} feature column names for a model of F = {f} columns: give {f} in order", names.len()));
+    }
+    check_names(names, "feature column")?;
+    Ok(FeatureMeta::named(names))
+}
+
+/// Refuses an empty name, one the format cannot hold (over 65 535 bytes) and a repeated one.
+fn check_names(names: &[String], what: &str) -> Result<(), String> {
+    let mut seen = std::collections::HashSet::with_capacity(names.len());
+    for (i, n) in names.iter().enumerate() {
+        if n.is_empty() {
+            return Err(format!("{what} name {} of {} is empty", i + 1, names.len()));
+        }
+        if n.len() > usize::from(u16::MAX) {
+            return Err(format!("{what} name {} is {} bytes long, more than the 65535 a blob holds", i + 1, n.len()));
+        }
+        if !seen.insert(n.as_str()) {
+            return Err(format!("{what} name `{n}` appears twice"));
+        }
+    }
+    Ok(())
 }
 
 impl FeatureMeta {
@@ -346,4 +402,172 @@ pub fn training_record(cfg: &TrainConfig, ds: &Dataset) -> String {
 /// The section references of `bodies`, for the core's writers.
 pub fn section_refs(bodies: &[(u16, Vec<u8>)]) -> Vec<SectionRef<'_>> {
     bodies.iter().map(|(kind, body)| SectionRef { kind: *kind, body }).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use predictor_core::{Activation, ContextMode, DecoderStart};
+
+    fn dims(kind: ModelKind, features: u16, vocab: u16, has_end: bool) -> Dims {
+        Dims {
+            kind,
+            features,
+            embed: 4,
+            hidden: 3,
+            vocab,
+            activation: Activation::Tanh,
+            has_end,
+            decoder_start: DecoderStart::StartToken,
+            context: ContextMode::Window(2),
+        }
+    }
+
+    fn names(list: &[&str]) -> Vec<String> {
+        list.iter().map(|s| s.to_string()).collect()
+    }
+
+    /// Two sequences; frame `t` of sequence `k` has feature `j` equal to `100k + 10t + j`.
+    fn data(labels: &[&str], features: &[&str], seqs: &[&[u16]]) -> Dataset {
+        let f = features.len();
+        Dataset {
+            name: "hand".into(),
+            rate_hz: 5.0,
+            feature_names: names(features),
+            label_names: names(labels),
+            sequences: seqs
+                .iter()
+                .enumerate()
+                .map(|(k, l)| Sequence {
+                    id: format!("s{k}"),
+                    group: None,
+                    features: (0..l.len() * f).map(|i| (100 * k + 10 * (i / f) + i % f) as f32).collect(),
+                    labels: l.to_vec(),
+                })
+                .collect(),
+        }
+    }
+
+    fn meta(labels: Option<&[&str]>, features: Option<FeatureMeta>, onehot: bool) -> ModelMeta {
+        ModelMeta {
+            labels: labels.map(names),
+            features,
+            recipe: Some(Recipe { label_onehot: onehot, ..Recipe::default() }),
+            ..ModelMeta::default()
+        }
+    }
+
+    fn err(r: Result<Dataset, AppError>) -> String {
+        match r {
+            Ok(_) => panic!("conform accepted the data"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn labels_in_another_order_are_renumbered_by_name() {
+        let m = meta(Some(&["a", "b", "c", END_NAME]), Some(FeatureMeta::named(&names(&["x", "y"]))), false);
+        let ds = data(&["c", "a", "b"], &["x", "y"], &[&[0, 1, 2, 1], &[2, 2]]);
+        let out = m.conform(&ds, &dims(ModelKind::Anticipation, 2, 4, true), "d.csv", "m.model").unwrap();
+        assert_eq!(out.label_names, names(&["a", "b", "c"]));
+        assert_eq!(out.sequences[0].labels, [2, 0, 1, 0]);
+        assert_eq!(out.sequences[1].labels, [1, 1]);
+        // The columns are the model's already: untouched.
+        assert_eq!(out.feature_names, ds.feature_names);
+        assert_eq!(out.sequences[0].features, ds.sequences[0].features);
+        assert_eq!(out.sequences[1].id, "s1");
+    }
+
+    #[test]
+    fn a_subset_of_the_labels_takes_the_model_ids() {
+        let m = meta(Some(&["a", "b", "c", END_NAME]), None, false);
+        let ds = data(&["c", "b"], &["x"], &[&[0, 1, 0]]);
+        let out = m.conform(&ds, &dims(ModelKind::Anticipation, 1, 4, true), "d.csv", "m.model").unwrap();
+        assert_eq!(out.label_names, names(&["a", "b", "c"]));
+        assert_eq!(out.sequences[0].labels, [2, 1, 2]);
+        out.validate().unwrap();
+    }
+
+    #[test]
+    fn an_intention_model_has_no_end_to_strip() {
+        let m = meta(Some(&["p", "q"]), None, false);
+        let ds = data(&["q", "p"], &["x"], &[&[0, 0, 1]]);
+        let out = m.conform(&ds, &dims(ModelKind::Intention, 1, 2, false), "d.csv", "m.model").unwrap();
+        assert_eq!(out.sequences[0].labels, [1, 1, 0]);
+        let ds = data(&["END"], &["x"], &[&[0]]);
+        let e = err(m.conform(&ds, &dims(ModelKind::Intention, 1, 2, false), "d.csv", "m.model"));
+        assert!(e.contains("label `END` of d.csv"), "{e}");
+    }
+
+    #[test]
+    fn feature_columns_are_picked_and_ordered_by_name() {
+        let m = meta(Some(&["a", END_NAME]), Some(FeatureMeta::named(&names(&["z", "x"]))), false);
+        let ds = data(&["a"], &["x", "y", "z"], &[&[0, 0], &[0]]);
+        let out = m.conform(&ds, &dims(ModelKind::Anticipation, 2, 2, true), "d.csv", "m.model").unwrap();
+        assert_eq!(out.feature_names, names(&["z", "x"]));
+        assert_eq!(out.sequences[0].features, [2.0, 0.0, 12.0, 10.0]);
+        assert_eq!(out.sequences[1].features, [102.0, 100.0]);
+        out.validate().unwrap();
+    }
+
+    #[test]
+    fn the_recipe_label_onehot_is_built_over_the_model_labels() {
+        let cols = names(&["f", "label_a", "label_b", "label_c"]);
+        let m = meta(Some(&["a", "b", "c", END_NAME]), Some(FeatureMeta::named(&cols)), true);
+        // The data knows only b and c, in another order: the one-hot still has the model's three columns.
+        let ds = data(&["c", "b"], &["f"], &[&[0, 1]]);
+        let out = m.conform(&ds, &dims(ModelKind::Anticipation, 4, 4, true), "d.csv", "m.model").unwrap();
+        assert_eq!(out.feature_names, cols);
+        assert_eq!(out.sequences[0].labels, [2, 1]);
+        assert_eq!(out.sequences[0].features, [0.0, 0.0, 0.0, 1.0, 10.0, 0.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn columns_without_names_are_checked_by_count_and_hash() {
+        let cols = names(&["x", "y"]);
+        let hashed = FeatureMeta { names: None, ..FeatureMeta::named(&cols) };
+        let m = meta(Some(&["a", END_NAME]), Some(hashed), false);
+        let d = dims(ModelKind::Anticipation, 2, 2, true);
+        let ds = data(&["a"], &["x", "y"], &[&[0]]);
+        assert_eq!(m.conform(&ds, &d, "d.csv", "m.model").unwrap(), ds);
+        let e = err(m.conform(&data(&["a"], &["y", "x"], &[&[0]]), &d, "d.csv", "m.model"));
+        assert!(e.contains("d.csv") && e.contains("hash"), "{e}");
+        let e = err(m.conform(&data(&["a"], &["x"], &[&[0]]), &d, "d.csv", "m.model"));
+        assert_eq!(e, "m.model reads 2 feature columns, d.csv has 1");
+        // No features section at all: by count only.
+        let m = meta(Some(&["a", END_NAME]), None, false);
+        assert_eq!(
+            m.conform(&data(&["a"], &["q", "r"], &[&[0]]), &d, "d.csv", "m.model").unwrap().feature_names,
+            ["q", "r"]
+        );
+    }
+
+    #[test]
+    fn unknown_labels_missing_columns_ids_and_nameless_models_are_refused() {
+        let m = meta(Some(&["a", "b", END_NAME]), Some(FeatureMeta::named(&names(&["x", "y"]))), false);
+        let d = dims(ModelKind::Anticipation, 2, 3, true);
+        let e = err(m.conform(&data(&["a", "jump"], &["x", "y"], &[&[0, 1]]), &d, "d.csv", "m.model"));
+        assert_eq!(e, "label `jump` of d.csv is not one of the labels of m.model (a, b)");
+        let e = err(m.conform(&data(&["a"], &["x", "w"], &[&[0]]), &d, "d.csv", "m.model"));
+        assert_eq!(e, "d.csv lacks 1 of the 2 feature columns m.model reads: y");
+        let e = err(m.conform(&data(&["1", "0"], &["x", "y"], &[&[0, 1]]), &d, "d.csv", "m.model"));
+        assert!(e.starts_with("the labels of d.csv are integer ids without names (1, 0)") && e.contains("--labels"));
+        let nameless = ModelMeta { labels: None, ..m.clone() };
+        let e = err(nameless.conform(&data(&["a"], &["x", "y"], &[&[0]]), &d, "d.csv", "m.model"));
+        assert!(e.starts_with("m.model carries no label names"), "{e}");
+        // A data set that breaks its invariants is refused, not a panic.
+        let mut bad = data(&["a"], &["x", "y"], &[&[0]]);
+        bad.sequences[0].labels[0] = 7;
+        let e = err(m.conform(&bad, &d, "d.csv", "m.model"));
+        assert!(e.starts_with("d.csv: ") && e.contains("out of range"), "{e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+    }
+
+    #[test]
+    fn a_model_trained_on_integer_labels_reads_integer_labels() {
+        let m = meta(Some(&["0", "1", END_NAME]), None, false);
+        let ds = data(&["1", "0"], &["x"], &[&[0, 1]]);
+        let out = m.conform(&ds, &dims(ModelKind::Anticipation, 1, 3, true), "d.csv", "m.model").unwrap();
+        assert_eq!(out.sequences[0].labels, [1, 0]);
+    }
 }

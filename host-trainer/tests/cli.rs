@@ -140,9 +140,9 @@ fn bad_inputs_give_one_clear_error() {
     let v1 = d.join("v1.model");
     std::fs::write(&v1, &blob).unwrap();
     assert_clean_error(&run(&["evaluate", "--model", p(&v1)]), &["v1.model", "version 1", "anticipate upgrade"]);
-    // A model that does not match the data.
+    // A model that does not match the data: its labels are matched by name first, and these are not the model's.
     let acti = run(&["evaluate", "--model", p(&model), "--builtin", "acticipate-like"]);
-    assert_clean_error(&acti, &["features"]);
+    assert_clean_error(&acti, &["--builtin acticipate-like", "is not one of the labels of", "m.model"]);
     std::fs::remove_dir_all(&d).unwrap();
 }
 

@@ -6,8 +6,10 @@
 
 use host_trainer::export::OwnedModel;
 use host_trainer::interop::{
-    LstmNames, MapFile, ModelOptions, NameMap, export_safetensors, import_safetensors, list_tensors,
+    FEATURES_KEY, GivenNames, LABELS_KEY, LstmNames, MapFile, ModelOptions, NameMap, export_safetensors, import_named,
+    import_safetensors, list_tensors,
 };
+use host_trainer::meta::FeatureMeta;
 use predictor_core::beam::{decoder_step, first_input};
 use predictor_core::capacity::MAX_VOCAB;
 use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, IntentionTracker, ModelKind};
@@ -32,10 +34,14 @@ fn reference(name: &str) -> Value {
     serde_json::from_slice(&std::fs::read(fixtures().join(format!("{name}.json"))).unwrap()).unwrap()
 }
 
+/// A fixture imported with its name map: prefixes, options and label names.
 fn import_fixture(name: &str) -> OwnedModel {
     let map = MapFile::read(&fixtures().join(format!("{name}.map.json"))).unwrap();
     let path = fixtures().join(format!("{name}.safetensors"));
-    import_safetensors(&std::fs::read(&path).unwrap(), &path, &map.names, &map.options).unwrap()
+    let given = GivenNames { labels: map.labels.clone().map(|l| (l, "map".to_string())), features: None };
+    let m = import_named(&std::fs::read(&path).unwrap(), &path, &map.names, &map.options, &given).unwrap();
+    assert_eq!(m.meta.labels, map.labels, "{name}: the map's labels");
+    m
 }
 
 fn f64s(v: &Value) -> Vec<f64> {
@@ -447,5 +453,170 @@ fn cli_import_inspect_export_round_trip() {
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.contains("bad.safetensors") && err.contains("tensor `encoder.weight_ih`"), "{err}");
     assert_eq!(std::fs::read(&blob).unwrap(), before);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The `__metadata__` entries of a safetensors file.
+fn metadata(bytes: &[u8]) -> HashMap<String, String> {
+    SafeTensors::read_metadata(bytes).unwrap().1.metadata().clone().unwrap_or_default()
+}
+
+#[test]
+fn export_then_import_round_trips_the_label_and_feature_names() {
+    for name in ["anticipation_window", "anticipation_streaming_lstm", "intention_identity"] {
+        let mut owned = import_fixture(name);
+        let f = usize::from(owned.dims.features);
+        // Names with a comma and a space: the JSON array form keeps them exactly.
+        let columns: Vec<String> = (0..f).map(|i| format!("joint {i},x")).collect();
+        owned.meta.features = Some(FeatureMeta::named(&columns));
+        let bytes = export_safetensors(&owned, &NameMap::default(), LstmNames::Cell).unwrap();
+        let meta = metadata(&bytes);
+        let labels: Vec<String> = serde_json::from_str(&meta[LABELS_KEY]).unwrap();
+        assert_eq!(Some(labels), owned.meta.labels, "{name}");
+        let features: Vec<String> = serde_json::from_str(&meta[FEATURES_KEY]).unwrap();
+        assert_eq!(features, columns, "{name}");
+        assert!(meta.contains_key("anticipate"), "{name}");
+        let back =
+            import_safetensors(&bytes, Path::new("x.safetensors"), &NameMap::default(), &ModelOptions::default())
+                .unwrap();
+        assert_eq!(back, owned, "{name}: dims, weights, labels and feature names");
+        // The metadata entries are written in key order: the same model gives the same bytes, every time.
+        assert_eq!(bytes, export_safetensors(&back, &NameMap::default(), LstmNames::Cell).unwrap());
+        let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        let text = String::from_utf8_lossy(&bytes[8..8 + n]).into_owned();
+        let (a, l, f) =
+            (text.find("\"anticipate\"").unwrap(), text.find("\"labels\"").unwrap(), text.find("\"features\""));
+        assert!(a < f.unwrap() && f.unwrap() < l, "{text}");
+    }
+    // A model without names exports no name entries and imports back without them.
+    let mut owned = import_fixture("intention_identity");
+    owned.meta = Default::default();
+    let bytes = export_safetensors(&owned, &NameMap::default(), LstmNames::Cell).unwrap();
+    assert_eq!(metadata(&bytes).keys().collect::<Vec<_>>(), ["anticipate"]);
+    let back = import_safetensors(&bytes, Path::new("x"), &NameMap::default(), &ModelOptions::default()).unwrap();
+    assert_eq!(back.meta.labels, None);
+}
+
+/// A safetensors file of the intention tensors with the given metadata.
+fn with_metadata(entries: &[(&str, &str)]) -> Vec<u8> {
+    let tensors = intention_tensors();
+    let views: Vec<(String, TensorView<'_>)> = tensors
+        .iter()
+        .map(|(n, dt, shape, data)| (n.to_string(), TensorView::new(*dt, shape.clone(), data).unwrap()))
+        .collect();
+    let meta: HashMap<String, String> = entries.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    safetensors::serialize(views, Some(meta)).unwrap()
+}
+
+#[test]
+fn label_names_come_from_the_metadata_the_map_or_the_caller() {
+    let import = |bytes: &[u8], given: &GivenNames| {
+        import_named(bytes, Path::new("m.safetensors"), &NameMap::default(), &ModelOptions::default(), given)
+    };
+    // The intention model has V = 2: two names, as a comma-separated list (spaces trimmed) or a JSON array.
+    let m = import(&with_metadata(&[("labels", " sit , stand ")]), &GivenNames::default()).unwrap();
+    assert_eq!(m.meta.labels, Some(vec!["sit".to_string(), "stand".to_string()]));
+    let m =
+        import(&with_metadata(&[("labels", "[\"a,1\", \"b\"]"), ("features", "x,y")]), &GivenNames::default()).unwrap();
+    assert_eq!(m.meta.labels, Some(vec!["a,1".to_string(), "b".to_string()]));
+    assert_eq!(m.meta.features, Some(FeatureMeta::named(&["x".to_string(), "y".to_string()])));
+    // No entry: no labels (the CLI refuses such a model, the library returns it).
+    assert_eq!(import(&with_metadata(&[]), &GivenNames::default()).unwrap().meta.labels, None);
+    // A bad entry: one error naming the file and the entry.
+    let e = import(&with_metadata(&[("labels", "a,b,c")]), &GivenNames::default()).unwrap_err().to_string();
+    assert!(e.starts_with("m.safetensors: metadata `labels`: 3 label names") && e.contains("V = 2"), "{e}");
+    let e = import(&with_metadata(&[("labels", "[\"a\", 3]")]), &GivenNames::default()).unwrap_err().to_string();
+    assert!(e.contains("metadata `labels`: not a JSON array of strings"), "{e}");
+    let e = import(&with_metadata(&[("labels", "a,a")]), &GivenNames::default()).unwrap_err().to_string();
+    assert!(e.contains("`a` appears twice"), "{e}");
+    let e = import(&with_metadata(&[("features", "x")]), &GivenNames::default()).unwrap_err().to_string();
+    assert!(e.contains("metadata `features`: 1 feature column names for a model of F = 2"), "{e}");
+    // Given names win, and the metadata entry they replace is not read (even a bad one).
+    let given = GivenNames { labels: Some((vec!["p".into(), "q".into()], "--labels".into())), features: None };
+    let m = import(&with_metadata(&[("labels", "a,b,c")]), &given).unwrap();
+    assert_eq!(m.meta.labels, Some(vec!["p".to_string(), "q".to_string()]));
+    let given = GivenNames { labels: Some((vec!["p".into()], "--labels".into())), features: None };
+    let e = import(&with_metadata(&[]), &given).unwrap_err().to_string();
+    assert!(e.starts_with("m.safetensors: --labels: 1 label names for a model of V = 2 intentions"), "{e}");
+    // An anticipation model with END takes V - 1 names and appends END (anticipation_window: V = 5).
+    let st = fixtures().join("anticipation_window.safetensors");
+    let given =
+        GivenNames { labels: Some((vec!["a".into(), "b".into(), "c".into(), "d".into()], "x".into())), features: None };
+    let m =
+        import_named(&std::fs::read(&st).unwrap(), &st, &NameMap::default(), &ModelOptions::default(), &given).unwrap();
+    assert_eq!(m.meta.labels, Some(["a", "b", "c", "d", "END"].map(String::from).to_vec()));
+    // A map file's `labels` and `features`: a JSON array or a comma-separated string.
+    let map = MapFile::parse("{\"labels\": [\"a\", \"b\"], \"features\": \"x, y\", \"window\": 2}").unwrap();
+    assert_eq!(map.labels, Some(vec!["a".to_string(), "b".to_string()]));
+    assert_eq!(map.features, Some(vec!["x".to_string(), "y".to_string()]));
+    assert_eq!(map.options.window, Some(2));
+    let e = MapFile::parse("{\"labels\": 3}").unwrap_err();
+    assert!(e.contains("`labels`"), "{e}");
+}
+
+#[test]
+fn cli_import_takes_the_labels_from_flags_map_or_metadata_and_refuses_none() {
+    let d = scratch("labels");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let st = fixtures().join("anticipation_window.safetensors");
+    let blob = d.join("m.model");
+    // No labels anywhere: one line naming the three ways, exit 1, nothing written.
+    let o = bin().args(["import", "--safetensors", &s(&st), "--out", &s(&blob)]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    for part in ["anticipation_window.safetensors", "no label names", "--labels", "--map", "__metadata__"] {
+        assert!(err.contains(part), "`{part}` not in: {err}");
+    }
+    assert!(!blob.exists());
+    // --labels: V - 1 = 4 names, END appended.
+    let o =
+        bin().args(["import", "--safetensors", &s(&st), "--out", &s(&blob), "--labels", "r,m,p,e"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        OwnedModel::read(&blob).unwrap().meta.labels,
+        Some(["r", "m", "p", "e", "END"].map(String::from).to_vec())
+    );
+    // A wrong count: named by its flag.
+    let o = bin().args(["import", "--safetensors", &s(&st), "--out", &s(&blob), "--labels", "r,m"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--labels: 2 label names for a model of V = 5") && err.trim_end().lines().count() == 1,
+        "{err}"
+    );
+    // The map's labels, and --labels over them.
+    let map = fixtures().join("anticipation_window.map.json");
+    let o = bin().args(["import", "--safetensors", &s(&st), "--map", &s(&map), "--out", &s(&blob)]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(OwnedModel::read(&blob).unwrap().meta.labels, MapFile::read(&map).unwrap().labels);
+    let o = bin()
+        .args(["import", "--safetensors", &s(&st), "--map", &s(&map), "--out", &s(&blob), "--labels", "w,x,y,z,END"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let labelled = OwnedModel::read(&blob).unwrap();
+    assert_eq!(labelled.meta.labels, Some(["w", "x", "y", "z", "END"].map(String::from).to_vec()));
+    // export writes them into the metadata; a plain import reads them back, and export is the same bytes every run.
+    let out = d.join("out.safetensors");
+    let out2 = d.join("out2.safetensors");
+    for o in [&out, &out2] {
+        let r = bin().args(["export", "--model", &s(&blob), "--safetensors", &s(o)]).output().unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&out2).unwrap());
+    let blob2 = d.join("m2.model");
+    let o = bin().args(["import", "--safetensors", &s(&out), "--out", &s(&blob2)]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(&blob).unwrap(), std::fs::read(&blob2).unwrap());
+    // --features-names on import.
+    let cols = "a,b,c,d,e,f";
+    let o = bin()
+        .args(["import", "--safetensors", &s(&out), "--out", &s(&blob2), "--features-names", cols])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let names: Vec<String> = cols.split(',').map(String::from).collect();
+    assert_eq!(OwnedModel::read(&blob2).unwrap().meta.features, Some(FeatureMeta::named(&names)));
     let _ = std::fs::remove_dir_all(&d);
 }

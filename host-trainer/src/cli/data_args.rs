@@ -2,8 +2,10 @@
 
 use crate::data::{self, Dataset};
 use crate::error::AppError;
+use crate::meta::ModelMeta;
 use clap::{Args, ValueEnum};
-use std::path::PathBuf;
+use predictor_core::Dims;
+use std::path::{Path, PathBuf};
 
 /// The built-in synthetic data sets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -44,6 +46,11 @@ pub struct DataArgs {
     /// Append the one-hot of each frame's label to its features (the authors' code feeds the past label).
     #[arg(long)]
     pub label_onehot: bool,
+    /// The data's label names in id order, comma-separated (a name holding a comma in double quotes), for a CSV
+    /// file (`--data`) or ACTICIPATE trials: label cells may then be these names or integer ids below their count,
+    /// and the list overrides the file's `# labels:` line.
+    #[arg(long, value_name = "NAME,...")]
+    pub labels: Option<String>,
 }
 
 impl DataArgs {
@@ -68,10 +75,61 @@ impl DataArgs {
         if self.names_no_source() { DataArgs { builtin: Some(default), ..self.clone() }.load() } else { self.load() }
     }
 
+    /// The `--labels` list, parsed and checked (refused for a source whose labels are not cells of a file, and for
+    /// an empty list, an empty name or a name given twice); `None` when the flag is not given. Every command that
+    /// reads data checks it before loading ([`DataArgs::load`] does).
+    pub fn label_list(&self) -> Result<Option<Vec<String>>, AppError> {
+        let Some(text) = &self.labels else { return Ok(None) };
+        let usage = |m: String| Err(AppError::Usage(format!("--labels: {m}")));
+        if self.data.is_none() && self.acticipate.is_none() {
+            return usage(format!(
+                "names the labels of a CSV file (--data) or of ACTICIPATE trials (--acticipate); {} names its own",
+                self.source_name()
+            ));
+        }
+        let names: Vec<String> = match data::csv::split_record(text) {
+            Ok(cells) => cells.into_iter().map(|c| c.into_owned()).collect(),
+            Err(e) => return usage(e),
+        };
+        if names.len() > usize::from(u16::MAX) + 1 {
+            return usage(format!("{} names do not fit 16-bit label ids", names.len()));
+        }
+        for (i, n) in names.iter().enumerate() {
+            if n.is_empty() {
+                return usage(format!("name {} is empty (give the names in id order: a,b,c)", i + 1));
+            }
+            if names[..i].contains(n) {
+                return usage(format!("`{n}` is listed twice"));
+            }
+        }
+        Ok(Some(names))
+    }
+
+    /// The data source as messages name it: the file or directory, the `--builtin` flag, or the default built-in
+    /// data set.
+    pub fn source_name(&self) -> String {
+        let name = |b: Builtin| b.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default();
+        let path =
+            [&self.data, &self.cad120_skeleton, &self.cad120_segments, &self.acticipate].into_iter().flatten().next();
+        match (path, self.builtin) {
+            (Some(p), _) => p.display().to_string(),
+            (None, Some(b)) => format!("--builtin {}", name(b)),
+            (None, None) => format!("the built-in {} data (no data source named)", name(Builtin::Cad120Like)),
+        }
+    }
+
+    /// Loads the data and conforms it to the model at `model` (metadata `meta`, dimensions `dims`) by name:
+    /// [`ModelMeta::conform`], so every later step sees the model's label ids and feature columns.
+    pub fn load_for_model(&self, meta: &ModelMeta, dims: &Dims, model: &Path) -> Result<Dataset, AppError> {
+        let ds = self.load()?;
+        meta.conform(&ds, dims, &self.source_name(), &model.display().to_string())
+    }
+
     /// Loads, selects and validates the data set.
     pub fn load(&self) -> Result<Dataset, AppError> {
+        let labels = self.label_list()?;
         let ds = if let Some(p) = &self.data {
-            data::read_csv(p, &data::CsvOptions { rate_hz: self.rate_hz, ..Default::default() })?
+            data::read_csv(p, &data::CsvOptions { rate_hz: self.rate_hz, labels, ..Default::default() })?
         } else if let Some(d) = &self.cad120_skeleton {
             data::load_cad120_skeleton(d, &data::cad120::Cad120Options::default())?
         } else if let Some(d) = &self.cad120_segments {
@@ -80,6 +138,9 @@ impl DataArgs {
             let mut opts = data::ActicipateOptions::default();
             if let Some(r) = self.rate_hz {
                 opts.rate_hz = r;
+            }
+            if labels.is_some() {
+                opts.labels = labels;
             }
             data::load_acticipate(p, &opts)?
         } else {

@@ -1,5 +1,6 @@
 //! `anticipate evaluate`: a saved model (either kind of blob) on data, and optionally its fixed-point versions beside
-//! it.
+//! it. The data is matched to the model by name first ([`crate::meta::ModelMeta::conform`]): its labels renumbered
+//! to the model's ids, its feature columns picked in the model's order; the fixed-point versions calibrate on that.
 
 use super::DataArgs;
 use crate::error::AppError;
@@ -36,11 +37,8 @@ pub fn run(
     fixed: &[String],
     json: bool,
 ) -> Result<(), AppError> {
-    let any = AnyModel::read(path)?;
-    let ds = data.load()?;
-    let m = any.core(path)?;
-    let all: Vec<usize> = (0..ds.sequences.len()).collect();
     let kinds = fixed.iter().map(|w| parse_weight_kind(w)).collect::<Result<Vec<_>, _>>()?;
+    let any = AnyModel::read(path)?;
     let owned = match (&any, kinds.is_empty()) {
         (_, true) => None,
         (AnyModel::F32(o), false) => Some(o),
@@ -48,6 +46,10 @@ pub fn run(
             return Err(AppError::Usage(format!("{}: --fixed needs a float model to quantize", path.display())));
         }
     };
+    let m = any.core(path)?;
+    // The data as the model reads it (its label ids, its feature columns), before any evaluation or calibration.
+    let ds = data.load_for_model(&any.meta(path)?, m.dims(), path)?;
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
     let mut quantized = Vec::new();
     if let Some(o) = owned {
         for &k in &kinds {

@@ -4,7 +4,7 @@
 use crate::error::AppError;
 use crate::export::OwnedModel;
 use crate::interop::{
-    self, ActivationName, KindName, LstmNames, MapFile, ModelOptions, NameMap, StartName, TensorListing,
+    self, ActivationName, GivenNames, KindName, LstmNames, MapFile, ModelOptions, NameMap, StartName, TensorListing,
 };
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
@@ -24,7 +24,8 @@ pub struct ImportArgs {
     /// The safetensors file (PyTorch tensor names, see the README).
     #[arg(long)]
     pub safetensors: PathBuf,
-    /// A JSON name map: module prefixes `embed`, `encoder`, `decoder`, `proj` and any of the options below.
+    /// A JSON name map: module prefixes `embed`, `encoder`, `decoder`, `proj`, any of the options below, and
+    /// `labels` and `features` (lists of names).
     #[arg(long)]
     pub map: Option<PathBuf>,
     /// Output model blob (written atomically).
@@ -45,6 +46,15 @@ pub struct ImportArgs {
     /// Context window W in frames, 0 = streaming (default 3).
     #[arg(long)]
     pub window: Option<u16>,
+    /// The label names in id order, comma-separated: V names, or, for an anticipation model with END, V - 1 names
+    /// with END appended. Wins over the map's `labels` and the file's `__metadata__` entry `labels` (a JSON array
+    /// string or a comma-separated list); one of the three must name the labels.
+    #[arg(long, value_delimiter = ',', value_name = "a,b,...")]
+    pub labels: Option<Vec<String>>,
+    /// The feature column names in order, comma-separated (F names). Wins over the map's `features` and the file's
+    /// `__metadata__` entry `features`; without any, data columns are taken in order.
+    #[arg(long = "features-names", alias = "feature-names", value_delimiter = ',', value_name = "a,b,...")]
+    pub features_names: Option<Vec<String>>,
 }
 
 impl ImportArgs {
@@ -71,7 +81,7 @@ pub struct ExportArgs {
     /// Output safetensors file (written atomically).
     #[arg(long)]
     pub safetensors: PathBuf,
-    /// A JSON name map giving the module prefixes (its model options are ignored: the blob has its own).
+    /// A JSON name map giving the module prefixes (its model options and names are ignored: the blob has its own).
     #[arg(long)]
     pub map: Option<PathBuf>,
     /// LSTM tensor names: `cell` (nn.LSTMCell: weight_ih, ...) or `lstm` (nn.LSTM: weight_ih_l0, ...).
@@ -83,16 +93,48 @@ fn read(path: &Path) -> Result<Vec<u8>, AppError> {
     std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })
 }
 
-/// Runs `import`.
+/// Runs `import`: refuses a model that neither `--labels`, the map's `labels` nor the file's metadata names the labels
+/// of, before writing anything.
 pub fn import(args: &ImportArgs) -> Result<(), AppError> {
     let map = args.map.as_deref().map(MapFile::read).transpose()?.unwrap_or_default();
     let bytes = read(&args.safetensors)?;
     let options = args.flag_options().or(map.options);
-    let model = interop::import_safetensors(&bytes, &args.safetensors, &map.names, &options)?;
+    let in_map = |key: &str| match &args.map {
+        Some(p) => format!("`{key}` of the name map {}", p.display()),
+        None => format!("`{key}` of the name map"),
+    };
+    let given = GivenNames {
+        labels: args
+            .labels
+            .clone()
+            .map(|l| (l, "--labels".to_string()))
+            .or_else(|| map.labels.clone().map(|l| (l, in_map(interop::LABELS_KEY)))),
+        features: args
+            .features_names
+            .clone()
+            .map(|l| (l, "--features-names".to_string()))
+            .or_else(|| map.features.clone().map(|l| (l, in_map(interop::FEATURES_KEY)))),
+    };
+    let model = interop::import_named(&bytes, &args.safetensors, &map.names, &options, &given)?;
+    let Some(labels) = &model.meta.labels else {
+        return Err(AppError::Usage(format!(
+            "{}: no label names for the model's {} ids: give them in id order with --labels a,b,..., as a `labels` \
+             list in the --map file, or as a `{}` entry in the file's __metadata__ (a JSON array string or a \
+             comma-separated list)",
+            args.safetensors.display(),
+            model.dims.vocab,
+            interop::LABELS_KEY
+        )));
+    };
     let written = model.save(&args.out)?;
     let d = model.dims;
+    let features = match model.meta.features.as_ref().and_then(|f| f.names.as_ref()) {
+        Some(n) => format!("{} named feature columns", n.len()),
+        None => "feature columns by position".to_string(),
+    };
     println!(
-        "imported {}: {:?} model, F = {}, E = {}, H = {}, V = {}, {} weights; wrote {} ({written} bytes)",
+        "imported {}: {:?} model, F = {}, E = {}, H = {}, V = {}, {} weights, labels {}, {features}; wrote {} \
+         ({written} bytes)",
         args.safetensors.display(),
         d.kind,
         d.features,
@@ -100,6 +142,7 @@ pub fn import(args: &ImportArgs) -> Result<(), AppError> {
         d.hidden,
         d.vocab,
         model.params.len(),
+        labels.join(", "),
         args.out.display()
     );
     Ok(())
@@ -116,7 +159,13 @@ pub fn export(args: &ExportArgs) -> Result<(), AppError> {
         AppError::Interop(interop::InteropError { path: args.safetensors.clone(), tensor: None, message })
     })?;
     crate::data::write_atomic(&args.safetensors, &bytes)?;
-    println!("wrote {} ({} bytes, {} weights)", args.safetensors.display(), bytes.len(), model.params.len());
+    println!(
+        "wrote {} ({} bytes, {} weights{})",
+        args.safetensors.display(),
+        bytes.len(),
+        model.params.len(),
+        if model.meta.labels.is_some() { ", with the label names" } else { "" }
+    );
     Ok(())
 }
 

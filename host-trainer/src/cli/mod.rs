@@ -3,16 +3,19 @@
 mod data_args;
 mod evaluate;
 mod experiment_args;
+mod inspect;
 mod interop;
 mod plan;
 mod quantize;
 mod train_args;
+mod upgrade;
 
 pub use data_args::{Builtin, DataArgs, builtin};
 pub use experiment_args::{ExpCommon, ExperimentCommand, run_experiment, run_report};
 pub use interop::{ExportArgs, ImportArgs, KindFlag};
 pub use plan::{CoopArgs, PlanArgs, PlanBeamsArgs};
 pub use train_args::TrainArgs;
+pub use upgrade::UpgradeArgs;
 
 use crate::crossval::{CvConfig, CvReport, cross_validate};
 use crate::data::{self, Dataset};
@@ -23,7 +26,7 @@ use crate::meta::ModelMeta;
 use crate::train::{self, EpochStats, TrainConfig};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use predictor_core::{ModelKind, format::HEADER_LEN};
+use predictor_core::ModelKind;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -177,7 +180,8 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Show a model blob's dimensions, parameter counts, size and checksum (or a safetensors file's tensors).
+    /// Show a model blob's dimensions, parameter counts, sizes, checksum and every section (labels, feature
+    /// columns, recipe, training record, temperature, unknown kinds), or a safetensors file's tensors.
     Inspect {
         /// The model blob or safetensors file.
         #[arg(long)]
@@ -208,6 +212,9 @@ pub enum Command {
     Import(ImportArgs),
     /// Export a model blob as a safetensors file with PyTorch's tensor names and layouts.
     Export(ExportArgs),
+    /// Convert a blob of format version 1 (or 2) to version 2 with the same weights bit for bit, adding or replacing
+    /// the label names (`--labels`) and feature column names (`--features-names`).
+    Upgrade(UpgradeArgs),
     /// Measure the core on this machine (encoder step, full predict) and the training speed.
     Bench {
         /// Print JSON.
@@ -315,7 +322,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             predict(&model, &data, sequence.as_deref(), frame, beams, horizon)
         }
         Some(Command::Quantize { model, data, weights, out }) => quantize::run(&model, &data, &weights, &out),
-        Some(Command::Inspect { model, json }) => inspect(&model, json),
+        Some(Command::Inspect { model, json }) => inspect::run(&model, json),
         Some(Command::Bench { json, epochs }) => crate::bench::run(json, epochs),
         Some(Command::Plan(a)) => plan::plan(&a),
         Some(Command::PlanBeams(a)) => plan::plan_beams(&a),
@@ -324,6 +331,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::Report { common }) => run_report(common),
         Some(Command::Import(args)) => interop::import(&args),
         Some(Command::Export(args)) => interop::export(&args),
+        Some(Command::Upgrade(args)) => upgrade::run(&args),
     }
 }
 
@@ -338,6 +346,7 @@ fn default_data() -> DataArgs {
         data_seed: 0,
         features: vec![],
         label_onehot: false,
+        labels: None,
     }
 }
 
@@ -439,12 +448,14 @@ fn predict(
     horizon: usize,
 ) -> Result<(), AppError> {
     let any = AnyModel::read(model_path)?;
-    let ds = data.load()?;
     let model = any.core(model_path)?;
     let dims = *model.dims();
     if dims.kind != ModelKind::Anticipation {
-        return Err(AppError::Usage("predict needs an anticipation model".into()));
+        return Err(AppError::Usage(format!("{}: predict needs an anticipation model", model_path.display())));
     }
+    // The data as the model reads it (its label ids, its feature columns); every name printed is the model's.
+    let meta = any.meta(model_path)?;
+    let ds = data.load_for_model(&meta, &dims, model_path)?;
     let seq = match sequence {
         Some(id) => ds
             .sequences
@@ -471,130 +482,16 @@ fn predict(
     }
     let last = u8::try_from(seq.labels[t]).ok();
     let p = ant.predict(horizon, beams, last).map_err(crate::eval::EvalError::Core)?;
-    let name = |a: u8| ds.label_names.get(usize::from(a)).map(String::as_str).unwrap_or("END");
-    println!("sequence {} after frame {t} (observed: {}):", seq.id, name(seq.labels[t] as u8));
-    let truth: Vec<&str> =
-        (1..=horizon).map(|k| seq.labels.get(t + k).map(|&l| name(l as u8)).unwrap_or("END")).collect();
+    let name = |a: usize| meta.label_name(a);
+    println!("sequence {} after frame {t} (observed: {}):", seq.id, name(usize::from(seq.labels[t])));
+    let truth: Vec<String> = (1..=horizon)
+        .map(|k| seq.labels.get(t + k).map_or_else(|| crate::meta::END_NAME.to_string(), |&l| name(usize::from(l))))
+        .collect();
     println!("  truth            {}", truth.join(" "));
     for (i, (b, prob)) in p.beams.iter().zip(&p.probs).enumerate() {
-        let acts: Vec<&str> = b.iter().map(|&a| name(a)).collect();
+        let acts: Vec<String> = b.iter().map(|&a| name(usize::from(a))).collect();
         println!("  beam {:>2}  p={prob:.4}  {}", i + 1, acts.join(" "));
     }
     println!("  mass of the {} beams: {:.4}", p.beams.len(), p.mass);
-    Ok(())
-}
-
-/// What `inspect` reports.
-#[derive(Serialize)]
-struct Inspection {
-    kind: String,
-    scalar: String,
-    features: u16,
-    embed: u16,
-    hidden: u16,
-    vocab: u16,
-    activation: String,
-    has_end: bool,
-    decoder_start: String,
-    context: String,
-    parameters: usize,
-    blocks: Vec<(String, usize)>,
-    bytes: usize,
-    payload_bytes: usize,
-    crc32: String,
-    /// Fixed point only: fractional bits of the input frame and of the embedding, and the scale granularity.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    fixed: Option<FixedInfo>,
-}
-
-/// The fixed-point formats of a blob.
-#[derive(Serialize)]
-struct FixedInfo {
-    frac_in: u32,
-    frac_emb: u32,
-}
-
-fn inspect(path: &Path, json: bool) -> Result<(), AppError> {
-    let bytes = std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })?;
-    if crate::interop::looks_like_safetensors(&bytes) {
-        return interop::inspect(path, &bytes, json);
-    }
-    let any = AnyModel::read(path)?;
-    let header = predictor_core::read_header(&bytes).map_err(|error| AppError::Model { path: path.into(), error })?;
-    let d = header.dims;
-    let l = d.layout();
-    let fixed = match any.core(path)? {
-        crate::eval::CoreModel::Fixed(q) => Some(FixedInfo { frac_in: q.frac_in(), frac_emb: q.frac_emb() }),
-        crate::eval::CoreModel::F32(_) => None,
-    };
-    let blocks: Vec<(String, usize)> = [
-        ("embed.weight", l.embed_w),
-        ("embed.bias", l.embed_b),
-        ("encoder.weight_ih", l.enc_w_ih),
-        ("encoder.weight_hh", l.enc_w_hh),
-        ("encoder.bias", l.enc_b),
-        ("decoder.weight_ih", l.dec_w_ih),
-        ("decoder.weight_hh", l.dec_w_hh),
-        ("decoder.bias", l.dec_b),
-        ("proj.weight", l.proj_w),
-        ("proj.bias", l.proj_b),
-    ]
-    .into_iter()
-    .filter(|(_, r)| r.1 > r.0)
-    .map(|(n, r)| (n.to_string(), r.1 - r.0))
-    .collect();
-    let scalar = match header.scalar {
-        predictor_core::ScalarKind::F32 => "f32",
-        predictor_core::ScalarKind::I8 => "int8",
-        predictor_core::ScalarKind::I16 => "int16",
-    };
-    let info = Inspection {
-        kind: format!("{:?}", d.kind),
-        scalar: scalar.to_string(),
-        features: d.features,
-        embed: d.embed,
-        hidden: d.hidden,
-        vocab: d.vocab,
-        activation: format!("{:?}", d.activation),
-        has_end: d.has_end,
-        decoder_start: format!("{:?}", d.decoder_start),
-        context: format!("{:?}", d.context),
-        parameters: l.total,
-        blocks,
-        bytes: bytes.len(),
-        payload_bytes: bytes.len() - HEADER_LEN,
-        crc32: format!("{:08x}", header.crc),
-        fixed,
-    };
-    if json {
-        print_json(&info);
-        return Ok(());
-    }
-    println!(
-        "{}: {} model, {} weights, format v{}",
-        path.display(),
-        info.kind,
-        info.scalar,
-        predictor_core::format::FORMAT_VERSION
-    );
-    println!(
-        "  F = {}, E = {}, H = {}, V = {}{}, activation {}, decoder start {}, context {}",
-        d.features,
-        d.embed,
-        d.hidden,
-        d.vocab,
-        if d.has_end { " (incl. END)" } else { "" },
-        info.activation,
-        info.decoder_start,
-        info.context
-    );
-    if let Some(fx) = &info.fixed {
-        println!("  fixed point: input Q{}, embedding Q{}, states Q15/Q24, scores Q16", fx.frac_in, fx.frac_emb);
-    }
-    for (n, c) in &info.blocks {
-        println!("  {n:<20} {c:>7}");
-    }
-    println!("  {:<20} {:>7}", "parameters", info.parameters);
-    println!("  {} bytes ({} header + {} payload), CRC-32 {}", info.bytes, HEADER_LEN, info.payload_bytes, info.crc32);
     Ok(())
 }

@@ -2,7 +2,7 @@
 //! expectation) and `coop` (cooperation file to controller blob).
 
 use super::DataArgs;
-use crate::data::{Dataset, write_atomic};
+use crate::data::write_atomic;
 use crate::error::AppError;
 use crate::export::OwnedModel;
 use crate::planning::{BeamErrorConfig, CoopSpec, PlanRequest, beam_error_table, human_vocabulary, plan_at, read_coop};
@@ -92,10 +92,11 @@ pub struct CoopArgs {
     /// The cooperation model (JSON).
     #[arg(long)]
     pub coop: PathBuf,
-    /// Data source (its labels are the human actions).
+    /// Data source: without --model its labels are the human actions (then END); with --model, a named source is
+    /// only checked against the model.
     #[command(flatten)]
     pub data: DataArgs,
-    /// An anticipation model blob: END is a human action when it has one (default: it has, as trained models do).
+    /// An anticipation model blob: its label names (from the blob, END last when it has one) are the human actions.
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Output blob.
@@ -111,8 +112,22 @@ fn load_model(path: &Path) -> Result<OwnedModel, AppError> {
     Ok(owned)
 }
 
-fn coop_for(path: &Path, ds: &Dataset, has_end: bool) -> Result<CoopSpec, AppError> {
-    Ok(read_coop(path, &human_vocabulary(&ds.label_names, has_end))?)
+/// The human actions of a model by name, from its blob: its labels in id order, then END when it has one. A plan is
+/// over the model's actions whatever order the data lists its labels in.
+fn model_vocabulary(owned: &OwnedModel, path: &Path) -> Result<Vec<String>, AppError> {
+    let labels = owned.meta.real_labels(&owned.dims).ok_or_else(|| {
+        AppError::Usage(format!(
+            "{} carries no label names, so a cooperation file cannot name its human actions: add them with \
+             `anticipate upgrade {} NEW --labels a,b,...` (in id order)",
+            path.display(),
+            path.display()
+        ))
+    })?;
+    Ok(human_vocabulary(labels, owned.dims.has_end))
+}
+
+fn coop_for(path: &Path, owned: &OwnedModel, model: &Path) -> Result<CoopSpec, AppError> {
+    Ok(read_coop(path, &model_vocabulary(owned, model)?)?)
 }
 
 fn state_of(coop: &CoopSpec, name: Option<&str>) -> Result<u8, AppError> {
@@ -154,9 +169,9 @@ fn parse_candidates(text: &str, coop: &CoopSpec, horizon: usize) -> Result<Vec<u
 /// Runs `plan`.
 pub fn plan(a: &PlanArgs) -> Result<(), AppError> {
     let owned = load_model(&a.model)?;
-    let ds = a.data.load()?;
+    let ds = a.data.load_for_model(&owned.meta, &owned.dims, &a.model)?;
     let model = owned.model().map_err(|error| AppError::Model { path: a.model.clone(), error })?;
-    let coop = coop_for(&a.coop, &ds, owned.dims.has_end)?;
+    let coop = coop_for(&a.coop, &owned, &a.model)?;
     let sequence = match &a.sequence {
         Some(id) => ds
             .sequences
@@ -201,9 +216,9 @@ pub fn plan(a: &PlanArgs) -> Result<(), AppError> {
 /// Runs `plan-beams`.
 pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
     let owned = load_model(&a.model)?;
-    let ds = a.data.load()?;
+    let ds = a.data.load_for_model(&owned.meta, &owned.dims, &a.model)?;
     let model = owned.model().map_err(|error| AppError::Model { path: a.model.clone(), error })?;
-    let coop = coop_for(&a.coop, &ds, owned.dims.has_end)?;
+    let coop = coop_for(&a.coop, &owned, &a.model)?;
     let cfg = BeamErrorConfig {
         horizon: a.horizon,
         max_beams: a.max_beams.unwrap_or(usize::from(owned.dims.vocab)),
@@ -230,12 +245,20 @@ pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
 
 /// Runs `coop`.
 pub fn coop(a: &CoopArgs) -> Result<(), AppError> {
-    let ds = a.data.load()?;
-    let has_end = match &a.model {
-        Some(p) => load_model(p)?.dims.has_end,
-        None => true,
+    let human = match &a.model {
+        Some(p) => {
+            let owned = load_model(p)?;
+            a.data.label_list()?;
+            if !a.data.names_no_source() {
+                // A named data source must be one the model reads (its labels by name, its columns).
+                a.data.load_for_model(&owned.meta, &owned.dims, p)?;
+            }
+            model_vocabulary(&owned, p)?
+        }
+        // No model: the data's labels, then END (as trained anticipation models have).
+        None => human_vocabulary(&a.data.load()?.label_names, true),
     };
-    let coop = coop_for(&a.coop, &ds, has_end)?;
+    let coop = read_coop(&a.coop, &human)?;
     let bytes = coop.save(&a.out)?;
     println!(
         "{}: {} states, {} human actions, {} robot actions, initial state {}; wrote {} ({bytes} bytes)",

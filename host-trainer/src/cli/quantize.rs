@@ -6,11 +6,19 @@ use crate::export::OwnedModel;
 use crate::quant::{parse_weight_kind, quantize, weight_kind_name};
 use std::path::Path;
 
-/// Quantizes the float model at `model` with `weights` (int8 or int16) and writes the blob to `out` atomically.
+/// Quantizes the float model at `model` with `weights` (int8 or int16) and writes the blob, with the float model's
+/// sections, to `out` atomically (`out` must not be `model`).
 pub fn run(model: &Path, data: &DataArgs, weights: &str, out: &Path) -> Result<(), AppError> {
     let kind = parse_weight_kind(weights)?;
+    if super::upgrade::same_file(model, out) {
+        return Err(AppError::Usage(format!(
+            "--out {} is the --model file itself: write the fixed-point blob to another path",
+            out.display()
+        )));
+    }
     let owned = OwnedModel::read(model)?;
-    let ds = data.load()?;
+    // Calibrate on the data as the model reads it: its label ids and feature columns, matched by name.
+    let ds = data.load_for_model(&owned.meta, &owned.dims, model)?;
     if usize::from(owned.dims.features) != ds.feature_names.len() {
         return Err(AppError::Usage(format!(
             "{}: the model reads {} features, the calibration data {} has {}",

@@ -1,6 +1,6 @@
 //! The cooperation-model file (JSON): states, robot actions and rules that fill the transition and reward tables,
-//! with human actions named by the data set's labels. Validated with errors that name the file and the field, and
-//! converted to the controller's blob ([`predictor_core::planner`]).
+//! with human actions named by the anticipation model's labels. Validated with errors that name the file and the
+//! field, and converted to the controller's blob ([`predictor_core::planner`]).
 //!
 //! ```json
 //! {
@@ -18,8 +18,10 @@
 //!
 //! - `states`, `robot_actions`: names, unique; ids are the positions (give the most cautious robot action first:
 //!   ties go to the lowest ids). `initial` (default: the first state) is where the world starts.
-//! - Human actions are the anticipation model's vocabulary: the data set's labels, then `END` when the model has
-//!   one. The file does not list them; rules name them.
+//! - Human actions are the anticipation model's vocabulary: the label names its blob carries, in id order, then
+//!   `END` when the model has one (without a model, `anticipate coop` takes the data set's labels, then `END`), so a
+//!   plan is over the model's actions whatever order a data file lists its labels in. The file does not list them;
+//!   rules name them, and a name the model does not know is an error.
 //! - Every entry (state, human, robot) starts as "stay in the same state, reward `default_reward`". The rules are
 //!   applied in file order, a later rule overriding an earlier one where both match. A rule matches the states,
 //!   human actions and robot actions its `state`, `human`, `robot` name (a name, a list of names, or `"*"`; a
@@ -98,7 +100,8 @@ pub struct CoopSpec {
     pub reward: Vec<f32>,
 }
 
-/// The anticipation model's vocabulary by name: the data set's labels, then END when the model has one.
+/// The anticipation model's vocabulary by name: `labels` (the model's label names in id order, without END), then
+/// END when the model has one.
 pub fn human_vocabulary(labels: &[String], has_end: bool) -> Vec<String> {
     let mut v = labels.to_vec();
     if has_end {
