@@ -14,7 +14,7 @@ use crate::synth::{
 use crate::target::Target;
 use crate::trace::TickCost;
 use predictor_core::fixed::WeightKind;
-use predictor_core::{ContextMode, Dims, blob_len};
+use predictor_core::{ContextMode, Dims};
 use serde_json::{Value, json};
 use std::path::Path;
 use std::process::Command;
@@ -355,7 +355,8 @@ pub fn measure(targets: &[Target], clock_hz: f64, cpi: f64) -> Result<CostReport
     let streams = cost_streams();
     let p = prepare_with("cost", &streams, fw_common::input::SUITE_FLAG_KERNELS)?;
     let suite_bytes = std::fs::metadata(&p.suite_path).map(|m| m.len()).unwrap_or(0);
-    let blob_bytes = blob_len(&paper_dims(), &[]) as u64;
+    // The paper-size model's blob as built in: header, weights and the sections `synth::blob` writes.
+    let blob_bytes = streams.get(WINDOW).map_or(0, |s| s.blob.len()) as u64;
     let mut out = Vec::new();
     for &t in targets {
         let run = run_target(&p, t)?;
@@ -516,7 +517,7 @@ impl CostReport {
         row("    per MAC", &|t| format!("{:.2}", t.fixed_per_mac().1));
         row("  plan: K=11 beams, H=3, 27 candidates, worst", &|t| t.plan_max.to_string());
         row("    median", &|t| t.plan_median.to_string());
-        row("  blob load (40 KB, CRC + decode)", &|t| t.load.to_string());
+        row("  blob load (40 KB: CRCs, weight copy, section checks)", &|t| t.load.to_string());
         row("kernels (instructions per call)", &|_| String::new());
         let names: Vec<String> =
             cols.first().map(|t| t.kernels.iter().map(|k| k.0.clone()).collect()).unwrap_or_default();
@@ -556,7 +557,7 @@ impl CostReport {
             (f.code - f.core_code() - f.code_of("predictor_core_fixed") - f.vector_table).to_string()
         });
         row("    vector table", &|t| t.footprint.vector_table.to_string());
-        row("  weights in flash: the blob", &|t| t.footprint.blob.to_string());
+        row("  model in flash: the blob (weights + sections)", &|t| t.footprint.blob.to_string());
         row("  .rodata: constants (excluding the built-in suite)", &|t| t.footprint.rodata_constants().to_string());
         row("  .rodata: built-in suite (blobs + frames, test input)", &|t| t.footprint.suite.to_string());
         row("  RAM .data + .bss", &|t| (t.footprint.data + t.footprint.bss).to_string());

@@ -12,8 +12,11 @@
 
 use crate::data::{self, CsvOptions};
 use crate::interop::{self, ModelOptions, NameMap};
-use predictor_core::format::{HEADER_LEN, crc32};
-use predictor_core::{Anticipator, IntentionTracker, ModelKind};
+use predictor_core::format::{HEADER_LEN, crc32, feature_hash, header_crc, section_len};
+use predictor_core::{
+    Anticipator, Blob, Header, IntentionTracker, LoadError, ModelKind, ScalarKind, SectionKind, fixed, load,
+    load_in_place, read_header,
+};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -29,7 +32,11 @@ pub struct Target {
 
 /// Every fuzz target.
 pub const TARGETS: &[Target] = &[
-    Target { name: "model_blob", about: "predictor_core::format::load, then a prediction", entry: model_blob },
+    Target {
+        name: "model_blob",
+        about: "predictor_core::format::Blob::parse, its sections, load, load_in_place and fixed::load, then a prediction",
+        entry: model_blob,
+    },
     Target { name: "csv", about: "the CSV interchange format", entry: csv },
     Target { name: "cad120_skeleton", about: "a CAD-120 skeleton file", entry: cad120_skeleton },
     Target { name: "cad120_labels", about: "CAD-120 labeling.txt and activityLabel.txt", entry: cad120_labels },
@@ -58,38 +65,182 @@ fn text(data: &[u8]) -> Option<String> {
     data::text_from_bytes(data.to_vec(), Path::new("fuzz-input")).ok()
 }
 
-/// The model loader on arbitrary bytes, as they are and with the checksum rewritten to match (so that mutations reach
-/// the checks behind it): see [`model_blob_as_is`].
+/// The model loaders on arbitrary bytes, as they are and resealed ([`reseal_model_blob`]: the checksums rewritten
+/// so that mutations reach the checks behind them): see [`model_blob_as_is`].
 pub fn model_blob(data: &[u8]) {
     model_blob_as_is(data);
-    if data.len() >= HEADER_LEN {
-        let mut sealed = data.to_vec();
-        let crc = crc32(crc32(0, &sealed[..24]), &sealed[HEADER_LEN..]);
-        sealed[24..28].copy_from_slice(&crc.to_le_bytes());
+    if let Some(sealed) = reseal_model_blob(data)
+        && sealed != data
+    {
         model_blob_as_is(&sealed);
     }
 }
 
-/// The header first (as the host sizes its buffer), then `load` into a buffer of that size and into one too small; a
-/// model that loads is stepped over a few frames and asked for a prediction, whose invariants are checked.
-fn model_blob_as_is(data: &[u8]) {
-    if let Ok(h) = predictor_core::read_header(data)
-        && h.scalar != predictor_core::ScalarKind::F32
-    {
-        return fixed_blob(data, h.dims);
+/// Little-endian u32 at `at` of `b` (0 past its end).
+fn le32(b: &[u8], at: usize) -> u32 {
+    b.get(at..at + 4).map_or(0, |w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]))
+}
+
+/// `data` made consistent where a checksum or a length would stop a mutation before the checks behind it: when the
+/// weights the header announces fit, the header's sections length becomes the rest of the data and every section
+/// record whose frame lies in it gets the CRC of its frame and body (as far as the data holds the body); then the
+/// header gets its own ([`header_crc`]). `None` for data shorter than a header.
+pub fn reseal_model_blob(data: &[u8]) -> Option<Vec<u8>> {
+    if data.len() < HEADER_LEN {
+        return None;
     }
-    let Ok(header) = predictor_core::read_header(data) else {
-        let mut buf = [0.0f32; 64];
-        assert!(predictor_core::load(data, &mut buf).is_err(), "load accepted a blob whose header read_header rejects");
-        return;
+    let mut b = data.to_vec();
+    let area = HEADER_LEN.saturating_add(le32(&b, 20) as usize);
+    if area <= b.len() {
+        let rest = u32::try_from(b.len() - area).unwrap_or(u32::MAX);
+        b[24..28].copy_from_slice(&rest.to_le_bytes());
+        // Records start at multiples of 4 from the area's start: 12 bytes of frame, the body, padding.
+        let mut at = area;
+        while at + 12 <= b.len() {
+            let len = le32(&b, at + 4) as usize;
+            let body_end = (at + 12).saturating_add(len).min(b.len());
+            let crc = crc32(crc32(0, &b[at..at + 8]), &b[at + 12..body_end]);
+            b[at + 8..at + 12].copy_from_slice(&crc.to_le_bytes());
+            at = at.saturating_add(section_len(len));
+        }
+    }
+    let crc = header_crc(&b);
+    b[28..32].copy_from_slice(&crc.to_le_bytes());
+    Some(b)
+}
+
+/// A copy of `data` that starts `misalign` bytes past a 4-byte boundary (a `Vec<u8>` is aligned for `u8` only), and
+/// the copy's offset in the returned buffer.
+fn copy_at(data: &[u8], misalign: usize) -> (Vec<u8>, usize) {
+    let mut buf = vec![0u8; data.len() + 8];
+    let off = (4 - buf.as_ptr().addr() % 4) % 4 + misalign % 4;
+    buf[off..off + data.len()].copy_from_slice(data);
+    (buf, off)
+}
+
+/// Every loader on `data`: `Blob::parse` (and `read_header`, which must agree with it), then by scalar kind the
+/// float loaders (`load`, `load_in_place` on an aligned and on a misaligned copy) or the fixed-point one. A blob
+/// that does not parse is refused by every loader with the parser's error; one that parses keeps what the parser
+/// promises ([`blob_invariants`]); a model that loads is stepped over a few frames and asked for a prediction, whose
+/// invariants are checked.
+fn model_blob_as_is(data: &[u8]) {
+    let parsed = Blob::parse(data);
+    assert_eq!(read_header(data), parsed.map(|b| *b.header()), "read_header and Blob::parse disagree");
+    let b = match parsed {
+        Ok(b) => b,
+        Err(e) => {
+            // Every loader starts with the parser: each refuses the blob with the parser's error.
+            let (copy, off) = copy_at(data, 0);
+            let mut buf = [0.0f32; 64];
+            assert_eq!(load(data, &mut buf).err(), Some(e), "load and Blob::parse disagree");
+            assert_eq!(load_in_place(&copy[off..off + data.len()]).err(), Some(e), "load_in_place and Blob::parse");
+            assert_eq!(fixed::load(data).err(), Some(e), "fixed::load and Blob::parse disagree");
+            return;
+        }
     };
+    blob_invariants(data, &b);
+    let h = *b.header();
+    if h.scalar == ScalarKind::F32 {
+        float_blob(data, h);
+    } else {
+        fixed_blob(data, h);
+    }
+}
+
+/// What a successful `Blob::parse` promises: the lengths add up, the sections tile the area after the weights with
+/// well-framed records (a known kind at most once), and the accessors return what the records hold, each known kind
+/// within its rule (labels: exactly V distinct non-empty names; features: F columns, the hash of the names when
+/// they are there; recipe and training: the body as text; temperature: finite and positive).
+fn blob_invariants(data: &[u8], b: &Blob<'_>) {
+    let h = *b.header();
+    let (f, v) = (usize::from(h.dims.features), usize::from(h.dims.vocab));
+    assert_eq!(data.len(), HEADER_LEN + h.weights_len + h.sections_len, "the blob's length against its header");
+    assert_eq!(b.weights(), &data[HEADER_LEN..HEADER_LEN + h.weights_len], "the weights are not the header's");
+    assert_eq!(h.crc, header_crc(data), "a header whose checksum does not match parsed");
+    let mut at = HEADER_LEN + h.weights_len;
+    let mut known = Vec::new();
+    for s in b.sections() {
+        assert_eq!(s.offset, at, "the section records do not follow each other");
+        assert!(s.kind != 0 && le32(data, at) == u32::from(s.kind), "a record's kind (reserved half zero)");
+        assert_eq!(le32(data, at + 4) as usize, s.body.len(), "a record's length");
+        assert_eq!(s.body, &data[at + 12..at + 12 + s.body.len()], "a record's body is not where its frame says");
+        if let Some(k) = SectionKind::from_code(s.kind) {
+            assert!(!known.contains(&k), "the known kind {} twice", k.name());
+            known.push(k);
+        }
+        at += section_len(s.body.len());
+    }
+    assert_eq!(at, data.len(), "the sections do not cover the section area");
+    for k in SectionKind::ALL {
+        assert_eq!(b.section(k), b.sections().find(|s| s.kind == k.code()).map(|s| s.body), "section({k:?})");
+    }
+    let names_ok = |names: &[&str]| names.iter().all(|n| !n.is_empty());
+    match b.labels() {
+        Some(labels) => {
+            assert_eq!(labels.len(), v, "the labels iterator's length is not V");
+            let all: Vec<&str> = labels.clone().collect();
+            assert_eq!(all.len(), v, "the labels iterator does not yield V names");
+            assert!(names_ok(&all), "an empty label name");
+            for (i, name) in all.iter().enumerate() {
+                assert_eq!(labels.get(i), Some(*name), "labels.get({i})");
+                assert_eq!(labels.id_of(name), Some(i), "label names are not distinct: {all:?}");
+            }
+            assert_eq!(labels.get(v), None);
+        }
+        None => assert!(b.section(SectionKind::Labels).is_none(), "a labels section without labels"),
+    }
+    match b.features() {
+        Some(feat) => {
+            assert_eq!(usize::from(feat.count), f, "the features' count is not F");
+            match feat.names {
+                Some(names) => {
+                    assert_eq!(names.len(), f);
+                    let all: Vec<&str> = names.collect();
+                    assert_eq!(all.len(), f, "the features iterator does not yield F names");
+                    assert!(names_ok(&all), "an empty feature name");
+                    assert_eq!(feature_hash(all.iter().copied()), feat.hash, "the feature hash does not match");
+                }
+                None => assert_eq!(b.section(SectionKind::Features).map(<[u8]>::len), Some(12), "features body"),
+            }
+        }
+        None => assert!(b.section(SectionKind::Features).is_none(), "a features section without features"),
+    }
+    assert_eq!(b.recipe().map(str::as_bytes), b.section(SectionKind::Recipe), "the recipe is not its section");
+    assert_eq!(b.training().map(str::as_bytes), b.section(SectionKind::Training), "the training record");
+    match b.temperature() {
+        Some(t) => assert!(t.is_finite() && t > 0.0, "temperature {t}"),
+        None => assert!(b.section(SectionKind::Temperature).is_none(), "a temperature section without temperature"),
+    }
+}
+
+/// A float blob (parsed): `load` into a buffer of the header's size and into one too small, `load_in_place` on an
+/// aligned copy (the same result as `load`: the same error, or the same dimensions and weight bits) and on a
+/// misaligned one (refused as such when `load` accepts), the fixed-point loader (refused by name); a model that loads
+/// is stepped over a few frames and asked for a prediction, whose invariants are checked.
+fn float_blob(data: &[u8], header: Header) {
+    assert_eq!(fixed::load(data).err(), Some(LoadError::ScalarKindMismatch { found: ScalarKind::F32 }));
     let needed = header.dims.param_count();
     if needed > 0 {
         let mut small = vec![0.0f32; needed - 1];
-        assert!(predictor_core::load(data, &mut small).is_err(), "load filled a buffer smaller than the model");
+        assert!(load(data, &mut small).is_err(), "load filled a buffer smaller than the model");
     }
     let mut params = vec![0.0f32; needed];
-    let Ok(model) = predictor_core::load(data, &mut params) else { return };
+    let loaded = load(data, &mut params);
+    let (copy, off) = copy_at(data, 0);
+    let in_place = load_in_place(&copy[off..off + data.len()]);
+    match (&loaded, &in_place) {
+        (Ok(a), Ok(b)) => {
+            assert_eq!(a.dims(), b.dims(), "load and load_in_place read other dimensions");
+            let bits = |m: &predictor_core::Model<'_>| m.params().iter().map(|w| w.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(a), bits(b), "load and load_in_place read other weights");
+            let (odd, off) = copy_at(data, 1);
+            let misaligned = load_in_place(&odd[off..off + data.len()]);
+            assert_eq!(misaligned.err(), Some(LoadError::Misaligned), "load_in_place took a misaligned blob");
+        }
+        (Err(a), Err(b)) => assert_eq!(a, b, "load and load_in_place refuse for other reasons"),
+        _ => panic!("load ({:?}) and load_in_place ({:?}) disagree", loaded.err(), in_place.err()),
+    }
+    let Ok(model) = loaded else { return };
     assert_eq!(*model.dims(), header.dims);
     let f = usize::from(header.dims.features);
     let frames: [Vec<f32>; 3] = [vec![0.0; f], vec![1.0; f], (0..f).map(|i| (i as f32 * 0.37).sin()).collect()];
@@ -121,20 +272,28 @@ fn model_blob_as_is(data: &[u8]) {
     }
 }
 
-/// A fixed-point blob (the header read): `fixed::load` in place, then frames at the i16 limits and a prediction (or
-/// intention steps), whose invariants are checked in the fixed formats.
-fn fixed_blob(data: &[u8], dims: predictor_core::Dims) {
+/// A fixed-point blob (parsed): the float loaders refuse it by name, `fixed::load` reads it where it lies (the same
+/// result from an aligned copy), then frames at the i16 limits and a prediction (or intention steps), whose
+/// invariants are checked in the fixed formats.
+fn fixed_blob(data: &[u8], header: Header) {
+    let dims = header.dims;
+    let refused = Some(LoadError::ScalarKindMismatch { found: header.scalar });
     let mut buf = [0.0f32; 64];
-    assert!(predictor_core::load(data, &mut buf).is_err(), "the float loader accepted a fixed-point blob");
-    let Ok(model) = predictor_core::fixed::load(data) else { return };
+    assert_eq!(load(data, &mut buf).err(), refused, "the float loader and a fixed-point blob");
+    let (copy, off) = copy_at(data, 0);
+    let aligned = &copy[off..off + data.len()];
+    assert_eq!(load_in_place(aligned).err(), refused, "load_in_place and a fixed-point blob");
+    let loaded = fixed::load(data);
+    assert_eq!(loaded.as_ref().err(), fixed::load(aligned).as_ref().err(), "fixed::load depends on the address");
+    let Ok(model) = loaded else { return };
     assert_eq!(*model.dims(), dims);
     let f = usize::from(dims.features);
     let frames: [Vec<i16>; 3] =
         [vec![0; f], vec![i16::MAX; f], (0..f).map(|i| if i % 2 == 0 { i16::MIN } else { 77 }).collect()];
-    let one = 1i64 << predictor_core::fixed::arith::P_FRAC;
+    let one = 1i64 << fixed::arith::P_FRAC;
     match dims.kind {
         ModelKind::Anticipation => {
-            let Ok(mut ant) = predictor_core::fixed::QAnticipator::<'_, 3, 4, 4>::new(model).map(Box::new) else {
+            let Ok(mut ant) = fixed::QAnticipator::<'_, 3, 4, 4>::new(model).map(Box::new) else {
                 return;
             };
             for fr in &frames {
@@ -151,7 +310,7 @@ fn fixed_blob(data: &[u8], dims: predictor_core::Dims) {
             }
         }
         ModelKind::Intention => {
-            let Ok(mut it) = predictor_core::fixed::QIntentionTracker::<'_, 3>::new(model).map(Box::new) else {
+            let Ok(mut it) = fixed::QIntentionTracker::<'_, 3>::new(model).map(Box::new) else {
                 return;
             };
             for fr in &frames {
@@ -215,7 +374,7 @@ pub fn coop_blob(data: &[u8]) {
                 prob: (*p * 1_073_741_824.0) as i32,
             })
             .collect();
-        if let Ok(p) = predictor_core::fixed::plan::plan(&qm, state, &beams, all) {
+        if let Ok(p) = fixed::plan::plan(&qm, state, &beams, all) {
             assert!(p.actions().len() == horizon && p.first() < dims.robot);
         }
     }

@@ -48,9 +48,9 @@ pub mod planner;
 pub use beam::{Anticipator, Beam, Decoder, Prediction, Score, argmax, beam_search, exhaustive};
 pub use encoder::{Encoder, Window};
 pub use error::{Error, Field, LoadError};
-pub use format::{Blob, Header, ScalarKind, SectionKind, SectionRef, blob_len, encode, encode_raw, load, read_header};
 #[cfg(target_endian = "little")]
 pub use format::load_in_place;
+pub use format::{Blob, Header, ScalarKind, SectionKind, SectionRef, blob_len, encode, encode_raw, load, read_header};
 pub use intention::IntentionTracker;
 pub use lstm::{CellInput, LstmState, lstm_step};
 pub use model::{Activation, ContextMode, DecoderStart, Dims, Layout, LstmWeights, Model, ModelKind};

@@ -12,7 +12,11 @@
 //! context modes.
 
 use predictor_core::fixed::{self, QAnticipator, QIntentionTracker, WeightKind};
-use predictor_core::{Activation, ContextMode, DecoderStart, Dims, ModelKind, encode_raw, format::HEADER_LEN};
+use predictor_core::format::{
+    Blob, HEADER_LEN, SectionKind, SectionRef, features_body_len, labels_body_len, section_len, write_features_body,
+    write_labels_body,
+};
+use predictor_core::{Activation, ContextMode, DecoderStart, Dims, ModelKind, encode_raw};
 
 /// A small deterministic generator (xorshift64*).
 struct Rng(u64);
@@ -238,6 +242,11 @@ impl RefModel {
 
     /// The blob, written from the documented layout.
     fn blob(&self) -> Vec<u8> {
+        self.blob_with(&[])
+    }
+
+    /// The blob with `sections` after the weights.
+    fn blob_with(&self, sections: &[SectionRef<'_>]) -> Vec<u8> {
         let mut p = vec![self.frac_in, self.frac_emb, u8::from(self.per_matrix), 1];
         self.embed.write(&mut p, self.per_matrix);
         self.enc.write(&mut p, self.per_matrix);
@@ -245,9 +254,10 @@ impl RefModel {
             d.write(&mut p, self.per_matrix);
         }
         self.proj.write(&mut p, self.per_matrix);
-        let mut out = vec![0u8; HEADER_LEN + p.len()];
+        let area: usize = sections.iter().map(|s| section_len(s.body.len())).sum();
+        let mut out = vec![0u8; HEADER_LEN + p.len() + area];
         let scalar = self.kind.scalar();
-        let n = encode_raw(&self.dims, scalar, &p, &[], &mut out).unwrap();
+        let n = encode_raw(&self.dims, scalar, &p, sections, &mut out).unwrap();
         assert_eq!(n, out.len());
         out
     }
@@ -498,28 +508,72 @@ fn intention_matches_the_reference_exactly() {
     }
 }
 
+/// Every section kind for a model of `d` (labels with END's name last, features with names, recipe, training,
+/// temperature, a user section whose body needs padding), as bodies.
+fn section_bodies(d: &Dims) -> Vec<(u16, Vec<u8>)> {
+    let mut labels: Vec<String> = (0..d.vocab).map(|i| format!("aktion-{i}")).collect();
+    if d.has_end {
+        *labels.last_mut().unwrap() = "END".into();
+    }
+    let columns: Vec<String> = (0..d.features).map(|i| format!("gelenk_{i}_x")).collect();
+    let mut lb = vec![0u8; labels_body_len(&labels)];
+    write_labels_body(&labels, &mut lb).unwrap();
+    let mut fb = vec![0u8; features_body_len(&columns, true)];
+    write_features_body(&columns, true, &mut fb).unwrap();
+    vec![
+        (SectionKind::Labels.code(), lb),
+        (SectionKind::Features.code(), fb),
+        (SectionKind::Recipe.code(), br#"{"source":"csv","rate_hz":30.0}"#.to_vec()),
+        (SectionKind::Training.code(), "{\"seed\":3,\"note\":\"q\u{e9}\"}".as_bytes().to_vec()),
+        (SectionKind::Temperature.code(), 0.5f32.to_le_bytes().to_vec()),
+        (0x8123, b"vendor".to_vec()),
+    ]
+}
+
 #[test]
 fn every_truncation_and_bit_flip_of_a_fixed_blob_is_rejected() {
     for kind in [WeightKind::I8, WeightKind::I16] {
         let d = dims(ModelKind::Anticipation, ContextMode::Window(3), Activation::Relu);
-        let blob = RefModel::random(3, d, kind, false, false).blob();
-        assert!(fixed::load(&blob).is_ok());
-        for n in 0..blob.len() {
-            assert!(fixed::load(&blob[..n]).is_err(), "truncation to {n} bytes accepted");
-        }
-        for i in 0..blob.len() {
-            for bit in 0..8 {
-                let mut b = blob.clone();
-                b[i] ^= 1 << bit;
-                assert!(fixed::load(&b).is_err(), "flip of byte {i} bit {bit} accepted");
+        let r = RefModel::random(3, d, kind, false, false);
+        let bodies = section_bodies(&d);
+        let sections: Vec<SectionRef<'_>> = bodies.iter().map(|(k, b)| SectionRef { kind: *k, body: b }).collect();
+        let plain = r.blob();
+        let with_sections = r.blob_with(&sections);
+        // The sections follow the same weights and leave them as they are; the blob's reader sees them all.
+        assert_eq!(with_sections[HEADER_LEN..plain.len()], plain[HEADER_LEN..]);
+        let parsed = Blob::parse(&with_sections).unwrap();
+        assert_eq!(parsed.sections().count(), sections.len());
+        assert_eq!(parsed.labels().unwrap().last(), Some("END"));
+        assert_eq!(parsed.temperature(), Some(0.5));
+        for blob in [plain, with_sections] {
+            assert!(fixed::load(&blob).is_ok());
+            for n in 0..blob.len() {
+                assert!(fixed::load(&blob[..n]).is_err(), "truncation to {n} of {} bytes accepted", blob.len());
             }
+            for i in 0..blob.len() {
+                for bit in 0..8 {
+                    let mut b = blob.clone();
+                    b[i] ^= 1 << bit;
+                    assert!(fixed::load(&b).is_err(), "flip of byte {i} bit {bit} of {} bytes accepted", blob.len());
+                }
+            }
+            // Every burst of up to 32 bits at every position (CRC-32 detects them all), a few patterns each.
+            for i in 0..blob.len() - 3 {
+                for mask in [0xFFFF_FFFFu32, 0x8000_0001, 0x0102_0408, 0x00FF_FF00] {
+                    let mut b = blob.clone();
+                    for (k, m) in mask.to_le_bytes().into_iter().enumerate() {
+                        b[i + k] ^= m;
+                    }
+                    assert!(fixed::load(&b).is_err(), "burst {mask:#x} at byte {i} of {} bytes accepted", blob.len());
+                }
+            }
+            // The float loader refuses a fixed-point blob by name, and the fixed loader a float one.
+            let mut buf = vec![0f32; d.param_count()];
+            assert_eq!(
+                predictor_core::load(&blob, &mut buf).unwrap_err(),
+                predictor_core::LoadError::ScalarKindMismatch { found: kind.scalar() }
+            );
         }
-        // The float loader refuses a fixed-point blob by name, and the fixed loader a float one.
-        let mut buf = vec![0f32; d.param_count()];
-        assert_eq!(
-            predictor_core::load(&blob, &mut buf).unwrap_err(),
-            predictor_core::LoadError::ScalarKindMismatch { found: kind.scalar() }
-        );
     }
 }
 

@@ -284,6 +284,79 @@ fn malformed_sections_are_refused_with_their_kind_and_offset() {
 }
 
 #[test]
+fn every_padding_byte_is_checked_and_no_body_byte_is_taken_for_one() {
+    let (d, p) = small();
+    let base = HEADER_LEN + 4 * d.param_count();
+    let err = |b: &[u8]| load(b, &mut vec![0.0f32; d.param_count()]).err();
+    for len in 0..=9usize {
+        // Body bytes all 0xFF: a record ending on a word boundary has no padding to refuse.
+        let body = vec![0xFFu8; len];
+        let good = blob_with(d, &p, &[SectionRef { kind: 0x8000, body: &body }]);
+        assert_eq!(err(&good), None, "a {len}-byte body");
+        for pad in base + 12 + len..base + section_len(len) {
+            for bit in 0..8 {
+                let mut b = good.clone();
+                b[pad] ^= 1 << bit;
+                reseal_section(&mut b, base);
+                let want = LoadError::Section { kind: 0x8000, offset: base, fault: SectionFault::Padding };
+                assert_eq!(err(&b), Some(want), "padding byte {} of a {len}-byte body", pad - base - 12 - len);
+            }
+        }
+    }
+}
+
+#[test]
+fn text_sections_and_names_accept_exactly_the_utf8_of_from_utf8() {
+    // The loader checks UTF-8 with its own loop: it must agree with `core::str::from_utf8` on every 1- and 2-byte
+    // string, on every 3- and 4-byte one whose later bytes are at the edges of the continuation ranges, after
+    // another character, and inside a label name.
+    let d = anticipation_dims(1, 1, 1, 2, true, ContextMode::Streaming);
+    let p = vec![0.5f32; d.param_count()];
+    let base = HEADER_LEN + 4 * d.param_count();
+    // One blob per kind and body length, its body rewritten and its record resealed for each string.
+    let mut blobs = std::collections::HashMap::new();
+    let mut accepted = |kind: u16, body: &[u8]| {
+        let b = blobs
+            .entry((kind, body.len()))
+            .or_insert_with(|| blob_with(d, &p, &[SectionRef { kind, body: &vec![b'a'; body.len()] }]));
+        b[base + 12..base + 12 + body.len()].copy_from_slice(body);
+        reseal_section(b, base);
+        Blob::parse(b).is_ok()
+    };
+    let edges = [0x00u8, 0x7F, 0x80, 0x8F, 0x90, 0x9F, 0xA0, 0xBF, 0xC0, 0xFF];
+    let mut strings: Vec<Vec<u8>> = (0..=255u8).map(|a| vec![a]).collect();
+    for a in 0..=255u8 {
+        strings.extend((0..=255u8).map(|b| vec![a, b]));
+    }
+    for a in (0xE0..=0xF8u8).chain([0xFF]) {
+        for b in 0..=255u8 {
+            strings.extend(edges.iter().map(|&c| vec![a, b, c]));
+            if a >= 0xF0 {
+                strings.extend([[0x80, 0x80], [0xBF, 0xBF], [0x7F, 0x80], [0x80, 0xC0]].map(|[c, e]| vec![a, b, c, e]));
+            }
+        }
+    }
+    for s in &strings {
+        let utf8 = core::str::from_utf8(s).is_ok();
+        assert_eq!(accepted(SectionKind::Recipe.code(), s), utf8, "recipe {s:02x?}");
+        if s.len() <= 2 {
+            let mut text = "\u{e9}".as_bytes().to_vec();
+            text.extend_from_slice(s);
+            assert_eq!(accepted(SectionKind::Training.code(), &text), utf8, "training {text:02x?}");
+        }
+    }
+    for s in strings.iter().filter(|s| s.len() == 2 && s[0] >= 0x80) {
+        let mut body = 2u16.to_le_bytes().to_vec();
+        for name in [&s[..], b"END"] {
+            body.extend_from_slice(&(name.len() as u16).to_le_bytes());
+            body.extend_from_slice(name);
+        }
+        let want = core::str::from_utf8(s).is_ok();
+        assert_eq!(accepted(SectionKind::Labels.code(), &body), want, "label {s:02x?}");
+    }
+}
+
+#[test]
 fn every_load_error_is_reachable() {
     let (d, p) = small();
     let good = blob_of(d, &p);

@@ -5,6 +5,10 @@
 mod common;
 
 use common::anticipation_dims;
+use predictor_core::format::{
+    Blob, SectionKind, SectionRef, feature_hash, features_body_len, labels_body_len, write_features_body,
+    write_labels_body,
+};
 use predictor_core::{
     Activation, Anticipator, ContextMode, DecoderStart, Dims, Error, IntentionTracker, Model, ModelKind, blob_len,
     encode, load,
@@ -28,6 +32,120 @@ fn dims_strategy() -> impl Strategy<Value = Dims> {
             }
         },
     )
+}
+
+/// What a random blob carries after its weights.
+#[derive(Clone, Debug)]
+struct Meta {
+    /// V distinct label names.
+    labels: Option<Vec<String>>,
+    /// F column names, and whether the blob carries them (else only their count and hash).
+    features: Option<(Vec<String>, bool)>,
+    /// A recipe and a training record (any UTF-8 text).
+    recipe: Option<String>,
+    training: Option<String>,
+    /// A temperature (finite, positive).
+    temperature: Option<f32>,
+    /// User sections (kinds 0x8000 and up), any bytes.
+    user: Vec<(u16, Vec<u8>)>,
+}
+
+/// A name of 1 to 6 characters, ASCII and not (2-, 3- and 4-byte UTF-8).
+fn name() -> impl Strategy<Value = String> {
+    prop::collection::vec(
+        prop::sample::select(vec!['a', 'b', 'z', '_', '0', '\u{e9}', '\u{df}', '\u{20ac}', '\u{4e2d}', '\u{1f600}']),
+        1..7,
+    )
+    .prop_map(String::from_iter)
+}
+
+/// Random sections for a model of `d`: labels of the right count, features with or without names, texts, a
+/// temperature, user sections; each present or not.
+fn meta(d: Dims) -> impl Strategy<Value = Meta> {
+    let (v, f) = (usize::from(d.vocab), usize::from(d.features));
+    (
+        prop::option::of(prop::collection::btree_set(name(), v..=v).prop_map(Vec::from_iter).prop_shuffle()),
+        prop::option::of((prop::collection::vec(name(), f), any::<bool>())),
+        prop::option::of(".{0,24}"),
+        prop::option::of(".{0,24}"),
+        prop::option::of(prop_oneof![Just(f32::MIN_POSITIVE), 1e-3f32..1e3, Just(f32::MAX)]),
+        prop::collection::vec((0x8000u16..=0xFFFF, prop::collection::vec(any::<u8>(), 0..13)), 0..3),
+    )
+        .prop_map(|(labels, features, recipe, training, temperature, user)| Meta {
+            labels,
+            features,
+            recipe,
+            training,
+            temperature,
+            user,
+        })
+}
+
+/// Random dimensions and sections for them.
+fn dims_and_meta() -> impl Strategy<Value = (Dims, Meta)> {
+    dims_strategy().prop_flat_map(|d| (Just(d), meta(d)))
+}
+
+impl Meta {
+    /// The section bodies, in the order the host writes them.
+    fn bodies(&self) -> Vec<(u16, Vec<u8>)> {
+        let mut out = Vec::new();
+        if let Some(labels) = &self.labels {
+            let mut b = vec![0u8; labels_body_len(labels)];
+            write_labels_body(labels, &mut b).unwrap();
+            out.push((SectionKind::Labels.code(), b));
+        }
+        if let Some((names, with_names)) = &self.features {
+            let mut b = vec![0u8; features_body_len(names, *with_names)];
+            write_features_body(names, *with_names, &mut b).unwrap();
+            out.push((SectionKind::Features.code(), b));
+        }
+        for (kind, text) in [(SectionKind::Recipe, &self.recipe), (SectionKind::Training, &self.training)] {
+            if let Some(t) = text {
+                out.push((kind.code(), t.as_bytes().to_vec()));
+            }
+        }
+        if let Some(t) = self.temperature {
+            out.push((SectionKind::Temperature.code(), t.to_le_bytes().to_vec()));
+        }
+        out.extend(self.user.iter().cloned());
+        out
+    }
+
+    /// The f32 blob of `model` with these sections.
+    fn blob(&self, model: &Model<'_>) -> Vec<u8> {
+        let bodies = self.bodies();
+        let sections: Vec<SectionRef<'_>> =
+            bodies.iter().map(|(kind, body)| SectionRef { kind: *kind, body }).collect();
+        let mut blob = vec![0u8; blob_len(model.dims(), &sections)];
+        assert_eq!(encode(model, &sections, &mut blob).unwrap(), blob.len());
+        blob
+    }
+
+    /// The blob's sections read back are these.
+    fn check(&self, blob: &[u8]) -> Result<(), TestCaseError> {
+        let b = Blob::parse(blob).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+        let labels: Option<Vec<&str>> = b.labels().map(Iterator::collect);
+        prop_assert_eq!(labels, self.labels.as_ref().map(|l| l.iter().map(String::as_str).collect::<Vec<_>>()));
+        match (&self.features, b.features()) {
+            (None, None) => {}
+            (Some((names, with_names)), Some(f)) => {
+                prop_assert_eq!(usize::from(f.count), names.len());
+                prop_assert_eq!(f.hash, feature_hash(names.iter().map(String::as_str)));
+                let read: Option<Vec<&str>> = f.names.map(Iterator::collect);
+                let want: Option<Vec<&str>> = with_names.then(|| names.iter().map(String::as_str).collect());
+                prop_assert_eq!(read, want);
+            }
+            (want, got) => prop_assert!(false, "features {:?} read as {:?}", want, got),
+        }
+        prop_assert_eq!(b.recipe(), self.recipe.as_deref());
+        prop_assert_eq!(b.training(), self.training.as_deref());
+        prop_assert_eq!(b.temperature().map(f32::to_bits), self.temperature.map(f32::to_bits));
+        let user: Vec<(u16, Vec<u8>)> =
+            b.sections().filter(|s| s.kind >= 0x8000).map(|s| (s.kind, s.body.to_vec())).collect();
+        prop_assert_eq!(&user, &self.user);
+        Ok(())
+    }
 }
 
 proptest! {
@@ -96,13 +214,17 @@ proptest! {
     }
 
     #[test]
-    fn corrupted_valid_blobs_are_rejected(seed in any::<u64>(), at in any::<prop::sample::Index>(), x in 1u8..=255) {
+    fn corrupted_valid_blobs_are_rejected(
+        m in meta(anticipation_dims(3, 3, 3, 4, true, ContextMode::Window(2))),
+        seed in any::<u64>(),
+        at in any::<prop::sample::Index>(),
+        x in 1u8..=255,
+    ) {
         let d = anticipation_dims(3, 3, 3, 4, true, ContextMode::Window(2));
         let mut g = common::Gen(seed);
         let params = g.vec(d.param_count(), 1.0);
         let model = Model::new(d, &params).unwrap();
-        let mut blob = vec![0u8; blob_len(&d, &[])];
-        encode(&model, &[], &mut blob).unwrap();
+        let mut blob = m.blob(&model);
         let i = at.index(blob.len());
         blob[i] ^= x;
         let mut buf = vec![0.0f32; 1024];
@@ -111,20 +233,21 @@ proptest! {
 
     #[test]
     fn any_truncation_or_bit_flip_of_any_random_models_blob_is_rejected(
-        d in dims_strategy(),
+        (d, m) in dims_and_meta(),
         seed in any::<u64>(),
         cut in any::<prop::sample::Index>(),
         at in any::<prop::sample::Index>(),
         bit in 0u8..8,
     ) {
-        // The fixed-model test in format.rs tries every position; this one draws the model too (both kinds, every
-        // option), so no header value or payload size escapes.
+        // The fixed-model test in format.rs tries every position; this one draws the model and its sections too (both
+        // kinds, every option, any section present or not), so no header value, payload size or section escapes.
         let mut g = common::Gen(seed);
         let params = g.vec(d.param_count(), 1.0);
         let model = Model::new(d, &params).unwrap();
-        let mut blob = vec![0u8; blob_len(&d, &[])];
-        encode(&model, &[], &mut blob).unwrap();
+        let mut blob = m.blob(&model);
+        m.check(&blob)?;
         let mut buf = vec![0.0f32; d.param_count()];
+        prop_assert_eq!(*load(&blob, &mut buf).unwrap().dims(), d);
         let n = cut.index(blob.len());
         prop_assert!(load(&blob[..n], &mut buf).is_err(), "truncation to {} of {} bytes accepted", n, blob.len());
         let i = at.index(blob.len());
@@ -134,18 +257,17 @@ proptest! {
 
     #[test]
     fn any_corruption_within_four_consecutive_bytes_is_rejected(
+        (d, m) in dims_and_meta(),
         seed in any::<u64>(),
         at in any::<prop::sample::Index>(),
         mask in 1u32..,
     ) {
-        // CRC-32 detects every error burst of at most 32 bits, so a corrupted word anywhere (header, count, weights,
-        // checksum) must never load as another model.
-        let d = anticipation_dims(4, 5, 3, 5, true, ContextMode::Window(3));
+        // CRC-32 detects every error burst of at most 32 bits, so a corrupted word anywhere (header, weights, a
+        // section's frame or body, a checksum) must never load as another model.
         let mut g = common::Gen(seed);
         let params = g.vec(d.param_count(), 2.0);
         let model = Model::new(d, &params).unwrap();
-        let mut blob = vec![0u8; blob_len(&d, &[])];
-        encode(&model, &[], &mut blob).unwrap();
+        let mut blob = m.blob(&model);
         let i = at.index(blob.len() - 3);
         for (k, b) in mask.to_le_bytes().into_iter().enumerate() {
             blob[i + k] ^= b;

@@ -21,6 +21,7 @@ use firmware_sim::{Target, run_host};
 use host_trainer::data::{Dataset, synth};
 use host_trainer::eval::{CoreModel, HostRunner};
 use host_trainer::export::{AnyModel, OwnedModel};
+use host_trainer::meta::{ModelMeta, Recipe};
 use host_trainer::quant::quantize;
 use host_trainer::train::{TrainConfig, train_anticipation, train_intention};
 use predictor_core::fixed::{QIntentionTracker, WeightKind};
@@ -54,10 +55,21 @@ fn trained(kind: ModelKind) -> Trained {
         ModelKind::Intention => train_intention(&ds, &all, &cfg, &mut |_| {}),
     }
     .unwrap();
-    let owned = OwnedModel { dims: t.dims, params: t.params, meta: Default::default() };
+    // What `anticipate train` writes: the labels, the feature columns with their names, the recipe and the training
+    // record, so the targets' loaders check every kind of section a trained blob carries.
+    let recipe = Recipe { source: format!("builtin:{}", ds.name), rate_hz: ds.rate_hz, ..Recipe::default() };
+    let meta = ModelMeta::for_training(&ds, &t.dims, recipe, &cfg);
+    let owned = OwnedModel { dims: t.dims, params: t.params, meta };
     let mut blobs = vec![("f32".to_string(), owned.to_blob().unwrap())];
     for (name, wk) in [("int8", WeightKind::I8), ("int16", WeightKind::I16)] {
         blobs.push((name.to_string(), quantize(&owned, &ds, &all, wk).unwrap().blob));
+    }
+    for (name, blob) in &blobs {
+        let b = predictor_core::Blob::parse(blob).unwrap();
+        let kinds: Vec<u16> = b.sections().map(|s| s.kind).collect();
+        assert_eq!(kinds, [1, 2, 3, 4], "{name}: labels, features, recipe and training record");
+        assert_eq!(b.labels().unwrap().len(), usize::from(b.header().dims.vocab), "{name}");
+        assert_eq!(b.features().unwrap().names.unwrap().len(), ds.feature_names.len(), "{name}");
     }
     Trained { ds, blobs }
 }

@@ -194,31 +194,39 @@ pub(crate) fn check(area: &[u8], base: usize, dims: &Dims) -> Result<(), LoadErr
     let mut seen = 0u32;
     let mut at = 0usize;
     while at < area.len() {
-        let offset = base + at;
-        let kind = u16_at(area, at);
-        let fail = |fault| LoadError::Section { kind, offset, fault };
-        let (_, body, body_end, end) = frame(area, at).map_err(fail)?;
-        let bytes = area.get(body..body_end).unwrap_or(&[]);
-        if crc32(crc32(0, area.get(at..at + 8).unwrap_or(&[])), bytes) != u32_at(area, at + 8) {
-            return Err(fail(SectionFault::Checksum));
-        }
-        if u16_at(area, at + 2) != 0 || area.get(body_end..end).is_some_and(|pad| pad.iter().any(|&b| b != 0)) {
-            return Err(fail(SectionFault::Padding));
-        }
-        if kind == 0 {
-            return Err(fail(SectionFault::ZeroKind));
-        }
-        if let Some(known) = SectionKind::from_code(kind) {
-            let bit = 1u32 << known.code();
-            if seen & bit != 0 {
-                return Err(fail(SectionFault::Duplicate));
-            }
-            seen |= bit;
-            check_body(known, bytes, dims).map_err(fail)?;
-        }
-        at = end;
+        at = record(area, at, dims, &mut seen).map_err(|fault| LoadError::Section {
+            kind: u16_at(area, at),
+            offset: base + at,
+            fault,
+        })?;
     }
     Ok(())
+}
+
+/// Checks the record at `at` (`seen`: the known kinds before it, one bit each) and returns where the next starts.
+fn record(area: &[u8], at: usize, dims: &Dims, seen: &mut u32) -> Result<usize, SectionFault> {
+    let (kind, body, body_end, end) = frame(area, at)?;
+    let bytes = area.get(body..body_end).unwrap_or(&[]);
+    if crc32(crc32(0, area.get(at..at + 8).unwrap_or(&[])), bytes) != u32_at(area, at + 8) {
+        return Err(SectionFault::Checksum);
+    }
+    // The padding bytes are the high end of the record's last word (little-endian): zero when it shifted out.
+    let pad = (end - body_end) as u32;
+    if u16_at(area, at + 2) != 0 || u32_at(area, end - 4).checked_shr(32 - 8 * pad).is_some_and(|p| p != 0) {
+        return Err(SectionFault::Padding);
+    }
+    if kind == 0 {
+        return Err(SectionFault::ZeroKind);
+    }
+    if let Some(known) = SectionKind::from_code(kind) {
+        let bit = 1u32 << known.code();
+        if *seen & bit != 0 {
+            return Err(SectionFault::Duplicate);
+        }
+        *seen |= bit;
+        check_body(known, bytes, dims)?;
+    }
+    Ok(end)
 }
 
 /// Checks a known kind's body against its rule and the model's dimensions.
@@ -232,16 +240,8 @@ fn check_body(kind: SectionKind, body: &[u8], dims: &Dims) -> Result<(), Section
             if count != usize::from(dims.vocab) {
                 return Err(SectionFault::Count { expected: usize::from(dims.vocab), got: count });
             }
-            let rest = body.get(2..).unwrap_or(&[]);
-            check_names(rest, count)?;
-            let names = Names { rest, left: count };
             // V is at most MAX_VOCAB: the pairwise check is a few hundred comparisons.
-            for (i, a) in names.clone().enumerate() {
-                if names.clone().skip(i + 1).any(|b| b == a) {
-                    return Err(SectionFault::Body);
-                }
-            }
-            Ok(())
+            check_names(body.get(2..).unwrap_or(&[]), count, true).map(|_| ())
         }
         SectionKind::Features => {
             let (Some(&flags), Some(&zero)) = (body.get(2), body.get(3)) else {
@@ -258,15 +258,12 @@ fn check_body(kind: SectionKind, body: &[u8], dims: &Dims) -> Result<(), Section
             if flags == 0 {
                 return if rest.is_empty() { Ok(()) } else { Err(SectionFault::Body) };
             }
-            check_names(rest, count)?;
-            if feature_hash(Names { rest, left: count }) != u64_at(body, 4) {
+            if check_names(rest, count, false)? != u64_at(body, 4) {
                 return Err(SectionFault::Body);
             }
             Ok(())
         }
-        SectionKind::Recipe | SectionKind::Training => {
-            core::str::from_utf8(body).map(|_| ()).map_err(|_| SectionFault::Body)
-        }
+        SectionKind::Recipe | SectionKind::Training => text(body, 0).map(|_| ()).ok_or(SectionFault::Body),
         SectionKind::Temperature => match body {
             &[a, b, c, d] => {
                 let t = f32::from_le_bytes([a, b, c, d]);
@@ -277,19 +274,66 @@ fn check_body(kind: SectionKind, body: &[u8], dims: &Dims) -> Result<(), Section
     }
 }
 
-/// Checks that `rest` is exactly `count` names, each a u16 length of at least 1 and that many UTF-8 bytes.
-fn check_names(mut rest: &[u8], count: usize) -> Result<(), SectionFault> {
+/// Checks that `list` is exactly `count` names, each a u16 length of at least 1 and that many UTF-8 bytes, none
+/// equal to an earlier one when `distinct`, and returns their [`feature_hash`]. One loop for both lists, on the
+/// names' bytes: the loader's code is counted in a controller's flash.
+#[inline(never)]
+fn check_names(list: &[u8], count: usize, distinct: bool) -> Result<u64, SectionFault> {
+    let mut at = 0;
+    let mut hash = FNV_OFFSET;
     for _ in 0..count {
-        let len = usize::from(u16_at(rest, 0));
-        let Some(name) = rest.get(2..2 + len) else {
+        let len = usize::from(u16_at(list, at));
+        let (Some(name), true) = (list.get(at + 2..at + 2 + len), len > 0) else {
             return Err(SectionFault::Body);
         };
-        if len == 0 || core::str::from_utf8(name).is_err() {
-            return Err(SectionFault::Body);
+        // The name's bytes, then its terminating zero byte (`h ^ 0` is `h`).
+        hash = text(name, hash).ok_or(SectionFault::Body)?.wrapping_mul(FNV_PRIME);
+        // The earlier names (none for the features): each is a length and its bytes, as checked above.
+        let mut j = if distinct { 0 } else { at };
+        while j < at {
+            let other = list.get(j + 2..j + 2 + usize::from(u16_at(list, j))).unwrap_or(&[]);
+            if other.len() == len && other.iter().zip(name).all(|(x, y)| x == y) {
+                return Err(SectionFault::Body);
+            }
+            j += 2 + other.len();
         }
-        rest = rest.get(2 + len..).unwrap_or(&[]);
+        at += 2 + len;
     }
-    if rest.is_empty() { Ok(()) } else { Err(SectionFault::Body) }
+    if at == list.len() { Ok(hash) } else { Err(SectionFault::Body) }
+}
+
+/// FNV-1a (64-bit) of `b` continued from `hash`, if `b` is UTF-8 as `core::str::from_utf8` defines it (no overlong
+/// form, no surrogate, nothing above U+10FFFF: the ranges of table 3-7 of the Unicode standard). One pass, in a
+/// fraction of `from_utf8`'s code: the loader needs the answer, not a `str`.
+#[inline(never)]
+fn text(b: &[u8], mut hash: u64) -> Option<u64> {
+    // Continuation bytes still expected, and the range of the next one.
+    let (mut need, mut lo, mut hi) = (0u8, 0x80u8, 0xBFu8);
+    for &c in b {
+        hash = (hash ^ u64::from(c)).wrapping_mul(FNV_PRIME);
+        if need > 0 {
+            if c < lo || c > hi {
+                return None;
+            }
+            (need, lo, hi) = (need - 1, 0x80, 0xBF);
+        } else if c >= 0x80 {
+            if !(0xC2..=0xF4).contains(&c) {
+                return None;
+            }
+            need = 1 + u8::from(c >= 0xE0) + u8::from(c >= 0xF0);
+            lo = match c {
+                0xE0 => 0xA0,
+                0xF0 => 0x90,
+                _ => 0x80,
+            };
+            hi = match c {
+                0xED => 0x9F,
+                0xF4 => 0x8F,
+                _ => 0xBF,
+            };
+        }
+    }
+    if need == 0 { Some(hash) } else { None }
 }
 
 fn u64_at(b: &[u8], at: usize) -> u64 {
@@ -364,16 +408,18 @@ impl<'a> Features<'a> {
 /// FNV-1a (64-bit) of the names in order, each followed by a zero byte: the fingerprint of a feature layout that a
 /// blob carries even without the names.
 pub fn feature_hash<'n>(names: impl IntoIterator<Item = &'n str>) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    let mut h = OFFSET;
+    let mut h = FNV_OFFSET;
     for name in names {
         for &b in name.as_bytes().iter().chain(&[0u8]) {
-            h = (h ^ u64::from(b)).wrapping_mul(PRIME);
+            h = (h ^ u64::from(b)).wrapping_mul(FNV_PRIME);
         }
     }
     h
 }
+
+/// FNV-1a (64-bit): the offset basis and the prime.
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
 
 /// Bytes a section record with a body of `body_len` bytes takes, padding included.
 pub const fn section_len(body_len: usize) -> usize {
