@@ -146,7 +146,9 @@ impl Dims {
         }
     }
 
-    /// Checks every dimension against the capacities and against each other.
+    /// Checks every dimension against the capacities and against each other. Out of line: the loaders and
+    /// [`Model::new`] share one copy.
+    #[inline(never)]
     pub fn validate(&self) -> Result<(), LoadError> {
         let check = |field: Field, value: u16, capacity: usize| {
             if value == 0 {
@@ -265,6 +267,12 @@ impl<'a> Model<'a> {
     /// Validates `dims` and wraps `params`, which must hold exactly `dims.param_count()` finite values.
     pub fn new(dims: Dims, params: &'a [f32]) -> Result<Self, LoadError> {
         dims.validate()?;
+        Self::of_valid(dims, params)
+    }
+
+    /// [`Model::new`] for dimensions already validated (the loaders validate the header's): the second check would
+    /// only add code to a controller's load.
+    pub(crate) fn of_valid(dims: Dims, params: &'a [f32]) -> Result<Self, LoadError> {
         let layout = dims.layout();
         if params.len() != layout.total {
             return Err(LoadError::ParamCount { expected: layout.total, got: params.len() });

@@ -311,10 +311,17 @@ pub fn load<'a>(blob: &[u8], params: &'a mut [f32]) -> Result<Model<'a>, LoadErr
     let Some(buf) = params.get_mut(..needed) else {
         return Err(LoadError::BufferTooSmall { needed, got });
     };
+    // On a little-endian target the weights' bytes are the f32s' own: one copy. (`get_mut` to the source's length
+    // lets the compiler see the lengths agree, so the copy has no panic path.)
+    #[cfg(target_endian = "little")]
+    if let Some(dst) = bytemuck::try_cast_slice_mut::<f32, u8>(buf).ok().and_then(|d| d.get_mut(..b.weights.len())) {
+        dst.copy_from_slice(b.weights);
+    }
+    #[cfg(not(target_endian = "little"))]
     for (w, bytes) in buf.iter_mut().zip(b.weights.chunks_exact(4)) {
         *w = f32::from_le_bytes(<[u8; 4]>::try_from(bytes).unwrap_or([0; 4]));
     }
-    Model::new(b.header.dims, params.get(..needed).unwrap_or(&[]))
+    Model::of_valid(b.header.dims, params.get(..needed).unwrap_or(&[]))
 }
 
 /// Loads an f32 blob in place: the model's weights are a slice of `blob` itself (no copy, no buffer), so a blob in
@@ -328,7 +335,7 @@ pub fn load_in_place(blob: &[u8]) -> Result<Model<'_>, LoadError> {
     let b = Blob::parse(blob)?;
     b.f32_count()?;
     let weights: &[f32] = bytemuck::try_cast_slice(b.weights).map_err(|_| LoadError::Misaligned)?;
-    Model::new(b.header.dims, weights)
+    Model::of_valid(b.header.dims, weights)
 }
 
 /// Length of an f32 blob for a model with these dimensions and sections.
