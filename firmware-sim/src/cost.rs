@@ -517,7 +517,7 @@ impl CostReport {
         row("    per MAC", &|t| format!("{:.2}", t.fixed_per_mac().1));
         row("  plan: K=11 beams, H=3, 27 candidates, worst", &|t| t.plan_max.to_string());
         row("    median", &|t| t.plan_median.to_string());
-        row("  blob load (40 KB: CRCs, weight copy, section checks)", &|t| t.load.to_string());
+        row("  blob load (40 KB: CRC, weight copy; sections not read)", &|t| t.load.to_string());
         row("kernels (instructions per call)", &|_| String::new());
         let names: Vec<String> =
             cols.first().map(|t| t.kernels.iter().map(|k| k.0.clone()).collect()).unwrap_or_default();

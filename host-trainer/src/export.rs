@@ -92,7 +92,8 @@ impl AnyModel {
 
     /// Decodes blob bytes of any scalar kind (`path` is named in errors).
     pub fn from_blob(bytes: Vec<u8>, path: &Path) -> Result<Self, AppError> {
-        let header = predictor_core::read_header(&bytes).map_err(|error| model_error(path, error))?;
+        // The whole blob, sections included (the core's loaders check only the header and the weights).
+        let header = *Blob::parse(&bytes).map_err(|error| model_error(path, error))?.header();
         match header.scalar {
             predictor_core::ScalarKind::F32 => Ok(AnyModel::F32(OwnedModel::from_blob(&bytes, path)?)),
             _ => {

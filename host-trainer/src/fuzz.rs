@@ -118,18 +118,27 @@ fn copy_at(data: &[u8], misalign: usize) -> (Vec<u8>, usize) {
     (buf, off)
 }
 
-/// Every loader on `data`: `Blob::parse` (and `read_header`, which must agree with it), then by scalar kind the
-/// float loaders (`load`, `load_in_place` on an aligned and on a misaligned copy) or the fixed-point one. A blob
-/// that does not parse is refused by every loader with the parser's error; one that parses keeps what the parser
-/// promises ([`blob_invariants`]); a model that loads is stepped over a few frames and asked for a prediction, whose
+/// Every loader on `data`: `Blob::parse`, `read_header`, then by scalar kind the float loaders (`load`,
+/// `load_in_place` on an aligned and on a misaligned copy) or the fixed-point one. The loaders and `read_header` check
+/// the header and the weights, not the sections: they agree with the parser on every blob whose sections are sound,
+/// and refuse what it refuses with its error unless that error is a section's, in which case they read the header
+/// and weights as if the sections were not there. A blob that parses keeps what the parser promises
+/// ([`blob_invariants`]); a model that loads is stepped over a few frames and asked for a prediction, whose
 /// invariants are checked.
 fn model_blob_as_is(data: &[u8]) {
     let parsed = Blob::parse(data);
-    assert_eq!(read_header(data), parsed.map(|b| *b.header()), "read_header and Blob::parse disagree");
-    let b = match parsed {
-        Ok(b) => b,
+    let header = read_header(data);
+    match (&parsed, &header) {
+        (Ok(b), Ok(h)) => assert_eq!(b.header(), h, "read_header and Blob::parse read other headers"),
+        (Err(LoadError::Section { .. }), Ok(_)) => {}
+        (Err(e), Err(h)) => assert_eq!(e, h, "read_header and Blob::parse refuse for other reasons"),
+        (p, h) => panic!("read_header {h:?} against Blob::parse {p:?}"),
+    }
+    match parsed {
+        Ok(b) => blob_invariants(data, &b),
+        Err(LoadError::Section { .. }) => {}
         Err(e) => {
-            // Every loader starts with the parser: each refuses the blob with the parser's error.
+            // The header or the weights are refused: every loader refuses the blob with the parser's error.
             let (copy, off) = copy_at(data, 0);
             let mut buf = [0.0f32; 64];
             assert_eq!(load(data, &mut buf).err(), Some(e), "load and Blob::parse disagree");
@@ -137,9 +146,8 @@ fn model_blob_as_is(data: &[u8]) {
             assert_eq!(fixed::load(data).err(), Some(e), "fixed::load and Blob::parse disagree");
             return;
         }
-    };
-    blob_invariants(data, &b);
-    let h = *b.header();
+    }
+    let Ok(h) = header else { return };
     if h.scalar == ScalarKind::F32 {
         float_blob(data, h);
     } else {
@@ -213,7 +221,7 @@ fn blob_invariants(data: &[u8], b: &Blob<'_>) {
     }
 }
 
-/// A float blob (parsed): `load` into a buffer of the header's size and into one too small, `load_in_place` on an
+/// A float blob (its header read): `load` into a buffer of the header's size and into one too small, `load_in_place` on an
 /// aligned copy (the same result as `load`: the same error, or the same dimensions and weight bits) and on a
 /// misaligned one (refused as such when `load` accepts), the fixed-point loader (refused by name); a model that loads
 /// is stepped over a few frames and asked for a prediction, whose invariants are checked.

@@ -530,6 +530,18 @@ fn section_bodies(d: &Dims) -> Vec<(u16, Vec<u8>)> {
     ]
 }
 
+/// A blob corrupted from byte `first` on: the reader of the sections ([`Blob::parse`]) refuses it wherever the damage
+/// is; the loader, which does not read the sections, refuses it when the damage reaches the header or the weights
+/// (before `sections_at`) and loads it otherwise.
+fn refused(b: &[u8], first: usize, sections_at: usize, what: &str) {
+    assert!(Blob::parse(b).is_err(), "{what}: parsed");
+    if first < sections_at {
+        assert!(fixed::load(b).is_err(), "{what}: loaded");
+    } else {
+        assert!(fixed::load(b).is_ok(), "{what}: the loader read the sections");
+    }
+}
+
 #[test]
 fn every_truncation_and_bit_flip_of_a_fixed_blob_is_rejected() {
     for kind in [WeightKind::I8, WeightKind::I16] {
@@ -547,14 +559,16 @@ fn every_truncation_and_bit_flip_of_a_fixed_blob_is_rejected() {
         assert_eq!(parsed.temperature(), Some(0.5));
         for blob in [plain, with_sections] {
             assert!(fixed::load(&blob).is_ok());
+            let sections_at = HEADER_LEN + Blob::parse(&blob).unwrap().header().weights_len;
             for n in 0..blob.len() {
                 assert!(fixed::load(&blob[..n]).is_err(), "truncation to {n} of {} bytes accepted", blob.len());
+                assert!(Blob::parse(&blob[..n]).is_err(), "truncation to {n} of {} bytes parsed", blob.len());
             }
             for i in 0..blob.len() {
                 for bit in 0..8 {
                     let mut b = blob.clone();
                     b[i] ^= 1 << bit;
-                    assert!(fixed::load(&b).is_err(), "flip of byte {i} bit {bit} of {} bytes accepted", blob.len());
+                    refused(&b, i, sections_at, &format!("flip of byte {i} bit {bit} of {} bytes", blob.len()));
                 }
             }
             // Every burst of up to 32 bits at every position (CRC-32 detects them all), a few patterns each.
@@ -564,7 +578,8 @@ fn every_truncation_and_bit_flip_of_a_fixed_blob_is_rejected() {
                     for (k, m) in mask.to_le_bytes().into_iter().enumerate() {
                         b[i + k] ^= m;
                     }
-                    assert!(fixed::load(&b).is_err(), "burst {mask:#x} at byte {i} of {} bytes accepted", blob.len());
+                    let first = i + mask.trailing_zeros() as usize / 8;
+                    refused(&b, first, sections_at, &format!("burst {mask:#x} at byte {i} of {} bytes", blob.len()));
                 }
             }
             // The float loader refuses a fixed-point blob by name, and the fixed loader a float one.

@@ -219,7 +219,13 @@ fn malformed_sections_are_refused_with_their_kind_and_offset() {
     let (d, p) = small();
     let base = HEADER_LEN + 4 * d.param_count();
     let one = |kind: u16, body: &[u8]| blob_with(d, &p, &[SectionRef { kind, body }]);
-    let err = |b: &[u8]| load(b, &mut vec![0.0f32; d.param_count()]).err();
+    // The reader of the sections refuses each blob below; the loaders, which do not read the sections, load it with
+    // the same weights.
+    let err = |b: &[u8]| {
+        let mut buf = vec![0.0f32; d.param_count()];
+        assert_eq!(load(b, &mut buf).map(|m| m.params().to_vec()).ok().as_deref(), Some(&p[..]), "the loader");
+        Blob::parse(b).err()
+    };
     let fault = |kind: u16, fault| Some(LoadError::Section { kind, offset: base, fault });
 
     // Labels: another count than V, an empty name, a repeated name, bytes after the names, bad UTF-8.
@@ -287,7 +293,7 @@ fn malformed_sections_are_refused_with_their_kind_and_offset() {
 fn every_padding_byte_is_checked_and_no_body_byte_is_taken_for_one() {
     let (d, p) = small();
     let base = HEADER_LEN + 4 * d.param_count();
-    let err = |b: &[u8]| load(b, &mut vec![0.0f32; d.param_count()]).err();
+    let err = |b: &[u8]| Blob::parse(b).err();
     for len in 0..=9usize {
         // Body bytes all 0xFF: a record ending on a word boundary has no padding to refuse.
         let body = vec![0xFFu8; len];
@@ -456,17 +462,25 @@ fn every_load_error_is_reachable() {
 
 #[test]
 fn every_truncation_and_single_bit_flip_is_rejected() {
-    let (_, _, good) = full_blob();
+    let (d, _, good) = full_blob();
+    let sections_at = HEADER_LEN + 4 * d.param_count();
     let mut buf = vec![0.0f32; 4096];
     assert!(load(&good, &mut buf).is_ok());
     for n in 0..good.len() {
         assert!(load(&good[..n], &mut buf).is_err(), "truncation to {n} accepted");
+        assert!(Blob::parse(&good[..n]).is_err(), "truncation to {n} parsed");
     }
     for byte in 0..good.len() {
         for bit in 0..8 {
             let mut b = good.clone();
             b[byte] ^= 1 << bit;
-            assert!(load(&b, &mut buf).is_err(), "flip of byte {byte} bit {bit} accepted");
+            // The reader of the sections refuses every flip; the loaders, which do not read the sections, every
+            // flip of the header or the weights (and load the blob when only a section is damaged).
+            assert!(Blob::parse(&b).is_err(), "flip of byte {byte} bit {bit} parsed");
+            assert_eq!(load(&b, &mut buf).is_err(), byte < sections_at, "flip of byte {byte} bit {bit}: the loader");
+            let (words, _) = at_offset(&b, 0);
+            let aligned = &bytemuck::cast_slice::<u32, u8>(&words)[..b.len()];
+            assert_eq!(load_in_place(aligned).is_err(), byte < sections_at, "flip of byte {byte} bit {bit}: in place");
         }
     }
 }

@@ -6,7 +6,7 @@ mod common;
 
 use common::anticipation_dims;
 use predictor_core::format::{
-    Blob, SectionKind, SectionRef, feature_hash, features_body_len, labels_body_len, write_features_body,
+    Blob, HEADER_LEN, SectionKind, SectionRef, feature_hash, features_body_len, labels_body_len, write_features_body,
     write_labels_body,
 };
 use predictor_core::{
@@ -148,6 +148,23 @@ impl Meta {
     }
 }
 
+/// A blob of a model with weights `params`, corrupted from byte `first` on: the reader of the sections
+/// ([`Blob::parse`]) refuses it wherever the damage is; the loader, which does not read the sections, refuses it when
+/// the damage reaches the header or the weights, and otherwise loads exactly the model's weights.
+fn refused(blob: &[u8], first: usize, params: &[f32]) -> Result<(), TestCaseError> {
+    prop_assert!(Blob::parse(blob).is_err(), "corruption from byte {} parsed", first);
+    let sections_at = HEADER_LEN + 4 * params.len();
+    let mut buf = vec![0.0f32; params.len()];
+    match load(blob, &mut buf) {
+        Err(_) => prop_assert!(first < sections_at, "a damaged section at byte {} refused by the loader", first),
+        Ok(m) => {
+            prop_assert!(first >= sections_at, "corruption at byte {} of the header or weights loaded", first);
+            prop_assert_eq!(m.params(), params);
+        }
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -227,8 +244,7 @@ proptest! {
         let mut blob = m.blob(&model);
         let i = at.index(blob.len());
         blob[i] ^= x;
-        let mut buf = vec![0.0f32; 1024];
-        prop_assert!(load(&blob, &mut buf).is_err());
+        refused(&blob, i, &params)?;
     }
 
     #[test]
@@ -250,9 +266,10 @@ proptest! {
         prop_assert_eq!(*load(&blob, &mut buf).unwrap().dims(), d);
         let n = cut.index(blob.len());
         prop_assert!(load(&blob[..n], &mut buf).is_err(), "truncation to {} of {} bytes accepted", n, blob.len());
+        prop_assert!(Blob::parse(&blob[..n]).is_err(), "truncation to {} of {} bytes parsed", n, blob.len());
         let i = at.index(blob.len());
         blob[i] ^= 1 << bit;
-        prop_assert!(load(&blob, &mut buf).is_err(), "flip of byte {} bit {} accepted", i, bit);
+        refused(&blob, i, &params)?;
     }
 
     #[test]
@@ -272,8 +289,7 @@ proptest! {
         for (k, b) in mask.to_le_bytes().into_iter().enumerate() {
             blob[i + k] ^= b;
         }
-        let mut buf = vec![0.0f32; 4096];
-        prop_assert!(load(&blob, &mut buf).is_err(), "corruption {:#x} at byte {} accepted", mask, i);
+        refused(&blob, i + mask.trailing_zeros() as usize / 8, &params)?;
     }
 
     #[test]

@@ -286,10 +286,10 @@ pub fn payload_len(dims: &Dims, kind: WeightKind, per_matrix: bool) -> usize {
     4 + layers(dims).iter().map(|&(rows, stride)| layer_len(kind, per_matrix, rows, stride)).sum::<usize>()
 }
 
-/// Loads a fixed-point blob in place: checks the header, checksum, payload length and every layer header. The
-/// returned model borrows `blob`.
+/// Loads a fixed-point blob in place: checks the header, checksum, payload length and every layer header (not the
+/// sections: [`crate::format::Blob::parse`] checks those). The returned model borrows `blob`.
 pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
-    let blob = Blob::parse(blob)?;
+    let blob = Blob::unchecked_sections(blob)?;
     let header = *blob.header();
     let kind = match header.scalar {
         ScalarKind::I8 => WeightKind::I8,

@@ -25,10 +25,16 @@
 //! copy. [`load`] copies them into a caller-provided buffer instead, for a blob at any address.
 //!
 //! The header's checksum covers the header and the weights, so a flipped dimension bit is caught even when the
-//! weight count still matches; each section carries a checksum of its own, so a controller that reads none of them
-//! still knows they are intact, and a truncated section area is caught by the length in the checked header.
-//! Loading validates in this order: length, magic, version, total length, checksum, header values, dimensions
-//! against the capacities, the sections, the weights' length, finiteness.
+//! weight count still matches; each section carries a checksum of its own. The two are checked by whoever needs
+//! them, so a controller pays only for what it reads:
+//! - the loaders ([`load`], [`load_in_place`], [`crate::fixed::load`]) and [`read_header`] check the header and the
+//!   weights, in this order: length, magic, version, total length (header, weights and the section area the
+//!   checked header announces), checksum, header values, dimensions against the capacities, the weights' length,
+//!   finiteness. They do not read the sections: a controller that uses none skips them, and none of their code is
+//!   in its image;
+//! - [`Blob::parse`] checks the same and every section ([`sections`]: frame, checksum, padding, and the rules of the
+//!   kinds this core knows); a reader of the sections starts there, and the host's tools call it on every blob, so
+//!   a blob whose sections are damaged is refused before it reaches a robot.
 //!
 //! Version 1 (a 28-byte header and a postcard sequence of the weights, no sections) is refused with
 //! [`LoadError::UnsupportedVersion`]; the host's `anticipate upgrade OLD NEW` converts such a blob.
@@ -159,16 +165,24 @@ pub fn header_crc(blob: &[u8]) -> u32 {
     crc32(crc32(0, blob.get(..CHECKED_HEADER).unwrap_or(&[])), blob.get(HEADER_LEN..end).unwrap_or(&[]))
 }
 
-/// Reads and checks the header, the checksum over header and weights, and every section, without touching the
-/// weights' values.
+/// Reads and checks the header and the checksum over header and weights, without touching the weights' values or
+/// the sections ([`Blob::parse`] checks those too).
 pub fn read_header(blob: &[u8]) -> Result<Header, LoadError> {
-    Blob::parse(blob).map(|b| b.header)
+    Blob::unchecked_sections(blob).map(|b| b.header)
 }
 
 impl<'a> Blob<'a> {
     /// Checks a blob: header, checksum, dimensions, and every section's frame, checksum and (for the kinds this
     /// core knows) body. The weights' count and values are checked by the loaders.
     pub fn parse(blob: &'a [u8]) -> Result<Blob<'a>, LoadError> {
+        let b = Self::unchecked_sections(blob)?;
+        sections::check(b.sections, HEADER_LEN + b.header.weights_len, &b.header.dims)?;
+        Ok(b)
+    }
+
+    /// [`Blob::parse`] without the sections' checks: what the loaders need. Crate-private, so a `Blob` whose
+    /// sections can be read was always checked whole.
+    pub(crate) fn unchecked_sections(blob: &'a [u8]) -> Result<Blob<'a>, LoadError> {
         if blob.len() < HEADER_LEN {
             return Err(LoadError::Truncated { needed: HEADER_LEN, got: blob.len() });
         }
@@ -203,7 +217,6 @@ impl<'a> Blob<'a> {
         let weights_end = HEADER_LEN + weights_len;
         let weights = blob.get(HEADER_LEN..weights_end).unwrap_or(&[]);
         let sections = blob.get(weights_end..).unwrap_or(&[]);
-        sections::check(sections, weights_end, &dims)?;
         Ok(Blob { header: Header { scalar, dims, weights_len, sections_len, crc: stored }, weights, sections })
     }
 
@@ -305,7 +318,7 @@ fn header_dims(blob: &[u8]) -> Result<Dims, LoadError> {
 /// [`read_header`] and [`Dims::param_count`]) and returns the validated model borrowing it. Works for a blob at any
 /// address; [`load_in_place`] avoids the copy for a word-aligned one.
 pub fn load<'a>(blob: &[u8], params: &'a mut [f32]) -> Result<Model<'a>, LoadError> {
-    let b = Blob::parse(blob)?;
+    let b = Blob::unchecked_sections(blob)?;
     let needed = b.f32_count()?;
     let got = params.len();
     let Some(buf) = params.get_mut(..needed) else {
@@ -332,7 +345,7 @@ pub fn load<'a>(blob: &[u8], params: &'a mut [f32]) -> Result<Model<'a>, LoadErr
 /// of their bytes to `f32` (by `bytemuck`, checked for alignment and length) reads them in the target's own order.
 #[cfg(target_endian = "little")]
 pub fn load_in_place(blob: &[u8]) -> Result<Model<'_>, LoadError> {
-    let b = Blob::parse(blob)?;
+    let b = Blob::unchecked_sections(blob)?;
     b.f32_count()?;
     let weights: &[f32] = bytemuck::try_cast_slice(b.weights).map_err(|_| LoadError::Misaligned)?;
     Model::of_valid(b.header.dims, weights)

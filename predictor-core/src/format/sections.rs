@@ -14,9 +14,10 @@
 //! | 12 + `L` | 0-3 | zero bytes up to a multiple of 4 |
 //!
 //! Kinds: 1-5 are the ones below; 6..=0x7FFF are reserved for later versions of this format and 0x8000..=0xFFFF for
-//! a user's own sections. A reader skips a kind it does not know (after checking its frame and checksum); a
-//! malformed record, a known kind twice, or a known kind whose body breaks its rule is an error
-//! ([`crate::LoadError::Section`]).
+//! a user's own sections. [`crate::format::Blob::parse`], where a reader of the sections starts, skips a kind it does
+//! not know (after checking its frame and checksum); a malformed record, a known kind twice, or a known kind whose
+//! body breaks its rule is an error ([`crate::LoadError::Section`]). The model loaders do not read the sections at
+//! all, so a controller that uses none carries none of this code.
 //!
 //! | kind | body |
 //! |---:|---|
