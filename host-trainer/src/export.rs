@@ -52,7 +52,10 @@ impl OwnedModel {
 
     /// Writes the blob to `path` atomically (temporary file, then rename).
     pub fn save(&self, path: &Path) -> Result<usize, AppError> {
-        let blob = self.to_blob()?;
+        let blob = self.to_blob().map_err(|e| match e {
+            AppError::Capacity(m) => AppError::Capacity(format!("{}: {m}", path.display())),
+            other => other,
+        })?;
         crate::data::write_atomic(path, &blob)?;
         Ok(blob.len())
     }
@@ -69,13 +72,15 @@ pub fn model_error(path: &Path, error: LoadError) -> AppError {
     AppError::Model { path: path.to_path_buf(), error }
 }
 
-/// Reads a model file whole, refusing one larger than any blob the core can load before reading it.
+/// Reads a model file whole (errors name the file).
 pub fn read_file(path: &Path) -> Result<Vec<u8>, AppError> {
     std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })
 }
 
 /// A model blob of either path, as read from a file.
 #[derive(Clone, Debug, PartialEq)]
+// One value per command, read once: boxing the larger variant would save nothing worth an indirection.
+#[allow(clippy::large_enum_variant)]
 pub enum AnyModel {
     /// f32 weights.
     F32(OwnedModel),

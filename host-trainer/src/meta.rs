@@ -41,6 +41,9 @@ pub struct Recipe {
     pub select_prefixes: Vec<String>,
     /// Whether the one-hot of each frame's label was appended as columns `label_<name>` (`--label-onehot`).
     pub label_onehot: bool,
+    /// Fields this host does not know (another version's), kept as they are.
+    #[serde(flatten)]
+    pub extra: serde_json::Map<String, serde_json::Value>,
 }
 
 /// Everything a blob says about the model beyond its weights.
@@ -58,6 +61,18 @@ pub struct ModelMeta {
     pub temperature: Option<f32>,
     /// Sections of kinds this host does not interpret (kind code, body), kept as they are.
     pub other: Vec<(u16, Vec<u8>)>,
+}
+
+/// Refuses, before training, a data set the model could not name: a label called like the END action (`END`) in a
+/// data set for an anticipation model (which always has END; `source` names the data).
+pub fn check_trainable(ds: &Dataset, kind: ModelKind, source: &str) -> Result<(), AppError> {
+    if kind == ModelKind::Anticipation && ds.label_names.iter().any(|n| n == END_NAME) {
+        return Err(AppError::Usage(format!(
+            "{source} has a label named `{END_NAME}`, the name the model gives its END action (the end of a \
+             sequence): rename that label"
+        )));
+    }
+    Ok(())
 }
 
 impl ModelMeta {
@@ -88,11 +103,23 @@ impl ModelMeta {
                 hash: f.hash,
                 names: f.names.map(|n| n.map(str::to_string).collect()),
             }),
-            // A recipe another tool wrote in another shape is kept as the default recipe rather than refused.
-            recipe: blob.recipe().map(|r| serde_json::from_str(r).unwrap_or_default()),
+            // A recipe in another shape than this host's (another tool's) is not interpreted: it is kept byte for
+            // byte among the other sections.
+            recipe: blob.recipe().and_then(|r| serde_json::from_str(r).ok()),
             training: blob.training().map(str::to_string),
             temperature: blob.temperature(),
-            other: blob.sections().filter(|s| !known.contains(&s.kind)).map(|s| (s.kind, s.body.to_vec())).collect(),
+            other: blob
+                .sections()
+                .filter(|s| {
+                    !known.contains(&s.kind)
+                        || (s.kind == SectionKind::Recipe.code()
+                            && core::str::from_utf8(s.body)
+                                .ok()
+                                .and_then(|r| serde_json::from_str::<Recipe>(r).ok())
+                                .is_none())
+                })
+                .map(|s| (s.kind, s.body.to_vec()))
+                .collect(),
         }
     }
 
@@ -200,14 +227,14 @@ impl ModelMeta {
             ..ds.clone()
         };
         let f = usize::from(dims.features);
-        let Some(features) = &self.features else {
-            // A blob without a features section: the columns are taken as they come, by count.
-            return check_count(out, f, source, model);
-        };
         let wants_onehot = self.recipe.as_ref().is_some_and(|r| r.label_onehot);
         if wants_onehot && !out.feature_names.iter().any(|n| n.starts_with("label_")) {
             out = out.with_label_onehot();
         }
+        let Some(features) = &self.features else {
+            // A blob without a features section: the columns are taken as they come, by count.
+            return check_count(out, f, source, model);
+        };
         let Some(names) = &features.names else {
             let out = check_count(out, f, source, model)?;
             if feature_hash(out.feature_names.iter().map(String::as_str)) != features.hash {
@@ -218,6 +245,12 @@ impl ModelMeta {
             }
             return Ok(out);
         };
+        // The core does not check a blob's feature names for repeats (a controller's load would pay for it): a
+        // repeated name would feed one data column twice.
+        let mut model_columns = std::collections::HashSet::with_capacity(names.len());
+        if let Some(n) = names.iter().find(|n| !model_columns.insert(n.as_str())) {
+            return Err(usage(format!("{model} names two feature columns `{n}`: it is not a usable model")));
+        }
         let mut columns: HashMap<&str, usize> = HashMap::with_capacity(out.feature_names.len());
         for (i, n) in out.feature_names.iter().enumerate() {
             if columns.insert(n.as_str(), i).is_some() {
@@ -252,6 +285,12 @@ impl ModelMeta {
     }
 }
 
+/// A name given in a comma-separated command-line list, without the spaces around it (clap's value parser for the
+/// name lists of `upgrade` and `import`, so `a, b` means what it means to `--labels` of the data options).
+pub fn trimmed_name(text: &str) -> Result<String, String> {
+    Ok(text.trim().to_string())
+}
+
 /// The label list of a model of `dims` from `names` given in id order: V names, or, for an anticipation model with
 /// END, V - 1 names with END's name ([`END_NAME`]) appended. Another count, an empty or repeated name, or a name over
 /// 65 535 bytes is refused with a message that says what was expected (the caller prefixes where the names came from).
@@ -261,6 +300,11 @@ pub fn label_list(dims: &Dims, names: &[String]) -> Result<Vec<String>, String> 
     let mut out = names.to_vec();
     if with_end && names.len() + 1 == v {
         out.push(END_NAME.to_string());
+    } else if with_end && names.len() == v && names.last().map(String::as_str) != Some(END_NAME) {
+        return Err(format!(
+            "the last of {v} label names is END's and must be `{END_NAME}` (or give the {} others and END is appended)",
+            v - 1
+        ));
     } else if names.len() != v {
         return Err(if with_end {
             format!(
@@ -569,5 +613,65 @@ mod tests {
         let ds = data(&["1", "0"], &["x"], &[&[0, 1]]);
         let out = m.conform(&ds, &dims(ModelKind::Anticipation, 1, 3, true), "d.csv", "m.model").unwrap();
         assert_eq!(out.sequences[0].labels, [1, 0]);
+    }
+
+    #[test]
+    fn a_model_naming_a_column_twice_is_refused() {
+        let columns = FeatureMeta::named(&names(&["x", "x"]));
+        let m = meta(Some(&["a", END_NAME]), Some(columns), false);
+        let e = err(m.conform(
+            &data(&["a"], &["x", "y"], &[&[0]]),
+            &dims(ModelKind::Anticipation, 2, 2, true),
+            "d.csv",
+            "m.model",
+        ));
+        assert_eq!(e, "m.model names two feature columns `x`: it is not a usable model");
+    }
+
+    #[test]
+    fn a_data_label_named_like_end_is_refused_before_training() {
+        let ds = data(&["reach", END_NAME], &["x"], &[&[0, 1]]);
+        let e = check_trainable(&ds, ModelKind::Anticipation, "d.csv").unwrap_err().to_string();
+        assert!(e.starts_with("d.csv has a label named `END`"), "{e}");
+        // An intention model has no END action: the name is free.
+        assert!(check_trainable(&ds, ModelKind::Intention, "d.csv").is_ok());
+        assert!(check_trainable(&data(&["reach"], &["x"], &[&[0]]), ModelKind::Anticipation, "d.csv").is_ok());
+    }
+
+    #[test]
+    fn label_lists_end_with_end_and_names_are_trimmed() {
+        let d = dims(ModelKind::Anticipation, 1, 3, true);
+        assert_eq!(label_list(&d, &names(&["a", "b"])).unwrap(), names(&["a", "b", END_NAME]));
+        assert_eq!(label_list(&d, &names(&["a", "b", END_NAME])).unwrap(), names(&["a", "b", END_NAME]));
+        let e = label_list(&d, &names(&["a", "b", "c"])).unwrap_err();
+        assert!(e.contains("must be `END`"), "{e}");
+        assert_eq!(trimmed_name("  stop "), Ok("stop".to_string()));
+    }
+
+    #[test]
+    fn a_recipe_of_another_shape_is_kept_byte_for_byte() {
+        use predictor_core::format::{Blob, SectionRef};
+        let d = dims(ModelKind::Anticipation, 1, 2, true);
+        let params = vec![0.25f32; d.param_count()];
+        let model = predictor_core::Model::new(d, &params).unwrap();
+        for recipe in [&b"built by tool X v3"[..], br#"{"source":"csv","rate_hz":2.0,"window_ms":250}"#] {
+            let sections = [SectionRef::new(SectionKind::Recipe, recipe)];
+            let mut blob = vec![0u8; predictor_core::blob_len(&d, &sections)];
+            predictor_core::encode(&model, &sections, &mut blob).unwrap();
+            let meta = ModelMeta::from_blob(&Blob::parse(&blob).unwrap());
+            let bodies = meta.section_bodies().unwrap();
+            let written: Vec<&[u8]> =
+                bodies.iter().filter(|(k, _)| *k == SectionKind::Recipe.code()).map(|(_, b)| &b[..]).collect();
+            assert_eq!(written.len(), 1);
+            if recipe.starts_with(b"{") {
+                // This host's shape with a field it does not know: interpreted, and the field kept.
+                let back: serde_json::Value = serde_json::from_slice(written[0]).unwrap();
+                assert_eq!(back["window_ms"], 250);
+                assert_eq!(meta.recipe.as_ref().unwrap().rate_hz, 2.0);
+            } else {
+                assert_eq!(written[0], recipe);
+                assert!(meta.recipe.is_none());
+            }
+        }
     }
 }

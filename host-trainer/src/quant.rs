@@ -321,6 +321,8 @@ pub fn quantize_with_frames<'f>(
     let q = QuantizedModel { blob };
     // The core validates what the host wrote; a failure here is a quantizer bug, reported rather than shipped.
     q.model().map_err(|e| AppError::Capacity(format!("the quantized model does not load: {e}")))?;
+    predictor_core::format::Blob::parse(&q.blob)
+        .map_err(|e| AppError::Capacity(format!("the quantized model's sections do not check: {e}")))?;
     Ok(q)
 }
 

@@ -317,7 +317,7 @@ fn upgrade_refuses_bad_labels_corrupt_blobs_and_its_own_input() {
 fn upgrade_of_a_version_2_blob_keeps_its_sections_and_replaces_the_labels() {
     let d = scratch("v2");
     let mut m = model(dims());
-    let recipe = Recipe { source: "csv".into(), rate_hz: 7.5, select_prefixes: names(&["gaze_"]), label_onehot: false };
+    let recipe = Recipe { source: "csv".into(), rate_hz: 7.5, select_prefixes: names(&["gaze_"]), ..Recipe::default() };
     m.meta = ModelMeta {
         labels: Some(names(&["a", "b", "c", "END"])),
         features: Some(FeatureMeta { count: 3, hash: feature_hash(["x", "y", "z"]), names: None }),

@@ -637,5 +637,11 @@ fn malformed_fixed_payloads_name_their_fault() {
         fixed::load(&reseal(short)).unwrap_err(),
         LoadError::PayloadLength { expected: payload.len(), got: payload.len() - 1 }
     );
+    // A weight area whose length is not a multiple of 4 is refused by the header's reader too, so sections after
+    // the weights always start on a 4-byte boundary.
+    assert_eq!(
+        Blob::parse(&reseal(short)).unwrap_err(),
+        LoadError::PayloadLength { expected: payload.len(), got: payload.len() - 1 }
+    );
     assert_eq!(fixed::payload_len(&d, WeightKind::I8, false), payload.len());
 }

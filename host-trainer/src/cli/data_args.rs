@@ -174,6 +174,7 @@ impl DataArgs {
             rate_hz: ds.rate_hz,
             select_prefixes: self.features.clone(),
             label_onehot: self.label_onehot,
+            extra: Default::default(),
         }
     }
 }

@@ -49,11 +49,17 @@ pub struct ImportArgs {
     /// The label names in id order, comma-separated: V names, or, for an anticipation model with END, V - 1 names
     /// with END appended. Wins over the map's `labels` and the file's `__metadata__` entry `labels` (a JSON array
     /// string or a comma-separated list); one of the three must name the labels.
-    #[arg(long, value_delimiter = ',', value_name = "a,b,...")]
+    #[arg(long, value_delimiter = ',', value_name = "a,b,...", value_parser = crate::meta::trimmed_name)]
     pub labels: Option<Vec<String>>,
     /// The feature column names in order, comma-separated (F names). Wins over the map's `features` and the file's
     /// `__metadata__` entry `features`; without any, data columns are taken in order.
-    #[arg(long = "features-names", alias = "feature-names", value_delimiter = ',', value_name = "a,b,...")]
+    #[arg(
+        long = "features-names",
+        alias = "feature-names",
+        value_delimiter = ',',
+        value_name = "a,b,...",
+        value_parser = crate::meta::trimmed_name
+    )]
     pub features_names: Option<Vec<String>>,
 }
 

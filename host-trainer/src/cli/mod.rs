@@ -292,6 +292,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                 KindArg::Anticipation => ModelKind::Anticipation,
                 KindArg::Intention => ModelKind::Intention,
             };
+            crate::meta::check_trainable(&ds, kind, &data.source_name())?;
             let trained = train_all(&ds, &cfg, kind, checkpoint.as_deref(), quiet)?;
             let meta = ModelMeta::for_training(&ds, &trained.dims, data.recipe(&ds), &cfg);
             let owned = OwnedModel { dims: trained.dims, params: trained.params, meta };
@@ -401,6 +402,7 @@ fn main_job(
 ) -> Result<(), AppError> {
     let start = Instant::now();
     let ds = data.load()?;
+    crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
     let cfg = train.config();
     println!(
         "data: {} ({} sequences, {} frames, {} features, {} labels)",

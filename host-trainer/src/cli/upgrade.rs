@@ -29,12 +29,18 @@ pub struct UpgradeArgs {
     /// with END appended (so for V = 4 with END `a,b,c` and `a,b,c,END` are the same). Replaces a version-2 blob's
     /// labels. Without it a version-1 blob is written without label names, and `evaluate` and `predict` refuse it
     /// until they are added (by running `upgrade` again on NEW).
-    #[arg(long, value_delimiter = ',', value_name = "a,b,...")]
+    #[arg(long, value_delimiter = ',', value_name = "a,b,...", value_parser = crate::meta::trimmed_name)]
     pub labels: Option<Vec<String>>,
     /// The feature column names in order, comma-separated (F names): data columns are then matched to the model's
     /// by name. Replaces a version-2 blob's names; refused when the blob records only the hash of its columns' names
     /// and these names do not hash to it.
-    #[arg(long = "features-names", alias = "feature-names", value_delimiter = ',', value_name = "a,b,...")]
+    #[arg(
+        long = "features-names",
+        alias = "feature-names",
+        value_delimiter = ',',
+        value_name = "a,b,...",
+        value_parser = crate::meta::trimmed_name
+    )]
     pub features_names: Option<Vec<String>>,
 }
 

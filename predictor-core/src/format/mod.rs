@@ -27,14 +27,16 @@
 //! The header's checksum covers the header and the weights, so a flipped dimension bit is caught even when the
 //! weight count still matches; each section carries a checksum of its own. The two are checked by whoever needs
 //! them, so a controller pays only for what it reads:
-//! - the loaders ([`load`], [`load_in_place`], [`crate::fixed::load`]) and [`read_header`] check the header and the
-//!   weights, in this order: length, magic, version, total length (header, weights and the section area the
-//!   checked header announces), checksum, header values, dimensions against the capacities, the weights' length,
-//!   finiteness. They do not read the sections: a controller that uses none skips them, and none of their code is
-//!   in its image;
-//! - [`Blob::parse`] checks the same and every section ([`sections`]: frame, checksum, padding, and the rules of the
-//!   kinds this core knows); a reader of the sections starts there, and the host's tools call it on every blob, so
-//!   a blob whose sections are damaged is refused before it reaches a robot.
+//! - [`read_header`] checks, in this order: length, magic, version, total length (header, weights and the section
+//!   area the checked header announces), checksum, header values, dimensions against the capacities, the weights'
+//!   length (exactly 4 bytes a weight for f32, a multiple of 4 for fixed point);
+//! - the loaders ([`load`], [`load_in_place`], [`crate::fixed::load`]) check the same, then the weights themselves
+//!   (finiteness; the fixed-point layout). They do not read the sections: a controller that uses none skips them,
+//!   and none of their code is in its image;
+//! - [`Blob::parse`] checks what [`read_header`] checks and every section ([`sections`]: frame, checksum, padding,
+//!   and the rules of the kinds this core knows), not the weights' values; a reader of the sections starts there,
+//!   and the host's tools call it (and a loader) on every blob, so a blob whose sections are damaged is refused
+//!   before it reaches a robot.
 //!
 //! Version 1 (a 28-byte header and a postcard sequence of the weights, no sections) is refused with
 //! [`LoadError::UnsupportedVersion`]; the host's `anticipate upgrade OLD NEW` converts such a blob.
@@ -207,13 +209,22 @@ impl<'a> Blob<'a> {
         if stored != computed {
             return Err(LoadError::Checksum { stored, computed });
         }
-        let dims = header_dims(blob)?;
         let scalar = match byte_at(blob, 6) {
             0 => ScalarKind::F32,
             1 => ScalarKind::I8,
             2 => ScalarKind::I16,
             value => return Err(LoadError::UnknownValue { field: Field::ScalarKind, value }),
         };
+        let dims = header_dims(blob)?;
+        // The weights' length: 4 bytes a weight for f32; for fixed point a multiple of 4 (`fixed::load` checks the
+        // layout), so the sections after them start on a 4-byte boundary.
+        let expected = match scalar {
+            ScalarKind::F32 => 4 * dims.param_count(),
+            ScalarKind::I8 | ScalarKind::I16 => weights_len.next_multiple_of(4),
+        };
+        if weights_len != expected {
+            return Err(LoadError::PayloadLength { expected, got: weights_len });
+        }
         let weights_end = HEADER_LEN + weights_len;
         let weights = blob.get(HEADER_LEN..weights_end).unwrap_or(&[]);
         let sections = blob.get(weights_end..).unwrap_or(&[]);
@@ -273,11 +284,8 @@ impl<'a> Blob<'a> {
         if self.header.scalar != ScalarKind::F32 {
             return Err(LoadError::ScalarKindMismatch { found: self.header.scalar });
         }
-        let n = self.header.dims.param_count();
-        if self.weights.len() != 4 * n {
-            return Err(LoadError::PayloadLength { expected: 4 * n, got: self.weights.len() });
-        }
-        Ok(n)
+        // The weights' length was checked with the header.
+        Ok(self.header.dims.param_count())
     }
 }
 

@@ -500,7 +500,8 @@ pub fn features_body_len<S: AsRef<str>>(names: &[S], with_names: bool) -> usize 
 }
 
 /// Writes the features body for the columns `names` (count and hash always, the names when `with_names`) into
-/// `out` and returns its length. The same limits as [`write_labels_body`].
+/// `out` and returns its length. More than 65 535 names is an error, and, when the names are written, an empty name
+/// or one over 65 535 bytes; so is a buffer shorter than [`features_body_len`].
 pub fn write_features_body<S: AsRef<str>>(names: &[S], with_names: bool, out: &mut [u8]) -> Result<usize, Error> {
     let needed = features_body_len(names, with_names);
     let got = out.len();
