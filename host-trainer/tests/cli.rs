@@ -1,35 +1,17 @@
 //! The `anticipate` binary end to end: outputs, determinism of the exported blob, and one clear error (naming the
 //! file and line or field) with a non-zero exit for each kind of bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::PathBuf;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_anticipate"))
-}
+mod common;
+use common::{assert_clean_error, p, run, scratch, stderr};
 
-fn run(args: &[&str]) -> Output {
-    bin().arg("--quiet").args(args).output().expect("the binary runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("anticipate-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+/// This suite's part of the scratch folders' names.
+const SUITE: &str = "cli";
 
 #[test]
 fn generate_train_inspect_evaluate_predict() {
-    let d = scratch("flow");
+    let d = scratch(SUITE, "flow");
     let csv = d.join("cad.csv");
     let o = run(&["generate", "--dataset", "cad120-like", "--out", p(&csv)]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -68,7 +50,7 @@ fn generate_train_inspect_evaluate_predict() {
 
 #[test]
 fn same_seed_same_blob_bit_for_bit() {
-    let d = scratch("det");
+    let d = scratch(SUITE, "det");
     let (a, b) = (d.join("a.model"), d.join("b.model"));
     for m in [&a, &b] {
         let o = run(&["train", "--epochs", "4", "--seed", "7", "--out", p(m)]);
@@ -82,20 +64,9 @@ fn same_seed_same_blob_bit_for_bit() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
-/// Each bad input: exit status 1, one line on stderr that names the place, no panic.
-fn assert_clean_error(o: &Output, must_contain: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(1), "stderr: {e}");
-    assert!(!e.contains("panicked"), "{e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
-    for m in must_contain {
-        assert!(e.contains(m), "`{m}` not in: {e}");
-    }
-}
-
 #[test]
 fn bad_inputs_give_one_clear_error() {
-    let d = scratch("bad");
+    let d = scratch(SUITE, "bad");
     let write = |name: &str, text: &str| {
         let f = d.join(name);
         std::fs::write(&f, text).unwrap();
@@ -148,7 +119,7 @@ fn bad_inputs_give_one_clear_error() {
 
 #[test]
 fn main_job_writes_model_and_report() {
-    let d = scratch("main");
+    let d = scratch(SUITE, "main");
     let o = run(&["run", "--epochs", "2", "--folds", "2", "--out", p(&d)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
@@ -162,7 +133,7 @@ fn main_job_writes_model_and_report() {
 
 #[test]
 fn experiment_prints_its_tables_and_writes_its_files() {
-    let d = scratch("experiment");
+    let d = scratch(SUITE, "experiment");
     let out = d.join("exp");
     let o = run(&[
         "experiment",

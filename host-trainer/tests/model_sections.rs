@@ -11,42 +11,13 @@ use predictor_core::fixed::WeightKind;
 use predictor_core::format::{Blob, SectionKind, crc32, feature_hash};
 use predictor_core::{Activation, ContextMode, DecoderStart, Dims, ModelKind};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_anticipate"))
-}
+mod common;
+use common::{assert_clean_error, p, run, scratch, stderr};
 
-fn run(args: &[&str]) -> Output {
-    bin().arg("--quiet").args(args).output().expect("the binary runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("anticipate-sections-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Exit 1, one line on stderr, no panic, each of `parts` in it.
-fn assert_clean_error(o: &Output, parts: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(1), "stderr: {e}");
-    assert!(!e.contains("panicked"), "{e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
-    for part in parts {
-        assert!(e.contains(part), "`{part}` not in: {e}");
-    }
-}
+/// This suite's part of the scratch folders' names.
+const SUITE: &str = "sections";
 
 fn names(list: &[&str]) -> Vec<String> {
     list.iter().map(|s| s.to_string()).collect()
@@ -136,7 +107,7 @@ fn inspect_json(path: &Path) -> Value {
 
 #[test]
 fn upgrade_keeps_f32_weights_bit_for_bit_and_adds_the_labels() {
-    let d = scratch("f32");
+    let d = scratch(SUITE, "f32");
     let m = model(dims());
     let old = d.join("old.model");
     let v1 = v1_f32(&m);
@@ -196,7 +167,7 @@ fn upgrade_keeps_f32_weights_bit_for_bit_and_adds_the_labels() {
 
 #[test]
 fn upgrade_keeps_fixed_point_weights_byte_for_byte() {
-    let d = scratch("fixed");
+    let d = scratch(SUITE, "fixed");
     let m = model(dims());
     let frames = [[0.5f32, -0.25, 1.0], [1.5, 0.0, -2.0], [0.1, 0.2, 0.3]];
     for (kind, name) in [(WeightKind::I8, "int8"), (WeightKind::I16, "int16")] {
@@ -222,7 +193,7 @@ fn upgrade_keeps_fixed_point_weights_byte_for_byte() {
 
 #[test]
 fn upgrade_refuses_bad_labels_corrupt_blobs_and_its_own_input() {
-    let d = scratch("bad");
+    let d = scratch(SUITE, "bad");
     let m = model(dims());
     let v1 = v1_f32(&m);
     let old = d.join("old.model");
@@ -315,7 +286,7 @@ fn upgrade_refuses_bad_labels_corrupt_blobs_and_its_own_input() {
 
 #[test]
 fn upgrade_of_a_version_2_blob_keeps_its_sections_and_replaces_the_labels() {
-    let d = scratch("v2");
+    let d = scratch(SUITE, "v2");
     let mut m = model(dims());
     let recipe = Recipe { source: "csv".into(), rate_hz: 7.5, select_prefixes: names(&["gaze_"]), ..Recipe::default() };
     m.meta = ModelMeta {
@@ -361,7 +332,7 @@ fn upgrade_of_a_version_2_blob_keeps_its_sections_and_replaces_the_labels() {
 
 #[test]
 fn inspect_shows_every_section() {
-    let d = scratch("inspect");
+    let d = scratch(SUITE, "inspect");
     let mut m = model(dims());
     let columns: Vec<String> = (0..3).map(|i| format!("col{i}")).collect();
     m.meta = ModelMeta {
@@ -441,7 +412,7 @@ fn inspect_shows_every_section() {
 
 #[test]
 fn quantize_keeps_the_sections_and_refuses_to_overwrite_its_input() {
-    let d = scratch("quantize");
+    let d = scratch(SUITE, "quantize");
     let float = d.join("m.model");
     let o = run(&["train", "--epochs", "1", "--out", p(&float)]);
     assert!(o.status.success(), "{}", stderr(&o));

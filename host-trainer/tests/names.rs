@@ -5,45 +5,12 @@
 
 use host_trainer::export::OwnedModel;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_anticipate")).arg("--quiet").args(args).output().expect("the binary runs")
-}
+mod common;
+use common::{assert_clean_error, example, p, run, scratch, stdout};
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("anticipate-names-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    assert!(o.status.success(), "exit {:?}: {}", o.status.code(), stderr(o));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
-
-fn example() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/coop-assembly.json")
-}
-
-fn assert_clean_error(o: &Output, must_contain: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(1), "stderr: {e}");
-    assert!(!e.contains("panicked"), "{e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
-    for m in must_contain {
-        assert!(e.contains(m), "`{m}` not in: {e}");
-    }
-}
+/// This suite's part of the scratch folders' names.
+const SUITE: &str = "names";
 
 /// A CSV written by `anticipate generate`, split into its parts (the generator quotes nothing).
 struct Csv {
@@ -108,7 +75,7 @@ impl Csv {
 
 /// A generated CAD-120-like CSV and a model trained on it for a few epochs.
 fn fixture(name: &str) -> (PathBuf, PathBuf, PathBuf) {
-    let d = scratch(name);
+    let d = scratch(SUITE, name);
     let csv = d.join("data.csv");
     stdout(&run(&["generate", "--dataset", "cad120-like", "--out", p(&csv)]));
     let model = d.join("m.model");

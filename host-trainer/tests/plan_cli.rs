@@ -1,45 +1,15 @@
 //! The planning commands end to end: `coop` writes the controller blob, `plan` prints the beams, every candidate's
 //! expected reward and the plan, `plan-beams` writes its table as CSV and JSON, and bad inputs give one clear error.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::{assert_clean_error, example, p, run, scratch, stderr};
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_anticipate")).arg("--quiet").args(args).output().expect("the binary runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("anticipate-plan-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
-
-fn example() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/coop-assembly.json")
-}
-
-fn assert_clean_error(o: &Output, must_contain: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(1), "stderr: {e}");
-    assert!(!e.contains("panicked"), "{e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
-    for m in must_contain {
-        assert!(e.contains(m), "`{m}` not in: {e}");
-    }
-}
+/// This suite's part of the scratch folders' names.
+const SUITE: &str = "plan";
 
 #[test]
 fn coop_plan_and_plan_beams() {
-    let d = scratch("flow");
+    let d = scratch(SUITE, "flow");
     let model = d.join("m.model");
     let o = run(&["train", "--epochs", "3", "--out", p(&model)]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -123,7 +93,7 @@ fn coop_plan_and_plan_beams() {
 
 #[test]
 fn bad_planning_inputs_give_one_clear_error() {
-    let d = scratch("bad");
+    let d = scratch(SUITE, "bad");
     let model = d.join("m.model");
     let o = run(&["train", "--epochs", "1", "--out", p(&model)]);
     assert!(o.status.success(), "{}", stderr(&o));

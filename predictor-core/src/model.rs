@@ -130,6 +130,25 @@ pub struct Layout {
     pub total: usize,
 }
 
+impl Layout {
+    /// Every block with its name (the table above; PyTorch's tensor names without their module prefix variants),
+    /// in layout order; an intention model's decoder blocks are empty ranges.
+    pub fn blocks(&self) -> [(&'static str, (usize, usize)); 10] {
+        [
+            ("embed.weight", self.embed_w),
+            ("embed.bias", self.embed_b),
+            ("encoder.weight_ih", self.enc_w_ih),
+            ("encoder.weight_hh", self.enc_w_hh),
+            ("encoder.bias", self.enc_b),
+            ("decoder.weight_ih", self.dec_w_ih),
+            ("decoder.weight_hh", self.dec_w_hh),
+            ("decoder.bias", self.dec_b),
+            ("proj.weight", self.proj_w),
+            ("proj.bias", self.proj_b),
+        ]
+    }
+}
+
 impl Dims {
     /// The paper's anticipation model: F features, E = 50, H = 20, V actions with END, ReLU, window of 3.
     pub fn paper_anticipation(features: u16, vocab: u16) -> Dims {

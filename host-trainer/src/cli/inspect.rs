@@ -102,22 +102,8 @@ pub fn run(path: &Path, json: bool) -> Result<(), AppError> {
         crate::eval::CoreModel::Fixed(q) => Some(FixedInfo { frac_in: q.frac_in(), frac_emb: q.frac_emb() }),
         crate::eval::CoreModel::F32(_) => None,
     };
-    let blocks: Vec<(String, usize)> = [
-        ("embed.weight", l.embed_w),
-        ("embed.bias", l.embed_b),
-        ("encoder.weight_ih", l.enc_w_ih),
-        ("encoder.weight_hh", l.enc_w_hh),
-        ("encoder.bias", l.enc_b),
-        ("decoder.weight_ih", l.dec_w_ih),
-        ("decoder.weight_hh", l.dec_w_hh),
-        ("decoder.bias", l.dec_b),
-        ("proj.weight", l.proj_w),
-        ("proj.bias", l.proj_b),
-    ]
-    .into_iter()
-    .filter(|(_, r)| r.1 > r.0)
-    .map(|(n, r)| (n.to_string(), r.1 - r.0))
-    .collect();
+    let blocks: Vec<(String, usize)> =
+        l.blocks().into_iter().filter(|(_, r)| r.1 > r.0).map(|(n, r)| (n.to_string(), r.1 - r.0)).collect();
     let scalar = match header.scalar {
         predictor_core::ScalarKind::F32 => "f32",
         predictor_core::ScalarKind::I8 => "int8",

@@ -46,21 +46,9 @@ pub struct ImportArgs {
     /// Context window W in frames, 0 = streaming (default 3).
     #[arg(long)]
     pub window: Option<u16>,
-    /// The label names in id order, comma-separated: V names, or, for an anticipation model with END, V - 1 names
-    /// with END appended. Wins over the map's `labels` and the file's `__metadata__` entry `labels` (a JSON array
-    /// string or a comma-separated list); one of the three must name the labels.
-    #[arg(long, value_delimiter = ',', value_name = "a,b,...", value_parser = crate::meta::trimmed_name)]
-    pub labels: Option<Vec<String>>,
-    /// The feature column names in order, comma-separated (F names). Wins over the map's `features` and the file's
-    /// `__metadata__` entry `features`; without any, data columns are taken in order.
-    #[arg(
-        long = "features-names",
-        alias = "feature-names",
-        value_delimiter = ',',
-        value_name = "a,b,...",
-        value_parser = crate::meta::trimmed_name
-    )]
-    pub features_names: Option<Vec<String>>,
+    /// The names to write into the blob.
+    #[command(flatten)]
+    pub names: super::upgrade::NameArgs,
 }
 
 impl ImportArgs {
@@ -111,11 +99,13 @@ pub fn import(args: &ImportArgs) -> Result<(), AppError> {
     };
     let given = GivenNames {
         labels: args
+            .names
             .labels
             .clone()
             .map(|l| (l, "--labels".to_string()))
             .or_else(|| map.labels.clone().map(|l| (l, in_map(interop::LABELS_KEY)))),
         features: args
+            .names
             .features_names
             .clone()
             .map(|l| (l, "--features-names".to_string()))

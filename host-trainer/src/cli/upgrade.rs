@@ -25,15 +25,26 @@ pub struct UpgradeArgs {
     /// The version-2 blob to write (atomically: a temporary file, then a rename); must not be OLD itself.
     #[arg(value_name = "NEW")]
     pub new: PathBuf,
-    /// The label names in id order, comma-separated: V names, or, for an anticipation model with END, V - 1 names
-    /// with END appended (so for V = 4 with END `a,b,c` and `a,b,c,END` are the same). Replaces a version-2 blob's
-    /// labels. Without it a version-1 blob is written without label names, and `evaluate` and `predict` refuse it
-    /// until they are added (by running `upgrade` again on NEW).
+    /// The names to write into NEW.
+    #[command(flatten)]
+    pub names: NameArgs,
+}
+
+/// The names a command writes into a blob (`upgrade`, `import`), each list comma-separated with the spaces around
+/// a name trimmed.
+#[derive(Args, Debug, Clone, Default)]
+pub struct NameArgs {
+    /// The label names in id order: V names, or, for an anticipation model with END, V - 1 names with END appended
+    /// (so for V = 4 with END `a,b,c` and `a,b,c,END` are the same). `upgrade`: replaces a version-2 blob's labels
+    /// (without it a version-1 blob is written without label names, which `evaluate` and `predict` refuse until
+    /// they are added); `import`: wins over the name map's `labels` and the file's `__metadata__` entry `labels`
+    /// (a JSON array string or a comma-separated list), one of which must name the labels.
     #[arg(long, value_delimiter = ',', value_name = "a,b,...", value_parser = crate::meta::trimmed_name)]
     pub labels: Option<Vec<String>>,
-    /// The feature column names in order, comma-separated (F names): data columns are then matched to the model's
-    /// by name. Replaces a version-2 blob's names; refused when the blob records only the hash of its columns' names
-    /// and these names do not hash to it.
+    /// The feature column names in order (F names): data columns are then matched to the model's by name.
+    /// `upgrade`: replaces a version-2 blob's names, refused when the blob records only the hash of its columns'
+    /// names and these do not hash to it; `import`: wins over the map's `features` and the file's `__metadata__`
+    /// entry `features` (without any, data columns are taken in order).
     #[arg(
         long = "features-names",
         alias = "feature-names",
@@ -74,10 +85,10 @@ pub fn run(args: &UpgradeArgs) -> Result<(), AppError> {
     // Only the sections named on the command line are rewritten; every other one is kept byte for byte.
     let mut meta =
         ModelMeta { labels: src.meta.labels.clone(), features: src.meta.features.clone(), ..ModelMeta::default() };
-    if let Some(names) = &args.labels {
+    if let Some(names) = &args.names.labels {
         meta.labels = Some(label_list(&src.dims, names).map_err(|m| AppError::Usage(format!("--labels: {m}")))?);
     }
-    if let Some(names) = &args.features_names {
+    if let Some(names) = &args.names.features_names {
         let features = feature_list(&src.dims, names).map_err(|m| AppError::Usage(format!("--features-names: {m}")))?;
         if let Some(old) = src.meta.features.as_ref().filter(|f| f.names.is_none() && f.hash != features.hash) {
             return Err(AppError::Usage(format!(

@@ -43,18 +43,7 @@ pub(crate) fn random_dataset(seed: u64, n_seq: usize, lens: (usize, usize), f: u
 }
 
 fn block_names(l: &predictor_core::Layout) -> Vec<(&'static str, (usize, usize))> {
-    vec![
-        ("embed.weight", l.embed_w),
-        ("embed.bias", l.embed_b),
-        ("encoder.weight_ih", l.enc_w_ih),
-        ("encoder.weight_hh", l.enc_w_hh),
-        ("encoder.bias", l.enc_b),
-        ("decoder.weight_ih", l.dec_w_ih),
-        ("decoder.weight_hh", l.dec_w_hh),
-        ("decoder.bias", l.dec_b),
-        ("proj.weight", l.proj_w),
-        ("proj.bias", l.proj_b),
-    ]
+    l.blocks().to_vec()
 }
 
 /// Fourth-order central differences (step 1e-4, truncation error ~1e-16) on every parameter against the
