@@ -9,7 +9,7 @@ use crate::error::AppError;
 use crate::train::TrainConfig;
 use predictor_core::format::{
     Blob, SectionKind, SectionRef, feature_hash, features_body_len, labels_body_len, write_features_body,
-    write_labels_body,
+    write_features_hash_body, write_labels_body,
 };
 use predictor_core::{Dims, ModelKind};
 use serde::{Deserialize, Serialize};
@@ -95,7 +95,14 @@ impl ModelMeta {
 
     /// Reads the sections of a checked blob.
     pub fn from_blob(blob: &Blob<'_>) -> ModelMeta {
-        let known: Vec<u16> = SectionKind::ALL.iter().map(|k| k.code()).collect();
+        // A recipe in another shape than this host's (another tool's) is not interpreted: it is kept byte for byte
+        // among the other sections.
+        let recipe: Option<Recipe> = blob.recipe().and_then(|r| serde_json::from_str(r).ok());
+        let kept = |kind: u16| match SectionKind::from_code(kind) {
+            None => true,
+            Some(SectionKind::Recipe) => recipe.is_none(),
+            Some(_) => false,
+        };
         ModelMeta {
             labels: blob.labels().map(|n| n.map(str::to_string).collect()),
             features: blob.features().map(|f| FeatureMeta {
@@ -103,23 +110,10 @@ impl ModelMeta {
                 hash: f.hash,
                 names: f.names.map(|n| n.map(str::to_string).collect()),
             }),
-            // A recipe in another shape than this host's (another tool's) is not interpreted: it is kept byte for
-            // byte among the other sections.
-            recipe: blob.recipe().and_then(|r| serde_json::from_str(r).ok()),
             training: blob.training().map(str::to_string),
             temperature: blob.temperature(),
-            other: blob
-                .sections()
-                .filter(|s| {
-                    !known.contains(&s.kind)
-                        || (s.kind == SectionKind::Recipe.code()
-                            && core::str::from_utf8(s.body)
-                                .ok()
-                                .and_then(|r| serde_json::from_str::<Recipe>(r).ok())
-                                .is_none())
-                })
-                .map(|s| (s.kind, s.body.to_vec()))
-                .collect(),
+            other: blob.sections().filter(|s| kept(s.kind)).map(|s| (s.kind, s.body.to_vec())).collect(),
+            recipe,
         }
     }
 
@@ -141,10 +135,8 @@ impl ModelMeta {
                     b
                 }
                 None => {
-                    let mut b = Vec::with_capacity(12);
-                    b.extend_from_slice(&f.count.to_le_bytes());
-                    b.extend_from_slice(&[0, 0]);
-                    b.extend_from_slice(&f.hash.to_le_bytes());
+                    let mut b = vec![0u8; features_body_len::<&str>(&[], false)];
+                    write_features_hash_body(f.count, f.hash, &mut b).map_err(bad)?;
                     b
                 }
             };
@@ -369,8 +361,8 @@ fn check_count(ds: Dataset, f: usize, source: &str, model: &str) -> Result<Datas
     Ok(ds)
 }
 
-/// At most `n` names, comma-separated, then how many more.
-fn ellipsis(names: &[String], n: usize) -> String {
+/// At most `n` names, comma-separated, then how many more (for messages and reports).
+pub fn ellipsis(names: &[String], n: usize) -> String {
     let shown: Vec<&str> = names.iter().take(n).map(String::as_str).collect();
     if names.len() > n { format!("{}, ... ({} more)", shown.join(", "), names.len() - n) } else { shown.join(", ") }
 }

@@ -313,7 +313,7 @@ pub fn quantize_with_frames<'f>(
     // The float model's sections (labels, features, recipe, training record) carry over unchanged.
     let bodies = model.meta.section_bodies()?;
     let sections = crate::meta::section_refs(&bodies);
-    let area: usize = sections.iter().map(|s| predictor_core::format::section_len(s.body.len())).sum();
+    let area = predictor_core::format::area_len(&sections);
     let mut blob = vec![0u8; HEADER_LEN + payload.len() + area];
     let n = encode_raw(&d, kind.scalar(), &payload, &sections, &mut blob)
         .map_err(|e| AppError::Capacity(format!("cannot encode the fixed-point model: {e}")))?;

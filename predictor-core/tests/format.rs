@@ -8,7 +8,7 @@ mod common;
 use common::{Gen, anticipation_dims, intention_dims};
 use predictor_core::format::{
     Blob, HEADER_LEN, SectionFault, SectionKind, SectionRef, crc32, feature_hash, features_body_len, header_crc,
-    labels_body_len, section_len, write_features_body, write_labels_body,
+    labels_body_len, section_len, write_features_body, write_features_hash_body, write_labels_body,
 };
 use predictor_core::{
     ContextMode, Dims, Field, LoadError, Model, blob_len, encode, fixed, load, load_in_place, read_header,
@@ -192,6 +192,11 @@ fn sections_round_trip_and_unknown_kinds_are_skipped() {
     // Features without names: the count and hash only.
     let fb = features_body(&["x", "y", "gaze_x"], false);
     assert_eq!(fb.len(), 12);
+    // Known only by the hash (a host that never had the names writes it so): the same bytes.
+    let mut hashed = [0u8; 12];
+    assert_eq!(write_features_hash_body(3, feature_hash(["x", "y", "gaze_x"]), &mut hashed), Ok(12));
+    assert_eq!(hashed[..], fb[..]);
+    assert!(write_features_hash_body(3, 0, &mut [0u8; 11]).is_err());
     let b3 = blob_with(d, &p, &[SectionRef::new(SectionKind::Features, &fb)]);
     let f3 = Blob::parse(&b3).unwrap().features().unwrap();
     assert!(f3.names.is_none());

@@ -198,10 +198,7 @@ fn print_text(path: &Path, info: &Inspection) {
         Some(f) => {
             let names = match &f.names {
                 None => "no names".to_string(),
-                Some(n) if n.len() > SHOWN_FEATURES => {
-                    format!("{}, ... ({} more)", n[..SHOWN_FEATURES].join(", "), n.len() - SHOWN_FEATURES)
-                }
-                Some(n) => n.join(", "),
+                Some(n) => crate::meta::ellipsis(n, SHOWN_FEATURES),
             };
             println!("  features ({} columns, hash {}): {names}", f.count, f.hash);
         }

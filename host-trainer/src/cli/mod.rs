@@ -470,10 +470,8 @@ fn predict(
     if t >= seq.len() {
         return Err(AppError::Usage(format!("frame {t} is beyond sequence `{}` ({} frames)", seq.id, seq.len())));
     }
+    // `conform` gave the data exactly the model's F columns.
     let f = ds.feature_names.len();
-    if usize::from(dims.features) != f {
-        return Err(AppError::Usage(format!("the model reads {} features, the data has {f}", dims.features)));
-    }
     let mut ant = HostRunner::new(model).map_err(crate::eval::EvalError::Core)?;
     let first = match dims.context {
         predictor_core::ContextMode::Window(w) => (t + 1).saturating_sub(usize::from(w)),

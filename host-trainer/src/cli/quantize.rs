@@ -17,17 +17,9 @@ pub fn run(model: &Path, data: &DataArgs, weights: &str, out: &Path) -> Result<(
         )));
     }
     let owned = OwnedModel::read(model)?;
-    // Calibrate on the data as the model reads it: its label ids and feature columns, matched by name.
+    // Calibrate on the data as the model reads it: its label ids and feature columns, matched by name (conform
+    // refuses data without the model's F columns).
     let ds = data.load_for_model(&owned.meta, &owned.dims, model)?;
-    if usize::from(owned.dims.features) != ds.feature_names.len() {
-        return Err(AppError::Usage(format!(
-            "{}: the model reads {} features, the calibration data {} has {}",
-            model.display(),
-            owned.dims.features,
-            ds.name,
-            ds.feature_names.len()
-        )));
-    }
     let all: Vec<usize> = (0..ds.sequences.len()).collect();
     let q = quantize(&owned, &ds, &all, kind)?;
     let qm = q.model().map_err(|error| AppError::Model { path: out.to_path_buf(), error })?;

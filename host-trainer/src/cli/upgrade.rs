@@ -286,7 +286,7 @@ fn write_v2(
     path: &Path,
 ) -> Result<Vec<u8>, AppError> {
     let refs = section_refs(sections);
-    let area: usize = refs.iter().map(|s| predictor_core::format::section_len(s.body.len())).sum();
+    let area = predictor_core::format::area_len(&refs);
     let mut out = vec![0u8; HEADER_LEN + weights.len() + area];
     let n = encode_raw(dims, scalar, weights, &refs, &mut out)
         .map_err(|e| AppError::Capacity(format!("{}: cannot encode the upgraded model: {e}", path.display())))?;

@@ -44,8 +44,8 @@
 pub mod sections;
 
 pub use sections::{
-    Features, Names, Section, SectionFault, SectionKind, SectionRef, Sections, feature_hash, features_body_len,
-    labels_body_len, section_len, write_features_body, write_labels_body,
+    Features, Names, Section, SectionFault, SectionKind, SectionRef, Sections, area_len, feature_hash,
+    features_body_len, labels_body_len, section_len, write_features_body, write_features_hash_body, write_labels_body,
 };
 
 use crate::error::{Error, Field, LoadError};

@@ -427,8 +427,8 @@ pub const fn section_len(body_len: usize) -> usize {
     FRAME + body_len.next_multiple_of(4)
 }
 
-/// Bytes of the section area for `sections`.
-pub(crate) fn area_len(sections: &[SectionRef<'_>]) -> usize {
+/// Bytes of the section area for `sections` (each record with its padding): what a writer adds after the weights.
+pub fn area_len(sections: &[SectionRef<'_>]) -> usize {
     sections.iter().map(|s| section_len(s.body.len())).sum()
 }
 
@@ -507,11 +507,25 @@ pub fn write_features_body<S: AsRef<str>>(names: &[S], with_names: bool, out: &m
     let got = out.len();
     let out = out.get_mut(..needed).ok_or(Error::BufferTooSmall { needed, got })?;
     let count = u16::try_from(names.len()).map_err(|_| body_error(SectionKind::Features))?;
-    put(out, 0, &count.to_le_bytes());
-    put(out, 2, &[u8::from(with_names), 0]);
-    put(out, 4, &feature_hash(names.iter().map(AsRef::as_ref)).to_le_bytes());
+    write_prefix(count, with_names, feature_hash(names.iter().map(AsRef::as_ref)), out);
     if with_names {
         write_names(SectionKind::Features, names, out, FEATURES_PREFIX)?;
     }
     Ok(needed)
+}
+
+/// Writes the features body of `count` columns known only by their names' hash (no names) into `out` and returns
+/// its length ([`features_body_len`] without names); a buffer shorter than that is an error.
+pub fn write_features_hash_body(count: u16, hash: u64, out: &mut [u8]) -> Result<usize, Error> {
+    let got = out.len();
+    let out = out.get_mut(..FEATURES_PREFIX).ok_or(Error::BufferTooSmall { needed: FEATURES_PREFIX, got })?;
+    write_prefix(count, false, hash, out);
+    Ok(FEATURES_PREFIX)
+}
+
+/// The features body's prefix: the count, the flags (bit 0: the names follow), a zero byte and the hash.
+fn write_prefix(count: u16, with_names: bool, hash: u64, out: &mut [u8]) {
+    put(out, 0, &count.to_le_bytes());
+    put(out, 2, &[u8::from(with_names), 0]);
+    put(out, 4, &hash.to_le_bytes());
 }
