@@ -67,7 +67,7 @@ pub fn run(json: bool, epochs: usize) -> Result<(), AppError> {
     let mut rng = Rng::new(1);
     let frames: Vec<Vec<f32>> = (0..3).map(|_| (0..32).map(|_| rng.uniform(-1.0, 1.0)).collect()).collect();
     let err = |e: predictor_core::LoadError| AppError::Capacity(e.to_string());
-    let core = |e: predictor_core::Error| AppError::Usage(format!("predictor-core: {e}"));
+    let core = |e: predictor_core::Error| AppError::Internal(format!("predictor-core: {e}"));
 
     let d = dims(ContextMode::Streaming);
     let p: Vec<f32> = (0..d.param_count()).map(|_| rng.uniform(-0.3, 0.3)).collect();

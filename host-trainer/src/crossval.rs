@@ -7,7 +7,9 @@
 
 use crate::data::Dataset;
 use crate::error::AppError;
-use crate::eval::{CoreModel, Evaluation, evaluate_anticipation, evaluate_anticipation_core, mean_std};
+use crate::eval::{
+    ClassReport, CoreModel, Evaluation, evaluate_anticipation, evaluate_anticipation_core, fixed as num, mean_std,
+};
 use crate::export::OwnedModel;
 use crate::quant::{quantize, weight_kind_name};
 use crate::train::{EpochStats, TrainConfig, count_windows, train_anticipation};
@@ -144,6 +146,8 @@ pub struct StepSummary {
     pub greedy_macro: MeanStd,
     /// Best-beam macro F1.
     pub beam_macro: MeanStd,
+    /// Fraction of the scored steps whose greedy decode is END although the true action is real (an early end).
+    pub greedy_end_rate: MeanStd,
 }
 
 /// The cross-validation report.
@@ -167,6 +171,10 @@ pub struct CvReport {
     pub beam_mass: MeanStd,
     /// The fixed-point models beside the float one.
     pub fixed: Vec<FixedSummary>,
+    /// Per action, pooled over the folds' test windows (counts summed, then scored).
+    pub classes: Option<ClassReport>,
+    /// Sequences too short for the window (at most W frames): they give no window to train or test on.
+    pub short_sequences: Vec<String>,
     /// Per-fold results.
     pub per_fold: Vec<FoldResult>,
     /// Wall-clock seconds of the whole cross-validation.
@@ -256,7 +264,7 @@ pub fn cross_validate(
     for (f, r) in results.into_iter().enumerate() {
         match r {
             Some(r) => per_fold.push(r?),
-            None => return Err(AppError::Usage(format!("fold {f} did not finish (worker thread failed)"))),
+            None => return Err(AppError::Internal(format!("fold {f} did not finish (its worker thread failed)"))),
         }
     }
     let horizon = cfg.train.horizon;
@@ -270,6 +278,7 @@ pub fn cross_validate(
             hindsight: col(&|r| r.eval.steps[s].hindsight_f1),
             greedy_macro: col(&|r| r.eval.steps[s].greedy_macro_f1),
             beam_macro: col(&|r| r.eval.steps[s].beam_macro_f1),
+            greedy_end_rate: col(&|r| r.eval.steps[s].greedy_end_rate),
         })
         .collect();
     let fixed = cfg
@@ -310,6 +319,8 @@ pub fn cross_validate(
         steps,
         beam_mass: col(&|r| r.eval.beam_mass),
         fixed,
+        classes: ClassReport::pooled(per_fold.iter().map(|r| &r.eval.classes)),
+        short_sequences: ds.sequences.iter().filter(|s| s.len() <= cfg.train.window).map(|s| s.id.clone()).collect(),
         per_fold,
         seconds: start.elapsed().as_secs_f64(),
     })
@@ -323,30 +334,34 @@ impl CvReport {
             self.folds, self.dataset, self.window, self.horizon, self.beams, self.seed
         );
         s += &format!(
-            "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}  {:>15}\n",
+            "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}  {:>15}  {:>15}\n",
             "step",
             "greedy F1",
             "best beam F1",
             format!("oracle@{}", self.beams),
             "hindsight beam",
-            "greedy macro F1"
+            "greedy macro F1",
+            "END rate"
         );
+        let c = |m: MeanStd| format!("{} ± {}", num(m.mean, 3, false), num(m.std, 3, false));
         for st in &self.steps {
-            let c = |m: MeanStd| format!("{:.3} ± {:.3}", m.mean, m.std);
             s += &format!(
-                "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}  {:>15}\n",
+                "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}  {:>15}  {:>15}\n",
                 st.step,
                 c(st.greedy),
                 c(st.beam),
                 c(st.oracle),
                 c(st.hindsight),
-                c(st.greedy_macro)
+                c(st.greedy_macro),
+                c(st.greedy_end_rate)
             );
         }
-        s += &format!(
-            "\nprobability mass of the {} beams: {:.3} ± {:.3}\n",
-            self.beams, self.beam_mass.mean, self.beam_mass.std
-        );
+        s += &format!("\nprobability mass of the {} beams: {}\n", self.beams, c(self.beam_mass));
+        s += &legend(self.beams, self.folds);
+        if let Some(classes) = &self.classes {
+            s += "\n";
+            s += &classes.table();
+        }
         for fx in &self.fixed {
             s += &format!(
                 "\nfixed point, {} weights ({} bytes, {:.2}x smaller than f32): F1 and drop against f32 on the same folds\n",
@@ -357,8 +372,7 @@ impl CvReport {
                 "step", "greedy F1", "greedy drop", "best beam F1", "best beam drop"
             );
             for st in &fx.steps {
-                let c = |m: MeanStd| format!("{:.3} ± {:.3}", m.mean, m.std);
-                let d = |m: MeanStd| format!("{:+.3} ± {:.3}", m.mean, m.std);
+                let d = |m: MeanStd| format!("{} ± {}", num(m.mean, 3, true), num(m.std, 3, false));
                 s += &format!(
                     "{:>4}  {:>15}  {:>15}  {:>15}  {:>15}\n",
                     st.step,
@@ -368,7 +382,7 @@ impl CvReport {
                     d(st.beam_drop)
                 );
             }
-            s += &format!("probability mass of the beams: {:.3} ± {:.3}\n", fx.beam_mass.mean, fx.beam_mass.std);
+            s += &format!("probability mass of the beams: {}\n", c(fx.beam_mass));
         }
         s += "\n";
         for f in &self.per_fold {
@@ -384,7 +398,31 @@ impl CvReport {
                 f.seconds_per_epoch * 1e3
             );
         }
+        if !self.short_sequences.is_empty() {
+            s += &format!(
+                "{} sequences have at most W = {} frames and give no window: {}\n",
+                self.short_sequences.len(),
+                self.window,
+                crate::meta::ellipsis(&self.short_sequences, 8)
+            );
+        }
         s += &format!("total {:.1} s\n", self.seconds);
         s
     }
+}
+
+/// What the columns of the cross-validation table mean (printed under it).
+pub fn legend(beams: usize, folds: usize) -> String {
+    format!(
+        "  mean ± sample std over the {folds} folds; a step is scored on the windows whose true action there is\n\
+         \x20 a real one (not the END that pads a future past the sequence's end)\n\
+         \x20 greedy F1: micro F1 (= accuracy) of the most probable action, decoded one step at a time\n\
+         \x20 best beam F1: micro F1 of the most probable of the K = {beams} beams\n\
+         \x20 oracle@{beams}: the fraction of windows whose true action at the step is in one of the {beams} beams\n\
+         \x20 hindsight beam: micro F1 of the one beam per window with the most right steps (the best a choice\n\
+         \x20 of one beam could do)\n\
+         \x20 greedy macro F1: the mean of the per-action F1 over the actions that occur\n\
+         \x20 END rate: the fraction of scored steps where greedy decoding ends the sequence too early\n\
+         \x20 probability mass: the mean total probability of the {beams} beams (1 when they hold every future)\n"
+    )
 }

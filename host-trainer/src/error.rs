@@ -35,6 +35,29 @@ pub enum AppError {
     Usage(String),
     /// A safetensors file or name map that does not import (carries its own file and tensor).
     Interop(crate::interop::InteropError),
+    /// Input files that do not fit each other (data that a model cannot read, a label named like END).
+    Input(String),
+    /// A failure of this program rather than of its input (a worker thread that did not finish).
+    Internal(String),
+}
+
+/// Exit status of a run that succeeded.
+pub const EXIT_OK: u8 = 0;
+/// Exit status of a run refused for its input: a data, model or other file that is wrong or cannot be read or
+/// written, or a failure while working.
+pub const EXIT_INPUT: u8 = 1;
+/// Exit status of a run refused for its command line: an unknown flag, a value out of its range, options that
+/// contradict each other or exceed a capacity (clap's own parse errors exit with the same status).
+pub const EXIT_USAGE: u8 = 2;
+
+impl AppError {
+    /// The process exit status for this error: [`EXIT_USAGE`] for a command-line error, else [`EXIT_INPUT`].
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            AppError::Usage(_) => EXIT_USAGE,
+            _ => EXIT_INPUT,
+        }
+    }
 }
 
 impl fmt::Display for AppError {
@@ -55,6 +78,8 @@ impl fmt::Display for AppError {
             AppError::Io { path, error } => write!(f, "{}: {error}", path.display()),
             AppError::Usage(m) => write!(f, "{m}"),
             AppError::Interop(e) => write!(f, "{e}"),
+            AppError::Input(m) => write!(f, "{m}"),
+            AppError::Internal(m) => write!(f, "internal error: {m}"),
         }
     }
 }

@@ -241,6 +241,169 @@ pub struct Evaluation {
     pub beam_mass: f64,
     /// Fraction of windows where greedy and the best beam give the same sequence.
     pub greedy_beam_agreement: f64,
+    /// Per action: precision, recall and F1 of greedy decoding and of the best beam, pooled over the steps, and
+    /// their confusion matrices.
+    pub classes: ClassReport,
+}
+
+/// One action's scores for one decoder, pooled over the steps of every window (END-padded steps excluded).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ClassMetrics {
+    /// The action's name.
+    pub label: String,
+    /// Scored steps whose true action it is.
+    pub support: u64,
+    /// Scored steps where the decoder predicted it.
+    pub predicted: u64,
+    /// Right predictions over predictions (0 when it is never predicted).
+    pub precision: f64,
+    /// Right predictions over its support (0 when it never occurs).
+    pub recall: f64,
+    /// Harmonic mean of precision and recall, `2TP / (2TP + FP + FN)` (0 when it neither occurs nor is predicted).
+    pub f1: f64,
+}
+
+/// The per-action view of an evaluation: for greedy decoding and for the most probable beam, each real action's
+/// precision, recall and F1 and the confusion matrix, all pooled over the horizon's steps.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ClassReport {
+    /// The model's actions in id order (END last when it has one): the columns of the confusion matrices; the
+    /// real actions (all but END) are their rows.
+    pub labels: Vec<String>,
+    /// Greedy decoding, one entry per real action.
+    pub greedy: Vec<ClassMetrics>,
+    /// The most probable beam, one entry per real action.
+    pub beam: Vec<ClassMetrics>,
+    /// `greedy_confusion[truth][predicted]`: scored steps of greedy decoding.
+    pub greedy_confusion: Vec<Vec<u64>>,
+    /// The same for the most probable beam.
+    pub beam_confusion: Vec<Vec<u64>>,
+}
+
+impl ClassReport {
+    /// The report of two confusion matrices (`real` rows of `labels.len()` columns each).
+    pub fn from_confusions(labels: Vec<String>, greedy: Vec<Vec<u64>>, beam: Vec<Vec<u64>>) -> ClassReport {
+        let metrics = |m: &[Vec<u64>]| -> Vec<ClassMetrics> {
+            (0..m.len())
+                .map(|c| {
+                    let tp = m[c].get(c).copied().unwrap_or(0);
+                    let support: u64 = m[c].iter().sum();
+                    let predicted: u64 = m.iter().map(|row| row.get(c).copied().unwrap_or(0)).sum();
+                    let (fp, fn_) = (predicted - tp, support - tp);
+                    ClassMetrics {
+                        label: labels.get(c).cloned().unwrap_or_default(),
+                        support,
+                        predicted,
+                        precision: fraction(tp, predicted),
+                        recall: fraction(tp, support),
+                        f1: fraction(2 * tp, 2 * tp + fp + fn_),
+                    }
+                })
+                .collect()
+        };
+        ClassReport {
+            greedy: metrics(&greedy),
+            beam: metrics(&beam),
+            labels,
+            greedy_confusion: greedy,
+            beam_confusion: beam,
+        }
+    }
+
+    /// The sum of reports over the same actions (cross-validation pools its folds' counts, then scores them).
+    pub fn pooled<'a>(reports: impl IntoIterator<Item = &'a ClassReport>) -> Option<ClassReport> {
+        let mut it = reports.into_iter();
+        let first = it.next()?;
+        let (mut g, mut b) = (first.greedy_confusion.clone(), first.beam_confusion.clone());
+        for r in it {
+            if r.labels != first.labels {
+                return None;
+            }
+            for (acc, add) in [(&mut g, &r.greedy_confusion), (&mut b, &r.beam_confusion)] {
+                for (row, more) in acc.iter_mut().zip(add) {
+                    for (x, y) in row.iter_mut().zip(more) {
+                        *x += y;
+                    }
+                }
+            }
+        }
+        Some(ClassReport::from_confusions(first.labels.clone(), g, b))
+    }
+
+    /// The per-action F1 of both decoders as a bar chart (`per-action-f1.svg` and `.png` when saved).
+    pub fn chart(&self, title: &str) -> crate::plot::Chart {
+        use crate::plot::{Chart, Series};
+        let bars = |m: &[ClassMetrics]| m.iter().enumerate().map(|(i, c)| (i as f64, c.f1)).collect();
+        Chart::bars(
+            "per-action-f1",
+            title,
+            "true action",
+            "F1, pooled over the steps",
+            self.greedy.iter().map(|c| c.label.clone()).collect(),
+            vec![Series::new("greedy", bars(&self.greedy)), Series::new("best beam", bars(&self.beam))],
+        )
+        .with_y_range(0.0, 1.0)
+    }
+
+    /// The per-action table and the greedy confusion matrix, as text.
+    pub fn table(&self) -> String {
+        let width = self.labels.iter().map(|l| l.chars().count()).max().unwrap_or(5).clamp(5, 24);
+        let name = |l: &str| -> String {
+            if l.chars().count() > width { l.chars().take(width - 1).chain(['~']).collect() } else { l.to_string() }
+        };
+        let lead = width + 2 + 7 + 2;
+        let mut s = format!(
+            "per action, pooled over the steps\n{:lead$}{:<24}  {}\n{:<width$}  {:>7}  {:>9}  {:>6}  {:>5}  {:>9}  {:>6}  {:>5}\n",
+            "", "greedy", "best beam", "action", "support", "precision", "recall", "F1", "precision", "recall", "F1"
+        );
+        for (g, b) in self.greedy.iter().zip(&self.beam) {
+            s += &format!(
+                "{:<width$}  {:>7}  {:>9.3}  {:>6.3}  {:>5.3}  {:>9.3}  {:>6.3}  {:>5.3}
+",
+                name(&g.label),
+                g.support,
+                g.precision,
+                g.recall,
+                g.f1,
+                b.precision,
+                b.recall,
+                b.f1
+            );
+        }
+        s += &format!(
+            "
+confusion of greedy decoding (rows: true action, columns: predicted, numbered as the rows{})
+",
+            if self.labels.len() > self.greedy.len() { "; the last column is END" } else { "" }
+        );
+        let cell = self.greedy_confusion.iter().flatten().max().map_or(1, |m| m.to_string().len()).max(2);
+        s += &format!("{:>3} {:<width$}", "", "");
+        for c in 0..self.labels.len() {
+            let head = if c < self.greedy.len() { c.to_string() } else { "END".to_string() };
+            s += &format!(" {head:>cell$}");
+        }
+        s += "
+";
+        for (r, row) in self.greedy_confusion.iter().enumerate() {
+            s += &format!("{r:>3} {:<width$}", name(&self.labels[r]));
+            for x in row {
+                s += &format!(" {x:>cell$}");
+            }
+            s += "
+";
+        }
+        s
+    }
+}
+
+/// `x` to `decimals` places, without the sign of a value that rounds to zero (`-0.000` reads as a loss that is not
+/// there); `signed` writes `+` before a positive value.
+pub fn fixed(x: f64, decimals: usize, signed: bool) -> String {
+    let mut s = if signed { format!("{x:+.decimals$}") } else { format!("{x:.decimals$}") };
+    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
+        s = if signed { format!("+{}", &s[1..]) } else { s[1..].to_string() };
+    }
+    s
 }
 
 /// `n / of`, 0 when `of` is 0.
@@ -311,6 +474,8 @@ pub fn evaluate_anticipation_core(
     let mut hindsight_hits = vec![0u64; horizon];
     let mut support = vec![0u64; horizon];
     let mut early_end = vec![[0u64; 2]; horizon];
+    let real_actions = v - usize::from(end.is_some());
+    let mut confusion = [vec![vec![0u64; v]; real_actions], vec![vec![0u64; v]; real_actions]];
     let mut mass = 0.0f64;
     let mut agree = 0usize;
     let mut ant = HostRunner::new(model)?;
@@ -347,6 +512,11 @@ pub fn evaluate_anticipation_core(
             support[s] += 1;
             greedy[s].add(truth, usize::from(g.beams[0][s]));
             best[s].add(truth, usize::from(p.beams[0][s]));
+            for (m, b) in confusion.iter_mut().zip([&g.beams[0], &p.beams[0]]) {
+                if let Some(row) = m.get_mut(truth) {
+                    row[usize::from(b[s]).min(v - 1)] += 1;
+                }
+            }
             if p.beams.iter().any(|b| usize::from(b[s]) == truth) {
                 oracle_hits[s] += 1;
             }
@@ -370,7 +540,13 @@ pub fn evaluate_anticipation_core(
             beam_end_rate: fraction(early_end[s][1], support[s]),
         })
         .collect();
+    let mut labels: Vec<String> = ds.label_names.iter().take(real_actions).cloned().collect();
+    if end.is_some() {
+        labels.push(crate::meta::END_NAME.to_string());
+    }
+    let [greedy_confusion, beam_confusion] = confusion;
     Ok(Evaluation {
+        classes: ClassReport::from_confusions(labels, greedy_confusion, beam_confusion),
         beams,
         horizon,
         windows: wins.len(),
@@ -495,6 +671,43 @@ mod tests {
         assert_eq!(c.micro_f1(), 0.5);
         // per class: 0: tp1 fp0 fn1 -> 2/3; 1: tp1 fp1 fn0 -> 2/3; 2: tp0 fn1 -> 0. Mean = 4/9.
         assert!((c.macro_f1() - 4.0 / 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn per_action_scores_from_a_hand_counted_confusion() {
+        // Actions x, y and END; rows are the true real actions, columns the predictions.
+        // x: 3 right, 1 called y, 1 called END; y: 2 right, 2 called x.
+        let g = vec![vec![3, 1, 1], vec![2, 2, 0]];
+        let b = vec![vec![5, 0, 0], vec![0, 4, 0]];
+        let r = ClassReport::from_confusions(vec!["x".into(), "y".into(), "END".into()], g.clone(), b);
+        let x = &r.greedy[0];
+        assert_eq!((x.support, x.predicted), (5, 5));
+        assert_eq!((x.precision, x.recall), (0.6, 0.6));
+        assert!((x.f1 - 0.6).abs() < 1e-12);
+        let y = &r.greedy[1];
+        // TP 2, FP 1 (x called y), FN 2: P = 2/3, R = 1/2, F1 = 4/7.
+        assert_eq!((y.support, y.predicted), (4, 3));
+        assert!((y.precision - 2.0 / 3.0).abs() < 1e-12 && y.recall == 0.5);
+        assert!((y.f1 - 4.0 / 7.0).abs() < 1e-12);
+        assert!(r.beam.iter().all(|c| c.f1 == 1.0));
+        // Pooling two folds adds the counts before scoring.
+        let pooled = ClassReport::pooled([&r, &r]).unwrap();
+        assert_eq!(pooled.greedy_confusion, vec![vec![6, 2, 2], vec![4, 4, 0]]);
+        assert_eq!(pooled.greedy[1].f1, y.f1);
+        let t = r.table();
+        assert!(t.contains("confusion of greedy decoding") && t.contains("END"), "{t}");
+        // An action never predicted has precision 0, not NaN.
+        let never = ClassReport::from_confusions(vec!["x".into(), "y".into()], vec![vec![1, 0], vec![1, 0]], g);
+        assert_eq!((never.greedy[1].precision, never.greedy[1].f1), (0.0, 0.0));
+    }
+
+    #[test]
+    fn no_negative_zero_in_print() {
+        assert_eq!(fixed(-0.0004, 3, false), "0.000");
+        assert_eq!(fixed(-0.0004, 3, true), "+0.000");
+        assert_eq!(fixed(-0.0006, 3, true), "-0.001");
+        assert_eq!(fixed(0.25, 2, true), "+0.25");
+        assert_eq!(fixed(-0.0, 1, false), "0.0");
     }
 
     /// One sequence of 5 frames over two labels, and a W = 2 model for it with END (ids 0, 1, END = 2).

@@ -44,6 +44,39 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+/// The largest safetensors file a read accepts, in bytes: the 8-byte header length, then the weights of the
+/// largest model within the core's capacities ([`crate::export::MAX_PARAMS`]) stored as F64 (8 bytes a weight, the
+/// widest dtype this importer reads) with both PyTorch biases of each of the two LSTM cells (`bias_ih` and
+/// `bias_hh`: 4H more values per cell than the core keeps), and the header (tensor index and metadata) within
+/// [`crate::export::SECTIONS_ALLOWANCE`]: 10 643 080 bytes (10.15 MiB) at this core's capacities.
+pub const MAX_SAFETENSORS_BYTES: u64 = (8
+    + 8 * (crate::export::MAX_PARAMS + 2 * 4 * predictor_core::capacity::MAX_HIDDEN)
+    + crate::export::SECTIONS_ALLOWANCE) as u64;
+
+/// The largest name-map file [`MapFile::read`] accepts, in bytes: [`crate::export::SECTIONS_ALLOWANCE`] (8 MiB),
+/// as the names it may carry are those of a blob's sections.
+pub const MAX_NAME_MAP_BYTES: u64 = crate::export::SECTIONS_ALLOWANCE as u64;
+
+/// Reads a safetensors file whole (standard input for `-`), refusing one over [`MAX_SAFETENSORS_BYTES`] (a regular
+/// file by its length, before reading it; a device, a pipe or standard input once more than that has arrived).
+/// Errors name the file (`<stdin>` for standard input).
+pub fn read_safetensors_file(path: &Path) -> Result<Vec<u8>, InteropError> {
+    read_bounded(
+        path,
+        MAX_SAFETENSORS_BYTES,
+        "no safetensors file of a model within the controller's capacities is this large",
+    )
+}
+
+/// [`crate::data::read_bounded`] with its error as an [`InteropError`].
+fn read_bounded(path: &Path, limit: u64, advice: &str) -> Result<Vec<u8>, InteropError> {
+    crate::data::read_bounded(path, limit, advice).map_err(|e| InteropError {
+        path: crate::data::shown_path(path),
+        tensor: None,
+        message: e.message,
+    })
+}
+
 /// The `__metadata__` key under which an exported file records its [`ModelOptions`] (as one JSON object; the
 /// exporter writes the metadata entries in key order, so the file's bytes do not depend on a hash map's order).
 pub const METADATA_KEY: &str = "anticipate";
@@ -223,10 +256,13 @@ pub struct MapFile {
 const PREFIX_KEYS: [&str; 4] = ["embed", "encoder", "decoder", "proj"];
 
 impl MapFile {
-    /// Reads a map file; errors name the file (and serde's line and column).
+    /// Reads a map file (standard input for `-`) of at most [`MAX_NAME_MAP_BYTES`]; errors name the file (and
+    /// serde's line and column).
     pub fn read(path: &Path) -> Result<MapFile, InteropError> {
-        let err = |message: String| InteropError { path: path.to_path_buf(), tensor: None, message };
-        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read the name map: {e}")))?;
+        let err = |message: String| InteropError { path: crate::data::shown_path(path), tensor: None, message };
+        let bytes = read_bounded(path, MAX_NAME_MAP_BYTES, "no name map needs to be this large")?;
+        let text =
+            String::from_utf8(bytes).map_err(|e| err(format!("cannot read the name map: not UTF-8 text ({e})")))?;
         Self::parse(&text).map_err(err)
     }
 
@@ -723,4 +759,82 @@ pub struct TensorEntry {
     pub shape: Vec<usize>,
     /// Byte offset of its data.
     pub offset: usize,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use predictor_core::capacity::{MAX_EMBED, MAX_FEATURES, MAX_HIDDEN, MAX_VOCAB};
+    use std::collections::HashMap;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("host-trainer-interop-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn the_largest_f64_model_with_both_biases_and_long_names_reads_and_larger_files_do_not() {
+        let (f, e, h, v) = (MAX_FEATURES, MAX_EMBED, MAX_HIDDEN, MAX_VOCAB);
+        let shapes: Vec<(&str, Vec<usize>)> = vec![
+            ("embed.weight", vec![e, f]),
+            ("embed.bias", vec![e]),
+            ("encoder.weight_ih_l0", vec![4 * h, e]),
+            ("encoder.weight_hh_l0", vec![4 * h, h]),
+            ("encoder.bias_ih_l0", vec![4 * h]),
+            ("encoder.bias_hh_l0", vec![4 * h]),
+            ("decoder.weight_ih_l0", vec![4 * h, v + 1]),
+            ("decoder.weight_hh_l0", vec![4 * h, h]),
+            ("decoder.bias_ih_l0", vec![4 * h]),
+            ("decoder.bias_hh_l0", vec![4 * h]),
+            ("proj.weight", vec![v, h]),
+            ("proj.bias", vec![v]),
+        ];
+        let data: Vec<Vec<u8>> = shapes.iter().map(|(_, s)| vec![0u8; 8 * s.iter().product::<usize>()]).collect();
+        let views: Vec<(String, TensorView<'_>)> = shapes
+            .iter()
+            .zip(&data)
+            .map(|((n, s), d)| (n.to_string(), TensorView::new(Dtype::F64, s.clone(), d).unwrap()))
+            .collect();
+        // 1 KiB names, as the blob's allowance.
+        let name = |prefix: &str, i: usize| format!("{prefix}{i:04}_{}", "x".repeat(1019 - prefix.len()));
+        let labels: Vec<String> = (0..v - 1).map(|i| name("label", i)).collect();
+        let features: Vec<String> = (0..f).map(|i| name("f", i)).collect();
+        let metadata = HashMap::from([
+            (LABELS_KEY.to_string(), serde_json::to_string(&labels).unwrap()),
+            (FEATURES_KEY.to_string(), serde_json::to_string(&features).unwrap()),
+        ]);
+        let bytes = safetensors::serialize(views, Some(metadata)).unwrap();
+        assert!(bytes.len() as u64 <= MAX_SAFETENSORS_BYTES, "{} bytes", bytes.len());
+        let d = scratch("largest");
+        let path = d.join("largest.safetensors");
+        std::fs::write(&path, &bytes).unwrap();
+        let read = read_safetensors_file(&path).unwrap();
+        let model = import_safetensors(&read, &path, &NameMap::default(), &ModelOptions::default()).unwrap();
+        assert_eq!(model.dims.param_count(), crate::export::MAX_PARAMS);
+        assert_eq!(model.meta.features.as_ref().and_then(|m| m.names.as_ref()), Some(&features));
+        // `inspect`'s read takes it too.
+        assert_eq!(crate::export::read_file(&path).unwrap(), bytes);
+
+        // One byte over, and a device that never ends: refused naming the file.
+        let over = d.join("over.safetensors");
+        std::fs::File::create(&over).unwrap().set_len(MAX_SAFETENSORS_BYTES + 1).unwrap();
+        let e = read_safetensors_file(&over).unwrap_err();
+        assert_eq!(e.path, over);
+        assert!(e.to_string().starts_with(&format!("{}: the file is ", over.display())), "{e}");
+        assert!(crate::export::read_file(&over).is_err());
+        if Path::new("/dev/zero").exists() {
+            let e = read_safetensors_file(Path::new("/dev/zero")).unwrap_err().to_string();
+            assert!(e.starts_with("/dev/zero: the input goes on past the limit of 10.15 MiB"), "{e}");
+            let e = MapFile::read(Path::new("/dev/zero")).unwrap_err().to_string();
+            assert!(e.starts_with("/dev/zero: the input goes on past the limit of 8 MiB"), "{e}");
+        }
+        let map = d.join("map.json");
+        std::fs::write(&map, br#"{"embed": "net.embed"}"#).unwrap();
+        assert_eq!(MapFile::read(&map).unwrap().names.embed, "net.embed");
+        let e = MapFile::read(&d.join("missing.json")).unwrap_err().to_string();
+        assert!(e.contains("missing.json") && e.contains("cannot read"), "{e}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

@@ -13,6 +13,7 @@ pub mod interop;
 pub mod meta;
 pub mod planning;
 pub mod plot;
+pub mod progress;
 pub mod quant;
 pub mod rng;
 pub mod train;

@@ -7,10 +7,10 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     quiet_on_broken_pipe();
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => ExitCode::from(host_trainer::error::EXIT_OK),
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -67,7 +67,7 @@ pub struct ModelMeta {
 /// data set for an anticipation model (which always has END; `source` names the data).
 pub fn check_trainable(ds: &Dataset, kind: ModelKind, source: &str) -> Result<(), AppError> {
     if kind == ModelKind::Anticipation && ds.label_names.iter().any(|n| n == END_NAME) {
-        return Err(AppError::Usage(format!(
+        return Err(AppError::Input(format!(
             "{source} has a label named `{END_NAME}`, the name the model gives its END action (the end of a \
              sequence): rename that label"
         )));
@@ -177,7 +177,7 @@ impl ModelMeta {
     /// blob), when a label or a column is unknown or missing, when the data's labels are integer ids without names,
     /// or when the model names no labels.
     pub fn conform(&self, ds: &Dataset, dims: &Dims, source: &str, model: &str) -> Result<Dataset, AppError> {
-        let usage = |m: String| AppError::Usage(m);
+        let usage = |m: String| AppError::Input(m);
         // The indexing below relies on the data set's invariants; a data set that breaks them is refused, not a panic.
         ds.validate().map_err(|e| usage(format!("{source}: {e}")))?;
         let Some(model_labels) = self.real_labels(dims) else {
@@ -356,7 +356,7 @@ impl FeatureMeta {
 /// Refuses a data set whose column count is not the model's.
 fn check_count(ds: Dataset, f: usize, source: &str, model: &str) -> Result<Dataset, AppError> {
     if ds.num_features() != f {
-        return Err(AppError::Usage(format!("{model} reads {f} feature columns, {source} has {}", ds.num_features())));
+        return Err(AppError::Input(format!("{model} reads {f} feature columns, {source} has {}", ds.num_features())));
     }
     Ok(ds)
 }

@@ -272,7 +272,7 @@ pub fn render_png(chart: &Chart, size: (u32, u32)) -> Result<Vec<u8>, PlotError>
 /// Writes `chart` as `dir/<name>.svg` and `dir/<name>.png` ([`DEFAULT_SIZE`]), each atomically, and returns the
 /// two paths.
 pub fn save(chart: &Chart, dir: &std::path::Path) -> Result<[std::path::PathBuf; 2], crate::error::AppError> {
-    let usage = |e: PlotError| crate::error::AppError::Usage(format!("{}: {e}", chart.name));
+    let usage = |e: PlotError| crate::error::AppError::Internal(format!("{}: {e}", chart.name));
     std::fs::create_dir_all(dir).map_err(|error| crate::error::AppError::Io { path: dir.to_path_buf(), error })?;
     let svg_path = dir.join(format!("{}.svg", chart.name));
     crate::data::write_atomic(&svg_path, render_svg(chart, DEFAULT_SIZE).map_err(usage)?.as_bytes())?;

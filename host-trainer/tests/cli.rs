@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 mod common;
-use common::{assert_clean_error, p, run, scratch, stderr};
+use common::{assert_clean_error, assert_usage_error, p, run, scratch, stderr};
 
 /// This suite's part of the scratch folders' names.
 const SUITE: &str = "cli";
@@ -90,7 +90,7 @@ fn bad_inputs_give_one_clear_error() {
     // Sequences shorter than the window give no training example.
     let short = write("short.csv", &format!("{header}s,0,a,1,2\ns,1,b,1,2\nt,0,a,1,2\n"));
     let o = run(&["train", "--data", p(&short), "--out", p(&d.join("x.model"))]);
-    assert_clean_error(&o, &["no training example"]);
+    assert_usage_error(&o, &["--window 3", "short.csv", "no training window", "has 2"]);
     assert!(!d.join("x.model").exists());
     // Corrupt blob, and a blob of another format version.
     let model = d.join("m.model");
@@ -157,10 +157,10 @@ fn experiment_prints_its_tables_and_writes_its_files() {
         let path = out.join("decoding").join(f);
         assert!(std::fs::metadata(&path).map(|m| m.len() > 100).unwrap_or(false), "{}", path.display());
     }
-    // Bad requests: one line naming the problem, exit status 1.
+    // Bad requests: one line naming the problem, exit status 2 for an option, 1 for a file.
     let o = run(&["experiment", "decoding", "--decode-horizon", "9", "--out", p(&out)]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("horizon must be in 1..=4, not 9"), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--decode-horizon 9: must be in 1..=4"), "{}", stderr(&o));
     let missing = d.join("missing.csv");
     let o = run(&["experiment", "beam-mass", "--data", p(&missing), "--out", p(&out)]);
     assert_eq!(o.status.code(), Some(1));

@@ -25,7 +25,12 @@ fn small_cad() -> host_trainer::data::Dataset {
 }
 
 fn setup(epochs: usize, folds: usize) -> Setup {
-    Setup { train: TrainConfig { max_epochs: epochs, patience: 0, ..TrainConfig::default() }, folds, threads: 2 }
+    Setup {
+        train: TrainConfig { max_epochs: epochs, patience: 0, ..TrainConfig::default() },
+        folds,
+        threads: 2,
+        progress: None,
+    }
 }
 
 fn col(t: &Table, name: &str) -> Vec<f64> {
@@ -35,7 +40,7 @@ fn col(t: &Table, name: &str) -> Vec<f64> {
 #[test]
 fn intention_accuracy_rises_above_chance_and_distributions_sum_to_one() {
     let ds = acticipate_like(&ActicipateLikeConfig { trials: 48, subjects: 4, ..ActicipateLikeConfig::default() });
-    let s = Setup { train: TrainConfig::default(), folds: 2, threads: 2 };
+    let s = Setup { train: TrainConfig::default(), folds: 2, threads: 2, progress: None };
     // A short budget: the test asks for learning, not for convergence.
     let p =
         IntentionOverTimeParams { budget: IntentionBudget { epochs: 60, ..IntentionBudget::default() }, trial: None };
@@ -62,7 +67,7 @@ fn the_wrapper_method_recovers_the_planted_gaze_lead() {
     // The default generator (120 trials by 8 subjects) on one data seed and 3 folds (80 training trials per fold,
     // near the default run's 90), with the experiment's default training budget. Tolerance: two frames at 120 Hz
     // (16.7 ms); the default run's lead varies by about 7 ms between data seeds.
-    let s = Setup { train: TrainConfig::default(), folds: 3, threads: 2 };
+    let s = Setup { train: TrainConfig::default(), folds: 3, threads: 2, progress: None };
     let p = FeatureImportanceParams { data_seeds: vec![7], ..FeatureImportanceParams::default() };
     let e = experiments::feature_importance(None, &s, &p).unwrap();
     let lead = e.table("lead").unwrap();

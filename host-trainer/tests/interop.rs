@@ -560,9 +560,9 @@ fn cli_import_takes_the_labels_from_flags_map_or_metadata_and_refuses_none() {
     let s = |p: &Path| p.to_str().unwrap().to_string();
     let st = fixtures().join("anticipation_window.safetensors");
     let blob = d.join("m.model");
-    // No labels anywhere: one line naming the three ways, exit 1, nothing written.
+    // No labels anywhere: one line naming the three ways, exit 2 (a flag is missing), nothing written.
     let o = bin().args(["import", "--safetensors", &s(&st), "--out", &s(&blob)]).output().unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     for part in ["anticipation_window.safetensors", "no label names", "--labels", "--map", "__metadata__"] {

@@ -65,6 +65,12 @@ fn killed_between_the_complete_temporary_file_and_the_rename_the_old_model_stays
 
     assert_eq!(std::fs::read(&model).unwrap(), before, "the previous model changed");
     assert_eq!(OwnedModel::read(&model).unwrap(), old);
+
+    // The killed run left its temporary file; the next write of the same model removes it (its process is dead).
+    assert!(tmp.exists(), "the killed run's temporary file is gone already");
+    train_to_end(&model, 2, 1, &[]);
+    assert!(!tmp.exists(), "the next write left the killed run's temporary file {}", tmp.display());
+    assert_eq!(std::fs::read(&model).unwrap(), before);
     let _ = std::fs::remove_dir_all(&d);
 }
 

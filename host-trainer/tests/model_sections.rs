@@ -14,7 +14,7 @@ use serde_json::Value;
 use std::path::Path;
 
 mod common;
-use common::{assert_clean_error, p, run, scratch, stderr};
+use common::{assert_clean_error, assert_usage_error, p, run, scratch, stderr};
 
 /// This suite's part of the scratch folders' names.
 const SUITE: &str = "sections";
@@ -205,12 +205,12 @@ fn upgrade_refuses_bad_labels_corrupt_blobs_and_its_own_input() {
         run(&all)
     };
     // Label counts: V = 4 with END takes 3 or 4 names.
-    assert_clean_error(&up(&[p(&old), p(&new), "--labels", "a,b"]), &["--labels", "2 label names", "V = 4", "give 3"]);
-    assert_clean_error(&up(&[p(&old), p(&new), "--labels", "a,b,c,d,e"]), &["--labels", "5 label names"]);
-    assert_clean_error(&up(&[p(&old), p(&new), "--labels", "a,a,b"]), &["--labels", "`a` appears twice"]);
-    assert_clean_error(&up(&[p(&old), p(&new), "--labels", "a,,b"]), &["--labels", "empty"]);
-    assert_clean_error(&up(&[p(&old), p(&new), "--labels", "a,END,b"]), &["--labels", "`END` appears twice"]);
-    assert_clean_error(
+    assert_usage_error(&up(&[p(&old), p(&new), "--labels", "a,b"]), &["--labels", "2 label names", "V = 4", "give 3"]);
+    assert_usage_error(&up(&[p(&old), p(&new), "--labels", "a,b,c,d,e"]), &["--labels", "5 label names"]);
+    assert_usage_error(&up(&[p(&old), p(&new), "--labels", "a,a,b"]), &["--labels", "`a` appears twice"]);
+    assert_usage_error(&up(&[p(&old), p(&new), "--labels", "a,,b"]), &["--labels", "empty"]);
+    assert_usage_error(&up(&[p(&old), p(&new), "--labels", "a,END,b"]), &["--labels", "`END` appears twice"]);
+    assert_usage_error(
         &up(&[p(&old), p(&new), "--labels", "a,b,c", "--features-names", "x"]),
         &["--features-names", "F = 3"],
     );
@@ -218,13 +218,13 @@ fn upgrade_refuses_bad_labels_corrupt_blobs_and_its_own_input() {
     let intention = Dims { kind: ModelKind::Intention, has_end: false, ..dims() };
     let it = d.join("intention.model");
     std::fs::write(&it, v1_f32(&model(intention))).unwrap();
-    assert_clean_error(&up(&[p(&it), p(&new), "--labels", "a,b,c"]), &["--labels", "V = 4 intentions", "give 4"]);
+    assert_usage_error(&up(&[p(&it), p(&new), "--labels", "a,b,c"]), &["--labels", "V = 4 intentions", "give 4"]);
     assert!(!new.exists(), "nothing written for a refused request");
 
     // NEW is OLD: refused by path and through another spelling of it, the file untouched.
-    assert_clean_error(&up(&[p(&old), p(&old), "--labels", "a,b,c"]), &["NEW", "old.model", "OLD itself"]);
+    assert_usage_error(&up(&[p(&old), p(&old), "--labels", "a,b,c"]), &["NEW", "old.model", "OLD itself"]);
     let dotted = d.join(".").join("old.model");
-    assert_clean_error(&up(&[p(&old), p(&dotted), "--labels", "a,b,c"]), &["NEW", "OLD itself"]);
+    assert_usage_error(&up(&[p(&old), p(&dotted), "--labels", "a,b,c"]), &["NEW", "OLD itself"]);
     assert_eq!(std::fs::read(&old).unwrap(), v1);
 
     // Corrupt version-1 blobs, each one line naming the file.
@@ -318,7 +318,7 @@ fn upgrade_of_a_version_2_blob_keeps_its_sections_and_replaces_the_labels() {
     assert_eq!(others(&a), others(&b));
     assert_eq!(others(&b).len(), 5);
     // Feature names that do not match the hash the blob records: refused; the right ones are taken.
-    assert_clean_error(
+    assert_usage_error(
         &run(&["upgrade", p(&old), p(&new), "--features-names", "x,y,w"]),
         &["--features-names", "old.model", "not its columns' names"],
     );
@@ -417,9 +417,9 @@ fn quantize_keeps_the_sections_and_refuses_to_overwrite_its_input() {
     let o = run(&["train", "--epochs", "1", "--out", p(&float)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let before = std::fs::read(&float).unwrap();
-    assert_clean_error(&run(&["quantize", "--model", p(&float), "--out", p(&float)]), &["--out", "--model", "m.model"]);
+    assert_usage_error(&run(&["quantize", "--model", p(&float), "--out", p(&float)]), &["--out", "--model", "m.model"]);
     let dotted = d.join(".").join("m.model");
-    assert_clean_error(&run(&["quantize", "--model", p(&float), "--out", p(&dotted)]), &["--out", "--model"]);
+    assert_usage_error(&run(&["quantize", "--model", p(&float), "--out", p(&dotted)]), &["--out", "--model"]);
     assert_eq!(std::fs::read(&float).unwrap(), before, "the float model untouched");
 
     let fixed = d.join("m.int8.model");

@@ -7,7 +7,7 @@ use host_trainer::export::OwnedModel;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{assert_clean_error, example, p, run, scratch, stdout};
+use common::{assert_clean_error, assert_usage_error, example, p, run, scratch, stdout};
 
 /// This suite's part of the scratch folders' names.
 const SUITE: &str = "names";
@@ -352,7 +352,7 @@ fn data_the_model_cannot_read_by_name_is_refused() {
         );
         assert_clean_error(&go(args(&ids, &[])), &["ids.csv", "integer ids without names", "--labels"]);
         assert_clean_error(&go(args(&missing, &[])), &["missing.csv", "lacks 1 of the 32 feature columns", "f7"]);
-        assert_clean_error(&go(args(&csv, &["--labels", "a,b,a"])), &["--labels", "`a` is listed twice"]);
+        assert_usage_error(&go(args(&csv, &["--labels", "a,b,a"])), &["--labels", "`a` is listed twice"]);
         // --labels naming other labels than the file's cells: the cell is unknown, at its line.
         assert_clean_error(&go(args(&ids, &["--labels", "a,b"])), &["ids.csv:", "field `label`", "out of range"]);
         let mut nl = args(&csv, &[]);
@@ -384,10 +384,10 @@ fn data_the_model_cannot_read_by_name_is_refused() {
     );
     assert!(!out.exists());
     // --labels where the source names its own labels.
-    assert_clean_error(
+    assert_usage_error(
         &run(&["evaluate", "--model", p(&model), "--builtin", "cad120-like", "--labels", "a,b"]),
         &["--labels", "--builtin cad120-like"],
     );
-    assert_clean_error(&run(&["evaluate", "--model", p(&model), "--labels", "a,b"]), &["--labels", "--data"]);
+    assert_usage_error(&run(&["evaluate", "--model", p(&model), "--labels", "a,b"]), &["--labels", "--data"]);
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -2,7 +2,7 @@
 //! expected reward and the plan, `plan-beams` writes its table as CSV and JSON, and bad inputs give one clear error.
 
 mod common;
-use common::{assert_clean_error, example, p, run, scratch, stderr};
+use common::{assert_clean_error, assert_usage_error, example, p, run, scratch, stderr};
 
 /// This suite's part of the scratch folders' names.
 const SUITE: &str = "plan";
@@ -113,20 +113,20 @@ fn bad_planning_inputs_give_one_clear_error() {
     let syntax = write("syntax.json", "{\n\"states\": [\"a\"]\n\"robot_actions\": []}");
     assert_clean_error(&run(&["coop", "--coop", p(&syntax), "--out", p(&out)]), &["syntax.json:3"]);
     let ex = example();
-    assert_clean_error(
+    assert_usage_error(
         &run(&["plan", "--model", p(&model), "--coop", p(&ex), "--state", "flying"]),
         &["--state", "flying"],
     );
-    assert_clean_error(
+    assert_usage_error(
         &run(&["plan", "--model", p(&model), "--coop", p(&ex), "--candidates", "wait,jump,wait"]),
         &["--candidates", "jump"],
     );
-    assert_clean_error(
+    assert_usage_error(
         &run(&["plan", "--model", p(&model), "--coop", p(&ex), "--plan-horizon", "9", "--horizon", "8"]),
-        &["plan horizon 9"],
+        &["--plan-horizon 9", "1..=8"],
     );
-    assert_clean_error(&run(&["plan-beams", "--model", p(&model), "--coop", p(&ex), "--horizon", "5"]), &["too many"]);
-    assert_clean_error(
+    assert_usage_error(&run(&["plan-beams", "--model", p(&model), "--coop", p(&ex), "--horizon", "5"]), &["too many"]);
+    assert_usage_error(
         &run(&["plan-beams", "--model", p(&model), "--coop", p(&ex), "--horizon", "6"]),
         &["729 candidate plans exceed the capacity 256"],
     );

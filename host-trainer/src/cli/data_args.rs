@@ -1,6 +1,6 @@
 //! Where a command's data comes from: a built-in generator or files in one of the supported formats.
 
-use crate::data::{self, Dataset};
+use crate::data::{self, DEFAULT_MAX_INPUT_BYTES, Dataset};
 use crate::error::AppError;
 use crate::meta::ModelMeta;
 use clap::{Args, ValueEnum};
@@ -35,7 +35,7 @@ pub struct DataArgs {
     #[arg(long, value_name = "PATH", group = "source")]
     pub acticipate: Option<PathBuf>,
     /// Frame rate in Hz of a CSV file without a `# rate_hz:` line (5 for CAD-120-like data).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub rate_hz: Option<f32>,
     /// Seed of the built-in generator.
     #[arg(long, default_value_t = 0)]
@@ -51,6 +51,9 @@ pub struct DataArgs {
     /// and the list overrides the file's `# labels:` line.
     #[arg(long, value_name = "NAME,...")]
     pub labels: Option<String>,
+    /// The largest data file read, in MiB (each file; a longer one is refused before it is read whole).
+    #[arg(long, value_name = "MIB", default_value_t = DEFAULT_MAX_INPUT_BYTES >> 20)]
+    pub max_input_mib: u64,
 }
 
 impl DataArgs {
@@ -112,7 +115,7 @@ impl DataArgs {
         let path =
             [&self.data, &self.cad120_skeleton, &self.cad120_segments, &self.acticipate].into_iter().flatten().next();
         match (path, self.builtin) {
-            (Some(p), _) => p.display().to_string(),
+            (Some(p), _) => data::shown_path(p).display().to_string(),
             (None, Some(b)) => format!("--builtin {}", name(b)),
             (None, None) => format!("the built-in {} data (no data source named)", name(Builtin::Cad120Like)),
         }
@@ -125,17 +128,56 @@ impl DataArgs {
         meta.conform(&ds, dims, &self.source_name(), &model.display().to_string())
     }
 
+    /// The files and folders this selection reads, with their flags (for the check that no output overwrites one).
+    pub fn input_paths(&self) -> Vec<(&'static str, &Path)> {
+        let named = [
+            ("data", &self.data),
+            ("cad120-skeleton", &self.cad120_skeleton),
+            ("cad120-segments", &self.cad120_segments),
+            ("acticipate", &self.acticipate),
+        ];
+        named.into_iter().filter_map(|(flag, p)| p.as_deref().map(|p| (flag, p))).collect()
+    }
+
+    /// Checks the options that need no data: the `--labels` list, `--rate-hz`, the `--features` prefixes. [`load`]
+    /// calls it first.
+    ///
+    /// [`load`]: DataArgs::load
+    pub fn check(&self) -> Result<(), AppError> {
+        self.label_list()?;
+        if let Some(r) = self.rate_hz {
+            super::check::positive("rate-hz", r)?;
+        }
+        if let Some(i) = self.features.iter().position(String::is_empty) {
+            return Err(AppError::Usage(format!("--features: prefix {} is empty", i + 1)));
+        }
+        self.max_input_bytes()?;
+        Ok(())
+    }
+
+    /// `--max-input-mib` in bytes (at least 1 MiB, at most what a 64-bit length holds).
+    fn max_input_bytes(&self) -> Result<u64, AppError> {
+        self.max_input_mib.checked_mul(1 << 20).filter(|&b| b > 0).ok_or_else(|| {
+            super::check::bad_flag("max-input-mib", self.max_input_mib, "must be at least 1 (and below 2^44)")
+        })
+    }
+
     /// Loads, selects and validates the data set.
     pub fn load(&self) -> Result<Dataset, AppError> {
+        self.check()?;
         let labels = self.label_list()?;
+        let max = self.max_input_bytes()?;
         let ds = if let Some(p) = &self.data {
-            data::read_csv(p, &data::CsvOptions { rate_hz: self.rate_hz, labels, ..Default::default() })?
+            let opts = data::CsvOptions { rate_hz: self.rate_hz, labels, max_input_bytes: max, ..Default::default() };
+            data::read_csv(p, &opts)?
         } else if let Some(d) = &self.cad120_skeleton {
-            data::load_cad120_skeleton(d, &data::cad120::Cad120Options::default())?
+            let opts = data::cad120::Cad120Options { max_input_bytes: max, ..Default::default() };
+            data::load_cad120_skeleton(d, &opts)?
         } else if let Some(d) = &self.cad120_segments {
-            data::load_cad120_segments(d, &data::cad120::Cad120SegmentOptions::default())?
+            let opts = data::cad120::Cad120SegmentOptions { max_input_bytes: max, ..Default::default() };
+            data::load_cad120_segments(d, &opts)?
         } else if let Some(p) = &self.acticipate {
-            let mut opts = data::ActicipateOptions::default();
+            let mut opts = data::ActicipateOptions { max_input_bytes: max, ..Default::default() };
             if let Some(r) = self.rate_hz {
                 opts.rate_hz = r;
             }
@@ -146,7 +188,14 @@ impl DataArgs {
         } else {
             builtin(self.builtin.unwrap_or(Builtin::Cad120Like), self.data_seed)
         };
-        let ds = if self.features.is_empty() { ds } else { ds.select_features(&self.features)? };
+        let ds = if self.features.is_empty() {
+            ds
+        } else {
+            let joined = self.features.join(",");
+            ds.select_features(&self.features).map_err(|e| {
+                AppError::Usage(format!("--features {joined}: in {}, {}", self.source_name(), e.message))
+            })?
+        };
         let ds = if self.label_onehot { ds.with_label_onehot() } else { ds };
         ds.validate()?;
         Ok(ds)

@@ -4,7 +4,7 @@
 
 use super::DataArgs;
 use crate::error::AppError;
-use crate::eval::{CoreModel, evaluate_anticipation_core, evaluate_intention_core};
+use crate::eval::{CoreModel, evaluate_anticipation_core, evaluate_intention_core, fixed as fixed_num};
 use crate::export::AnyModel;
 use crate::quant::{parse_weight_kind, quantize, weight_kind_name};
 use predictor_core::ModelKind;
@@ -36,8 +36,14 @@ pub fn run(
     horizon: usize,
     fixed: &[String],
     json: bool,
+    plot: Option<&Path>,
 ) -> Result<(), AppError> {
     let kinds = fixed.iter().map(|w| parse_weight_kind(w)).collect::<Result<Vec<_>, _>>()?;
+    super::check::beams("beams", beams)?;
+    super::check::horizon("horizon", horizon)?;
+    if let Some(dir) = plot {
+        super::check::output_folder("plot", dir)?;
+    }
     let any = AnyModel::read(path)?;
     let owned = match (&any, kinds.is_empty()) {
         (_, true) => None,
@@ -49,6 +55,11 @@ pub fn run(
     let m = any.core(path)?;
     // The data as the model reads it (its label ids, its feature columns), before any evaluation or calibration.
     let ds = data.load_for_model(&any.meta(path)?, m.dims(), path)?;
+    if let predictor_core::ContextMode::Window(w) = m.dims().context {
+        let w = usize::from(w);
+        let short: Vec<String> = ds.sequences.iter().filter(|s| s.len() <= w).map(|s| s.id.clone()).collect();
+        super::check::DataNotes { short }.warn(w);
+    }
     let all: Vec<usize> = (0..ds.sequences.len()).collect();
     let mut quantized = Vec::new();
     if let Some(o) = owned {
@@ -59,7 +70,7 @@ pub fn run(
     let models = quantized
         .iter()
         .map(|(name, q)| {
-            let qm = q.model().map_err(|error| AppError::Model { path: path.to_path_buf(), error })?;
+            let qm = q.model().map_err(|error| crate::export::model_error(path, error))?;
             Ok((*name, q.blob.len(), CoreModel::Fixed(qm)))
         })
         .collect::<Result<Vec<_>, AppError>>()?;
@@ -70,6 +81,10 @@ pub fn run(
             for &(name, bytes, qm) in &models {
                 let eval = evaluate_anticipation_core(qm, &ds, &all, beams, horizon)?;
                 fx.push(Fixed { weights: name.to_string(), bytes, eval });
+            }
+            if let Some(dir) = plot {
+                let title = format!("Per-action F1 of {} on {} (N = {horizon}, K = {beams})", path.display(), ds.name);
+                crate::plot::save(&e.classes.chart(&title), dir)?;
             }
             if json {
                 super::print_json(&WithFixed { eval: e, fixed: fx });
@@ -88,7 +103,7 @@ pub fn run(
                 );
                 for f in &fx {
                     let q = f.eval.steps[i].greedy_f1;
-                    line += &format!("  {:>12.3}  {:>+10.3}", q, s.greedy_f1 - q);
+                    line += &format!("  {:>12.3}  {:>10}", q, fixed_num(s.greedy_f1 - q, 3, true));
                 }
                 println!("{line}");
             }
@@ -96,6 +111,12 @@ pub fn run(
             for f in &fx {
                 println!("{}: {} bytes, beam probability mass {:.3}", f.weights, f.bytes, f.eval.beam_mass);
             }
+            println!(
+                "  greedy: the most probable action at each step; beam: the most probable of the K beams\n  \
+                 oracle: the fraction of windows whose true action at the step is in one of the K beams\n  \
+                 support: the windows scored at the step (a future past the sequence's end is not scored)\n"
+            );
+            print!("{}", e.classes.table());
         }
         ModelKind::Intention => {
             let e = evaluate_intention_core(m, &ds, &all)?;
@@ -113,11 +134,11 @@ pub fn run(
             );
             for f in &fx {
                 println!(
-                    "{} ({} bytes): per-frame accuracy {:.3} ({:+.3} against f32), after the last frame {:.3}",
+                    "{} ({} bytes): per-frame accuracy {:.3} ({} against f32), after the last frame {:.3}",
                     f.weights,
                     f.bytes,
                     f.eval.accuracy,
-                    f.eval.accuracy - e.accuracy,
+                    fixed_num(f.eval.accuracy - e.accuracy, 3, true),
                     f.eval.final_accuracy
                 );
             }

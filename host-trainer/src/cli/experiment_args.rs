@@ -1,15 +1,18 @@
 //! `anticipate experiment <name>` and `anticipate report`: the paper's experiments on the command line.
 
-use super::{Builtin, DataArgs, TrainArgs};
-use crate::data;
+use super::{Builtin, DataArgs, Reporting, TrainArgs, check};
+use crate::data::{self, Dataset};
 use crate::error::AppError;
 use crate::experiments::{
     self, BeamMassParams, ContextSizeParams, DecodingParams, Experiment, FeatureImportanceParams, INTENTION_BATCH,
     INTENTION_EPOCHS, INTENTION_LR, INTENTION_PATIENCE, IntentionBudget, IntentionOverTimeParams,
     PredictionLengthParams, Setup,
 };
+use crate::progress::Progress;
 use clap::{Args, Subcommand};
+use predictor_core::ModelKind;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Options every experiment shares.
@@ -33,8 +36,27 @@ pub struct ExpCommon {
 }
 
 impl ExpCommon {
-    fn setup(&self) -> Setup {
-        Setup { train: self.train.config(), folds: self.folds, threads: self.threads.max(1) }
+    /// The shared options checked (ranges, the controller's capacities, the output folder) as an experiment setup.
+    fn setup(&self, progress: Option<Arc<Progress>>) -> Result<Setup, AppError> {
+        let train = self.train.controller_config()?;
+        check::at_least("folds", self.folds, 2)?;
+        check::at_least("threads", self.threads, 1)?;
+        check::output_folder("out", &self.out)?;
+        Ok(Setup { train, folds: self.folds, threads: self.threads, progress })
+    }
+
+    /// Loads the data (`default` when no source is named) and checks it against the experiment's trainings of
+    /// `kind` (`window` frames for the anticipation model) before any of them starts.
+    fn load(&self, default: Builtin, setup: &Setup, kind: ModelKind) -> Result<Dataset, AppError> {
+        let ds = self.data.load_or(default)?;
+        let source = if self.data.names_no_source() {
+            format!("the built-in {} data", ds.name)
+        } else {
+            self.data.source_name()
+        };
+        crate::meta::check_trainable(&ds, kind, &source)?;
+        check::training_data(&ds, &setup.train, kind, Some(setup.folds), &source)?.warn(setup.train.window);
+        Ok(ds)
     }
 }
 
@@ -46,7 +68,7 @@ pub struct IntentionArgs {
     #[arg(long, default_value_t = INTENTION_BATCH)]
     pub intention_batch: usize,
     /// Adam learning rate of the intention model.
-    #[arg(long, default_value_t = INTENTION_LR)]
+    #[arg(long, default_value_t = INTENTION_LR, allow_negative_numbers = true)]
     pub intention_lr: f32,
     /// Epochs of the intention model (all of them with patience 0; the best-validation epoch is kept).
     #[arg(long, default_value_t = INTENTION_EPOCHS)]
@@ -57,13 +79,13 @@ pub struct IntentionArgs {
 }
 
 impl IntentionArgs {
-    fn budget(&self) -> IntentionBudget {
-        IntentionBudget {
-            batch: self.intention_batch,
-            lr: self.intention_lr,
-            epochs: self.intention_epochs,
+    fn budget(&self) -> Result<IntentionBudget, AppError> {
+        Ok(IntentionBudget {
+            batch: check::at_least("intention-batch", self.intention_batch, 1)?,
+            lr: check::positive("intention-lr", self.intention_lr)?,
+            epochs: check::at_least("intention-epochs", self.intention_epochs, 1)?,
             patience: self.intention_patience,
-        }
+        })
     }
 }
 
@@ -160,73 +182,119 @@ fn finish(exp: &Experiment, out: &Path, start: Instant) -> Result<(), AppError> 
 
 /// The feature-importance run: the generator with its planted truth over `seeds` when the data is the plain
 /// built-in ACTICIPATE-like set, else the named data.
-fn feature_importance(common: &ExpCommon, seeds: &[u64], budget: IntentionBudget) -> Result<Experiment, AppError> {
+fn feature_importance(
+    common: &ExpCommon,
+    setup: &Setup,
+    seeds: &[u64],
+    budget: IntentionBudget,
+) -> Result<Experiment, AppError> {
+    if seeds.is_empty() {
+        return Err(AppError::Usage("--data-seeds: give at least one seed".into()));
+    }
     let params = FeatureImportanceParams { data_seeds: seeds.to_vec(), budget, ..Default::default() };
     if common.data.is_plain_builtin(Builtin::ActicipateLike, Builtin::ActicipateLike) {
-        experiments::feature_importance(None, &common.setup(), &params)
+        experiments::feature_importance(None, setup, &params)
     } else {
-        let ds = common.data.load_or(Builtin::ActicipateLike)?;
-        experiments::feature_importance(Some(&ds), &common.setup(), &params)
+        let ds = common.load(Builtin::ActicipateLike, setup, ModelKind::Intention)?;
+        experiments::feature_importance(Some(&ds), setup, &params)
     }
 }
 
-/// Runs one experiment command.
-pub fn run_experiment(cmd: ExperimentCommand) -> Result<(), AppError> {
+/// Runs one experiment command: every option is checked, and the data against the trainings, before the first one.
+pub fn run_experiment(cmd: ExperimentCommand, report: &Reporting) -> Result<(), AppError> {
     let start = Instant::now();
+    let progress = Arc::new(report.progress("experiment"));
+    let p = || Some(Arc::clone(&progress));
     let (exp, out) = match cmd {
         ExperimentCommand::IntentionOverTime { common, trial, intention } => {
-            let ds = common.data.load_or(Builtin::ActicipateLike)?;
-            let p = IntentionOverTimeParams { trial, budget: intention.budget() };
-            (experiments::intention_over_time(&ds, &common.setup(), &p)?, common.out)
+            let setup = common.setup(p())?;
+            let budget = intention.budget()?;
+            let ds = common.load(Builtin::ActicipateLike, &setup, ModelKind::Intention)?;
+            if let Some(id) = &trial
+                && !ds.sequences.iter().any(|s| &s.id == id)
+            {
+                let ids: Vec<String> = ds.sequences.iter().map(|s| s.id.clone()).collect();
+                return Err(check::bad_flag(
+                    "trial",
+                    id,
+                    format!("no such sequence in {} (its ids: {})", ds.name, crate::meta::ellipsis(&ids, 8)),
+                ));
+            }
+            let p = IntentionOverTimeParams { trial, budget };
+            (experiments::intention_over_time(&ds, &setup, &p)?, common.out)
         }
         ExperimentCommand::FeatureImportance { common, data_seeds, intention } => {
-            (feature_importance(&common, &data_seeds, intention.budget())?, common.out)
+            let setup = common.setup(p())?;
+            let budget = intention.budget()?;
+            (feature_importance(&common, &setup, &data_seeds, budget)?, common.out)
         }
         ExperimentCommand::PredictionLength { common, horizons, beams } => {
-            let ds = common.data.load_or(Builtin::Cad120Like)?;
-            (
-                experiments::prediction_length(&ds, &common.setup(), &PredictionLengthParams { horizons, beams })?,
-                common.out,
-            )
+            let setup = common.setup(p())?;
+            check::each("horizons", &horizons, check::horizon)?;
+            check::beams("beams", beams)?;
+            let ds = common.load(Builtin::Cad120Like, &setup, ModelKind::Anticipation)?;
+            (experiments::prediction_length(&ds, &setup, &PredictionLengthParams { horizons, beams })?, common.out)
         }
         ExperimentCommand::BeamMass { common, beam_widths, horizons } => {
-            let ds = common.data.load_or(Builtin::Cad120Like)?;
+            let setup = common.setup(p())?;
+            check::each("beam-widths", &beam_widths, check::beams)?;
+            check::each("horizons", &horizons, check::horizon)?;
+            let ds = common.load(Builtin::Cad120Like, &setup, ModelKind::Anticipation)?;
             let p = BeamMassParams { beams: beam_widths, horizons };
-            (experiments::beam_mass(&ds, &common.setup(), &p)?, common.out)
+            (experiments::beam_mass(&ds, &setup, &p)?, common.out)
         }
         ExperimentCommand::ContextSize { common, hidden_sizes, curve_epochs } => {
-            let ds = common.data.load_or(Builtin::Cad120Like)?;
+            let setup = common.setup(p())?;
+            check::each("hidden-sizes", &hidden_sizes, |f, h| check::count(f, h, 1, usize::from(u16::MAX), ""))?;
+            check::at_least("curve-epochs", curve_epochs, 1)?;
+            let ds = common.load(Builtin::Cad120Like, &setup, ModelKind::Anticipation)?;
             let p = ContextSizeParams { hidden: hidden_sizes, epochs: curve_epochs };
-            (experiments::context_size(&ds, &common.setup(), &p)?, common.out)
+            (experiments::context_size(&ds, &setup, &p)?, common.out)
         }
         ExperimentCommand::Decoding { common, decode_horizon, beams } => {
-            let ds = common.data.load_or(Builtin::Cad120Like)?;
+            let setup = common.setup(p())?;
+            check::count(
+                "decode-horizon",
+                decode_horizon,
+                1,
+                experiments::MAX_DECODING_HORIZON,
+                "exhaustive decoding enumerates V^N futures per window",
+            )?;
+            check::beams("beams", beams)?;
+            let ds = common.load(Builtin::Cad120Like, &setup, ModelKind::Anticipation)?;
             let p = DecodingParams { horizon: decode_horizon, beams };
-            (experiments::decoding(&ds, &common.setup(), &p)?, common.out)
+            (experiments::decoding(&ds, &setup, &p)?, common.out)
         }
     };
     finish(&exp, &out, start)
 }
 
 /// Runs every experiment with its default parameters and writes `report.html` beside their folders.
-pub fn run_report(common: ExpCommon) -> Result<(), AppError> {
+pub fn run_report(common: ExpCommon, report: &Reporting) -> Result<(), AppError> {
     let start = Instant::now();
-    let setup = common.setup();
-    let intention_ds = common.data.load_or(Builtin::ActicipateLike)?;
-    let ds = common.data.load_or(Builtin::Cad120Like)?;
+    let progress = Arc::new(report.progress("report"));
+    let setup = common.setup(Some(Arc::clone(&progress)))?;
+    let intention_ds = common.load(Builtin::ActicipateLike, &setup, ModelKind::Intention)?;
+    let ds = common.load(Builtin::Cad120Like, &setup, ModelKind::Anticipation)?;
     let mut done = Vec::new();
-    let mut step = |exp: Result<Experiment, AppError>| -> Result<(), AppError> {
-        let exp = exp?;
+    let total = 6;
+    let mut step = |name: &str, run: &dyn Fn() -> Result<Experiment, AppError>| -> Result<(), AppError> {
+        progress.stage(format!("experiment {} of {total}: {name}", done.len() + 1));
+        let exp = run()?;
         finish(&exp, &common.out, start)?;
         done.push(exp);
         Ok(())
     };
-    step(experiments::intention_over_time(&intention_ds, &setup, &IntentionOverTimeParams::default()))?;
-    step(feature_importance(&common, &FeatureImportanceParams::default().data_seeds, IntentionBudget::default()))?;
-    step(experiments::prediction_length(&ds, &setup, &PredictionLengthParams::default()))?;
-    step(experiments::beam_mass(&ds, &setup, &BeamMassParams::default()))?;
-    step(experiments::context_size(&ds, &setup, &ContextSizeParams::default()))?;
-    step(experiments::decoding(&ds, &setup, &DecodingParams::default()))?;
+    step("intention-over-time", &|| {
+        experiments::intention_over_time(&intention_ds, &setup, &IntentionOverTimeParams::default())
+    })?;
+    step("feature-importance", &|| {
+        feature_importance(&common, &setup, &FeatureImportanceParams::default().data_seeds, IntentionBudget::default())
+    })?;
+    step("prediction-length", &|| experiments::prediction_length(&ds, &setup, &PredictionLengthParams::default()))?;
+    step("beam-mass", &|| experiments::beam_mass(&ds, &setup, &BeamMassParams::default()))?;
+    step("context-size", &|| experiments::context_size(&ds, &setup, &ContextSizeParams::default()))?;
+    step("decoding", &|| experiments::decoding(&ds, &setup, &DecodingParams::default()))?;
     let args: Vec<String> = std::env::args().collect();
     let intro = format!(
         "Made by `{}` in {:.0} s; every number below is reproduced bit for bit by the same command (the same seeds \
@@ -235,7 +303,7 @@ pub fn run_report(common: ExpCommon) -> Result<(), AppError> {
         start.elapsed().as_secs_f64()
     );
     let html = experiments::report::html("Anticipation in human-robot cooperation: experiments", &intro, &done)
-        .map_err(|e| AppError::Usage(e.to_string()))?;
+        .map_err(|e| AppError::Internal(e.to_string()))?;
     std::fs::create_dir_all(&common.out).map_err(|error| AppError::Io { path: common.out.clone(), error })?;
     let path = common.out.join("report.html");
     data::write_atomic(&path, html.as_bytes())?;

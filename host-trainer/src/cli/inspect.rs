@@ -25,10 +25,15 @@ struct Inspection {
     vocab: u16,
     activation: String,
     has_end: bool,
+    /// `start-token`, or `last-observed` (trained with `--start-from-last`).
     decoder_start: String,
+    /// `window` (the encoder runs over the last `window` frames) or `streaming`.
     context: String,
+    /// W, for a window context.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    window: Option<u16>,
     parameters: usize,
-    blocks: Vec<(String, usize)>,
+    blocks: Vec<Block>,
     /// The blob's length: `header_bytes + weights_bytes + sections_bytes`.
     bytes: usize,
     header_bytes: usize,
@@ -55,6 +60,13 @@ struct Inspection {
     sections: Vec<SectionInfo>,
     /// The records of kinds this host does not know.
     unknown_sections: Vec<SectionInfo>,
+}
+
+/// One weight block: its PyTorch-style name and size.
+#[derive(Serialize)]
+struct Block {
+    name: String,
+    parameters: usize,
 }
 
 /// The fixed-point formats of a blob.
@@ -91,7 +103,7 @@ struct SectionInfo {
 pub fn run(path: &Path, json: bool) -> Result<(), AppError> {
     let bytes = read_file(path)?;
     if crate::interop::looks_like_safetensors(&bytes) {
-        return interop::inspect(path, &bytes, json);
+        return interop::inspect(&crate::data::shown_path(path), &bytes, json);
     }
     let any = AnyModel::from_blob(bytes.clone(), path)?;
     let blob = Blob::parse(&bytes).map_err(|error| model_error(path, error))?;
@@ -102,8 +114,31 @@ pub fn run(path: &Path, json: bool) -> Result<(), AppError> {
         crate::eval::CoreModel::Fixed(q) => Some(FixedInfo { frac_in: q.frac_in(), frac_emb: q.frac_emb() }),
         crate::eval::CoreModel::F32(_) => None,
     };
-    let blocks: Vec<(String, usize)> =
-        l.blocks().into_iter().filter(|(_, r)| r.1 > r.0).map(|(n, r)| (n.to_string(), r.1 - r.0)).collect();
+    let blocks: Vec<Block> = l
+        .blocks()
+        .into_iter()
+        .filter(|(_, r)| r.1 > r.0)
+        .map(|(n, r)| Block { name: n.to_string(), parameters: r.1 - r.0 })
+        .collect();
+    // The spellings of the CLI's own flags (`--kind`, `--activation`, `--start-from-last`, `--window`), so a script
+    // can pass what it reads back to `train`.
+    let kind = match d.kind {
+        predictor_core::ModelKind::Anticipation => "anticipation",
+        predictor_core::ModelKind::Intention => "intention",
+    };
+    let activation = match d.activation {
+        predictor_core::Activation::Identity => "identity",
+        predictor_core::Activation::Relu => "relu",
+        predictor_core::Activation::Tanh => "tanh",
+    };
+    let decoder_start = match d.decoder_start {
+        predictor_core::DecoderStart::StartToken => "start-token",
+        predictor_core::DecoderStart::LastObserved => "last-observed",
+    };
+    let (context, window) = match d.context {
+        predictor_core::ContextMode::Window(w) => ("window", Some(w)),
+        predictor_core::ContextMode::Streaming => ("streaming", None),
+    };
     let scalar = match header.scalar {
         predictor_core::ScalarKind::F32 => "f32",
         predictor_core::ScalarKind::I8 => "int8",
@@ -126,16 +161,17 @@ pub fn run(path: &Path, json: bool) -> Result<(), AppError> {
         .collect();
     let info = Inspection {
         format_version: u16::from_le_bytes([bytes[4], bytes[5]]),
-        kind: format!("{:?}", d.kind),
+        kind: kind.to_string(),
         scalar: scalar.to_string(),
         features: d.features,
         embed: d.embed,
         hidden: d.hidden,
         vocab: d.vocab,
-        activation: format!("{:?}", d.activation),
+        activation: activation.to_string(),
         has_end: d.has_end,
-        decoder_start: format!("{:?}", d.decoder_start),
-        context: format!("{:?}", d.context),
+        decoder_start: decoder_start.to_string(),
+        context: context.to_string(),
+        window,
         parameters: l.total,
         blocks,
         bytes: bytes.len(),
@@ -177,13 +213,16 @@ fn print_text(path: &Path, info: &Inspection) {
         if info.has_end { " (incl. END)" } else { "" },
         info.activation,
         info.decoder_start,
-        info.context
+        match info.window {
+            Some(w) => format!("window of {w} frames"),
+            None => info.context.clone(),
+        }
     );
     if let Some(fx) = &info.fixed {
         println!("  fixed point: input Q{}, embedding Q{}, states Q15/Q24, scores Q16", fx.frac_in, fx.frac_emb);
     }
-    for (n, c) in &info.blocks {
-        println!("  {n:<20} {c:>7}");
+    for b in &info.blocks {
+        println!("  {:<20} {:>7}", b.name, b.parameters);
     }
     println!("  {:<20} {:>7}", "parameters", info.parameters);
     match &info.labels {

@@ -49,6 +49,9 @@ pub struct ImportArgs {
     /// The names to write into the blob.
     #[command(flatten)]
     pub names: super::upgrade::NameArgs,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 impl ImportArgs {
@@ -81,15 +84,23 @@ pub struct ExportArgs {
     /// LSTM tensor names: `cell` (nn.LSTMCell: weight_ih, ...) or `lstm` (nn.LSTM: weight_ih_l0, ...).
     #[arg(long, value_enum, default_value_t = LstmNames::Cell)]
     pub lstm_names: LstmNames,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, AppError> {
-    std::fs::read(path).map_err(|error| AppError::Io { path: path.to_path_buf(), error })
+    Ok(interop::read_safetensors_file(path)?)
 }
 
 /// Runs `import`: refuses a model that neither `--labels`, the map's `labels` nor the file's metadata names the labels
 /// of, before writing anything.
 pub fn import(args: &ImportArgs) -> Result<(), AppError> {
+    let mut inputs = vec![("safetensors", args.safetensors.as_path())];
+    if let Some(m) = &args.map {
+        inputs.push(("map", m.as_path()));
+    }
+    super::check::output_file("out", &args.out, &inputs)?;
     let map = args.map.as_deref().map(MapFile::read).transpose()?.unwrap_or_default();
     let bytes = read(&args.safetensors)?;
     let options = args.flag_options().or(map.options);
@@ -128,24 +139,47 @@ pub fn import(args: &ImportArgs) -> Result<(), AppError> {
         Some(n) => format!("{} named feature columns", n.len()),
         None => "feature columns by position".to_string(),
     };
-    println!(
-        "imported {}: {:?} model, F = {}, E = {}, H = {}, V = {}, {} weights, labels {}, {features}; wrote {} \
-         ({written} bytes)",
-        args.safetensors.display(),
-        d.kind,
-        d.features,
-        d.embed,
-        d.hidden,
-        d.vocab,
-        model.params.len(),
-        labels.join(", "),
-        args.out.display()
-    );
+    let kind = match d.kind {
+        predictor_core::ModelKind::Anticipation => "anticipation",
+        predictor_core::ModelKind::Intention => "intention",
+    };
+    let value = serde_json::json!({
+        "model": args.out.display().to_string(),
+        "safetensors": args.safetensors.display().to_string(),
+        "kind": kind,
+        "features": d.features,
+        "embed": d.embed,
+        "hidden": d.hidden,
+        "vocab": d.vocab,
+        "parameters": model.params.len(),
+        "labels": labels,
+        "feature_names": model.meta.features.as_ref().and_then(|f| f.names.clone()),
+        "bytes": written,
+    });
+    super::emit(args.json, super::is_stdout(&args.out), &value, || {
+        format!(
+            "imported {}: {kind} model, F = {}, E = {}, H = {}, V = {}, {} weights, labels {}, {features}; wrote {} \
+             ({written} bytes)",
+            args.safetensors.display(),
+            d.features,
+            d.embed,
+            d.hidden,
+            d.vocab,
+            model.params.len(),
+            labels.join(", "),
+            args.out.display()
+        )
+    });
     Ok(())
 }
 
 /// Runs `export`.
 pub fn export(args: &ExportArgs) -> Result<(), AppError> {
+    let mut inputs = vec![("model", args.model.as_path())];
+    if let Some(m) = &args.map {
+        inputs.push(("map", m.as_path()));
+    }
+    super::check::output_file("safetensors", &args.safetensors, &inputs)?;
     let names = match &args.map {
         Some(p) => MapFile::read(p)?.names,
         None => NameMap::default(),
@@ -155,13 +189,22 @@ pub fn export(args: &ExportArgs) -> Result<(), AppError> {
         AppError::Interop(interop::InteropError { path: args.safetensors.clone(), tensor: None, message })
     })?;
     crate::data::write_atomic(&args.safetensors, &bytes)?;
-    println!(
-        "wrote {} ({} bytes, {} weights{})",
-        args.safetensors.display(),
-        bytes.len(),
-        model.params.len(),
-        if model.meta.labels.is_some() { ", with the label names" } else { "" }
-    );
+    let value = serde_json::json!({
+        "safetensors": args.safetensors.display().to_string(),
+        "model": args.model.display().to_string(),
+        "bytes": bytes.len(),
+        "parameters": model.params.len(),
+        "labels": model.meta.labels,
+    });
+    super::emit(args.json, super::is_stdout(&args.safetensors), &value, || {
+        format!(
+            "wrote {} ({} bytes, {} weights{})",
+            args.safetensors.display(),
+            bytes.len(),
+            model.params.len(),
+            if model.meta.labels.is_some() { ", with the label names" } else { "" }
+        )
+    });
     Ok(())
 }
 

@@ -1,5 +1,6 @@
 //! The `anticipate` command line: one binary for the whole host workflow.
 
+mod check;
 mod data_args;
 mod evaluate;
 mod experiment_args;
@@ -23,22 +24,28 @@ use crate::error::AppError;
 use crate::eval::HostRunner;
 use crate::export::{AnyModel, OwnedModel};
 use crate::meta::ModelMeta;
+use crate::progress::{Mode, Progress};
 use crate::train::{self, EpochStats, TrainConfig};
 use clap::{Parser, Subcommand, ValueEnum};
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use predictor_core::ModelKind;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Anticipate human actions: train the encoder-decoder LSTM on recordings, see how well it predicts, and export a
 /// model blob for the robot's controller. With no subcommand, runs the main job (`run`) on the built-in data.
 #[derive(Parser, Debug)]
 #[command(name = "anticipate", version, about, long_about = None)]
 pub struct Cli {
-    /// No progress bars.
-    #[arg(long, global = true)]
+    /// No progress on standard error (warnings and errors still go there); wins over --verbose.
+    #[arg(short, long, global = true)]
     pub quiet: bool,
+    /// A line on standard error for every epoch of every training and every stage.
+    #[arg(short, long, global = true)]
+    pub verbose: bool,
+    /// Seconds between the status lines printed when standard error is not a terminal (a log file, CI).
+    #[arg(long, global = true, default_value_t = 10.0, value_name = "SECONDS")]
+    pub progress_every: f64,
     /// The command (default: run).
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -103,6 +110,9 @@ pub enum Command {
         /// Checkpoint file: saved after every epoch, resumed from when it exists.
         #[arg(long)]
         checkpoint: Option<PathBuf>,
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// k-fold cross-validation of the anticipation model.
     CrossValidate {
@@ -121,6 +131,9 @@ pub enum Command {
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
+        /// Also draw the per-action F1, pooled over the folds, into this folder (`per-action-f1.svg`, `.png`).
+        #[arg(long, value_name = "DIR")]
+        plot: Option<PathBuf>,
     },
     /// Evaluate a saved model on data (every sequence).
     Evaluate {
@@ -138,11 +151,14 @@ pub enum Command {
         horizon: usize,
         /// Also quantize a float model to these fixed-point widths (`int8`, `int16`; calibrated on the data) and
         /// report their F1 (or accuracy) beside the float model's.
-        #[arg(long, value_delimiter = ',')]
+        #[arg(long, value_delimiter = ',', value_parser = ["int8", "int16", "i8", "i16"])]
         fixed: Vec<String>,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
+        /// Also draw the per-action F1 of an anticipation model into this folder (`per-action-f1.svg`, `.png`).
+        #[arg(long, value_name = "DIR")]
+        plot: Option<PathBuf>,
     },
     /// Predict the K most probable futures after one frame of a recorded sequence.
     Predict {
@@ -164,6 +180,9 @@ pub enum Command {
         /// Horizon N.
         #[arg(long, default_value_t = 8)]
         horizon: usize,
+        /// Print the prediction as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Quantize a float model blob to fixed point (int8 or int16 weights), calibrated on the data.
     Quantize {
@@ -174,11 +193,14 @@ pub enum Command {
         #[command(flatten)]
         data: DataArgs,
         /// Weight width: int8 or int16.
-        #[arg(long, default_value = "int8")]
+        #[arg(long, default_value = "int8", value_parser = ["int8", "int16", "i8", "i16"])]
         weights: String,
-        /// Output fixed-point blob.
+        /// Output fixed-point blob (`-`: standard output).
         #[arg(long)]
         out: PathBuf,
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Show a model blob's dimensions, parameter counts, sizes, checksum and every section (labels, feature
     /// columns, recipe, training record, temperature, unknown kinds), or a safetensors file's tensors.
@@ -226,56 +248,24 @@ pub enum Command {
     },
 }
 
-/// Progress bars for `n` parallel runs, hidden when quiet or not on a terminal.
-struct Progress {
-    _multi: MultiProgress,
-    bars: Vec<ProgressBar>,
-}
-
-impl Progress {
-    fn new(n: usize, max_epochs: usize, quiet: bool, label: &str) -> Self {
-        let multi = MultiProgress::with_draw_target(if quiet {
-            ProgressDrawTarget::hidden()
-        } else {
-            ProgressDrawTarget::stderr()
-        });
-        let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos:>3}/{len} epochs {msg} ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> ");
-        let bars = (0..n)
-            .map(|i| {
-                let b = multi.add(ProgressBar::new(max_epochs as u64));
-                b.set_style(style.clone());
-                b.set_prefix(if n == 1 { label.to_string() } else { format!("{label} {i}") });
-                b
-            })
-            .collect();
-        Progress { _multi: multi, bars }
-    }
-    fn update(&self, i: usize, s: &EpochStats) {
-        if let Some(b) = self.bars.get(i) {
-            b.set_position(s.epoch as u64);
-            let val = s.val_loss.map(|v| format!(" val {v:.3}")).unwrap_or_default();
-            b.set_message(format!("train {:.3}{val}", s.train_loss));
-        }
-    }
-    fn finish(&self) {
-        for b in &self.bars {
-            b.finish_and_clear();
-        }
-    }
-}
-
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<(), AppError> {
-    let quiet = cli.quiet;
+    if !(cli.progress_every.is_finite() && cli.progress_every > 0.0 && cli.progress_every <= 86_400.0) {
+        return Err(check::bad_flag("progress-every", cli.progress_every, "must be a number of seconds in (0, 86400]"));
+    }
+    let report = Reporting {
+        mode: Mode::from_flags(cli.quiet, cli.verbose),
+        every: Duration::from_secs_f64(cli.progress_every),
+    };
+    let quiet = &report;
     match cli.command {
         None => main_job(&default_data(), &default_train(), 4, 11, Path::new("out"), quiet),
         Some(Command::Run { data, train, folds, beams, out }) => main_job(&data, &train, folds, beams, &out, quiet),
         Some(Command::Generate { dataset, seed, out }) => {
+            check::output_file("out", &out, &[])?;
             let ds = builtin(dataset, seed);
             data::write_csv(&ds, &out)?;
-            println!(
+            let line = format!(
                 "wrote {} ({} sequences, {} frames, {} features, {} labels)",
                 out.display(),
                 ds.sequences.len(),
@@ -283,32 +273,83 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                 ds.num_features(),
                 ds.label_names.len()
             );
+            if is_stdout(&out) {
+                eprintln!("{line}")
+            } else {
+                println!("{line}")
+            }
             Ok(())
         }
-        Some(Command::Train { data, train, kind, out, checkpoint }) => {
-            let ds = data.load()?;
-            let cfg = train.config();
+        Some(Command::Train { data, train, kind, out, checkpoint, json }) => {
+            let cfg = train.controller_config()?;
+            let inputs = data.input_paths();
+            check::output_file("out", &out, &inputs)?;
+            if let Some(c) = &checkpoint {
+                let mut taken = inputs.clone();
+                taken.push(("out", &out));
+                check::output_file("checkpoint", c, &taken)?;
+            }
             let kind = match kind {
                 KindArg::Anticipation => ModelKind::Anticipation,
                 KindArg::Intention => ModelKind::Intention,
             };
+            let ds = data.load()?;
             crate::meta::check_trainable(&ds, kind, &data.source_name())?;
+            let notes = check::training_data(&ds, &cfg, kind, None, &data.source_name())?;
+            notes.warn(cfg.window);
+            let short = notes.short;
             let trained = train_all(&ds, &cfg, kind, checkpoint.as_deref(), quiet)?;
+            if let (Some(epoch), Some(c)) = (trained.resumed_from, &checkpoint) {
+                eprintln!("resumed from {} after epoch {epoch}", c.display());
+            }
             let meta = ModelMeta::for_training(&ds, &trained.dims, data.recipe(&ds), &cfg);
             let owned = OwnedModel { dims: trained.dims, params: trained.params, meta };
             let bytes = owned.save(&out)?;
-            println!(
-                "trained the {kind:?} model on {} sequences: {} epochs (kept epoch {}), wrote {} ({bytes} bytes)",
-                ds.sequences.len(),
-                trained.history.len(),
-                trained.best_epoch,
-                out.display()
-            );
+            let kind_name = match kind {
+                ModelKind::Anticipation => "anticipation",
+                ModelKind::Intention => "intention",
+            };
+            let value = serde_json::json!({
+                "model": out.display().to_string(),
+                "kind": kind_name,
+                "bytes": bytes,
+                "sequences": ds.sequences.len(),
+                "epochs": trained.history.len(),
+                "kept_epoch": trained.best_epoch,
+                "resumed_from": trained.resumed_from,
+                "short_sequences": short,
+                "history": trained.history,
+            });
+            emit(json, is_stdout(&out), &value, || {
+                format!(
+                    "trained the {kind_name} model on {} sequences: {} epochs (kept epoch {}), wrote {} ({bytes} bytes)",
+                    ds.sequences.len(),
+                    trained.history.len(),
+                    trained.best_epoch,
+                    out.display()
+                )
+            });
             Ok(())
         }
-        Some(Command::CrossValidate { data, train, folds, beams, json }) => {
+        Some(Command::CrossValidate { data, train, folds, beams, json, plot }) => {
+            let cfg = train.controller_config()?;
+            check::beams("beams", beams)?;
+            check::at_least("folds", folds, 2)?;
+            if let Some(dir) = &plot {
+                check::output_folder("plot", dir)?;
+            }
             let ds = data.load()?;
-            let report = run_cv(&ds, &train.config(), folds, beams, quiet)?;
+            crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
+            check::training_data(&ds, &cfg, ModelKind::Anticipation, Some(folds), &data.source_name())?
+                .warn(cfg.window);
+            let report = run_cv(&ds, &cfg, folds, beams, quiet)?;
+            if let (Some(dir), Some(classes)) = (&plot, &report.classes) {
+                let title = format!(
+                    "Per-action F1 of {folds}-fold cross-validation on {} (N = {}, K = {beams})",
+                    ds.name, cfg.horizon
+                );
+                crate::plot::save(&classes.chart(&title), dir)?;
+            }
             if json {
                 print_json(&report)
             } else {
@@ -316,20 +357,22 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             }
             Ok(())
         }
-        Some(Command::Evaluate { model, data, beams, horizon, fixed, json }) => {
-            evaluate::run(&model, &data, beams, horizon, &fixed, json)
+        Some(Command::Evaluate { model, data, beams, horizon, fixed, json, plot }) => {
+            evaluate::run(&model, &data, beams, horizon, &fixed, json, plot.as_deref())
         }
-        Some(Command::Predict { model, data, sequence, frame, beams, horizon }) => {
-            predict(&model, &data, sequence.as_deref(), frame, beams, horizon)
+        Some(Command::Predict { model, data, sequence, frame, beams, horizon, json }) => {
+            predict(&model, &data, &Request { sequence: sequence.as_deref(), frame, beams, horizon, json })
         }
-        Some(Command::Quantize { model, data, weights, out }) => quantize::run(&model, &data, &weights, &out),
+        Some(Command::Quantize { model, data, weights, out, json }) => {
+            quantize::run(&model, &data, &weights, &out, json)
+        }
         Some(Command::Inspect { model, json }) => inspect::run(&model, json),
-        Some(Command::Bench { json, epochs }) => crate::bench::run(json, epochs),
+        Some(Command::Bench { json, epochs }) => crate::bench::run(json, check::at_least("epochs", epochs, 1)?),
         Some(Command::Plan(a)) => plan::plan(&a),
         Some(Command::PlanBeams(a)) => plan::plan_beams(&a),
         Some(Command::Coop(a)) => plan::coop(&a),
-        Some(Command::Experiment { which }) => run_experiment(which),
-        Some(Command::Report { common }) => run_report(common),
+        Some(Command::Experiment { which }) => run_experiment(which, quiet),
+        Some(Command::Report { common }) => run_report(common, quiet),
         Some(Command::Import(args)) => interop::import(&args),
         Some(Command::Export(args)) => interop::export(&args),
         Some(Command::Upgrade(args)) => upgrade::run(&args),
@@ -348,6 +391,7 @@ fn default_data() -> DataArgs {
         features: vec![],
         label_onehot: false,
         labels: None,
+        max_input_mib: crate::data::DEFAULT_MAX_INPUT_BYTES >> 20,
     }
 }
 
@@ -358,6 +402,25 @@ fn default_train() -> TrainArgs {
     TrainArgs::from_arg_matches(&cmd.get_matches_from(["defaults"])).unwrap_or_else(|_| unreachable!())
 }
 
+/// True when `path` is `-`, standard output.
+pub(crate) fn is_stdout(path: &Path) -> bool {
+    path == Path::new("-")
+}
+
+/// Prints a command's result: `value` as JSON with `json`, else the text `text` gives; on standard error when
+/// standard output carries the command's own output file (`--out -`), so the two never mix.
+pub(crate) fn emit<T: Serialize>(json: bool, to_stderr: bool, value: &T, text: impl FnOnce() -> String) {
+    let out = if json {
+        match serde_json::to_string_pretty(value) {
+            Ok(s) => s,
+            Err(e) => format!("cannot serialise the result: {e}"),
+        }
+    } else {
+        text()
+    };
+    if to_stderr { eprintln!("{out}") } else { println!("{out}") }
+}
+
 fn print_json<T: Serialize>(v: &T) {
     match serde_json::to_string_pretty(v) {
         Ok(s) => println!("{s}"),
@@ -365,12 +428,32 @@ fn print_json<T: Serialize>(v: &T) {
     }
 }
 
-fn run_cv(ds: &Dataset, cfg: &TrainConfig, folds: usize, beams: usize, quiet: bool) -> Result<CvReport, AppError> {
+/// How the command reports progress: the mode from `-q`/`-v` and the terminal, the status-line interval.
+#[derive(Clone, Copy, Debug)]
+pub struct Reporting {
+    /// Bars, lines, every epoch or nothing.
+    pub mode: Mode,
+    /// Interval of the status lines without a terminal.
+    pub every: Duration,
+}
+
+impl Reporting {
+    /// A tracker for the command `label`.
+    pub fn progress(&self, label: &str) -> Progress {
+        Progress::new(self.mode, label, self.every)
+    }
+}
+
+fn run_cv(
+    ds: &Dataset,
+    cfg: &TrainConfig,
+    folds: usize,
+    beams: usize,
+    report: &Reporting,
+) -> Result<CvReport, AppError> {
     let cv = CvConfig { folds, beams, train: cfg.clone(), threads: 2, ..CvConfig::default() };
-    let progress = Progress::new(folds, cfg.max_epochs, quiet, "fold");
-    let report = cross_validate(ds, &cv, &|f, s| progress.update(f, s));
-    progress.finish();
-    report
+    let progress = report.progress("cross-validation");
+    cross_validate(ds, &cv, &|f, s| progress.epoch(&format!("fold {f}"), cfg, s))
 }
 
 fn train_all(
@@ -378,17 +461,16 @@ fn train_all(
     cfg: &TrainConfig,
     kind: ModelKind,
     checkpoint: Option<&Path>,
-    quiet: bool,
+    report: &Reporting,
 ) -> Result<train::TrainedModel, AppError> {
     let all: Vec<usize> = (0..ds.sequences.len()).collect();
-    let progress = Progress::new(1, cfg.max_epochs, quiet, "train");
-    let mut cb = |s: &EpochStats| progress.update(0, s);
+    let progress = report.progress("training");
+    let mut cb = |s: &EpochStats| progress.epoch("train", cfg, s);
     let trained = match (checkpoint, kind) {
         (Some(p), _) => train::train_resumable(kind, ds, &all, cfg, p, &mut cb),
         (None, ModelKind::Anticipation) => train::train_anticipation(ds, &all, cfg, &mut cb),
         (None, ModelKind::Intention) => train::train_intention(ds, &all, cfg, &mut cb),
     };
-    progress.finish();
     Ok(trained?)
 }
 
@@ -398,12 +480,16 @@ fn main_job(
     folds: usize,
     beams: usize,
     out: &Path,
-    quiet: bool,
+    quiet: &Reporting,
 ) -> Result<(), AppError> {
     let start = Instant::now();
+    let cfg = train.controller_config()?;
+    check::beams("beams", beams)?;
+    check::at_least("folds", folds, 2)?;
+    check::output_folder("out", out)?;
     let ds = data.load()?;
     crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
-    let cfg = train.config();
+    check::training_data(&ds, &cfg, ModelKind::Anticipation, Some(folds), &data.source_name())?.warn(cfg.window);
     println!(
         "data: {} ({} sequences, {} frames, {} features, {} labels)",
         ds.name,
@@ -424,7 +510,7 @@ fn main_job(
     let int8 = crate::quant::quantize(&owned, &ds, &all, predictor_core::fixed::WeightKind::I8)?;
     let int8_path = out.join(format!("{}.int8.model", ds.name));
     let int8_bytes = int8.save(&int8_path)?;
-    let json = serde_json::to_vec_pretty(&report).map_err(|e| AppError::Usage(format!("report: {e}")))?;
+    let json = serde_json::to_vec_pretty(&report).map_err(|e| AppError::Internal(format!("report: {e}")))?;
     let report_path = out.join(format!("{}-cv.json", ds.name));
     data::write_atomic(&report_path, &json)?;
     println!(
@@ -441,34 +527,48 @@ fn main_job(
     Ok(())
 }
 
-fn predict(
-    model_path: &Path,
-    data: &DataArgs,
-    sequence: Option<&str>,
+/// What `predict` is asked for.
+struct Request<'a> {
+    sequence: Option<&'a str>,
     frame: Option<usize>,
     beams: usize,
     horizon: usize,
-) -> Result<(), AppError> {
+    json: bool,
+}
+
+fn predict(model_path: &Path, data: &DataArgs, req: &Request<'_>) -> Result<(), AppError> {
+    let Request { sequence, frame, beams, horizon, json } = *req;
+    check::beams("beams", beams)?;
+    check::horizon("horizon", horizon)?;
     let any = AnyModel::read(model_path)?;
     let model = any.core(model_path)?;
     let dims = *model.dims();
     if dims.kind != ModelKind::Anticipation {
-        return Err(AppError::Usage(format!("{}: predict needs an anticipation model", model_path.display())));
+        return Err(AppError::Input(format!("{}: predict needs an anticipation model", model_path.display())));
     }
     // The data as the model reads it (its label ids, its feature columns); every name printed is the model's.
     let meta = any.meta(model_path)?;
     let ds = data.load_for_model(&meta, &dims, model_path)?;
     let seq = match sequence {
-        Some(id) => ds
-            .sequences
-            .iter()
-            .find(|s| s.id == id)
-            .ok_or_else(|| AppError::Usage(format!("no sequence `{id}` in {}", ds.name)))?,
-        None => ds.sequences.first().ok_or_else(|| AppError::Usage("the data set is empty".into()))?,
+        Some(id) => ds.sequences.iter().find(|s| s.id == id).ok_or_else(|| {
+            let ids: Vec<String> = ds.sequences.iter().map(|s| s.id.clone()).collect();
+            check::bad_flag(
+                "sequence",
+                id,
+                format!("{} has no such sequence (its ids: {})", data.source_name(), crate::meta::ellipsis(&ids, 8)),
+            )
+        })?,
+        None => {
+            ds.sequences.first().ok_or_else(|| AppError::Input(format!("{} has no sequence", data.source_name())))?
+        }
     };
     let t = frame.unwrap_or(seq.len() / 2);
     if t >= seq.len() {
-        return Err(AppError::Usage(format!("frame {t} is beyond sequence `{}` ({} frames)", seq.id, seq.len())));
+        return Err(check::bad_flag(
+            "frame",
+            t,
+            format!("sequence `{}` has {} frames (0..={})", seq.id, seq.len(), seq.len().saturating_sub(1)),
+        ));
     }
     // `conform` gave the data exactly the model's F columns.
     let f = ds.feature_names.len();
@@ -483,10 +583,26 @@ fn predict(
     let last = u8::try_from(seq.labels[t]).ok();
     let p = ant.predict(horizon, beams, last).map_err(crate::eval::EvalError::Core)?;
     let name = |a: usize| meta.label_name(a);
-    println!("sequence {} after frame {t} (observed: {}):", seq.id, name(usize::from(seq.labels[t])));
     let truth: Vec<String> = (1..=horizon)
         .map(|k| seq.labels.get(t + k).map_or_else(|| crate::meta::END_NAME.to_string(), |&l| name(usize::from(l))))
         .collect();
+    let beams_out: Vec<serde_json::Value> = p
+        .beams
+        .iter()
+        .zip(&p.probs)
+        .map(|(b, prob)| {
+            let acts: Vec<String> = b.iter().map(|&a| name(usize::from(a))).collect();
+            serde_json::json!({ "actions": acts, "probability": prob })
+        })
+        .collect();
+    if json {
+        let observed = name(usize::from(seq.labels[t]));
+        print_json(&serde_json::json!({
+            "sequence": seq.id, "frame": t, "observed": observed, "truth": truth, "beams": beams_out, "mass": p.mass,
+        }));
+        return Ok(());
+    }
+    println!("sequence {} after frame {t} (observed: {}):", seq.id, name(usize::from(seq.labels[t])));
     println!("  truth            {}", truth.join(" "));
     for (i, (b, prob)) in p.beams.iter().zip(&p.probs).enumerate() {
         let acts: Vec<String> = b.iter().map(|&a| name(usize::from(a))).collect();

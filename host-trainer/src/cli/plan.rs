@@ -2,11 +2,13 @@
 //! expectation) and `coop` (cooperation file to controller blob).
 
 use super::DataArgs;
+use super::check;
 use crate::data::write_atomic;
 use crate::error::AppError;
 use crate::export::OwnedModel;
 use crate::planning::{BeamErrorConfig, CoopSpec, PlanRequest, beam_error_table, human_vocabulary, plan_at, read_coop};
 use clap::Args;
+use predictor_core::capacity::MAX_PLAN_HORIZON;
 use std::path::{Path, PathBuf};
 
 /// `plan`: the beams after one frame, every candidate robot sequence's expected reward, the chosen plan.
@@ -99,15 +101,18 @@ pub struct CoopArgs {
     /// An anticipation model blob: its label names (from the blob, END last when it has one) are the human actions.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Output blob.
+    /// Output blob (`-`: standard output).
     #[arg(long)]
     pub out: PathBuf,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 fn load_model(path: &Path) -> Result<OwnedModel, AppError> {
     let owned = OwnedModel::read(path)?;
     if owned.dims.kind != predictor_core::ModelKind::Anticipation {
-        return Err(AppError::Usage(format!("{}: planning needs an anticipation model", path.display())));
+        return Err(AppError::Input(format!("{}: planning needs an anticipation model", path.display())));
     }
     Ok(owned)
 }
@@ -116,7 +121,7 @@ fn load_model(path: &Path) -> Result<OwnedModel, AppError> {
 /// over the model's actions whatever order the data lists its labels in.
 fn model_vocabulary(owned: &OwnedModel, path: &Path) -> Result<Vec<String>, AppError> {
     let labels = owned.meta.real_labels(&owned.dims).ok_or_else(|| {
-        AppError::Usage(format!(
+        AppError::Input(format!(
             "{} carries no label names, so a cooperation file cannot name its human actions: add them with \
              `anticipate upgrade {} NEW --labels a,b,...` (in id order)",
             path.display(),
@@ -140,7 +145,7 @@ fn state_of(coop: &CoopSpec, name: Option<&str>) -> Result<u8, AppError> {
 }
 
 fn print_json<T: serde::Serialize>(v: &T) -> Result<(), AppError> {
-    let s = serde_json::to_string_pretty(v).map_err(|e| AppError::Usage(format!("cannot serialise: {e}")))?;
+    let s = serde_json::to_string_pretty(v).map_err(|e| AppError::Internal(format!("cannot serialise: {e}")))?;
     println!("{s}");
     Ok(())
 }
@@ -168,6 +173,15 @@ fn parse_candidates(text: &str, coop: &CoopSpec, horizon: usize) -> Result<Vec<u
 
 /// Runs `plan`.
 pub fn plan(a: &PlanArgs) -> Result<(), AppError> {
+    check::beams("beams", a.beams)?;
+    check::horizon("horizon", a.horizon)?;
+    check::count(
+        "plan-horizon",
+        a.plan_horizon,
+        1,
+        a.horizon.min(MAX_PLAN_HORIZON),
+        "at most --horizon and the controller's MAX_PLAN_HORIZON",
+    )?;
     let owned = load_model(&a.model)?;
     let ds = a.data.load_for_model(&owned.meta, &owned.dims, &a.model)?;
     let model = owned.model().map_err(|error| AppError::Model { path: a.model.clone(), error })?;
@@ -177,12 +191,12 @@ pub fn plan(a: &PlanArgs) -> Result<(), AppError> {
             .sequences
             .iter()
             .position(|s| &s.id == id)
-            .ok_or_else(|| AppError::Usage(format!("no sequence `{id}` in {}", ds.name)))?,
+            .ok_or_else(|| check::bad_flag("sequence", id, format!("no such sequence in {}", ds.name)))?,
         None => 0,
     };
     let len = ds.sequences.get(sequence).map_or(0, |s| s.len());
     if len == 0 {
-        return Err(AppError::Usage("the data set is empty".into()));
+        return Err(AppError::Input("the data set is empty".into()));
     }
     let candidates = a.candidates.as_deref().map(|c| parse_candidates(c, &coop, a.plan_horizon)).transpose()?;
     let req = PlanRequest {
@@ -215,6 +229,22 @@ pub fn plan(a: &PlanArgs) -> Result<(), AppError> {
 
 /// Runs `plan-beams`.
 pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
+    check::count("horizon", a.horizon, 1, MAX_PLAN_HORIZON, "the controller's MAX_PLAN_HORIZON")?;
+    if let Some(k) = a.max_beams {
+        check::beams("max-beams", k)?;
+    }
+    check::at_least("windows", a.windows, 1)?;
+    let mut inputs = a.data.input_paths();
+    inputs.extend([("model", a.model.as_path()), ("coop", a.coop.as_path())]);
+    if let Some(p) = &a.csv {
+        check::output_file("csv", p, &inputs)?;
+    }
+    if let Some(p) = &a.json_out {
+        check::output_file("json-out", p, &inputs)?;
+    }
+    if let Some(p) = &a.plot {
+        check::output_folder("plot", p)?;
+    }
     let owned = load_model(&a.model)?;
     let ds = a.data.load_for_model(&owned.meta, &owned.dims, &a.model)?;
     let model = owned.model().map_err(|error| AppError::Model { path: a.model.clone(), error })?;
@@ -230,7 +260,8 @@ pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
         write_atomic(p, table.to_csv().as_bytes())?;
     }
     if let Some(p) = &a.json_out {
-        let bytes = serde_json::to_vec_pretty(&table).map_err(|e| AppError::Usage(format!("cannot serialise: {e}")))?;
+        let bytes =
+            serde_json::to_vec_pretty(&table).map_err(|e| AppError::Internal(format!("cannot serialise: {e}")))?;
         write_atomic(p, &bytes)?;
     }
     if let Some(dir) = &a.plot {
@@ -239,12 +270,23 @@ pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
     if a.json {
         return print_json(&table);
     }
-    print!("{}", table.to_text());
+    // A table written to standard output (`--csv -`, `--json-out -`) keeps it to itself.
+    if [&a.csv, &a.json_out].into_iter().flatten().any(|p| super::is_stdout(p)) {
+        eprint!("{}", table.to_text());
+    } else {
+        print!("{}", table.to_text());
+    }
     Ok(())
 }
 
 /// Runs `coop`.
 pub fn coop(a: &CoopArgs) -> Result<(), AppError> {
+    let mut inputs = a.data.input_paths();
+    inputs.push(("coop", a.coop.as_path()));
+    if let Some(m) = &a.model {
+        inputs.push(("model", m.as_path()));
+    }
+    check::output_file("out", &a.out, &inputs)?;
     let human = match &a.model {
         Some(p) => {
             let owned = load_model(p)?;
@@ -260,15 +302,26 @@ pub fn coop(a: &CoopArgs) -> Result<(), AppError> {
     };
     let coop = read_coop(&a.coop, &human)?;
     let bytes = coop.save(&a.out)?;
-    println!(
-        "{}: {} states, {} human actions, {} robot actions, initial state {}; wrote {} ({bytes} bytes)",
-        coop.name,
-        coop.states.len(),
-        coop.human.len(),
-        coop.robot.len(),
-        coop.states.get(usize::from(coop.initial)).map_or("?", String::as_str),
-        a.out.display()
-    );
+    let initial = coop.states.get(usize::from(coop.initial)).map_or("?", String::as_str);
+    let value = serde_json::json!({
+        "name": coop.name,
+        "out": a.out.display().to_string(),
+        "bytes": bytes,
+        "states": coop.states,
+        "human_actions": coop.human,
+        "robot_actions": coop.robot,
+        "initial_state": initial,
+    });
+    super::emit(a.json, super::is_stdout(&a.out), &value, || {
+        format!(
+            "{}: {} states, {} human actions, {} robot actions, initial state {initial}; wrote {} ({bytes} bytes)",
+            coop.name,
+            coop.states.len(),
+            coop.human.len(),
+            coop.robot.len(),
+            a.out.display()
+        )
+    });
     Ok(())
 }
 

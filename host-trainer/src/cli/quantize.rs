@@ -8,14 +8,11 @@ use std::path::Path;
 
 /// Quantizes the float model at `model` with `weights` (int8 or int16) and writes the blob, with the float model's
 /// sections, to `out` atomically (`out` must not be `model`).
-pub fn run(model: &Path, data: &DataArgs, weights: &str, out: &Path) -> Result<(), AppError> {
+pub fn run(model: &Path, data: &DataArgs, weights: &str, out: &Path, json: bool) -> Result<(), AppError> {
     let kind = parse_weight_kind(weights)?;
-    if super::upgrade::same_file(model, out) {
-        return Err(AppError::Usage(format!(
-            "--out {} is the --model file itself: write the fixed-point blob to another path",
-            out.display()
-        )));
-    }
+    let mut inputs = data.input_paths();
+    inputs.push(("model", model));
+    super::check::output_file("out", out, &inputs)?;
     let owned = OwnedModel::read(model)?;
     // Calibrate on the data as the model reads it: its label ids and feature columns, matched by name (conform
     // refuses data without the model's F columns).
@@ -25,16 +22,28 @@ pub fn run(model: &Path, data: &DataArgs, weights: &str, out: &Path) -> Result<(
     let qm = q.model().map_err(|error| AppError::Model { path: out.to_path_buf(), error })?;
     let float_bytes = owned.to_blob()?.len();
     let bytes = q.save(out)?;
-    println!(
-        "wrote {} ({} weights, {bytes} bytes, {:.2}x smaller than the {float_bytes}-byte f32 blob; input Q{}, \
-         embedding Q{}, calibrated on {} frames of {})",
-        out.display(),
-        weight_kind_name(kind),
-        float_bytes as f64 / bytes as f64,
-        qm.frac_in(),
-        qm.frac_emb(),
-        ds.num_frames(),
-        ds.name
-    );
+    let value = serde_json::json!({
+        "model": out.display().to_string(),
+        "weights": weight_kind_name(kind),
+        "bytes": bytes,
+        "float_bytes": float_bytes,
+        "frac_in": qm.frac_in(),
+        "frac_emb": qm.frac_emb(),
+        "calibration_frames": ds.num_frames(),
+        "calibration_data": ds.name,
+    });
+    super::emit(json, super::is_stdout(out), &value, || {
+        format!(
+            "wrote {} ({} weights, {bytes} bytes, {:.2}x smaller than the {float_bytes}-byte f32 blob; input Q{}, \
+             embedding Q{}, calibrated on {} frames of {})",
+            out.display(),
+            weight_kind_name(kind),
+            float_bytes as f64 / bytes as f64,
+            qm.frac_in(),
+            qm.frac_emb(),
+            ds.num_frames(),
+            ds.name
+        )
+    });
     Ok(())
 }

@@ -1,5 +1,7 @@
 //! Training knobs on the command line, mapped onto [`TrainConfig`].
 
+use super::check;
+use crate::error::AppError;
 use crate::train::{DecoderInput, TrainConfig};
 use clap::{Args, ValueEnum};
 use predictor_core::{Activation, DecoderStart};
@@ -39,7 +41,7 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value_t = ActivationArg::Relu)]
     pub activation: ActivationArg,
     /// Dropout on the embedding.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
     pub dropout: f32,
     /// Observed frames per window, W.
     #[arg(long, default_value_t = 3)]
@@ -51,13 +53,13 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 32)]
     pub batch: usize,
     /// Adam learning rate.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
     pub lr: f32,
     /// L2 weight decay (the authors used 0.001).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub l2: f32,
     /// Gradient clipping by global norm (0 = off).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     pub clip: f32,
     /// Train each LSTM bias as PyTorch's pair b_ih + b_hh (twice the Adam step, counted twice in the clipping norm)
     #[arg(long)]
@@ -69,7 +71,7 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 20)]
     pub patience: usize,
     /// Fraction of training sequences held out for early stopping.
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.15, allow_negative_numbers = true)]
     pub val_fraction: f32,
     /// Seed of initialisation, dropout, shuffles and the validation split.
     #[arg(long, default_value_t = 0)]
@@ -78,7 +80,7 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value_t = DecoderInputArg::Teacher)]
     pub decoder_input: DecoderInputArg,
     /// Per-epoch rise of the scheduled-sampling probability.
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
     pub sampling_rate: f32,
     /// Start decoding from the last observed action instead of START (the authors' code).
     #[arg(long)]
@@ -86,8 +88,36 @@ pub struct TrainArgs {
 }
 
 impl TrainArgs {
-    /// The training configuration.
-    pub fn config(&self) -> TrainConfig {
+    /// The training configuration, every option checked against its range (the message names the flag); the
+    /// sizes are not checked against the controller's capacities ([`TrainArgs::controller_config`] is).
+    pub fn config(&self) -> Result<TrainConfig, AppError> {
+        let size = |flag: &str, v: usize| check::count(flag, v, 1, usize::from(u16::MAX), "");
+        size("embed", self.embed)?;
+        size("hidden", self.hidden)?;
+        size("window", self.window)?;
+        check::horizon("horizon", self.horizon)?;
+        check::at_least("batch", self.batch, 1)?;
+        check::fraction("dropout", self.dropout)?;
+        check::positive("lr", self.lr)?;
+        check::non_negative("l2", self.l2)?;
+        check::non_negative("clip", self.clip)?;
+        check::at_least("epochs", self.epochs, 1)?;
+        check::fraction("val-fraction", self.val_fraction)?;
+        check::non_negative("sampling-rate", self.sampling_rate)?;
+        let cfg = self.unchecked();
+        // The flags above are every knob TrainConfig checks; a refusal here would be a bug of this mapping.
+        cfg.check().map_err(|e| AppError::Usage(e.to_string()))?;
+        Ok(cfg)
+    }
+
+    /// [`TrainArgs::config`] for a model the controller runs: also E, H and W within the core's capacities.
+    pub fn controller_config(&self) -> Result<TrainConfig, AppError> {
+        let cfg = self.config()?;
+        check::controller_config(&cfg)?;
+        Ok(cfg)
+    }
+
+    fn unchecked(&self) -> TrainConfig {
         TrainConfig {
             embed: self.embed,
             hidden: self.hidden,

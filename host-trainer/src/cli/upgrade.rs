@@ -8,8 +8,9 @@
 //! little-endian bytes), which are exactly version 2's weight bytes once the count is dropped; for the fixed-point
 //! kinds it is the layout of `predictor_core::fixed::model`, which version 2 keeps unchanged.
 
+use super::check::same_file;
 use crate::error::AppError;
-use crate::export::read_file;
+use crate::export::read_model_file;
 use crate::meta::{ModelMeta, feature_list, label_list, section_refs};
 use clap::Args;
 use predictor_core::format::{Blob, FORMAT_VERSION, HEADER_LEN, MAGIC, SectionKind, crc32, header_crc};
@@ -28,6 +29,9 @@ pub struct UpgradeArgs {
     /// The names to write into NEW.
     #[command(flatten)]
     pub names: NameArgs,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The names a command writes into a blob (`upgrade`, `import`), each list comma-separated with the spaces around
@@ -80,7 +84,7 @@ pub fn run(args: &UpgradeArgs) -> Result<(), AppError> {
             args.new.display()
         )));
     }
-    let bytes = read_file(&args.old)?;
+    let bytes = read_model_file(&args.old)?;
     let src = read_source(&bytes, &args.old)?;
     // Only the sections named on the command line are rewritten; every other one is kept byte for byte.
     let mut meta =
@@ -111,20 +115,33 @@ pub fn run(args: &UpgradeArgs) -> Result<(), AppError> {
         ScalarKind::I8 => "int8",
         ScalarKind::I16 => "int16",
     };
-    println!(
-        "upgraded {} (format v{}, {scalar} weights, {} bytes) to {} (format v{FORMAT_VERSION}, {} bytes, the same \
-         {} weight bytes){}",
-        args.old.display(),
-        src.version,
-        bytes.len(),
-        args.new.display(),
-        blob.len(),
-        src.weights.len(),
-        match &meta.labels {
-            Some(l) => format!("; labels {}", l.join(", ")),
-            None => String::new(),
-        }
-    );
+    let value = serde_json::json!({
+        "old": args.old.display().to_string(),
+        "old_version": src.version,
+        "old_bytes": bytes.len(),
+        "new": args.new.display().to_string(),
+        "new_version": FORMAT_VERSION,
+        "new_bytes": blob.len(),
+        "weights": scalar,
+        "weight_bytes": src.weights.len(),
+        "labels": meta.labels,
+    });
+    super::emit(args.json, super::is_stdout(&args.new), &value, || {
+        format!(
+            "upgraded {} (format v{}, {scalar} weights, {} bytes) to {} (format v{FORMAT_VERSION}, {} bytes, the \
+             same {} weight bytes){}",
+            args.old.display(),
+            src.version,
+            bytes.len(),
+            args.new.display(),
+            blob.len(),
+            src.weights.len(),
+            match &meta.labels {
+                Some(l) => format!("; labels {}", l.join(", ")),
+                None => String::new(),
+            }
+        )
+    });
     if meta.labels.is_none() {
         eprintln!(
             "warning: {} carries no label names: evaluate and predict refuse it until they are added with \
@@ -135,22 +152,6 @@ pub fn run(args: &UpgradeArgs) -> Result<(), AppError> {
         );
     }
     Ok(())
-}
-
-/// Whether `a` and `b` name the same file: the same path, or (when both exist) the same file on disk, through a
-/// link or another spelling of the path.
-pub(super) fn same_file(a: &Path, b: &Path) -> bool {
-    if a == b {
-        return true;
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
-            return x.dev() == y.dev() && x.ino() == y.ino();
-        }
-    }
-    matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y)
 }
 
 /// Reads a blob of format version 1 or 2 (`path` is named in errors) and checks it whole: header, checksum,
@@ -192,7 +193,7 @@ fn check_weights(blob: &[u8], scalar: ScalarKind, params: usize) -> Result<(), L
 /// length, checksum, header values, dimensions against the capacities, the weights' count and values.
 fn read_v1(bytes: &[u8], path: &Path) -> Result<Source, AppError> {
     let err = |message: String| {
-        AppError::Usage(format!("{}: not a usable model blob (format version 1): {message}", path.display()))
+        AppError::Input(format!("{}: not a usable model blob (format version 1): {message}", path.display()))
     };
     let load_err = |e: LoadError| err(e.to_string());
     if bytes.len() < V1_HEADER_LEN {

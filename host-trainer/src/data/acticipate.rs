@@ -17,7 +17,7 @@ use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use super::csv::{Schema, Vocabulary, parse_table};
-use super::{DataError, Dataset, fsutil};
+use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, fsutil};
 
 /// The six ACTICIPATE actions; a label id is an index into this list.
 pub const ACTIONS: [&str; 6] = ["place_left", "place_centre", "place_right", "give_left", "give_centre", "give_right"];
@@ -30,13 +30,21 @@ pub struct ActicipateOptions {
     /// The label vocabulary (default [`ACTIONS`]); label cells may be names from it or ids. `None`: names are
     /// collected in order of first appearance over all files.
     pub labels: Option<Vec<String>>,
-    /// Data set name. `None` (the default): the file or directory stem.
+    /// Data set name. `None` (the default): the file or directory stem (`stdin` for standard input).
     pub name: Option<String>,
+    /// The largest trial file read, in bytes (default [`DEFAULT_MAX_INPUT_BYTES`], 64 MiB): a larger file is refused
+    /// before it is read, and a device or pipe once more than this has arrived.
+    pub max_input_bytes: u64,
 }
 
 impl Default for ActicipateOptions {
     fn default() -> Self {
-        ActicipateOptions { rate_hz: 120.0, labels: Some(ACTIONS.iter().map(|s| s.to_string()).collect()), name: None }
+        ActicipateOptions {
+            rate_hz: 120.0,
+            labels: Some(ACTIONS.iter().map(|s| s.to_string()).collect()),
+            name: None,
+            max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
+        }
     }
 }
 
@@ -47,7 +55,8 @@ const SCHEMA: Schema = Schema {
     group: &["subject", "group"],
 };
 
-/// Loads ACTICIPATE-style trials from one CSV file or a directory of them (see the module docs).
+/// Loads ACTICIPATE-style trials from one CSV file or a directory of them (see the module docs); `-` reads one file
+/// from standard input.
 ///
 /// Every file must have the same feature columns; their order may differ, and features come out in the first
 /// file's order. A trial id may appear in only one file.
@@ -57,7 +66,7 @@ pub fn load_acticipate(path: &Path, opts: &ActicipateOptions) -> Result<Dataset,
             DataError::new(format!("frame rate must be positive and finite, not {}", opts.rate_hz)).at_field("rate_hz")
         );
     }
-    let files: Vec<PathBuf> = if path.is_dir() {
+    let files: Vec<PathBuf> = if !fsutil::is_stdio(path) && path.is_dir() {
         let files: Vec<PathBuf> = fsutil::sorted_entries(path)?
             .into_iter()
             .filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")))
@@ -77,8 +86,8 @@ pub fn load_acticipate(path: &Path, opts: &ActicipateOptions) -> Result<Dataset,
     let mut sequences = Vec::new();
     let mut trial_file: HashMap<String, PathBuf> = HashMap::new();
     for file in &files {
-        let text = fsutil::read_text(file)?;
-        let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let text = fsutil::read_text(file, opts.max_input_bytes)?;
+        let stem = super::csv::file_stem(file);
         let table = parse_table(&text, file, &SCHEMA, &mut vocab, Some(&stem))?;
         let mut seqs = table.sequences;
         if feature_names.is_empty() {
@@ -99,10 +108,7 @@ pub fn load_acticipate(path: &Path, opts: &ActicipateOptions) -> Result<Dataset,
             sequences.push(seq);
         }
     }
-    let name = opts
-        .name
-        .clone()
-        .unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+    let name = opts.name.clone().unwrap_or_else(|| super::csv::file_stem(path));
     Ok(Dataset { name, rate_hz: opts.rate_hz, feature_names, label_names: vocab.names, sequences })
 }
 
@@ -229,5 +235,20 @@ mod tests {
         assert!(e.message.contains("cannot read"), "{e}");
         let opts = ActicipateOptions { rate_hz: f32::NAN, ..Default::default() };
         assert_eq!(load_acticipate(&dir, &opts).unwrap_err().field.as_deref(), Some("rate_hz"));
+    }
+
+    #[test]
+    fn trial_files_over_the_limit_are_refused_naming_them() {
+        assert_eq!(ActicipateOptions::default().max_input_bytes, DEFAULT_MAX_INPUT_BYTES);
+        let tmp = TempDir::new("acticipate");
+        fs::write(tmp.path().join("a.csv"), "label,x\nplace_left,1\n").unwrap();
+        fs::write(tmp.path().join("b.csv"), "label,x\nplace_left,1\nplace_left,2\n").unwrap();
+        let len = fs::metadata(tmp.path().join("b.csv")).unwrap().len();
+        let opts = ActicipateOptions { max_input_bytes: len, ..Default::default() };
+        assert_eq!(load_acticipate(tmp.path(), &opts).unwrap().sequences.len(), 2);
+        let opts = ActicipateOptions { max_input_bytes: len - 1, ..Default::default() };
+        let e = load_acticipate(tmp.path(), &opts).unwrap_err();
+        assert_eq!(e.path, Some(tmp.path().join("b.csv")));
+        assert!(e.message.contains("--max-input-mib"), "{e}");
     }
 }

@@ -15,7 +15,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-use super::{DataError, Dataset, Sequence, fsutil};
+use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Sequence, fsutil};
 
 /// The ten CAD-120 sub-activities; a label id is an index into this list.
 pub const SUB_ACTIVITIES: [&str; 10] =
@@ -64,6 +64,9 @@ pub struct Cad120Options {
     pub orientations: bool,
     /// Data set name (default `cad120-skeleton`).
     pub name: String,
+    /// The largest file read (each `labeling.txt`, `activityLabel.txt` and skeleton file), in bytes (default
+    /// [`DEFAULT_MAX_INPUT_BYTES`], 64 MiB; a skeleton file of CAD-120's longest video is about 3 MiB).
+    pub max_input_bytes: u64,
 }
 
 impl Default for Cad120Options {
@@ -74,6 +77,7 @@ impl Default for Cad120Options {
             rate_hz: 5.0,
             orientations: false,
             name: "cad120-skeleton".into(),
+            max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
         }
     }
 }
@@ -104,6 +108,9 @@ pub struct Cad120SegmentOptions {
     pub rate_hz: f32,
     /// Data set name (default `cad120-segments`).
     pub name: String,
+    /// The largest file read (each segment feature file and `activityLabel.txt`), in bytes (default
+    /// [`DEFAULT_MAX_INPUT_BYTES`], 64 MiB).
+    pub max_input_bytes: u64,
 }
 
 impl Default for Cad120SegmentOptions {
@@ -114,6 +121,7 @@ impl Default for Cad120SegmentOptions {
             activity_labels: None,
             rate_hz: 1.0,
             name: "cad120-segments".into(),
+            max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
         }
     }
 }
@@ -166,10 +174,16 @@ fn dirs_containing(root: &Path, file: &str) -> Result<Vec<PathBuf>, DataError> {
     Ok(found)
 }
 
+/// The error for `-` given as a folder: a folder of files cannot come from standard input.
+fn no_stdin_folder(what: &str) -> DataError {
+    DataError::new(format!("a CAD-120 {what} folder cannot be read from standard input: give its directory"))
+        .at_path(fsutil::STDIO_PATH)
+}
+
 /// Parses `labeling.txt`: `video_id,start_frame,end_frame,sub_activity,affordances...`. Returns the videos in order
 /// of first appearance with their segments.
-fn parse_labeling(path: &Path) -> Result<Vec<(String, Vec<Cad120Segment>)>, DataError> {
-    parse_labeling_text(&fsutil::read_text(path)?, path)
+fn parse_labeling(path: &Path, limit: u64) -> Result<Vec<(String, Vec<Cad120Segment>)>, DataError> {
+    parse_labeling_text(&fsutil::read_text(path, limit)?, path)
 }
 
 /// [`parse_labeling`] on text already read; `path` names it in errors.
@@ -206,8 +220,8 @@ pub(crate) fn parse_labeling_text(text: &str, path: &Path) -> Result<Vec<(String
 }
 
 /// Parses `activityLabel.txt`: `video_id,activity,subject,objects...,`, returning video id -> subject.
-fn parse_activity_labels(path: &Path, into: &mut HashMap<String, String>) -> Result<(), DataError> {
-    parse_activity_labels_text(&fsutil::read_text(path)?, path, into)
+fn parse_activity_labels(path: &Path, into: &mut HashMap<String, String>, limit: u64) -> Result<(), DataError> {
+    parse_activity_labels_text(&fsutil::read_text(path, limit)?, path, into)
 }
 
 /// [`parse_activity_labels`] on text already read; `path` names it in errors.
@@ -234,18 +248,19 @@ pub(crate) fn parse_activity_labels_text(
     Ok(())
 }
 
-/// Reads every `activityLabel.txt` at `path` (a file, or a directory searched like the annotation folders).
-fn subjects_from(path: &Path) -> Result<HashMap<String, String>, DataError> {
+/// Reads every `activityLabel.txt` at `path` (a file, standard input for `-`, or a directory searched like the
+/// annotation folders), each file of at most `limit` bytes.
+fn subjects_from(path: &Path, limit: u64) -> Result<HashMap<String, String>, DataError> {
     let mut subjects = HashMap::new();
-    if path.is_file() {
-        parse_activity_labels(path, &mut subjects)?;
+    if fsutil::is_stdio(path) || path.is_file() {
+        parse_activity_labels(path, &mut subjects, limit)?;
     } else {
         let dirs = dirs_containing(path, "activityLabel.txt")?;
         if dirs.is_empty() {
             return Err(DataError::new("no activityLabel.txt found").at_path(path));
         }
         for dir in dirs {
-            parse_activity_labels(&dir.join("activityLabel.txt"), &mut subjects)?;
+            parse_activity_labels(&dir.join("activityLabel.txt"), &mut subjects, limit)?;
         }
     }
     Ok(subjects)
@@ -260,8 +275,8 @@ pub(crate) struct Pose {
 
 /// Parses a skeleton file (see the module docs of the published format: a frame number, per-joint orientation and
 /// position blocks with confidences, a trailing comma, and a final `END`). Confidences are not used.
-fn parse_skeleton(path: &Path) -> Result<Vec<Pose>, DataError> {
-    parse_skeleton_text(&fsutil::read_text(path)?, path)
+fn parse_skeleton(path: &Path, limit: u64) -> Result<Vec<Pose>, DataError> {
+    parse_skeleton_text(&fsutil::read_text(path, limit)?, path)
 }
 
 /// [`parse_skeleton`] on text already read; `path` names it in errors.
@@ -362,6 +377,12 @@ pub fn load_cad120_skeleton(dir: &Path, opts: &Cad120Options) -> Result<Dataset,
             return Err(DataError::new(format!("rate must be positive and finite, not {rate}")).at_field(field));
         }
     }
+    for (d, what) in [(Some(dir), "annotation"), (opts.skeleton_dir.as_deref(), "skeleton")] {
+        if d.is_some_and(fsutil::is_stdio) {
+            return Err(no_stdin_folder(what));
+        }
+    }
+    let limit = opts.max_input_bytes;
     let sets = dirs_containing(dir, "labeling.txt")?;
     if sets.is_empty() {
         return Err(DataError::new("no labeling.txt found in this folder or below").at_path(dir));
@@ -374,8 +395,8 @@ pub fn load_cad120_skeleton(dir: &Path, opts: &Cad120Options) -> Result<Dataset,
     for set in sets {
         let labeling = set.join("labeling.txt");
         let activity = set.join("activityLabel.txt");
-        let subjects = if activity.is_file() { Some(subjects_from(&activity)?) } else { None };
-        for (video, segments) in parse_labeling(&labeling)? {
+        let subjects = if activity.is_file() { Some(subjects_from(&activity, limit)?) } else { None };
+        for (video, segments) in parse_labeling(&labeling, limit)? {
             if let Some(other) = seen.insert(video.clone(), labeling.clone()) {
                 return Err(DataError::new(format!("video `{video}` is also labelled in {}", other.display()))
                     .at_path(&labeling));
@@ -388,7 +409,7 @@ pub fn load_cad120_skeleton(dir: &Path, opts: &Cad120Options) -> Result<Dataset,
                 })?),
             };
             let skeleton = opts.skeleton_dir.as_deref().unwrap_or(&set).join(format!("{video}.txt"));
-            let poses = parse_skeleton(&skeleton)?;
+            let poses = parse_skeleton(&skeleton, limit)?;
             let mut seq = Sequence { id: video.clone(), group, features: Vec::new(), labels: Vec::new() };
             let first = poses[0].frame as f64;
             let last = poses[poses.len() - 1].frame as f64;
@@ -753,7 +774,11 @@ pub fn load_cad120_segments(dir: &Path, opts: &Cad120SegmentOptions) -> Result<D
     if with_objects && opts.max_objects == 0 {
         return Err(DataError::new("max_objects must be at least 1 to include objects").at_field("max_objects"));
     }
-    let subjects = opts.activity_labels.as_deref().map(subjects_from).transpose()?;
+    if fsutil::is_stdio(dir) {
+        return Err(no_stdin_folder("segment feature"));
+    }
+    let limit = opts.max_input_bytes;
+    let subjects = opts.activity_labels.as_deref().map(|p| subjects_from(p, limit)).transpose()?;
     // video id -> segment number -> (path, parsed segment)
     let mut videos: BTreeMap<String, BTreeMap<u64, (PathBuf, SegmentFile)>> = BTreeMap::new();
     for path in fsutil::sorted_entries(dir)? {
@@ -762,7 +787,7 @@ pub fn load_cad120_segments(dir: &Path, opts: &Cad120SegmentOptions) -> Result<D
         }
         let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let Some((video, number)) = segment_file_name(&stem) else { continue };
-        let parsed = parse_segment_file(&fsutil::read_text(&path)?, &path)?;
+        let parsed = parse_segment_file(&fsutil::read_text(&path, limit)?, &path)?;
         let segments = videos.entry(video.to_string()).or_default();
         if let Some((other, _)) = segments.get(&number) {
             return Err(DataError::new(format!("segment {number} of video `{video}` is also in {}", other.display()))
@@ -1152,5 +1177,50 @@ mod tests {
         assert!(e.message.contains("cannot list"), "{e}");
         let e = load_cad120_segments(tmp.path(), &Cad120SegmentOptions::default()).unwrap_err();
         assert!(e.message.contains("no segment feature files"), "{e}");
+    }
+
+    #[test]
+    fn every_file_read_is_bounded_and_folders_are_not_standard_input() {
+        assert_eq!(Cad120Options::default().max_input_bytes, DEFAULT_MAX_INPUT_BYTES);
+        assert_eq!(Cad120SegmentOptions::default().max_input_bytes, DEFAULT_MAX_INPUT_BYTES);
+        // The fixtures read within their sizes; one byte less than the largest file is refused naming it.
+        let largest = |dir: &Path| {
+            let mut files: Vec<(u64, PathBuf)> = Vec::new();
+            let mut stack = vec![dir.to_path_buf()];
+            while let Some(d) = stack.pop() {
+                for p in fsutil::sorted_entries(&d).unwrap() {
+                    if p.is_dir() {
+                        stack.push(p);
+                    } else if p.extension().is_some_and(|e| e == "txt") {
+                        files.push((fs::metadata(&p).unwrap().len(), p));
+                    }
+                }
+            }
+            files.into_iter().max().unwrap()
+        };
+        let (len, file) = largest(&annotations());
+        let opts = Cad120Options { max_input_bytes: len, ..Cad120Options::default() };
+        load_cad120_skeleton(&annotations(), &opts).unwrap();
+        let opts = Cad120Options { max_input_bytes: len - 1, ..Cad120Options::default() };
+        let e = load_cad120_skeleton(&annotations(), &opts).unwrap_err();
+        assert_eq!(e.path.as_deref(), Some(file.as_path()));
+        assert!(e.message.contains("--max-input-mib"), "{e}");
+
+        let segments = fixtures().join("segments");
+        if segments.is_dir() {
+            let (len, file) = largest(&segments);
+            let opts = Cad120SegmentOptions { max_input_bytes: len - 1, ..Cad120SegmentOptions::default() };
+            let e = load_cad120_segments(&segments, &opts).unwrap_err();
+            assert_eq!(e.path.as_deref(), Some(file.as_path()));
+        }
+
+        let dash = Path::new("-");
+        let e = load_cad120_skeleton(dash, &Cad120Options::default()).unwrap_err().to_string();
+        assert!(e.starts_with("<stdin>: a CAD-120 annotation folder cannot be read from standard input"), "{e}");
+        let opts = Cad120Options { skeleton_dir: Some(dash.into()), ..Cad120Options::default() };
+        let e = load_cad120_skeleton(&annotations(), &opts).unwrap_err().to_string();
+        assert!(e.contains("skeleton folder cannot be read from standard input"), "{e}");
+        let e = load_cad120_segments(dash, &Cad120SegmentOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("segment feature folder cannot be read from standard input"), "{e}");
     }
 }

@@ -30,10 +30,10 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::{DataError, Dataset, Sequence, fsutil};
+use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Sequence, fsutil};
 
 /// Options for reading the CSV interchange format.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct CsvOptions {
     /// Frame rate in Hz. `None` (the default): take it from the file's `# rate_hz:` line, and fail if there is none.
     /// A value given here overrides the file's.
@@ -41,13 +41,24 @@ pub struct CsvOptions {
     /// The label vocabulary (label id = index). `None` (the default): the file's `# labels:` line, or else the
     /// names in order of first appearance. A list given here overrides the file's.
     pub labels: Option<Vec<String>>,
-    /// Data set name. `None` (the default): the file's `# name:` line, or else the file stem.
+    /// Data set name. `None` (the default): the file's `# name:` line, or else the file stem (`stdin` for standard
+    /// input).
     pub name: Option<String>,
+    /// The largest file [`read_csv`] reads, in bytes (default [`DEFAULT_MAX_INPUT_BYTES`], 64 MiB): a larger file is
+    /// refused before it is read, and a device or pipe once more than this has arrived.
+    pub max_input_bytes: u64,
 }
 
-/// Reads a data set from a CSV file in the interchange format (see the module docs).
+impl Default for CsvOptions {
+    fn default() -> Self {
+        CsvOptions { rate_hz: None, labels: None, name: None, max_input_bytes: DEFAULT_MAX_INPUT_BYTES }
+    }
+}
+
+/// Reads a data set from a CSV file in the interchange format (see the module docs); `-` reads standard input. A
+/// file over [`CsvOptions::max_input_bytes`] is an error naming it.
 pub fn read_csv(path: &Path, opts: &CsvOptions) -> Result<Dataset, DataError> {
-    let text = fsutil::read_text(path)?;
+    let text = fsutil::read_text(path, opts.max_input_bytes)?;
     parse_csv(&text, path, opts)
 }
 
@@ -160,7 +171,11 @@ fn quote<'a>(cell: &'a str, what: &str) -> Result<Cow<'a, str>, DataError> {
     Ok(if needs { Cow::Owned(format!("\"{}\"", cell.replace('"', "\"\""))) } else { Cow::Borrowed(cell) })
 }
 
-fn file_stem(path: &Path) -> String {
+/// The file stem of `path`, the default name of what it holds; `stdin` for standard input (`-`).
+pub(crate) fn file_stem(path: &Path) -> String {
+    if fsutil::is_stdio(path) {
+        return "stdin".into();
+    }
     path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
@@ -523,6 +538,7 @@ mod tests {
             rate_hz: Some(1.0),
             labels: Some(vec!["a".into(), "b".into(), "c".into()]),
             name: Some("given".into()),
+            ..CsvOptions::default()
         };
         let ds = parse_csv("sequence,frame,label,x\ns,0,c,1\ns,1,0,1\ns,2,2,1\n", Path::new("d/x.csv"), &opts).unwrap();
         assert_eq!(ds.name, "given");
@@ -547,7 +563,12 @@ mod tests {
         assert_eq!(ds.label_names, ["p", "q", "r"]);
         assert_eq!(ds.sequences[0].labels, [1]);
         // Options override the file.
-        let opts = CsvOptions { rate_hz: Some(2.0), labels: Some(vec!["r".into(), "q".into()]), name: None };
+        let opts = CsvOptions {
+            rate_hz: Some(2.0),
+            labels: Some(vec!["r".into(), "q".into()]),
+            name: None,
+            ..CsvOptions::default()
+        };
         let ds = parse_csv(text, Path::new("m.csv"), &opts).unwrap();
         assert_eq!((ds.rate_hz, ds.label_names.len(), ds.sequences[0].labels[0]), (2.0, 2, 1));
         let err =
@@ -625,6 +646,28 @@ mod tests {
         let err = read_csv(&path, &CsvOptions::default()).unwrap_err();
         assert_eq!(err.path.as_deref(), Some(path.as_path()));
         assert!(err.to_string().contains("missing.csv"));
+    }
+
+    #[test]
+    fn files_over_the_limit_are_refused_naming_them_and_the_flag() {
+        assert_eq!(CsvOptions::default().max_input_bytes, DEFAULT_MAX_INPUT_BYTES);
+        let dir = TempDir::new("csv");
+        let path = dir.path().join("big.csv");
+        write_csv(&awkward(), &path).unwrap();
+        let len = std::fs::metadata(&path).unwrap().len();
+        let at = CsvOptions { max_input_bytes: len, ..CsvOptions::default() };
+        assert_eq!(read_csv(&path, &at).unwrap(), awkward());
+        let under = CsvOptions { max_input_bytes: len - 1, ..CsvOptions::default() };
+        let err = read_csv(&path, &under).unwrap_err();
+        assert_eq!(err.path.as_deref(), Some(path.as_path()));
+        assert!(err.message.contains("raise it with --max-input-mib"), "{err}");
+        if Path::new("/dev/zero").exists() {
+            let small = CsvOptions { max_input_bytes: 1 << 20, ..CsvOptions::default() };
+            let err = read_csv(Path::new("/dev/zero"), &small).unwrap_err().to_string();
+            assert!(err.starts_with("/dev/zero: the input goes on past the limit of 1 MiB"), "{err}");
+        }
+        assert_eq!(file_stem(Path::new("-")), "stdin");
+        assert_eq!(file_stem(Path::new("d/x.csv")), "x");
     }
 
     fn awkward() -> Dataset {

@@ -10,6 +10,12 @@
 //! * [`synth`]: seeded synthetic data sets ([`cad120_like`], [`acticipate_like`], [`synth::cad120_pose_like`]).
 //! * Methods on [`Dataset`]: [`Dataset::validate`], [`Dataset::select_features`], [`Dataset::feature_groups`],
 //!   [`Dataset::with_label_onehot`], [`Dataset::groups`], [`Dataset::folds`].
+//!
+//! Every loader reads a file whole and refuses one over its options' `max_input_bytes` (default
+//! [`DEFAULT_MAX_INPUT_BYTES`], 64 MiB): a regular file by its length, before reading it; a device, a pipe or
+//! standard input as soon as more than the limit has arrived. So `/dev/zero` or a wrong file fails fast instead of
+//! filling the memory. The path `-` is standard input for a file (CSV, ACTICIPATE trials), and
+//! standard output for the writers.
 
 use std::fmt;
 use std::path::PathBuf;
@@ -20,7 +26,10 @@ pub mod csv;
 pub mod synth;
 
 mod fsutil;
-pub(crate) use fsutil::{text_from_bytes, write_atomic};
+pub use fsutil::DEFAULT_MAX_INPUT_BYTES;
+#[cfg(test)]
+pub(crate) use fsutil::format_size;
+pub(crate) use fsutil::{RAISE_INPUT_LIMIT, is_stdio, read_bounded, shown_path, text_from_bytes, write_atomic};
 mod ops;
 
 pub use acticipate::{ACTIONS, ActicipateOptions, load_acticipate};
@@ -75,7 +84,8 @@ pub struct Dataset {
     pub sequences: Vec<Sequence>,
 }
 
-/// A data error that names where it happened: file, line and field when known.
+/// A data error that names where it happened: file, line and field when known. A path of `-` (standard input) is
+/// shown as `<stdin>`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DataError {
     /// The file being read, if any.
@@ -112,7 +122,8 @@ impl DataError {
 
 impl fmt::Display for DataError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match (&self.path, self.line) {
+        let path = self.path.as_deref().map(fsutil::shown_path);
+        match (&path, self.line) {
             (Some(p), Some(l)) => write!(f, "{}:{}: ", p.display(), l)?,
             (Some(p), None) => write!(f, "{}: ", p.display())?,
             (None, Some(l)) => write!(f, "line {}: ", l)?,

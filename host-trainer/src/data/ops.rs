@@ -93,11 +93,17 @@ impl Dataset {
         let keep: Vec<usize> = (0..self.num_features())
             .filter(|&i| prefixes.iter().any(|p| self.feature_names[i].starts_with(p.as_str())))
             .collect();
-        if keep.is_empty() {
+        if prefixes.is_empty() {
+            return Err(DataError::new("no feature prefix given"));
+        }
+        // A prefix that selects nothing is a typo or a column the data lacks: refused, with the groups the data has
+        // (a few of them: real data has thousands of columns).
+        if let Some(p) = prefixes.iter().find(|p| !self.feature_names.iter().any(|n| n.starts_with(p.as_str()))) {
+            let groups = self.feature_groups();
             return Err(DataError::new(format!(
-                "no feature name starts with any of [{}] (groups present: [{}])",
-                prefixes.join(", "),
-                self.feature_groups().join(", ")
+                "no feature column starts with `{p}` (the data's {} groups: {})",
+                groups.len(),
+                crate::meta::ellipsis(&groups, 12)
             )));
         }
         let f = self.num_features();
@@ -170,7 +176,7 @@ impl Dataset {
     /// sequences); `k` must not exceed the number of sequences.
     pub fn folds(&self, k: usize, seed: u64) -> Result<Vec<Vec<usize>>, DataError> {
         if k == 0 {
-            return Err(DataError::new("the number of folds must be at least 1").at_field("k"));
+            return Err(DataError::new("the number of folds must be at least 1"));
         }
         let n = self.sequences.len();
         if self.sequences.iter().all(|s| s.group.is_some()) && n > 0 {
@@ -180,8 +186,7 @@ impl Dataset {
                     "{k} folds requested but the data set has only {} groups ({})",
                     groups.len(),
                     groups.join(", ")
-                ))
-                .at_field("k"));
+                )));
             }
             let mut folds = vec![Vec::new(); k];
             for (i, seq) in self.sequences.iter().enumerate() {
@@ -191,9 +196,7 @@ impl Dataset {
             return Ok(folds);
         }
         if k > n {
-            return Err(
-                DataError::new(format!("{k} folds requested but the data set has only {n} sequences")).at_field("k")
-            );
+            return Err(DataError::new(format!("{k} folds requested but the data set has only {n} sequences")));
         }
         let mut order: Vec<usize> = (0..n).collect();
         Rng::new(seed).shuffle(&mut order);
@@ -296,8 +299,8 @@ mod tests {
         let ds = small().select_features(&["f".into(), "joint_".into()]).unwrap();
         assert_eq!(ds.feature_names, ["joint_a_x", "f0"]);
         assert_eq!(ds.sequences[1].features, [10.0, 12.0]);
-        let err = small().select_features(&["obj_".into(), "skel_".into()]).unwrap_err();
-        assert!(err.message.contains("[obj_, skel_]"), "{err}");
+        let err = small().select_features(&["gaze_".into(), "skel_".into()]).unwrap_err();
+        assert_eq!(err.message, "no feature column starts with `skel_` (the data's 3 groups: gaze_, joint_, f0)");
         assert!(small().select_features(&[]).is_err());
     }
 

@@ -75,7 +75,7 @@ pub fn prediction_length(ds: &Dataset, setup: &Setup, params: &PredictionLengthP
             // The float model only: this experiment is about the prediction length.
             fixed: Vec::new(),
         };
-        let report = cross_validate(ds, &cv, &|_, _| {})?;
+        let report = cross_validate(ds, &cv, &|f, s| setup.epoch(&format!("N={n} fold {f}"), &cv.train, s))?;
         for s in &report.steps {
             table.push(vec![
                 Cell::from(n),
@@ -165,7 +165,8 @@ pub fn beam_mass(ds: &Dataset, setup: &Setup, params: &BeamMassParams) -> Result
     // Per fold: mass[(n index, k index)] averaged over windows.
     let per_fold = par_try(&jobs, setup.threads, &|&(f, test)| {
         let cfg = TrainConfig { seed: setup.train.seed + f as u64, horizon: train_n, ..setup.train.clone() };
-        let trained = train_anticipation(ds, &complement(ds, test), &cfg, &mut |_| {})?;
+        let trained =
+            train_anticipation(ds, &complement(ds, test), &cfg, &mut |s| setup.epoch(&format!("fold {f}"), &cfg, s))?;
         let model = Model::new(trained.dims, &trained.params)
             .map_err(|e| AppError::Capacity(format!("the anticipation model does not fit the controller: {e}")))?;
         let window = window_of(&model);
@@ -285,6 +286,7 @@ pub fn context_size(ds: &Dataset, setup: &Setup, params: &ContextSizeParams) -> 
         let dims = *t.dims();
         let mut points = vec![(0usize, 0u64, None, validation_loss(&dims, t.params(), ds, &val, &cfg)?)];
         while let Some(s) = t.run_epoch() {
+            setup.epoch(&format!("H={h}"), &cfg, &s);
             points.push((
                 s.epoch,
                 s.iterations,
@@ -408,7 +410,8 @@ pub fn decoding(ds: &Dataset, setup: &Setup, params: &DecodingParams) -> Result<
     let jobs: Vec<(usize, &Vec<usize>)> = folds.iter().enumerate().collect();
     let counts = par_try(&jobs, setup.threads, &|&(f, test)| {
         let cfg = TrainConfig { seed: setup.train.seed + f as u64, horizon: n, ..setup.train.clone() };
-        let trained = train_anticipation(ds, &complement(ds, test), &cfg, &mut |_| {})?;
+        let trained =
+            train_anticipation(ds, &complement(ds, test), &cfg, &mut |s| setup.epoch(&format!("fold {f}"), &cfg, s))?;
         let model = Model::new(trained.dims, &trained.params)
             .map_err(|e| AppError::Capacity(format!("the anticipation model does not fit the controller: {e}")))?;
         let window = window_of(&model);

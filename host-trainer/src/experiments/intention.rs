@@ -23,9 +23,16 @@ struct TrialRun {
 
 /// Trains the intention model on every sequence outside `test` (seed `cfg.seed`) and runs it, through
 /// predictor-core, over each test sequence from a reset state.
-fn run_fold(ds: &Dataset, test: &[usize], cfg: &TrainConfig) -> Result<Vec<TrialRun>, AppError> {
+/// Its epochs are reported to `setup`'s progress as the training `name`.
+fn run_fold(
+    ds: &Dataset,
+    test: &[usize],
+    cfg: &TrainConfig,
+    setup: &Setup,
+    name: &str,
+) -> Result<Vec<TrialRun>, AppError> {
     let train: Vec<usize> = (0..ds.sequences.len()).filter(|i| !test.contains(i)).collect();
-    let trained = train_intention(ds, &train, cfg, &mut |_| {})?;
+    let trained = train_intention(ds, &train, cfg, &mut |s| setup.epoch(name, cfg, s))?;
     let model = Model::new(trained.dims, &trained.params)
         .map_err(|e| AppError::Capacity(format!("the intention model does not fit the controller: {e}")))?;
     let mut tracker = Box::new(IntentionTracker::<'_, HOST_WINDOW>::new(model).map_err(crate::eval::EvalError::Core)?);
@@ -183,7 +190,9 @@ pub fn intention_over_time(
     ds.validate()?;
     let folds = ds.folds(setup.folds, setup.train.seed)?;
     let jobs: Vec<(usize, &Vec<usize>)> = folds.iter().enumerate().collect();
-    let runs = par_try(&jobs, setup.threads, &|&(k, test)| run_fold(ds, test, &params.budget.config(setup, k)))?;
+    let runs = par_try(&jobs, setup.threads, &|&(k, test)| {
+        run_fold(ds, test, &params.budget.config(setup, k), setup, &format!("fold {k}"))
+    })?;
     let frames = common_frames(ds);
     let curves: Vec<Vec<f64>> = runs.iter().map(|r| accuracy_curve(r, frames)).collect();
     let v = ds.label_names.len();
@@ -422,7 +431,12 @@ pub fn feature_importance(
         }
     }
     let runs = par_try(&jobs, setup.threads, &|&(si, k, fold)| {
-        run_fold(&views[si][k], &folds[si][fold], &params.budget.config(setup, fold))
+        let name = if sources.len() > 1 {
+            format!("data {si} subset {k} fold {fold}")
+        } else {
+            format!("subset {k} fold {fold}")
+        };
+        run_fold(&views[si][k], &folds[si][fold], &params.budget.config(setup, fold), setup, &name)
     })?;
     let run_of = |si: usize, k: usize, fold: usize| {
         let i = jobs.iter().position(|&j| j == (si, k, fold)).unwrap_or(0);

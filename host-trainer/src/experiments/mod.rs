@@ -30,10 +30,12 @@ pub use intention::{
 use crate::data::{self, Dataset};
 use crate::error::AppError;
 use crate::plot::{self, Chart};
-use crate::train::TrainConfig;
+use crate::progress::Progress;
+use crate::train::{EpochStats, TrainConfig};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// One table cell: a number, a text, or nothing (a value that is undefined, e.g. a mean over no trial).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -258,15 +260,24 @@ pub struct Setup {
     pub folds: usize,
     /// Trainings run at once; the results do not depend on it.
     pub threads: usize,
+    /// Where the trainings report their epochs (`None`: nowhere).
+    pub progress: Option<Arc<Progress>>,
 }
 
 impl Default for Setup {
     fn default() -> Self {
-        Setup { train: TrainConfig::default(), folds: 4, threads: 2 }
+        Setup { train: TrainConfig::default(), folds: 4, threads: 2, progress: None }
     }
 }
 
 impl Setup {
+    /// Reports one epoch of the training `name` (run with `cfg`) to the progress tracker, if there is one.
+    pub(crate) fn epoch(&self, name: &str, cfg: &TrainConfig, s: &EpochStats) {
+        if let Some(p) = &self.progress {
+            p.epoch(name, cfg, s);
+        }
+    }
+
     /// The parameters every experiment records.
     fn params(&self) -> Vec<Param> {
         let t = &self.train;
@@ -339,7 +350,7 @@ pub(crate) fn par_try<J: Sync, R: Send>(
 ) -> Result<Vec<R>, AppError> {
     let out = par_map(jobs, threads, f);
     if out.len() != jobs.len() {
-        return Err(AppError::Usage("a worker thread failed".into()));
+        return Err(AppError::Internal("a worker thread failed".into()));
     }
     out.into_iter().collect()
 }
@@ -364,7 +375,7 @@ pub fn write_outputs(exp: &Experiment, dir: &Path) -> Result<Vec<PathBuf>, AppEr
     for t in &exp.tables {
         put(format!("{}.csv", t.name), t.to_csv().as_bytes())?;
     }
-    let json = serde_json::to_vec_pretty(exp).map_err(|e| AppError::Usage(format!("{}: JSON: {e}", exp.id)))?;
+    let json = serde_json::to_vec_pretty(exp).map_err(|e| AppError::Internal(format!("{}: JSON: {e}", exp.id)))?;
     put(format!("{}.json", exp.id), &json)?;
     for c in &exp.charts {
         written.extend(plot::save(c, &out)?);

@@ -248,10 +248,17 @@ pub fn parse_coop(text: &str, path: &Path, human: &[String]) -> Result<CoopSpec,
     Ok(spec)
 }
 
-/// Reads and validates a cooperation file.
+/// Reads and validates a cooperation file (standard input for `-`) of at most
+/// [`crate::data::DEFAULT_MAX_INPUT_BYTES`] ([`read_coop_limited`] with that limit).
 pub fn read_coop(path: &Path, human: &[String]) -> Result<CoopSpec, DataError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| DataError::new(format!("cannot read file: {e}")).at_path(path))?;
+    read_coop_limited(path, human, crate::data::DEFAULT_MAX_INPUT_BYTES)
+}
+
+/// Reads and validates a cooperation file (standard input for `-`), refusing one over `max_bytes` (a regular file
+/// by its length, before reading it; a device or pipe once more than that has arrived) with an error naming it.
+pub fn read_coop_limited(path: &Path, human: &[String], max_bytes: u64) -> Result<CoopSpec, DataError> {
+    let bytes = crate::data::read_bounded(path, max_bytes, crate::data::RAISE_INPUT_LIMIT)?;
+    let text = crate::data::text_from_bytes(bytes, path)?;
     parse_coop(&text, path, human)
 }
 

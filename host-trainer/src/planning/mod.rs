@@ -8,7 +8,7 @@
 
 pub mod coop_file;
 
-pub use coop_file::{CoopSpec, END_NAME, human_vocabulary, parse_coop, read_coop};
+pub use coop_file::{CoopSpec, END_NAME, human_vocabulary, parse_coop, read_coop, read_coop_limited};
 
 use crate::data::Dataset;
 use crate::error::AppError;
@@ -33,7 +33,7 @@ fn core(e: predictor_core::Error) -> AppError {
 pub fn check_models(model: &Model<'_>, ds: &Dataset, coop: &CoopSpec) -> Result<(), AppError> {
     let d = model.dims();
     if d.kind != predictor_core::ModelKind::Anticipation {
-        return Err(AppError::Usage("planning needs an anticipation model".into()));
+        return Err(AppError::Input("planning needs an anticipation model".into()));
     }
     if usize::from(d.features) != ds.feature_names.len() {
         return Err(AppError::Eval(EvalError::Mismatch(format!(
@@ -42,7 +42,7 @@ pub fn check_models(model: &Model<'_>, ds: &Dataset, coop: &CoopSpec) -> Result<
             ds.feature_names.len()
         ))));
     }
-    let m = coop.model().map_err(|e| AppError::Usage(format!("cooperation model: {e}")))?;
+    let m = coop.model().map_err(|e| AppError::Input(format!("cooperation model: {e}")))?;
     m.check_vocabulary(d).map_err(plan_error)
 }
 
@@ -96,7 +96,7 @@ pub fn exact_values(
             "{v}^{horizon} human sequences are too many to enumerate exactly (at most {MAX_EXACT_SEQUENCES})"
         )));
     }
-    let cm = coop.model().map_err(|e| AppError::Usage(format!("cooperation model: {e}")))?;
+    let cm = coop.model().map_err(|e| AppError::Input(format!("cooperation model: {e}")))?;
     let context = ant.context().map_err(core)?;
     let first = first_input(&model, last).map_err(core)?;
     let mut num = vec![0.0f64; candidates.len()];
@@ -203,7 +203,7 @@ pub fn beam_error_table(
     if cfg.max_beams == 0 || cfg.max_beams > crate::eval::HOST_BEAMS {
         return Err(AppError::Usage(format!("--max-beams must be in 1..={}", crate::eval::HOST_BEAMS)));
     }
-    let cm = coop.model().map_err(|e| AppError::Usage(format!("cooperation model: {e}")))?;
+    let cm = coop.model().map_err(|e| AppError::Input(format!("cooperation model: {e}")))?;
     let candidates = all_sequences(cm.dims().robot, cfg.horizon);
     Candidates::All { horizon: cfg.horizon }.count(cm.dims().robot).map_err(plan_error)?;
     let positions = window_positions(ds, model, cfg.windows);
@@ -383,7 +383,7 @@ pub struct PlanRequest {
 /// The beams after one frame, every candidate's expected reward and the chosen plan.
 pub fn plan_at(model: &Model<'_>, ds: &Dataset, coop: &CoopSpec, req: &PlanRequest) -> Result<PlanReport, AppError> {
     check_models(model, ds, coop)?;
-    let cm = coop.model().map_err(|e| AppError::Usage(format!("cooperation model: {e}")))?;
+    let cm = coop.model().map_err(|e| AppError::Input(format!("cooperation model: {e}")))?;
     let (mut ant, last) = observe(*model, ds, req.sequence, req.frame)?;
     let pred: Prediction<{ crate::eval::HOST_BEAMS }, { crate::eval::HOST_HORIZON }> =
         ant.predict(req.horizon, req.beams, last).map_err(core)?;

@@ -35,6 +35,7 @@ pub mod windows;
 mod tests;
 
 use std::fmt;
+use std::path::{Path, PathBuf};
 
 use predictor_core::{Activation, ContextMode, DecoderStart, Dims};
 use serde::{Deserialize, Serialize};
@@ -241,6 +242,9 @@ pub struct TrainedModel {
     pub history: Vec<EpochStats>,
     /// The 1-based epoch whose parameters were kept.
     pub best_epoch: usize,
+    /// The epoch the run resumed from (the epochs a checkpoint had completed), `None` for a fresh run: set by
+    /// [`Trainer::resume`] and so by [`train_resumable`] when its checkpoint exists.
+    pub resumed_from: Option<usize>,
 }
 
 /// Why training could not run.
@@ -252,10 +256,36 @@ pub enum TrainError {
     InvalidData(String),
     /// The training sequences give no example (window or non-empty sequence).
     NoTrainingExamples,
-    /// A checkpoint could not be written or read.
+    /// A checkpoint's I/O failure where its file is not known ([`TrainError::at_checkpoint`] makes it a
+    /// [`TrainError::Checkpoint`] naming the file, as [`train_resumable`] reports every checkpoint error).
     Io(std::io::Error),
-    /// A checkpoint is corrupt or belongs to another run (configuration, data or model kind).
-    Checkpoint(String),
+    /// A checkpoint cannot be written or read, is damaged, or belongs to another run (configuration, data or model
+    /// kind).
+    Checkpoint {
+        /// The checkpoint file, when known (shown first: `<path>: checkpoint: ...`).
+        path: Option<PathBuf>,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl TrainError {
+    /// A checkpoint error of no file yet ([`TrainError::at_checkpoint`] names it).
+    pub fn checkpoint(message: impl Into<String>) -> Self {
+        TrainError::Checkpoint { path: None, message: message.into() }
+    }
+
+    /// This error as one of the checkpoint file `path`: a checkpoint error without a file gets `path`, an I/O error
+    /// becomes a checkpoint error of `path`; every other error is returned as it is.
+    pub fn at_checkpoint(self, path: &Path) -> Self {
+        match self {
+            TrainError::Checkpoint { path: None, message } => {
+                TrainError::Checkpoint { path: Some(path.to_path_buf()), message }
+            }
+            TrainError::Io(e) => TrainError::Checkpoint { path: Some(path.to_path_buf()), message: e.to_string() },
+            other => other,
+        }
+    }
 }
 
 impl fmt::Display for TrainError {
@@ -265,7 +295,8 @@ impl fmt::Display for TrainError {
             TrainError::InvalidData(m) => write!(f, "invalid training data: {m}"),
             TrainError::NoTrainingExamples => f.write_str("the training sequences give no training example"),
             TrainError::Io(e) => write!(f, "checkpoint I/O: {e}"),
-            TrainError::Checkpoint(m) => write!(f, "checkpoint: {m}"),
+            TrainError::Checkpoint { path: Some(p), message } => write!(f, "{}: checkpoint: {message}", p.display()),
+            TrainError::Checkpoint { path: None, message } => write!(f, "checkpoint: {message}"),
         }
     }
 }

@@ -400,6 +400,7 @@ fn resumed_run_is_bit_identical() {
         straight.run(&mut |_| {});
         let straight = straight.into_model();
         assert_eq!(straight.history.len(), 6);
+        assert_eq!(straight.resumed_from, None);
 
         let mut first = Trainer::new(kind, &ds, &seqs, &cfg).unwrap();
         for _ in 0..3 {
@@ -414,6 +415,7 @@ fn resumed_run_is_bit_identical() {
         let mut resumed = Trainer::resume(&ds, &seqs, &cfg, &ckpt).unwrap();
         resumed.run(&mut |_| {});
         let resumed = resumed.into_model();
+        assert_eq!(resumed.resumed_from, Some(3));
         let bits = |p: &[f32]| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&straight.params), bits(&resumed.params), "{kind:?}");
         assert_eq!(straight.best_epoch, resumed.best_epoch);
@@ -422,14 +424,68 @@ fn resumed_run_is_bit_identical() {
 
         // Another seed's run refuses the checkpoint.
         let other = TrainConfig { seed: 5, ..cfg.clone() };
-        assert!(matches!(Trainer::resume(&ds, &seqs, &other, &ckpt), Err(TrainError::Checkpoint(_))));
+        assert!(matches!(Trainer::resume(&ds, &seqs, &other, &ckpt), Err(TrainError::Checkpoint { .. })));
         // The file-based driver resumes too (3 epochs done, 3 to go) and leaves no temporary file.
         let resumed2 = train_resumable(kind, &ds, &seqs, &cfg, &path, &mut |_| {}).unwrap();
         assert_eq!(bits(&straight.params), bits(&resumed2.params));
+        assert_eq!(resumed2.resumed_from, Some(3));
         assert!(!path.with_file_name(format!("{}.tmp", path.file_name().unwrap().to_string_lossy())).exists());
         std::fs::remove_file(&path).unwrap();
-        assert!(matches!(Checkpoint::from_bytes(b"garbage"), Err(TrainError::Checkpoint(_))));
+        assert!(matches!(Checkpoint::from_bytes(b"garbage"), Err(TrainError::Checkpoint { .. })));
     }
+}
+
+#[test]
+fn resumable_runs_refuse_damaged_checkpoints_naming_them_and_ignore_leftover_temporaries() {
+    let ds = random_dataset(9, 8, (6, 10), 3, 3);
+    let seqs: Vec<usize> = (0..8).collect();
+    let cfg = TrainConfig { embed: 4, hidden: 4, max_epochs: 2, batch: 8, ..TrainConfig::default() };
+    let kind = ModelKind::Intention;
+    let path = temp_path("damaged.ckpt");
+    let tmp = Checkpoint::temporary_path(&path);
+    let _ = std::fs::remove_file(&path);
+
+    // A leftover temporary file of a killed run, no checkpoint: a fresh run, which replaces the leftover.
+    std::fs::write(&tmp, b"HTCKPT\0\x02 the start of a checkpoint a killed run was writing").unwrap();
+    let fresh = train_resumable(kind, &ds, &seqs, &cfg, &path, &mut |_| {}).unwrap();
+    assert_eq!(fresh.resumed_from, None);
+    assert!(!tmp.exists());
+    let saved = std::fs::read(&path).unwrap();
+    assert_eq!(Checkpoint::load(&path).unwrap().epoch, 2);
+
+    // Complete: resuming runs no epoch and says where it resumed from.
+    let more = train_resumable(kind, &ds, &seqs, &cfg, &path, &mut |_| panic!("no epoch is left")).unwrap();
+    assert_eq!(more.resumed_from, Some(2));
+    assert_eq!(more.params, fresh.params);
+
+    // Damaged (first byte, last byte, a middle one): refused, the message starting with the file.
+    for i in [0, saved.len() / 2, saved.len() - 1] {
+        let mut bad = saved.clone();
+        bad[i] ^= 0x04;
+        std::fs::write(&path, &bad).unwrap();
+        let e = train_resumable(kind, &ds, &seqs, &cfg, &path, &mut |_| {}).unwrap_err();
+        assert!(matches!(&e, TrainError::Checkpoint { path: Some(p), .. } if *p == path), "{e}");
+        assert!(e.to_string().starts_with(&format!("{}: checkpoint: ", path.display())), "{e}");
+    }
+    // Another run's, or the other model kind's: refused naming the file too.
+    std::fs::write(&path, &saved).unwrap();
+    let other = TrainConfig { seed: 99, ..cfg.clone() };
+    let e = train_resumable(kind, &ds, &seqs, &other, &path, &mut |_| {}).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: checkpoint: the checkpoint belongs to another run", path.display())), "{e}");
+    let e = train_resumable(ModelKind::Anticipation, &ds, &seqs, &cfg, &path, &mut |_| {}).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: checkpoint: the checkpoint is of the Intention model", path.display())), "{e}");
+    // Larger than any checkpoint of this model: refused before it is read.
+    let n = cfg.intention_dims(3, 3).param_count();
+    let f = std::fs::File::options().append(true).open(&path).unwrap();
+    f.set_len(Checkpoint::max_len(n) + 1).unwrap();
+    drop(f);
+    let e = train_resumable(kind, &ds, &seqs, &cfg, &path, &mut |_| {}).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: checkpoint: the file is", path.display())), "{e}");
+    std::fs::remove_file(&path).unwrap();
+    assert!(matches!(
+        train_resumable(kind, &ds, &seqs, &cfg, std::path::Path::new("-"), &mut |_| {}),
+        Err(TrainError::InvalidConfig(_))
+    ));
 }
 
 #[test]

@@ -84,8 +84,8 @@ fn check_data(ds: &Dataset, seqs: &[usize]) -> Result<(), TrainError> {
     Ok(())
 }
 
-/// FNV-1a, for checkpoint fingerprints.
-struct Fnv(u64);
+/// FNV-1a (64-bit), for checkpoint fingerprints and checksums.
+pub(super) struct Fnv(u64);
 
 impl Fnv {
     fn new() -> Self {
@@ -99,6 +99,13 @@ impl Fnv {
     fn u64(&mut self, x: u64) {
         self.bytes(&x.to_le_bytes());
     }
+}
+
+/// The 64-bit FNV-1a hash of `bytes` (a checkpoint's checksum).
+pub(super) fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h = Fnv::new();
+    h.bytes(bytes);
+    h.0
 }
 
 /// Identifies a run: model kind, every knob that changes the trajectory, and the training data.
@@ -361,6 +368,8 @@ pub struct Trainer<'a> {
     ids: Vec<usize>,
     /// The LSTM bias blocks trained as PyTorch's pairs (empty unless `cfg.pytorch_bias_pair`).
     paired: Vec<(usize, usize)>,
+    /// The epoch resumed from ([`Trainer::resume`]), `None` for a fresh run.
+    resumed_from: Option<usize>,
 }
 
 impl<'a> Trainer<'a> {
@@ -409,6 +418,7 @@ impl<'a> Trainer<'a> {
             order: Vec::new(),
             ids: Vec::new(),
             paired,
+            resumed_from: None,
         })
     }
 
@@ -423,13 +433,11 @@ impl<'a> Trainer<'a> {
     ) -> Result<Self, TrainError> {
         let mut t = Trainer::new(ckpt.kind(), ds, train_seqs, cfg)?;
         if ckpt.fingerprint != t.fingerprint {
-            return Err(TrainError::Checkpoint(
-                "the checkpoint belongs to another run (configuration or data differ)".into(),
-            ));
+            return Err(TrainError::checkpoint("the checkpoint belongs to another run (configuration or data differ)"));
         }
         let n = t.params.len();
         if [ckpt.params.len(), ckpt.best_params.len(), ckpt.adam.m.len(), ckpt.adam.v.len()].iter().any(|&l| l != n) {
-            return Err(TrainError::Checkpoint("parameter count does not match the model".into()));
+            return Err(TrainError::checkpoint("parameter count does not match the model"));
         }
         t.params.clone_from(&ckpt.params);
         t.best_params.clone_from(&ckpt.best_params);
@@ -439,6 +447,7 @@ impl<'a> Trainer<'a> {
         t.best_val = ckpt.best_val;
         t.best_epoch = ckpt.best_epoch;
         t.history.clone_from(&ckpt.history);
+        t.resumed_from = Some(ckpt.epoch);
         Ok(t)
     }
 
@@ -562,7 +571,13 @@ impl<'a> Trainer<'a> {
 
     /// The trained model: the best-validation parameters (the last epoch's without validation).
     pub fn into_model(self) -> TrainedModel {
-        TrainedModel { dims: self.dims, params: self.best_params, history: self.history, best_epoch: self.best_epoch }
+        TrainedModel {
+            dims: self.dims,
+            params: self.best_params,
+            history: self.history,
+            best_epoch: self.best_epoch,
+            resumed_from: self.resumed_from,
+        }
     }
 
     /// Runs epochs until the run is finished, calling `progress` after each.
@@ -600,7 +615,12 @@ pub fn train_intention(
 }
 
 /// Trains like [`train_anticipation`] / [`train_intention`], saving a checkpoint to `path` (atomically) after
-/// every epoch and resuming from it when it exists, so that an interrupted run continues to the same result.
+/// every epoch and resuming from it when it exists, so that an interrupted run continues to the same result. The
+/// model's [`TrainedModel::resumed_from`] says whether it resumed, and from which epoch.
+///
+/// The checkpoint is read bounded ([`Checkpoint::max_len`] of this model) and checked (magic, checksum, format, then
+/// that it is this run's); its errors name `path`. Only `path` is read: a temporary `<path>.tmp` that a killed run
+/// left is never taken for the checkpoint (the next save overwrites it).
 pub fn train_resumable(
     kind: ModelKind,
     ds: &Dataset,
@@ -609,12 +629,26 @@ pub fn train_resumable(
     path: &Path,
     progress: &mut dyn FnMut(&EpochStats),
 ) -> Result<TrainedModel, TrainError> {
+    if crate::data::is_stdio(path) {
+        return Err(TrainError::InvalidConfig(
+            "a checkpoint must be a file (it is read back and replaced), not `-`".into(),
+        ));
+    }
     let mut t = if path.exists() {
-        let ckpt = Checkpoint::load(path)?;
+        let (f, labels) = (ds.feature_names.len(), ds.label_names.len());
+        let dims = match kind {
+            ModelKind::Anticipation => cfg.anticipation_dims(f, labels),
+            ModelKind::Intention => cfg.intention_dims(f, labels),
+        };
+        let ckpt = Checkpoint::load_limited(path, Checkpoint::max_len(dims.param_count()))?;
         if ckpt.kind() != kind {
-            return Err(TrainError::Checkpoint(format!("the checkpoint is of the {:?} model", ckpt.kind())));
+            return Err(TrainError::checkpoint(format!(
+                "the checkpoint is of the {:?} model, this run trains the {kind:?} model",
+                ckpt.kind()
+            ))
+            .at_checkpoint(path));
         }
-        Trainer::resume(ds, train_seqs, cfg, &ckpt)?
+        Trainer::resume(ds, train_seqs, cfg, &ckpt).map_err(|e| e.at_checkpoint(path))?
     } else {
         Trainer::new(kind, ds, train_seqs, cfg)?
     };

@@ -45,10 +45,23 @@ pub fn example() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/coop-assembly.json")
 }
 
-/// Exit status 1, one line on stderr that names the place (each of `must_contain` in it), no panic.
+/// Exit status 1 (bad input), one line on stderr that names the place (each of `must_contain` in it), no panic.
+#[track_caller]
 pub fn assert_clean_error(o: &Output, must_contain: &[&str]) {
+    assert_error_status(o, 1, must_contain);
+}
+
+/// Exit status 2 (a command-line error), one line on stderr naming the flag (each of `must_contain` in it), no panic.
+#[track_caller]
+pub fn assert_usage_error(o: &Output, must_contain: &[&str]) {
+    assert_error_status(o, 2, must_contain);
+}
+
+/// Exit status `code`, one line on stderr with each of `must_contain` in it, no panic.
+#[track_caller]
+pub fn assert_error_status(o: &Output, code: i32, must_contain: &[&str]) {
     let e = stderr(o);
-    assert_eq!(o.status.code(), Some(1), "stderr: {e}");
+    assert_eq!(o.status.code(), Some(code), "stderr: {e}");
     assert!(!e.contains("panicked"), "{e}");
     assert_eq!(e.trim_end().lines().count(), 1, "{e}");
     for m in must_contain {
