@@ -252,8 +252,10 @@ pub struct MapFile {
     pub features: Option<Vec<String>>,
 }
 
-/// The keys of a map file that are module prefixes; every other key is a [`ModelOptions`] field.
+/// The keys of a map file that are module prefixes.
 const PREFIX_KEYS: [&str; 4] = ["embed", "encoder", "decoder", "proj"];
+/// The keys of a map file that are [`ModelOptions`] fields.
+const OPTION_KEYS: [&str; 5] = ["kind", "activation", "end", "decoder_start", "window"];
 
 impl MapFile {
     /// Reads a map file (standard input for `-`) of at most [`MAX_NAME_MAP_BYTES`]; errors name the file (and
@@ -285,6 +287,15 @@ impl MapFile {
         };
         let labels = list(LABELS_KEY)?;
         let features = list(FEATURES_KEY)?;
+        // An unknown key is refused with every key a map may have: serde would list only the half it was
+        // deserializing (the model options or the prefixes).
+        if let Some(k) = all.keys().find(|k| !PREFIX_KEYS.contains(&k.as_str()) && !OPTION_KEYS.contains(&k.as_str())) {
+            return Err(format!(
+                "name map: unknown key `{k}`; the keys are {}, {}, `{LABELS_KEY}` and `{FEATURES_KEY}`",
+                PREFIX_KEYS.map(|k| format!("`{k}`")).join(", "),
+                OPTION_KEYS.map(|k| format!("`{k}`")).join(", ")
+            ));
+        }
         let (prefixes, options): (serde_json::Map<_, _>, serde_json::Map<_, _>) =
             all.into_iter().partition(|(k, _)| PREFIX_KEYS.contains(&k.as_str()));
         let names =
@@ -772,6 +783,21 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn an_unknown_map_key_lists_every_key() {
+        let e = MapFile::parse(r#"{"embed": "x", "nosuch": 1}"#).unwrap_err();
+        assert_eq!(
+            e,
+            "name map: unknown key `nosuch`; the keys are `embed`, `encoder`, `decoder`, `proj`, `kind`, `activation`, \
+             `end`, `decoder_start`, `window`, `labels` and `features`"
+        );
+        // Every listed key is one the map reads.
+        let all = r#"{"embed": "a", "encoder": "b", "decoder": "c", "proj": "d", "kind": "anticipation",
+            "activation": "relu", "end": true, "decoder_start": "start-token", "window": 3, "labels": ["x"],
+            "features": "f"}"#;
+        assert!(MapFile::parse(all).is_ok());
     }
 
     #[test]

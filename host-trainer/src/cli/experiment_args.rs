@@ -203,7 +203,15 @@ fn feature_importance(
 /// Runs one experiment command: every option is checked, and the data against the trainings, before the first one.
 pub fn run_experiment(cmd: ExperimentCommand, report: &Reporting) -> Result<(), AppError> {
     let start = Instant::now();
-    let progress = Arc::new(report.progress("experiment"));
+    let name = match &cmd {
+        ExperimentCommand::IntentionOverTime { .. } => "intention-over-time",
+        ExperimentCommand::FeatureImportance { .. } => "feature-importance",
+        ExperimentCommand::PredictionLength { .. } => "prediction-length",
+        ExperimentCommand::BeamMass { .. } => "beam-mass",
+        ExperimentCommand::ContextSize { .. } => "context-size",
+        ExperimentCommand::Decoding { .. } => "decoding",
+    };
+    let progress = Arc::new(report.progress(&format!("experiment {name}")));
     let p = || Some(Arc::clone(&progress));
     let (exp, out) = match cmd {
         ExperimentCommand::IntentionOverTime { common, trial, intention } => {

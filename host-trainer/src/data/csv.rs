@@ -76,7 +76,7 @@ pub fn parse_csv(text: &str, source: &Path, opts: &CsvOptions) -> Result<Dataset
         (None, Some(r)) => r,
         (None, None) => {
             return Err(DataError::new(
-                "frame rate unknown: give CsvOptions::rate_hz or add a `# rate_hz: N` line before the header",
+                "frame rate unknown: give --rate-hz HZ or add a `# rate_hz: N` line before the header",
             )
             .at_path(source)
             .at_field("rate_hz"));

@@ -98,11 +98,12 @@ impl Cell {
         }
     }
 
-    /// Text for the printed table: integers as such, other numbers to 3 decimals.
+    /// Text for the printed table: integers as such, other numbers to 3 decimals (a value that rounds to zero without
+    /// a sign).
     pub fn display(&self) -> String {
         match self {
             Cell::Num(v) if v.fract() == 0.0 && v.abs() < 1e12 => format!("{}", *v as i64),
-            Cell::Num(v) => format!("{v:.3}"),
+            Cell::Num(v) => crate::eval::fixed(*v, 3, false),
             Cell::Text(t) => t.clone(),
             Cell::Empty => "-".to_string(),
         }
