@@ -143,7 +143,7 @@ impl fmt::Display for EvalError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             EvalError::Mismatch(m) => write!(f, "model and data do not match: {m}"),
-            EvalError::Core(e) => write!(f, "predictor-core: {e}"),
+            EvalError::Core(e) => write!(f, "the predictor refuses the request: {e}"),
             EvalError::Empty => write!(f, "no windows to evaluate (sequences shorter than the window?)"),
         }
     }

@@ -156,18 +156,27 @@ impl Progress {
             let shared = Arc::clone(&shared);
             std::thread::spawn(move || {
                 let (lock, cv) = &shared.stop;
-                let mut stopped = lock.lock().unwrap_or_else(|e| e.into_inner());
-                // The flag is checked before every wait: a tracker dropped before this thread first ran must not
-                // leave it waiting a whole interval.
+                // The flag is checked before every wait (a tracker dropped before this thread first ran must not
+                // leave it waiting a whole interval), and a line is printed with no lock held, so a slow standard
+                // error delays only this thread. A late tick waits a whole interval again rather than catching up.
                 let mut next = Instant::now() + interval;
-                while !*stopped {
-                    let left = next.saturating_duration_since(Instant::now());
-                    if left.is_zero() {
-                        eprintln!("{}", shared.line());
-                        next += interval;
-                        continue;
+                loop {
+                    {
+                        let mut stopped = lock.lock().unwrap_or_else(|e| e.into_inner());
+                        loop {
+                            if *stopped {
+                                return;
+                            }
+                            let left = next.saturating_duration_since(Instant::now());
+                            if left.is_zero() {
+                                break;
+                            }
+                            stopped = cv.wait_timeout(stopped, left).unwrap_or_else(|e| e.into_inner()).0;
+                        }
                     }
-                    stopped = cv.wait_timeout(stopped, left).unwrap_or_else(|e| e.into_inner()).0;
+                    let line = shared.line();
+                    eprintln!("{line}");
+                    next = Instant::now() + interval;
                 }
             })
         });
@@ -257,8 +266,9 @@ impl Progress {
             let val = s.val_loss.map(|v| format!(" val {v:.3}")).unwrap_or_default();
             b.set_message(format!("train {:.3}{val}", s.train_loss));
         }
+        let mut say = Vec::new();
         if self.shared.mode == Mode::Verbose {
-            eprintln!("[{}] {}", self.shared.elapsed(), run.status());
+            say.push(format!("[{}] {}", self.shared.elapsed(), run.status()));
         }
         if finished {
             run.done = true;
@@ -271,11 +281,15 @@ impl Progress {
             if self.shared.mode == Mode::Verbose {
                 let kept =
                     if run.best_val.is_some() { format!(", kept epoch {}", run.best_epoch) } else { String::new() };
-                eprintln!("[{}] {}: done after {} epochs{kept}", self.shared.elapsed(), run.name, run.epoch);
+                say.push(format!("[{}] {}: done after {} epochs{kept}", self.shared.elapsed(), run.name, run.epoch));
             }
             st.finished += 1;
             // Finished runs are kept only as a count: a report trains hundreds of models.
             st.runs.retain(|r| !r.done);
+        }
+        drop(st);
+        for line in say {
+            eprintln!("{line}");
         }
     }
 }
@@ -345,6 +359,22 @@ mod tests {
         assert!(line.ends_with("] report: beam-mass; N=8 fold 2 epoch 7/27, train 1.000, val 1.250"), "{line}");
         assert_eq!(seconds(Duration::from_secs(185)), "3 min 05 s");
         assert_eq!(seconds(Duration::from_millis(8200)), "8.2 s");
+    }
+
+    #[test]
+    fn a_bar_is_as_long_as_the_run_can_still_go() {
+        // Bars mode (drawn nowhere: the tests' standard error is not a terminal): the bar's length follows the
+        // epoch at which early stopping would end the run, and the bar goes when the run ends.
+        let p = Progress::new(Mode::Bars, "t", Duration::from_secs(3600));
+        let len = |p: &Progress| p.shared.state().runs[0].bar.as_ref().and_then(|b| b.length());
+        p.epoch_with("fold 0", 50, 10, &stats(1, Some(2.0)));
+        assert_eq!(len(&p), Some(11));
+        p.epoch_with("fold 0", 50, 10, &stats(2, Some(1.0)));
+        assert_eq!(len(&p), Some(12));
+        for e in 3..=12 {
+            p.epoch_with("fold 0", 50, 10, &stats(e, Some(1.5)));
+        }
+        assert!(runs(&p).is_empty(), "the run ended at epoch 12, where its bar did");
     }
 
     #[test]

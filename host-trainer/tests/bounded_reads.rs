@@ -71,7 +71,7 @@ fn run_with(args: &[&str], input: Option<&[u8]>) -> Output {
 fn assert_one_error_naming(o: &Output, file: &str, also: &[&str]) {
     let e = stderr(o);
     assert!(!o.status.success(), "the run succeeded: {e}");
-    assert_ne!(o.status.code(), None, "killed by a signal: {e}");
+    assert_eq!(o.status.code(), Some(1), "an input file's error exits 1 (not killed, not a usage error): {e}");
     assert!(!e.contains("panicked"), "{e}");
     let lines: Vec<&str> = e.trim_end().lines().collect();
     assert_eq!(lines.len(), 1, "{e}");
@@ -112,10 +112,34 @@ fn a_device_that_never_ends_is_refused_as_a_model_data_or_checkpoint_file() {
         &["train", "--epochs", "1", "--hidden", "4", "--embed", "4", "--checkpoint", "/dev/zero", "--out", p(&out)],
         None,
     );
-    assert_one_error_naming(&o, "/dev/zero", &[]);
+    assert_one_error_naming(&o, "/dev/zero", &["checkpoint"]);
     assert!(!out.exists());
     println!("eight refusals of /dev/zero in {:?}", start.elapsed());
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Under an address-space limit far below what reading a device to its end would take, the refusals still come as
+/// one clean error: the reads never allocate past their bound (64 MiB for data, the blob bound for a model).
+#[test]
+#[cfg(target_os = "linux")]
+fn refusals_stay_within_a_memory_limit() {
+    if !Path::new("/dev/zero").exists() || !Path::new("/bin/sh").exists() {
+        return;
+    }
+    for args in
+        ["inspect --model /dev/zero", "cross-validate --data /dev/zero --epochs 1", "evaluate --model /dev/zero"]
+    {
+        // 512 MiB of address space: the binary, its threads' stacks and one bounded read fit; an unbounded read of
+        // /dev/zero would fail to allocate.
+        let o = std::process::Command::new("/bin/sh")
+            .arg("-c")
+            .arg(format!("ulimit -v 524288 && exec \"$0\" -q {args}"))
+            .arg(env!("CARGO_BIN_EXE_anticipate"))
+            .output()
+            .unwrap();
+        // The bound's own refusal, not an allocation that failed (Rust reports that as "out of memory").
+        assert_one_error_naming(&o, "/dev/zero", &["past the limit"]);
+    }
 }
 
 #[test]

@@ -8,7 +8,7 @@
 use crate::data::Dataset;
 use crate::error::AppError;
 use crate::eval::{HOST_BEAMS, HOST_HORIZON};
-use crate::train::{TrainConfig, window_count};
+use crate::train::{TrainConfig, split_validation, window_count};
 use predictor_core::ModelKind;
 use predictor_core::capacity::{MAX_EMBED, MAX_FEATURES, MAX_HIDDEN, MAX_VOCAB, MAX_WINDOW};
 use std::fmt::Display;
@@ -121,6 +121,15 @@ pub(crate) fn output_file(flag: &str, path: &Path, inputs: &[(&str, &Path)]) -> 
     if path.is_dir() {
         return Err(bad_flag(flag, shown, "is a folder; name the file to write"));
     }
+    // A device or pipe (`/dev/null`, `/dev/stdout`, a FIFO) is written as it is, not replaced: it must open for
+    // writing, its folder need not be writable.
+    if path.exists() && !path.is_file() {
+        return std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map(drop)
+            .map_err(|e| bad_flag(flag, shown, format!("cannot be written: {e}")));
+    }
     for (input, p) in inputs {
         if same_file(path, p) {
             return Err(bad_flag(flag, shown, format!("is the --{input} file itself: write to another path")));
@@ -221,6 +230,9 @@ pub(crate) fn training_data(
     }
     let mut notes = DataNotes::default();
     let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    // The windows a training set gives once the trainer has held out its validation split (drawn with the run's
+    // seed, as the trainer draws it): a split that takes the only long sequences leaves nothing to train on.
+    let trained_part = |seqs: &[usize], seed: u64| -> Vec<usize> { split_validation(seqs, cfg.val_fraction, seed).0 };
     let examples = |seqs: &[usize]| -> usize {
         match kind {
             ModelKind::Anticipation => seqs.iter().map(|&s| window_count(ds.sequences[s].len(), cfg.window)).sum(),
@@ -236,8 +248,8 @@ pub(crate) fn training_data(
                 "window",
                 cfg.window,
                 format!(
-                    "{set} gives no training window: every sequence there has at most {} frames (the longest of \
-                     {source} has {})",
+                    "{set} gives no training window: every sequence there (after the validation split) has at most \
+                     {} frames (the longest of {source} has {})",
                     cfg.window,
                     ds.sequences.iter().map(|s| s.len()).max().unwrap_or(0)
                 ),
@@ -257,10 +269,10 @@ pub(crate) fn training_data(
     };
     match folds {
         None => {
-            if examples(&all) == 0 {
+            val_needs_two(source, all.len())?;
+            if examples(&trained_part(&all, cfg.seed)) == 0 {
                 return Err(no_example(source));
             }
-            val_needs_two(source, all.len())?;
         }
         Some(k) => {
             let groups = ds.groups();
@@ -277,10 +289,11 @@ pub(crate) fn training_data(
             for (i, test) in split.iter().enumerate() {
                 let train: Vec<usize> = all.iter().copied().filter(|s| !test.contains(s)).collect();
                 let set = format!("the training set of fold {i}");
-                if examples(&train) == 0 {
+                val_needs_two(&set, train.len())?;
+                // Each fold trains with the seed `seed + fold` (as cross-validation and the experiments do).
+                if examples(&trained_part(&train, cfg.seed.wrapping_add(i as u64))) == 0 {
                     return Err(no_example(&set));
                 }
-                val_needs_two(&set, train.len())?;
                 if kind == ModelKind::Anticipation && examples(test) == 0 {
                     return Err(bad_flag(
                         "window",

@@ -156,7 +156,7 @@ impl DataArgs {
     }
 
     /// `--max-input-mib` in bytes (at least 1 MiB, at most what a 64-bit length holds).
-    fn max_input_bytes(&self) -> Result<u64, AppError> {
+    pub(crate) fn max_input_bytes(&self) -> Result<u64, AppError> {
         self.max_input_mib.checked_mul(1 << 20).filter(|&b| b > 0).ok_or_else(|| {
             super::check::bad_flag("max-input-mib", self.max_input_mib, "must be at least 1 (and below 2^44)")
         })

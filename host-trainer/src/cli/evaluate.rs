@@ -18,6 +18,9 @@ struct WithFixed<E: Serialize> {
     eval: E,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     fixed: Vec<Fixed<E>>,
+    /// Sequences of at most W frames: they give no window, so nothing of them is scored.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    short_sequences: Vec<String>,
 }
 
 /// A fixed-point model's evaluation.
@@ -53,12 +56,19 @@ pub fn run(
         }
     };
     let m = any.core(path)?;
+    if plot.is_some() && m.dims().kind != ModelKind::Anticipation {
+        return Err(AppError::Usage(format!(
+            "--plot draws the per-action F1 of an anticipation model; {} is an intention model",
+            path.display()
+        )));
+    }
     // The data as the model reads it (its label ids, its feature columns), before any evaluation or calibration.
     let ds = data.load_for_model(&any.meta(path)?, m.dims(), path)?;
+    let mut short_sequences = Vec::new();
     if let predictor_core::ContextMode::Window(w) = m.dims().context {
         let w = usize::from(w);
-        let short: Vec<String> = ds.sequences.iter().filter(|s| s.len() <= w).map(|s| s.id.clone()).collect();
-        super::check::DataNotes { short }.warn(w);
+        short_sequences = ds.sequences.iter().filter(|s| s.len() <= w).map(|s| s.id.clone()).collect();
+        super::check::DataNotes { short: short_sequences.clone() }.warn(w);
     }
     let all: Vec<usize> = (0..ds.sequences.len()).collect();
     let mut quantized = Vec::new();
@@ -87,7 +97,7 @@ pub fn run(
                 crate::plot::save(&e.classes.chart(&title), dir)?;
             }
             if json {
-                super::print_json(&WithFixed { eval: e, fixed: fx });
+                super::print_json(&WithFixed { eval: e, fixed: fx, short_sequences });
                 return Ok(());
             }
             println!("{} windows of {}, K = {beams}, N = {horizon}", e.windows, ds.name);
@@ -125,7 +135,7 @@ pub fn run(
                 fx.push(Fixed { weights: name.to_string(), bytes, eval: evaluate_intention_core(qm, &ds, &all)? });
             }
             if json {
-                super::print_json(&WithFixed { eval: e, fixed: fx });
+                super::print_json(&WithFixed { eval: e, fixed: fx, short_sequences });
                 return Ok(());
             }
             println!(

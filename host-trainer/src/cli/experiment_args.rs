@@ -49,14 +49,23 @@ impl ExpCommon {
     /// `kind` (`window` frames for the anticipation model) before any of them starts.
     fn load(&self, default: Builtin, setup: &Setup, kind: ModelKind) -> Result<Dataset, AppError> {
         let ds = self.data.load_or(default)?;
+        self.check(&ds, setup, kind)?;
+        Ok(ds)
+    }
+
+    /// Checks a data set against the trainings of `kind`.
+    fn check(&self, ds: &Dataset, setup: &Setup, kind: ModelKind) -> Result<(), AppError> {
         let source = if self.data.names_no_source() {
             format!("the built-in {} data", ds.name)
         } else {
             self.data.source_name()
         };
-        crate::meta::check_trainable(&ds, kind, &source)?;
-        check::training_data(&ds, &setup.train, kind, Some(setup.folds), &source)?.warn(setup.train.window);
-        Ok(ds)
+        crate::meta::check_trainable(ds, kind, &source)?;
+        let notes = check::training_data(ds, &setup.train, kind, Some(setup.folds), &source)?;
+        if kind == ModelKind::Anticipation {
+            notes.warn(setup.train.window);
+        }
+        Ok(())
     }
 }
 
@@ -181,19 +190,25 @@ fn finish(exp: &Experiment, out: &Path, start: Instant) -> Result<(), AppError> 
 }
 
 /// The feature-importance run: the generator with its planted truth over `seeds` when the data is the plain
-/// built-in ACTICIPATE-like set, else the named data.
+/// built-in ACTICIPATE-like set, else the named data (`loaded` when the caller has read and checked it already).
 fn feature_importance(
     common: &ExpCommon,
     setup: &Setup,
     seeds: &[u64],
     budget: IntentionBudget,
+    loaded: Option<&Dataset>,
 ) -> Result<Experiment, AppError> {
-    if seeds.is_empty() {
+    let Some(&first) = seeds.first() else {
         return Err(AppError::Usage("--data-seeds: give at least one seed".into()));
-    }
+    };
     let params = FeatureImportanceParams { data_seeds: seeds.to_vec(), budget, ..Default::default() };
     if common.data.is_plain_builtin(Builtin::ActicipateLike, Builtin::ActicipateLike) {
+        // Every seed's data has the generator's shape: checking the first checks the folds and trials of all.
+        common.data.check()?;
+        common.check(&super::builtin(Builtin::ActicipateLike, first), setup, ModelKind::Intention)?;
         experiments::feature_importance(None, setup, &params)
+    } else if let Some(ds) = loaded {
+        experiments::feature_importance(Some(ds), setup, &params)
     } else {
         let ds = common.load(Builtin::ActicipateLike, setup, ModelKind::Intention)?;
         experiments::feature_importance(Some(&ds), setup, &params)
@@ -234,7 +249,7 @@ pub fn run_experiment(cmd: ExperimentCommand, report: &Reporting) -> Result<(), 
         ExperimentCommand::FeatureImportance { common, data_seeds, intention } => {
             let setup = common.setup(p())?;
             let budget = intention.budget()?;
-            (feature_importance(&common, &setup, &data_seeds, budget)?, common.out)
+            (feature_importance(&common, &setup, &data_seeds, budget, None)?, common.out)
         }
         ExperimentCommand::PredictionLength { common, horizons, beams } => {
             let setup = common.setup(p())?;
@@ -282,8 +297,17 @@ pub fn run_report(common: ExpCommon, report: &Reporting) -> Result<(), AppError>
     let start = Instant::now();
     let progress = Arc::new(report.progress("report"));
     let setup = common.setup(Some(Arc::clone(&progress)))?;
-    let intention_ds = common.load(Builtin::ActicipateLike, &setup, ModelKind::Intention)?;
-    let ds = common.load(Builtin::Cad120Like, &setup, ModelKind::Anticipation)?;
+    // A named source is read once (standard input can be read only once) and checked for both models; without
+    // one, each model has its own built-in data.
+    let (intention_ds, ds) = if common.data.names_no_source() {
+        let intention = common.load(Builtin::ActicipateLike, &setup, ModelKind::Intention)?;
+        (intention, common.load(Builtin::Cad120Like, &setup, ModelKind::Anticipation)?)
+    } else {
+        let ds = common.load(Builtin::Cad120Like, &setup, ModelKind::Anticipation)?;
+        common.check(&ds, &setup, ModelKind::Intention)?;
+        (ds.clone(), ds)
+    };
+    let named = (!common.data.names_no_source()).then_some(&intention_ds);
     let mut done = Vec::new();
     let total = 6;
     let mut step = |name: &str, run: &dyn Fn() -> Result<Experiment, AppError>| -> Result<(), AppError> {
@@ -297,7 +321,8 @@ pub fn run_report(common: ExpCommon, report: &Reporting) -> Result<(), AppError>
         experiments::intention_over_time(&intention_ds, &setup, &IntentionOverTimeParams::default())
     })?;
     step("feature-importance", &|| {
-        feature_importance(&common, &setup, &FeatureImportanceParams::default().data_seeds, IntentionBudget::default())
+        let seeds = FeatureImportanceParams::default().data_seeds;
+        feature_importance(&common, &setup, &seeds, IntentionBudget::default(), named)
     })?;
     step("prediction-length", &|| experiments::prediction_length(&ds, &setup, &PredictionLengthParams::default()))?;
     step("beam-mass", &|| experiments::beam_mass(&ds, &setup, &BeamMassParams::default()))?;

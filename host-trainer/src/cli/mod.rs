@@ -250,8 +250,12 @@ pub enum Command {
 
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<(), AppError> {
-    if !(cli.progress_every.is_finite() && cli.progress_every > 0.0 && cli.progress_every <= 86_400.0) {
-        return Err(check::bad_flag("progress-every", cli.progress_every, "must be a number of seconds in (0, 86400]"));
+    if !(cli.progress_every.is_finite() && (0.05..=86_400.0).contains(&cli.progress_every)) {
+        return Err(check::bad_flag(
+            "progress-every",
+            cli.progress_every,
+            "must be a number of seconds in 0.05..=86400",
+        ));
     }
     let report = Reporting {
         mode: Mode::from_flags(cli.quiet, cli.verbose),
@@ -285,6 +289,9 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             let inputs = data.input_paths();
             check::output_file("out", &out, &inputs)?;
             if let Some(c) = &checkpoint {
+                if is_stdout(c) {
+                    return Err(check::bad_flag("checkpoint", "-", "a checkpoint is read back: name a file"));
+                }
                 let mut taken = inputs.clone();
                 taken.push(("out", &out));
                 check::output_file("checkpoint", c, &taken)?;
@@ -490,6 +497,21 @@ fn main_job(
     let ds = data.load()?;
     crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
     check::training_data(&ds, &cfg, ModelKind::Anticipation, Some(folds), &data.source_name())?.warn(cfg.window);
+    // The files are named after the data set: a name that is not a plain file name would write elsewhere.
+    if ds.name.is_empty() || ds.name.contains(['/', '\\']) || ds.name.starts_with('.') {
+        return Err(AppError::Input(format!(
+            "{}: the data set's name `{}` cannot name the output files (a plain name without `/` is needed: set it \
+             with a `# name:` line)",
+            data.source_name(),
+            ds.name
+        )));
+    }
+    for suffix in [".model", ".int8.model", "-cv.json"] {
+        let p = out.join(format!("{}{suffix}", ds.name));
+        if p.is_dir() {
+            return Err(check::bad_flag("out", out.display(), format!("{} is a folder", p.display())));
+        }
+    }
     println!(
         "data: {} ({} sequences, {} frames, {} features, {} labels)",
         ds.name,

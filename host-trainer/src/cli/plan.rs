@@ -5,8 +5,11 @@ use super::DataArgs;
 use super::check;
 use crate::data::write_atomic;
 use crate::error::AppError;
+use crate::eval::fixed;
 use crate::export::OwnedModel;
-use crate::planning::{BeamErrorConfig, CoopSpec, PlanRequest, beam_error_table, human_vocabulary, plan_at, read_coop};
+use crate::planning::{
+    BeamErrorConfig, CoopSpec, PlanRequest, beam_error_table, human_vocabulary, plan_at, read_coop_limited,
+};
 use clap::Args;
 use predictor_core::capacity::MAX_PLAN_HORIZON;
 use std::path::{Path, PathBuf};
@@ -131,8 +134,8 @@ fn model_vocabulary(owned: &OwnedModel, path: &Path) -> Result<Vec<String>, AppE
     Ok(human_vocabulary(labels, owned.dims.has_end))
 }
 
-fn coop_for(path: &Path, owned: &OwnedModel, model: &Path) -> Result<CoopSpec, AppError> {
-    Ok(read_coop(path, &model_vocabulary(owned, model)?)?)
+fn coop_for(path: &Path, owned: &OwnedModel, model: &Path, data: &DataArgs) -> Result<CoopSpec, AppError> {
+    Ok(read_coop_limited(path, &model_vocabulary(owned, model)?, data.max_input_bytes()?)?)
 }
 
 fn state_of(coop: &CoopSpec, name: Option<&str>) -> Result<u8, AppError> {
@@ -185,7 +188,7 @@ pub fn plan(a: &PlanArgs) -> Result<(), AppError> {
     let owned = load_model(&a.model)?;
     let ds = a.data.load_for_model(&owned.meta, &owned.dims, &a.model)?;
     let model = owned.model().map_err(|error| AppError::Model { path: a.model.clone(), error })?;
-    let coop = coop_for(&a.coop, &owned, &a.model)?;
+    let coop = coop_for(&a.coop, &owned, &a.model, &a.data)?;
     let sequence = match &a.sequence {
         Some(id) => ds
             .sequences
@@ -221,9 +224,14 @@ pub fn plan(a: &PlanArgs) -> Result<(), AppError> {
     println!("expected reward of each robot sequence ({} candidates):", r.candidates.len());
     for (i, c) in r.candidates.iter().enumerate() {
         let mark = if i == r.candidate { "  <- plan" } else { "" };
-        println!("  {:>9.4}  {}{mark}", c.value, c.actions.join(" "));
+        println!("  {:>9}  {}{mark}", fixed(f64::from(c.value), 4, false), c.actions.join(" "));
     }
-    println!("plan: {} (expected reward {:.4}); the robot does now: {}", r.plan.join(" "), r.value, r.first_action);
+    println!(
+        "plan: {} (expected reward {}); the robot does now: {}",
+        r.plan.join(" "),
+        fixed(f64::from(r.value), 4, false),
+        r.first_action
+    );
     Ok(())
 }
 
@@ -234,6 +242,12 @@ pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
         check::beams("max-beams", k)?;
     }
     check::at_least("windows", a.windows, 1)?;
+    let to_stdout = [&a.csv, &a.json_out].into_iter().flatten().filter(|p| super::is_stdout(p)).count();
+    if to_stdout + usize::from(a.json) > 1 {
+        return Err(AppError::Usage(
+            "--csv -, --json-out - and --json each write standard output: choose one of them".into(),
+        ));
+    }
     let mut inputs = a.data.input_paths();
     inputs.extend([("model", a.model.as_path()), ("coop", a.coop.as_path())]);
     if let Some(p) = &a.csv {
@@ -248,7 +262,7 @@ pub fn plan_beams(a: &PlanBeamsArgs) -> Result<(), AppError> {
     let owned = load_model(&a.model)?;
     let ds = a.data.load_for_model(&owned.meta, &owned.dims, &a.model)?;
     let model = owned.model().map_err(|error| AppError::Model { path: a.model.clone(), error })?;
-    let coop = coop_for(&a.coop, &owned, &a.model)?;
+    let coop = coop_for(&a.coop, &owned, &a.model, &a.data)?;
     let cfg = BeamErrorConfig {
         horizon: a.horizon,
         max_beams: a.max_beams.unwrap_or(usize::from(owned.dims.vocab)),
@@ -300,7 +314,7 @@ pub fn coop(a: &CoopArgs) -> Result<(), AppError> {
         // No model: the data's labels, then END (as trained anticipation models have).
         None => human_vocabulary(&a.data.load()?.label_names, true),
     };
-    let coop = read_coop(&a.coop, &human)?;
+    let coop = read_coop_limited(&a.coop, &human, a.data.max_input_bytes()?)?;
     let bytes = coop.save(&a.out)?;
     let initial = coop.states.get(usize::from(coop.initial)).map_or("?", String::as_str);
     let value = serde_json::json!({

@@ -77,13 +77,18 @@ struct Source {
 
 /// Runs `upgrade`.
 pub fn run(args: &UpgradeArgs) -> Result<(), AppError> {
-    if same_file(&args.old, &args.new) {
+    let piped = args.old == Path::new("-") && args.new == Path::new("-");
+    if !piped && same_file(&args.old, &args.new) {
         return Err(AppError::Usage(format!(
             "upgrade: NEW ({}) is OLD itself: write the upgraded blob to another path (and rename it afterwards if \
              you want it under the old name)",
             args.new.display()
         )));
     }
+    super::check::output_file("new", &args.new, &[("old", &args.old)]).map_err(|e| match e {
+        AppError::Usage(m) => AppError::Usage(m.replacen("--new ", "NEW ", 1).replace("the --old file", "OLD")),
+        other => other,
+    })?;
     let bytes = read_model_file(&args.old)?;
     let src = read_source(&bytes, &args.old)?;
     // Only the sections named on the command line are rewritten; every other one is kept byte for byte.

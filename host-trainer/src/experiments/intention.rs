@@ -652,13 +652,16 @@ pub fn feature_importance(
                 quantile(&trial_leads, 0.5)
             }),
         ]);
-        let planted_txt = planted.map(|p| format!("; planted {p:.1} ms")).unwrap_or_default();
+        let num = |x: f64| crate::eval::fixed(x, 1, false);
+        let planted_txt = planted.map(|p| format!("; planted {} ms", num(p))).unwrap_or_default();
         findings.push(format!(
-            "{} reaches the correct decision {m:.1} ms earlier than {} (std {s_fold:.1} ms over {} folds{}{planted_txt})",
+            "{} reaches the correct decision {} ms earlier than {} (std {} ms over {} folds{}{planted_txt})",
             names[ka],
+            num(m),
             names[kb],
+            num(s_fold),
             fold_leads.len(),
-            s_seed.map(|s| format!(", {s:.1} ms over {} data seeds", seed_means.len())).unwrap_or_default()
+            s_seed.map(|s| format!(", {} ms over {} data seeds", num(s), seed_means.len())).unwrap_or_default()
         ));
     }
 

@@ -244,7 +244,7 @@ pub fn parse_coop(text: &str, path: &Path, human: &[String]) -> Result<CoopSpec,
         next,
         reward,
     };
-    spec.model().map_err(|e| DataError::new(format!("rejected by predictor-core: {e}")).at_path(path))?;
+    spec.model().map_err(|e| DataError::new(format!("the controller's planner refuses it: {e}")).at_path(path))?;
     Ok(spec)
 }
 

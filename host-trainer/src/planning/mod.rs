@@ -56,7 +56,12 @@ pub fn observe<'m>(
 ) -> Result<(Box<HostAnticipator<'m>>, Option<u8>), AppError> {
     let s = ds.sequences.get(seq).ok_or_else(|| AppError::Usage(format!("no sequence {seq}")))?;
     if t >= s.len() {
-        return Err(AppError::Usage(format!("frame {t} is beyond sequence `{}` ({} frames)", s.id, s.len())));
+        return Err(AppError::Usage(format!(
+            "--frame {t}: sequence `{}` has {} frames (0..={})",
+            s.id,
+            s.len(),
+            s.len().saturating_sub(1)
+        )));
     }
     let f = ds.feature_names.len();
     let mut ant = Box::new(HostAnticipator::new(model).map_err(core)?);
