@@ -567,6 +567,10 @@ pub struct IntentionEvaluation {
     pub final_accuracy: f64,
     /// Accuracy after t + 1 observed frames, t = 0.. up to the longest sequence (mean over the sequences that long).
     pub accuracy_by_frame: Vec<f64>,
+    /// Per intention: precision, recall and F1 of the per-frame argmax over every frame.
+    pub classes: Vec<ClassMetrics>,
+    /// `confusion[truth][predicted]` over every frame (a frame with no argmax, all scores equal, is not counted).
+    pub confusion: Vec<Vec<u64>>,
 }
 
 /// Streams every sequence of `seqs` through the intention model from a reset state and scores each frame.
@@ -614,13 +618,20 @@ pub fn evaluate_intention_core(
         CoreModel::Fixed(m) => (Tracker::Fixed(Box::new(QIntentionTracker::new(m)?), Vec::new()), m.frac_in()),
     };
     let (mut right, mut frames, mut final_right) = (0usize, 0usize, 0usize);
+    let v = usize::from(model.dims().vocab);
+    let mut confusion = vec![vec![0u64; v]; v];
     let mut by_frame: Vec<(u64, u64)> = Vec::new();
     for &s in seqs {
         let seq = &ds.sequences[s];
         tracker.reset();
         let mut last_ok = false;
         for t in 0..seq.len() {
-            let ok = tracker.step(seq.frame(t, f), frac_in)? == Some(usize::from(seq.labels[t]));
+            let guess = tracker.step(seq.frame(t, f), frac_in)?;
+            let truth = usize::from(seq.labels[t]);
+            if let (Some(g), Some(row)) = (guess, confusion.get_mut(truth)) {
+                row[g.min(v - 1)] += 1;
+            }
+            let ok = guess == Some(truth);
             if by_frame.len() <= t {
                 by_frame.push((0, 0));
             }
@@ -640,6 +651,8 @@ pub fn evaluate_intention_core(
         accuracy: right as f64 / frames as f64,
         final_accuracy: final_right as f64 / seqs.len().max(1) as f64,
         accuracy_by_frame: by_frame.iter().map(|&(r, n)| r as f64 / n as f64).collect(),
+        classes: ClassReport::from_confusions(ds.label_names.clone(), confusion.clone(), confusion.clone()).greedy,
+        confusion,
     })
 }
 

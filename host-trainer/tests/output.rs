@@ -106,6 +106,19 @@ fn every_result_has_json_and_the_per_action_view_adds_up() {
     }
     assert_eq!(c["labels"].as_array().unwrap().last().unwrap(), "END");
 
+    // An intention model's per-frame view: every frame in the confusion, the supports its rows.
+    let it = d.join("i.model");
+    let args = ["train", "--kind", "intention", "--builtin", "acticipate-like", "--epochs", "1", "--out", p(&it)];
+    stdout(&run(&args));
+    let ie = json(&run(&["evaluate", "--model", p(&it), "--builtin", "acticipate-like", "--json"]));
+    let conf: Vec<Vec<u64>> = serde_json::from_value(ie["confusion"].clone()).unwrap();
+    assert_eq!(conf.iter().flatten().sum::<u64>(), ie["frames"].as_u64().unwrap());
+    let right: u64 = (0..conf.len()).map(|i| conf[i][i]).sum();
+    assert!((right as f64 / ie["frames"].as_f64().unwrap() - ie["accuracy"].as_f64().unwrap()).abs() < 1e-12);
+    for (k, cl) in ie["classes"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(cl["support"].as_u64().unwrap(), conf[k].iter().sum::<u64>());
+    }
+
     let q = d.join("q.model");
     let qj = json(&run(&["quantize", "--model", p(&model), "--out", p(&q), "--json"]));
     assert_eq!(qj["weights"], "int8");

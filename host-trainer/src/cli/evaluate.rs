@@ -142,6 +142,16 @@ pub fn run(
                 "{} frames: per-frame accuracy {:.3}, after the last frame {:.3}",
                 e.frames, e.accuracy, e.final_accuracy
             );
+            println!("\n{:<16}  {:>7}  {:>9}  {:>6}  {:>5}", "intention", "frames", "precision", "recall", "F1");
+            for c in &e.classes {
+                println!("{:<16}  {:>7}  {:>9.3}  {:>6.3}  {:>5.3}", c.label, c.support, c.precision, c.recall, c.f1);
+            }
+            println!("confusion over the frames (rows: true intention, columns: the argmax, numbered as the rows)");
+            for (r, row) in e.confusion.iter().enumerate() {
+                let cells: Vec<String> = row.iter().map(|x| format!("{x:>6}")).collect();
+                println!("{r:>3} {:<16}{}", e.classes[r].label, cells.join(""));
+            }
+            println!();
             for f in &fx {
                 println!(
                     "{} ({} bytes): per-frame accuracy {:.3} ({} against f32), after the last frame {:.3}",
