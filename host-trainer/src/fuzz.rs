@@ -421,6 +421,60 @@ pub fn cad120_labels(data: &[u8]) {
     }
     let mut subjects = HashMap::new();
     let _ = data::cad120::parse_activity_labels_text(&text, Path::new("activityLabel.txt"), &mut subjects);
+    cad120_annotations(&text);
+}
+
+/// The annotation-tree reader on `text` as an `activityLabel.txt`, as a `labeling.txt` and as both: its videos are
+/// sorted and well-formed, and the cross-check of a data set built from them finds no difference but videos without
+/// segments.
+fn cad120_annotations(text: &str) {
+    let file = |name: &str| vec![(Path::new(name).to_path_buf(), text.to_string())];
+    for (activity, labeling) in [(true, false), (false, true), (true, true)] {
+        let activity = if activity { file("activityLabel.txt") } else { Vec::new() };
+        let labeling = if labeling { file("labeling.txt") } else { Vec::new() };
+        if let Ok(ann) = data::cad120::annotations_from_texts(Path::new("."), &activity, &labeling) {
+            cad120_annotations_hold(&ann);
+        }
+    }
+}
+
+/// What [`cad120_annotations`] checks of annotations that were read.
+fn cad120_annotations_hold(ann: &data::cad120::Cad120Annotations) {
+    assert!(ann.videos.windows(2).all(|w| w[0].id < w[1].id), "videos not sorted and unique");
+    for v in &ann.videos {
+        assert_eq!(v.segments.len(), v.affordances.len(), "affordances not one per segment");
+        assert!(v.segments.iter().all(|s| 1 <= s.start && s.start <= s.end), "segment with a bad range");
+        assert!(v.segments.windows(2).all(|w| w[0].start < w[1].start && w[0].end <= w[1].start), "segments overlap");
+        assert!(v.segments.iter().all(|s| usize::from(s.label) < data::SUB_ACTIVITIES.len()), "bad label");
+    }
+    let ds = data::Dataset {
+        name: "fuzz".into(),
+        rate_hz: 1.0,
+        feature_names: vec!["f".into()],
+        label_names: data::SUB_ACTIVITIES.iter().map(|s| s.to_string()).collect(),
+        sequences: ann
+            .videos
+            .iter()
+            .filter(|v| !v.segments.is_empty())
+            .map(|v| data::Sequence {
+                id: v.id.clone(),
+                group: v.subject.clone(),
+                features: vec![0.0; v.segments.len()],
+                labels: v.segments.iter().map(|s| s.label).collect(),
+            })
+            .collect(),
+    };
+    let check = data::cad120::cross_check_segments(&ds, ann);
+    assert_eq!(check.segments_matched, ann.num_segments(), "a data set of the annotations' own labels differs");
+    assert!(
+        check
+            .differences
+            .iter()
+            .all(|d| d.differences == [data::cad120::SegmentDifference::AnnotationsOnly { segments: 0 }]),
+        "{}",
+        check.report()
+    );
+    let _ = (ann.to_string(), check.report());
 }
 
 /// The CAD-120 segment feature-file parser; a parsed file's blocks have their documented sizes.

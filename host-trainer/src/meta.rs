@@ -41,6 +41,10 @@ pub struct Recipe {
     pub select_prefixes: Vec<String>,
     /// Whether the one-hot of each frame's label was appended as columns `label_<name>` (`--label-onehot`).
     pub label_onehot: bool,
+    /// The feature set that built the columns from the data's blocks (`--feature-set`, canonical spec such as
+    /// `skel+max(obj)`; [`crate::data::feature_set`]), applied after the prefixes and before the label one-hot.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feature_set: Option<String>,
     /// Fields this host does not know (another version's), kept as they are.
     #[serde(flatten)]
     pub extra: serde_json::Map<String, serde_json::Value>,
@@ -219,6 +223,19 @@ impl ModelMeta {
             ..ds.clone()
         };
         let f = usize::from(dims.features);
+        // Columns the model reads that the data lacks are built as the recipe built them: the feature set from the
+        // raw blocks (a model trained on pooled objects reads `objmax_*`, which raw segment data does not have).
+        let lacks = |out: &Dataset| match self.features.as_ref().and_then(|f| f.names.as_ref()) {
+            Some(names) => names.iter().any(|n| !n.starts_with("label_") && !out.feature_names.contains(n)),
+            None => out.num_features() != f,
+        };
+        if let Some(spec) = self.recipe.as_ref().and_then(|r| r.feature_set.as_deref())
+            && lacks(&out)
+        {
+            let set = crate::data::FeatureSet::parse(spec)
+                .map_err(|e| usage(format!("{model}: its recipe's feature set `{spec}` does not parse: {e}")))?;
+            out = set.apply(&out).map_err(|e| usage(format!("{source}: {} (as {model} reads it)", e.message)))?;
+        }
         let wants_onehot = self.recipe.as_ref().is_some_and(|r| r.label_onehot);
         if wants_onehot && !out.feature_names.iter().any(|n| n.starts_with("label_")) {
             out = out.with_label_onehot();

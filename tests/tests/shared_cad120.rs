@@ -8,10 +8,12 @@
 //!
 //! The figures asserted were counted from the files with Python's `csv` module and with `awk`, independently of the
 //! trainer's reader; the label sequences are also checked against the release's own `labeling.txt` and
-//! `activityLabel.txt` files, parsed here by hand.
+//! `activityLabel.txt` files, parsed here by hand, and read with the trainer's annotation reader
+//! `host_trainer::data::cad120::read_cad120_annotations` and its cross-check `cross_check_segments`.
 
 use consistency_tests::shared;
-use host_trainer::data::{CsvOptions, Dataset, SUB_ACTIVITIES, read_csv};
+use host_trainer::data::cad120::{QuirkKind, SegmentDifference, cross_check_segments, read_cad120_annotations};
+use host_trainer::data::{CsvOptions, DEFAULT_MAX_INPUT_BYTES, Dataset, SUB_ACTIVITIES, read_csv};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::Path;
@@ -151,4 +153,100 @@ fn real_cad120_segments_hold_what_the_release_annotates() {
         }
     }
     assert_eq!(short, LAST_SEGMENT_MISSING);
+}
+
+/// (subject, videos, segments) in the annotation files: those of `segments.csv` and the five last segments without
+/// features (three of subject5, two of subject3).
+const ANNOTATED_SUBJECTS: [(&str, usize, usize); 4] =
+    [("subject1", 31, 295), ("subject3", 31, 321), ("subject4", 31, 276), ("subject5", 31, 299)];
+
+/// The quirks of the release's `labeling.txt` files: (file below `annotations/`, line, video, what).
+fn release_quirks() -> Vec<(&'static str, usize, &'static str, QuirkKind)> {
+    let gap = |segment, from, to| QuirkKind::Gap { segment, from, to };
+    vec![
+        ("Subject1_annotations/making_cereal/labeling.txt", 44, "1204142616", gap(8, 296, 306)),
+        ("Subject3_annotations/having_meal/labeling.txt", 7, "0510142336", gap(7, 271, 278)),
+        ("Subject3_annotations/taking_medicine/labeling.txt", 3, "1204174554", gap(3, 147, 246)),
+        ("Subject3_annotations/unstacking_objects/labeling.txt", 23, "1204175712", gap(14, 564, 566)),
+        ("Subject4_annotations/cleaning_objects/labeling.txt", 13, "0510172333", gap(13, 531, 535)),
+        (
+            "Subject4_annotations/unstacking_objects/labeling.txt",
+            24,
+            "1130151154",
+            QuirkKind::SharedFrame { segment: 5, frame: 151 },
+        ),
+    ]
+}
+
+#[test]
+fn real_cad120_annotations_are_read_and_cross_checked() {
+    let context = "shared_cad120::real_cad120_annotations_are_read_and_cross_checked";
+    let Some(root) = shared(context, "data/cad120-real/annotations") else {
+        return;
+    };
+    let ann = read_cad120_annotations(&root, DEFAULT_MAX_INPUT_BYTES).unwrap_or_else(|e| panic!("{e}"));
+    // Every file of the 40 folders (4 subjects x 10 activities) parses; each folder's two files list the same videos.
+    assert_eq!((ann.activity_label_files.len(), ann.labeling_files.len()), (40, 40));
+    assert_eq!((ann.videos.len(), ann.num_segments()), (124, 1191));
+    for v in &ann.videos {
+        let folder = v.labeling_file.as_deref().and_then(Path::parent);
+        assert_eq!(v.activity_label_file.as_deref().and_then(Path::parent), folder, "video {}", v.id);
+        let subject = v.subject.as_deref().unwrap_or_else(|| panic!("video {} has no subject", v.id));
+        let subject_folder = folder.and_then(Path::parent).and_then(Path::file_name).unwrap().to_string_lossy();
+        assert!(subject_folder.eq_ignore_ascii_case(&format!("{subject}_annotations")), "video {}", v.id);
+        assert!((1..=5).contains(&v.objects.len()), "video {}", v.id);
+        assert!(v.affordances.iter().all(|a| a.len() == v.objects.len()), "video {}", v.id);
+    }
+    for (subject, videos, segments) in ANNOTATED_SUBJECTS {
+        let of: Vec<_> = ann.videos.iter().filter(|v| v.subject.as_deref() == Some(subject)).collect();
+        assert_eq!((of.len(), of.iter().map(|v| v.segments.len()).sum::<usize>()), (videos, segments), "{subject}");
+    }
+    // The README's video left out of segments.csv is not in the annotation files either.
+    assert!(ann.video("0505003751").is_none());
+    // Accepted quirks: five gaps between segments and one frame shared by two segments; nothing else.
+    let quirks: Vec<_> = ann
+        .quirks
+        .iter()
+        .map(|q| (q.path.strip_prefix(&root).unwrap().to_str().unwrap(), q.line, q.video.as_str(), q.kind.clone()))
+        .collect();
+    assert_eq!(quirks, release_quirks());
+
+    // Against segments.csv: the same 124 videos and subjects, the same labels in order; five videos differ, each by
+    // a last annotated segment without features.
+    let Some(csv) = shared(context, "data/cad120-real/segments.csv") else {
+        return;
+    };
+    let ds = read_csv(&csv, &CsvOptions::default()).unwrap();
+    let check = cross_check_segments(&ds, &ann);
+    assert_eq!((check.videos_annotated, check.videos_with_features, check.videos_in_both), (124, 124, 124));
+    assert_eq!((check.segments_annotated, check.segments_with_features), (1191, 1186));
+    assert_eq!((check.segments_compared, check.segments_matched), (1186, 1186));
+    let differences: Vec<(&str, &[SegmentDifference])> =
+        check.differences.iter().map(|d| (d.video.as_str(), d.differences.as_slice())).collect();
+    let last_missing = |annotated: usize, label: &str| SegmentDifference::SegmentCount {
+        annotated,
+        with_features: annotated - 1,
+        extra: vec![label.to_string()],
+    };
+    let expected = [
+        ("0129112342", 8, "null"),
+        ("0511141007", 16, "null"),
+        ("0511141231", 22, "null"),
+        ("1204173846", 12, "placing"),
+        ("1204174740", 11, "placing"),
+    ];
+    assert_eq!(expected.map(|(v, _, label)| (v, label)), LAST_SEGMENT_MISSING);
+    let expected: Vec<_> = expected.iter().map(|&(v, n, label)| (v, vec![last_missing(n, label)])).collect();
+    assert_eq!(differences, expected.iter().map(|(v, d)| (*v, d.as_slice())).collect::<Vec<_>>());
+    assert_eq!(
+        check.report(),
+        "annotations: 124 videos, 1191 segments; segment data: 124 videos, 1186 segments\n\
+         in both: 124 videos; 1186 of 1186 compared segments have the same label\n\
+         5 videos differ:\n  \
+         0129112342: 8 segments annotated, 7 with features (the last annotated, null, has no features)\n  \
+         0511141007: 16 segments annotated, 15 with features (the last annotated, null, has no features)\n  \
+         0511141231: 22 segments annotated, 21 with features (the last annotated, null, has no features)\n  \
+         1204173846: 12 segments annotated, 11 with features (the last annotated, placing, has no features)\n  \
+         1204174740: 11 segments annotated, 10 with features (the last annotated, placing, has no features)\n"
+    );
 }

@@ -1,6 +1,6 @@
 //! Where a command's data comes from: a built-in generator or files in one of the supported formats.
 
-use crate::data::{self, DEFAULT_MAX_INPUT_BYTES, Dataset};
+use crate::data::{self, DEFAULT_MAX_INPUT_BYTES, Dataset, FeatureSet};
 use crate::error::AppError;
 use crate::meta::ModelMeta;
 use clap::{Args, ValueEnum};
@@ -43,6 +43,10 @@ pub struct DataArgs {
     /// Keep only feature columns whose names start with one of these prefixes (comma-separated, e.g. `gaze_,joint_`).
     #[arg(long, value_delimiter = ',', value_name = "PREFIX,...")]
     pub features: Vec<String>,
+    /// Build the columns from the data's blocks: a named set (`skeleton`, `skeleton+objects`, `paper`) or a spec such
+    /// as `skel+max(obj)` (`max(family)`/`mean(family)` pool a family over its slots); see the README's table.
+    #[arg(long, value_name = "SET", conflicts_with = "features", value_parser = parse_feature_set)]
+    pub feature_set: Option<FeatureSet>,
     /// Append the one-hot of each frame's label to its features (the authors' code feeds the past label).
     #[arg(long)]
     pub label_onehot: bool,
@@ -70,7 +74,7 @@ impl DataArgs {
     /// feature selection, no label one-hot.
     pub fn is_plain_builtin(&self, which: Builtin, default: Builtin) -> bool {
         let source = if self.names_no_source() { Some(default) } else { self.builtin };
-        source == Some(which) && self.features.is_empty() && !self.label_onehot
+        source == Some(which) && self.features.is_empty() && self.feature_set.is_none() && !self.label_onehot
     }
 
     /// [`DataArgs::load`], with the built-in `default` when no source is named.
@@ -196,6 +200,12 @@ impl DataArgs {
                 AppError::Usage(format!("--features {joined}: in {}, {}", self.source_name(), e.message))
             })?
         };
+        let ds = match &self.feature_set {
+            Some(set) => set
+                .apply(&ds)
+                .map_err(|e| AppError::Usage(format!("--feature-set {set}: in {}, {}", self.source_name(), e.message)))?,
+            None => ds,
+        };
         let ds = if self.label_onehot { ds.with_label_onehot() } else { ds };
         ds.validate()?;
         Ok(ds)
@@ -223,9 +233,15 @@ impl DataArgs {
             rate_hz: ds.rate_hz,
             select_prefixes: self.features.clone(),
             label_onehot: self.label_onehot,
+            feature_set: self.feature_set.as_ref().map(FeatureSet::to_string),
             extra: Default::default(),
         }
     }
+}
+
+/// Clap's parser of `--feature-set`: a named set or a spec, refused with the reason before anything runs.
+fn parse_feature_set(text: &str) -> Result<FeatureSet, String> {
+    FeatureSet::parse(text)
 }
 
 /// A built-in data set.

@@ -396,6 +396,7 @@ fn default_data() -> DataArgs {
         rate_hz: None,
         data_seed: 0,
         features: vec![],
+        feature_set: None,
         label_onehot: false,
         labels: None,
         max_input_mib: crate::data::DEFAULT_MAX_INPUT_BYTES >> 20,

@@ -11,11 +11,23 @@
 //!
 //! Both use the label vocabulary [`SUB_ACTIVITIES`] (ids 0..9 in that order) and, when the subject is known from an
 //! `activityLabel.txt`, make it the sequence's group so cross-validation can hold out whole subjects.
+//!
+//! [`read_cad120_annotations`] reads a whole annotation tree (every `activityLabel.txt` and `labeling.txt`: subject,
+//! activity, objects and segments per video, with the real release's quirks recorded), and
+//! [`cross_check_segments`] compares a segment data set such as `segments.csv` with it, naming the videos that
+//! differ. [`find_activity_labels`] looks for the annotations next to a segment feature folder.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Sequence, fsutil};
+
+mod annotations;
+pub(crate) use annotations::annotations_from_texts;
+pub use annotations::{
+    ACTIVITY_LABEL_FILE, AnnotationQuirk, Cad120AnnotatedVideo, Cad120Annotations, LABELING_FILE, QuirkKind,
+    SegmentCrossCheck, SegmentDifference, VideoDifference, cross_check_segments, read_cad120_annotations,
+};
 
 /// The ten CAD-120 sub-activities; a label id is an index into this list.
 pub const SUB_ACTIVITIES: [&str; 10] =
@@ -264,6 +276,40 @@ fn subjects_from(path: &Path, limit: u64) -> Result<HashMap<String, String>, Dat
         }
     }
     Ok(subjects)
+}
+
+/// Folder levels [`find_activity_labels`] searches below the segment folder and its parent, and below its
+/// grandparent: the released layout `Subject<N>_annotations/<activity>/activityLabel.txt` needs two.
+const FIND_DEPTHS: [usize; 3] = [3, 3, 2];
+
+/// The most folders [`find_activity_labels`] lists, so a guess next to a large folder tree stays quick.
+const FIND_BUDGET: usize = 2048;
+
+/// Where the activity labels of a segment feature folder probably are: the first of `segment_dir` (resolved to an
+/// absolute path), its parent and its grandparent that has an `activityLabel.txt` at most three, three and two folder
+/// levels below it; `None` when none has one within 2 048 folders listed, or `segment_dir` does not resolve.
+///
+/// The released archives unpack to `features_cad120_ground_truth_segmentation/features_binary_svm_format/` beside
+/// `Subject<N>_annotations/`, so the grandparent of the segment folder holds the annotations. The result is meant for
+/// [`Cad120SegmentOptions::activity_labels`] (which searches four levels below it). Unreadable folders are skipped.
+pub fn find_activity_labels(segment_dir: &Path) -> Option<PathBuf> {
+    fn has_below(dir: &Path, depth: usize, budget: &mut usize) -> bool {
+        if dir.join(annotations::ACTIVITY_LABEL_FILE).is_file() {
+            return true;
+        }
+        if depth == 0 || *budget == 0 {
+            return false;
+        }
+        *budget -= 1;
+        let Ok(entries) = fsutil::sorted_entries(dir) else { return false };
+        entries.iter().any(|e| e.is_dir() && has_below(e, depth - 1, budget))
+    }
+    if fsutil::is_stdio(segment_dir) {
+        return None;
+    }
+    let dir = std::fs::canonicalize(segment_dir).ok()?;
+    let mut budget = FIND_BUDGET;
+    dir.ancestors().zip(FIND_DEPTHS).find(|&(d, depth)| has_below(d, depth, &mut budget)).map(|(d, _)| d.to_path_buf())
 }
 
 /// One skeleton frame: its number, joint positions in mm and the orientations of the first 11 joints.

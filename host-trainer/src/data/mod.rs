@@ -23,6 +23,7 @@ use std::path::PathBuf;
 pub mod acticipate;
 pub mod cad120;
 pub mod csv;
+pub mod feature_set;
 pub mod synth;
 
 mod fsutil;
@@ -37,6 +38,7 @@ pub use cad120::{
     Cad120Options, Cad120SegmentOptions, SUB_ACTIVITIES, SegmentFeatures, load_cad120_segments, load_cad120_skeleton,
 };
 pub use csv::{CsvOptions, parse_csv, read_csv, write_csv};
+pub use feature_set::FeatureSet;
 pub use synth::{ActicipateLikeConfig, Cad120LikeConfig, acticipate_like, cad120_like};
 
 /// One recorded sequence (a CAD-120 video, an ACTICIPATE trial): frames of features, each with a label.
