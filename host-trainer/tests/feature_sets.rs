@@ -20,7 +20,7 @@ fn cad120_layout() -> Dataset {
     let seq = |id: &str, salt: usize| Sequence {
         id: id.into(),
         group: Some(format!("subject{salt}")),
-        features: (0..6 * f).map(|j| ((j * 7 + salt) % 3 == 0) as u8 as f32).collect(),
+        features: (0..6 * f).map(|j| f32::from(u8::from((j * 7 + salt).is_multiple_of(3)))).collect(),
         labels: vec![0, 1, 2, 1, 0, 2],
     };
     Dataset {
@@ -50,14 +50,18 @@ fn blob_sizes(ds: &Dataset, embed: usize, hidden: usize) -> (usize, usize) {
 #[test]
 fn the_named_sets_have_their_documented_widths_and_fit_the_budgets() {
     let ds = cad120_layout();
-    // (set, columns, E, H): the first two at the default architecture, `paper` at the paper preset's.
+    // (set, columns, E, H): the first two at the default architecture; `paper` at E = 20, H = 10: its 1 410 column
+    // names alone take 18 KB of the int8 blob's 64 KiB.
     for (name, width, embed, hidden) in
-        [("skeleton", 630, 50, 20), ("skeleton+objects", 810, 50, 20), ("paper", 1410, 30, 10)]
+        [("skeleton", 630, 50, 20), ("skeleton+objects", 810, 50, 20), ("paper", 1410, 20, 10)]
     {
         let out = FeatureSet::parse(name).unwrap().apply(&ds).unwrap();
         assert_eq!(out.num_features(), width, "{name}");
         assert!(out.validate().is_ok());
         let (f32_bytes, int8_bytes) = blob_sizes(&out, embed, hidden);
+        eprintln!(
+            "{name}: {width} columns, f32 {f32_bytes} bytes, int8 {int8_bytes} bytes (E = {embed}, H = {hidden})"
+        );
         assert!(f32_bytes <= 256 << 10, "{name}: f32 blob {f32_bytes} bytes");
         assert!(int8_bytes <= 64 << 10, "{name}: int8 blob {int8_bytes} bytes");
     }

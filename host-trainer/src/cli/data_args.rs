@@ -201,9 +201,9 @@ impl DataArgs {
             })?
         };
         let ds = match &self.feature_set {
-            Some(set) => set
-                .apply(&ds)
-                .map_err(|e| AppError::Usage(format!("--feature-set {set}: in {}, {}", self.source_name(), e.message)))?,
+            Some(set) => set.apply(&ds).map_err(|e| {
+                AppError::Usage(format!("--feature-set {set}: in {}, {}", self.source_name(), e.message))
+            })?,
             None => ds,
         };
         let ds = if self.label_onehot { ds.with_label_onehot() } else { ds };

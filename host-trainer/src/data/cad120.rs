@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 
 use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Sequence, fsutil};
 
-mod annotations;
+pub mod annotations;
 pub(crate) use annotations::annotations_from_texts;
 pub use annotations::{
     ACTIVITY_LABEL_FILE, AnnotationQuirk, Cad120AnnotatedVideo, Cad120Annotations, LABELING_FILE, QuirkKind,

@@ -23,6 +23,10 @@
 //! are missing here; and the 5 object slots are pooled into one (the controller reads at most 4 096 columns, and a
 //! 5-slot input would exceed the blob budget many times over).
 //!
+//! Blob sizes with the column names (`host-trainer/tests/feature_sets.rs` checks them against the controller's
+//! budgets, f32 <= 256 KiB and int8 <= 64 KiB): `skeleton` and `skeleton+objects` fit at the default E = 50, H = 20
+//! (`skeleton+objects`: 206 KB f32, 61 KB int8); `paper` fits at E <= 20 with H = 10 (its 1 410 names take 18 KB).
+//!
 //! The set is stored in the model's recipe, so `evaluate`, `predict` and a controller's front end build the same
 //! columns from the same raw blocks.
 
@@ -127,12 +131,12 @@ impl FeatureSet {
     /// The columns of `ds` this set builds, and the data set with exactly those columns. Refused when an item's
     /// family has no column in `ds`, or a pooled family's slots do not all have the same indices.
     pub fn apply(&self, ds: &Dataset) -> Result<Dataset, DataError> {
-        // Family -> index -> [(slot, column)].
-        let mut families: BTreeMap<&str, BTreeMap<u32, Vec<(Option<u32>, usize)>>> = BTreeMap::new();
+        // Family -> index -> the columns of that index, one per slot in the data's order.
+        let mut families: BTreeMap<&str, BTreeMap<u32, Vec<usize>>> = BTreeMap::new();
         let mut order: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
         for (c, name) in ds.feature_names.iter().enumerate() {
-            if let Some((family, slot, index)) = split(name) {
-                families.entry(family).or_default().entry(index).or_default().push((slot, c));
+            if let Some((family, _slot, index)) = split(name) {
+                families.entry(family).or_default().entry(index).or_default().push(c);
                 order.entry(family).or_default().push(c);
             }
         }
@@ -161,7 +165,7 @@ impl FeatureSet {
                             )));
                         }
                         let name = format!("{}{}_{index}", item.family, pool.name());
-                        plan.push((name, cols.iter().map(|&(_, c)| c).collect(), Some(pool)));
+                        plan.push((name, cols.clone(), Some(pool)));
                     }
                 }
             }

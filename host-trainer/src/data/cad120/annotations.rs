@@ -820,7 +820,7 @@ mod tests {
         assert_eq!(ann.labeling_files, [s1.join("labeling.txt"), s3.join("labeling.txt")]);
         let ids: Vec<&str> = ann.videos.iter().map(|v| v.id.as_str()).collect();
         assert_eq!(ids, ["v1", "v2", "v3", "v4", "v5"]);
-        assert_eq!(ann.num_segments(), 3 + 3 + 2 + 0 + 1);
+        assert_eq!(ann.num_segments(), 9); // v1 3, v2 3, v3 2, v4 none, v5 1
 
         let v1 = ann.video("v1").unwrap();
         assert_eq!((v1.subject.as_deref(), v1.activity.as_deref()), (Some("subject1"), Some("cereal")));
