@@ -5,10 +5,12 @@
 //! parallel on up to `threads` threads; each fold's training is single-threaded and seeded by `seed + fold`, so the
 //! results do not depend on the thread count.
 
+use crate::baseline::{BaselineEval, evaluate_bigram};
 use crate::data::Dataset;
 use crate::error::AppError;
 use crate::eval::{
-    ClassReport, CoreModel, Evaluation, evaluate_anticipation, evaluate_anticipation_core, fixed as num, mean_std,
+    ClassReport, CoreModel, Evaluation, PaperCounts, evaluate_anticipation, evaluate_anticipation_core, fixed as num,
+    mean_std,
 };
 use crate::export::OwnedModel;
 use crate::quant::{quantize, weight_kind_name};
@@ -111,6 +113,8 @@ pub struct FoldResult {
     pub blob_bytes: usize,
     /// The fixed-point models' evaluations on the same fold, in the order of [`CvConfig::fixed`].
     pub fixed: Vec<FixedFold>,
+    /// The label-only bigram baseline fit on the fold's training sequences, on the same test windows.
+    pub baseline: BaselineEval,
 }
 
 /// Mean and standard deviation over folds.
@@ -173,12 +177,43 @@ pub struct CvReport {
     pub fixed: Vec<FixedSummary>,
     /// Per action, pooled over the folds' test windows (counts summed, then scored).
     pub classes: Option<ClassReport>,
+    /// The paper's protocol on the same windows, pooled over the test folds ([`crate::eval::PaperCounts`]).
+    pub paper: PaperSummary,
+    /// The label-only bigram baseline ([`crate::baseline`]) under both metrics.
+    pub baseline: BaselineSummary,
     /// Sequences too short for the window (at most W frames): they give no window to train or test on.
     pub short_sequences: Vec<String>,
     /// Per-fold results.
     pub per_fold: Vec<FoldResult>,
     /// Wall-clock seconds of the whole cross-validation.
     pub seconds: f64,
+}
+
+/// The paper's protocol, pooled over the test folds.
+#[derive(Clone, Debug, Serialize)]
+pub struct PaperSummary {
+    /// Windows kept over all folds (at least two real actions in their future).
+    pub windows: u64,
+    /// Per step: greedy F1 (END a class, pooled windows).
+    pub greedy: Vec<f64>,
+    /// Per step: best-beam F1.
+    pub beam: Vec<f64>,
+}
+
+impl PaperSummary {
+    fn of(counts: &PaperCounts) -> Self {
+        let (greedy, beam) = counts.f1();
+        PaperSummary { windows: counts.windows, greedy, beam }
+    }
+}
+
+/// The bigram baseline over the folds.
+#[derive(Clone, Debug, Serialize)]
+pub struct BaselineSummary {
+    /// Per step: the strict micro F1 (END targets excluded), mean and std over folds.
+    pub f1: Vec<MeanStd>,
+    /// Per step: F1 under the paper's protocol, pooled over the test folds.
+    pub paper: Vec<f64>,
 }
 
 /// Runs one fold: train on every sequence not in `test`, evaluate on `test`.
@@ -208,7 +243,9 @@ fn run_fold(
     groups.sort();
     groups.dedup();
     let secs: f64 = trained.history.iter().map(|h| h.seconds).sum();
+    let baseline = evaluate_bigram(ds, &train, test, cfg.train.window, cfg.train.horizon);
     Ok(FoldResult {
+        baseline,
         fold,
         test_groups: groups,
         test_sequences: test.len(),
@@ -320,6 +357,11 @@ pub fn cross_validate(
         beam_mass: col(&|r| r.eval.beam_mass),
         fixed,
         classes: ClassReport::pooled(per_fold.iter().map(|r| &r.eval.classes)),
+        paper: PaperSummary::of(&PaperCounts::pooled(per_fold.iter().map(|r| &r.eval.paper))),
+        baseline: BaselineSummary {
+            f1: (0..horizon).map(|s| col(&|r| r.baseline.f1[s])).collect(),
+            paper: PaperCounts::pooled(per_fold.iter().map(|r| &r.baseline.paper)).f1().0,
+        },
         short_sequences: ds.sequences.iter().filter(|s| s.len() <= cfg.train.window).map(|s| s.id.clone()).collect(),
         per_fold,
         seconds: start.elapsed().as_secs_f64(),
@@ -358,6 +400,22 @@ impl CvReport {
         }
         s += &format!("\nprobability mass of the {} beams: {}\n", self.beams, c(self.beam_mass));
         s += &legend(self.beams, self.folds);
+        s += &format!(
+            "\nthe paper's protocol (windows with at least two real actions ahead, END a class, {} windows pooled over \
+             the test folds) and the label-only bigram baseline\n{:>4}  {:>12}  {:>12}  {:>15}  {:>14}\n",
+            self.paper.windows, "step", "paper greedy", "paper beam", "bigram F1", "bigram paper"
+        );
+        for i in 0..self.horizon {
+            let at = |v: &[f64]| v.get(i).map_or_else(|| "-".to_string(), |x| num(*x, 3, false));
+            s += &format!(
+                "{:>4}  {:>12}  {:>12}  {:>15}  {:>14}\n",
+                i + 1,
+                at(&self.paper.greedy),
+                at(&self.paper.beam),
+                self.baseline.f1.get(i).map_or_else(|| "-".to_string(), |m| c(*m)),
+                at(&self.baseline.paper)
+            );
+        }
         if let Some(classes) = &self.classes {
             s += "\n";
             s += &classes.table();

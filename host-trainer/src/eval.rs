@@ -244,6 +244,69 @@ pub struct Evaluation {
     /// Per action: precision, recall and F1 of greedy decoding and of the best beam, pooled over the steps, and
     /// their confusion matrices.
     pub classes: ClassReport,
+    /// The counts of the paper's protocol on the same windows ([`PaperCounts`]).
+    pub paper: PaperCounts,
+}
+
+/// The scoring of the paper's authors' code, kept beside the strict metric: only windows whose future holds at least
+/// two real actions are kept, and at each step the ended future (END padding) is a class like any other, so a step
+/// past the sequence's end is right when the decoder predicts END there. Its per-step F1 is scikit-learn's micro F1
+/// over the kept windows, which for one label per window is the fraction right; cross-validation pools the counts
+/// over the test folds before dividing, as the authors' single scikit-learn call over all folds does.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PaperCounts {
+    /// Windows kept (at least two real actions in the future).
+    pub windows: u64,
+    /// Per step: kept windows whose greedy decode is right at that step (END included).
+    pub greedy_hits: Vec<u64>,
+    /// The same for the most probable beam.
+    pub beam_hits: Vec<u64>,
+}
+
+impl PaperCounts {
+    /// Counts over `horizon` steps.
+    pub fn new(horizon: usize) -> Self {
+        PaperCounts { windows: 0, greedy_hits: vec![0; horizon], beam_hits: vec![0; horizon] }
+    }
+
+    /// Adds one window's targets (END = `end`) and two decodes; a window with fewer than two real targets is not
+    /// kept.
+    pub fn add(&mut self, targets: &[u16], end: u16, greedy: &[u8], beam: &[u8]) {
+        if targets.iter().filter(|&&t| t < end).count() < 2 {
+            return;
+        }
+        self.windows += 1;
+        // A padded target is END: predicting END there is right, as the padding class is in the authors' scoring.
+        for (s, &t) in targets.iter().enumerate() {
+            let t = t.min(end);
+            self.greedy_hits[s] += u64::from(greedy.get(s).map(|&a| u16::from(a).min(end)) == Some(t));
+            self.beam_hits[s] += u64::from(beam.get(s).map(|&a| u16::from(a).min(end)) == Some(t));
+        }
+    }
+
+    /// The sum of several folds' counts (all of the same horizon).
+    pub fn pooled<'a>(parts: impl IntoIterator<Item = &'a PaperCounts>) -> PaperCounts {
+        let mut out = PaperCounts::default();
+        for p in parts {
+            if out.greedy_hits.is_empty() {
+                out = PaperCounts::new(p.greedy_hits.len());
+            }
+            out.windows += p.windows;
+            for (a, b) in out.greedy_hits.iter_mut().zip(&p.greedy_hits) {
+                *a += b;
+            }
+            for (a, b) in out.beam_hits.iter_mut().zip(&p.beam_hits) {
+                *a += b;
+            }
+        }
+        out
+    }
+
+    /// Per step, the greedy and the best-beam F1 under this protocol.
+    pub fn f1(&self) -> (Vec<f64>, Vec<f64>) {
+        let f = |h: &[u64]| h.iter().map(|&x| fraction(x, self.windows)).collect();
+        (f(&self.greedy_hits), f(&self.beam_hits))
+    }
 }
 
 /// One action's scores for one decoder, pooled over the steps of every window (END-padded steps excluded).
@@ -478,6 +541,8 @@ pub fn evaluate_anticipation_core(
     let mut confusion = [vec![vec![0u64; v]; real_actions], vec![vec![0u64; v]; real_actions]];
     let mut mass = 0.0f64;
     let mut agree = 0usize;
+    let mut paper = PaperCounts::new(horizon);
+    let end_id = end.map_or(u16::MAX, |e| e as u16);
     let mut ant = HostRunner::new(model)?;
     let streaming = model.dims().context == ContextMode::Streaming;
     for (k, w) in wins.items.iter().enumerate() {
@@ -495,6 +560,7 @@ pub fn evaluate_anticipation_core(
             agree += 1;
         }
         let targets = &wins.targets[k * horizon..(k + 1) * horizon];
+        paper.add(targets, end_id.min(wins.end_action), &g.beams[0], &p.beams[0]);
         let real = |truth: u16| Some(usize::from(truth)) != end && usize::from(truth) < v;
         let right = |b: &[u8]| targets.iter().zip(b).filter(|&(&t, &a)| real(t) && u16::from(a) == t).count();
         // The first beam with the most right steps: `max_by_key` would keep the last of equals.
@@ -547,6 +613,7 @@ pub fn evaluate_anticipation_core(
     let [greedy_confusion, beam_confusion] = confusion;
     Ok(Evaluation {
         classes: ClassReport::from_confusions(labels, greedy_confusion, beam_confusion),
+        paper,
         beams,
         horizon,
         windows: wins.len(),
@@ -712,6 +779,25 @@ mod tests {
         // An action never predicted has precision 0, not NaN.
         let never = ClassReport::from_confusions(vec!["x".into(), "y".into()], vec![vec![1, 0], vec![1, 0]], g);
         assert_eq!((never.greedy[1].precision, never.greedy[1].f1), (0.0, 0.0));
+    }
+
+    #[test]
+    fn the_paper_protocol_keeps_two_real_actions_and_scores_end_as_a_class() {
+        // Actions 0..3, END = 3; N = 3.
+        let mut c = PaperCounts::new(3);
+        // One real action ahead: not kept.
+        c.add(&[1, 3, 3], 3, &[1, 3, 3], &[1, 3, 3]);
+        assert_eq!(c.windows, 0);
+        // Two real ahead, then END: greedy right at all three (END predicted at the end), beam wrong at step 2.
+        c.add(&[1, 2, 3], 3, &[1, 2, 3], &[1, 0, 3]);
+        // Three real: greedy wrong at step 3 (an early END), beam right throughout.
+        c.add(&[0, 0, 2], 3, &[0, 0, 3], &[0, 0, 2]);
+        assert_eq!(c.windows, 2);
+        assert_eq!(c.greedy_hits, vec![2, 2, 1]);
+        assert_eq!(c.beam_hits, vec![2, 1, 2]);
+        let pooled = PaperCounts::pooled([&c, &c]);
+        assert_eq!((pooled.windows, pooled.greedy_hits.clone()), (4, vec![4, 4, 2]));
+        assert_eq!(pooled.f1().0, vec![1.0, 1.0, 0.5]);
     }
 
     #[test]

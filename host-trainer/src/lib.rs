@@ -1,5 +1,6 @@
 //! Host side of the anticipation workflow: data sets, training, cross-validated evaluation, export and the CLI.
 
+pub mod baseline;
 pub mod bench;
 pub mod cli;
 pub mod crossval;

@@ -167,3 +167,36 @@ fn experiment_prints_its_tables_and_writes_its_files() {
     assert!(stderr(&o).contains("missing.csv"), "{}", stderr(&o));
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn cad120_segments_load_objects_and_fold_by_subject_and_check_against_the_annotations() {
+    let d = scratch(SUITE, "segments");
+    let segs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/cad120/segments");
+    let model = d.join("m.model");
+    let base = ["--cad120-segments", p(&segs), "--window", "1", "--epochs", "1", "--val-fraction", "0"];
+    let o = run(&[&["train"][..], &base, &["--out", p(&model)]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["inspect", "--model", p(&model), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The skeleton's 630 and 5 object slots of 180, found beside the segments with the subjects.
+    assert_eq!(v["features"], 630 + 5 * 180);
+    let o = run(&[&["cross-validate"][..], &base, &["--folds", "2", "--horizon", "1", "--json"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let groups: Vec<String> = r["per_fold"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["test_groups"][0].as_str().unwrap().to_lowercase())
+        .collect();
+    assert_eq!(groups, ["subject1", "subject3"]);
+    // The cross-check names the two fixture videos and what differs in each.
+    let o = run(&["check-data", "--cad120-segments", p(&segs)]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("2 videos differ"), "{text}");
+    assert!(text.contains("1130144242: 3 segments annotated, 2 with features"), "{text}");
+    assert!(text.contains("segment 2 is eating in the annotations, drinking in the segment data"), "{text}");
+    let o = run(&["check-data", "--cad120-segments", p(&segs), "--strict"]);
+    assert_clean_error(&o, &["2 videos differ"]);
+    std::fs::remove_dir_all(&d).unwrap();
+}

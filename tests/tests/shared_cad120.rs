@@ -250,3 +250,41 @@ fn real_cad120_annotations_are_read_and_cross_checked() {
          1204174740: 11 segments annotated, 10 with features (the last annotated, placing, has no features)\n"
     );
 }
+
+/// The real data's main road: `skeleton+objects` (810 pooled columns) cross-validated by subject, with the paper's
+/// protocol and the bigram baseline beside the strict metric. Deterministic (seed 0), a few seconds.
+#[test]
+fn real_cad120_cross_validates_by_subject_under_both_metrics() {
+    let Some(path) = shared("real CAD-120 cross-validation", "data/cad120-real/segments.csv") else { return };
+    let raw = read_csv(&path, &CsvOptions::default()).unwrap();
+    let pooled = host_trainer::data::FeatureSet::parse("skeleton+objects").unwrap().apply(&raw).unwrap();
+    assert_eq!(pooled.num_features(), 810);
+    // With the observed labels as input and the decoder starting from the last one (the authors' setting; with the
+    // default inputs the model does not beat the bigram at step 1 on this data).
+    let ds = pooled.with_label_onehot();
+    let train = host_trainer::train::TrainConfig {
+        decoder_start: predictor_core::DecoderStart::LastObserved,
+        lr: 0.003,
+        ..Default::default()
+    };
+    let cfg = host_trainer::crossval::CvConfig { fixed: Vec::new(), train, ..Default::default() };
+    let r = host_trainer::crossval::cross_validate(&ds, &cfg, &|_, _| {}).unwrap();
+    // Four folds, one subject each.
+    let groups: Vec<&str> = r.per_fold.iter().map(|f| f.test_groups[0].as_str()).collect();
+    assert_eq!(groups, ["subject1", "subject3", "subject4", "subject5"]);
+    // The paper keeps the windows with two real segments ahead: t from W - 1 to len - 3, len - W - 1 per video.
+    let w = cfg.train.window;
+    let kept: usize = ds.sequences.iter().map(|s| s.len().saturating_sub(w + 1)).sum();
+    assert_eq!(r.paper.windows as usize, kept);
+    // Our windows: len - W per video (t up to len - 2); the four videos of at most W segments give none.
+    let ours: usize = r.per_fold.iter().map(|f| f.eval.windows).sum();
+    assert_eq!(ours, ds.sequences.iter().map(|s| s.len().saturating_sub(w)).sum::<usize>());
+    assert_eq!(r.short_sequences.len(), 4);
+    // The learned model beats the label-only bigram at the first step under both metrics.
+    assert!(r.steps[0].greedy.mean > r.baseline.f1[0].mean, "{:?} vs {:?}", r.steps[0].greedy, r.baseline.f1[0]);
+    assert!(r.paper.greedy[0] > r.baseline.paper[0]);
+    // Every F1 is a fraction.
+    for x in r.paper.greedy.iter().chain(&r.paper.beam).chain(&r.baseline.paper) {
+        assert!((0.0..=1.0).contains(x));
+    }
+}

@@ -31,6 +31,11 @@ pub struct DataArgs {
     /// A CAD-120 segment-feature directory (features_binary_svm_format, <video>_<segment>.txt).
     #[arg(long, value_name = "DIR", group = "source")]
     pub cad120_segments: Option<PathBuf>,
+    /// The CAD-120 annotation folder (of `Subject<N>_annotations/<activity>/activityLabel.txt` and `labeling.txt`):
+    /// with --cad120-segments, each video's subject is its fold group (found beside the segment folder, in it, its
+    /// parent or grandparent, when not given); with `check-data`, the files the data is cross-checked against.
+    #[arg(long, value_name = "DIR")]
+    pub cad120_annotations: Option<PathBuf>,
     /// ACTICIPATE-style trials: one CSV with a trial column, or a directory of per-trial CSVs.
     #[arg(long, value_name = "PATH", group = "source")]
     pub acticipate: Option<PathBuf>,
@@ -178,7 +183,21 @@ impl DataArgs {
             let opts = data::cad120::Cad120Options { max_input_bytes: max, ..Default::default() };
             data::load_cad120_skeleton(d, &opts)?
         } else if let Some(d) = &self.cad120_segments {
-            let opts = data::cad120::Cad120SegmentOptions { max_input_bytes: max, ..Default::default() };
+            // The skeleton and the object slots, and the subjects as groups so that folds are by subject.
+            let activity_labels = self.cad120_annotations.clone().or_else(|| data::cad120::find_activity_labels(d));
+            if activity_labels.is_none() {
+                eprintln!(
+                    "warning: no activityLabel.txt in or beside {} (give --cad120-annotations DIR): without subjects, \
+                     folds are by video",
+                    d.display()
+                );
+            }
+            let opts = data::cad120::Cad120SegmentOptions {
+                features: data::SegmentFeatures::SkeletonAndObjects,
+                activity_labels,
+                max_input_bytes: max,
+                ..Default::default()
+            };
             data::load_cad120_segments(d, &opts)?
         } else if let Some(p) = &self.acticipate {
             let mut opts = data::ActicipateOptions { max_input_bytes: max, ..Default::default() };
@@ -237,6 +256,33 @@ impl DataArgs {
             extra: Default::default(),
         }
     }
+}
+
+/// `anticipate check-data`: the annotation tree's summary and quirks, then the cross-check of the data against it
+/// (every video that differs, named); with `strict`, a difference is an error.
+pub fn check_data(data: &DataArgs, strict: bool) -> Result<(), AppError> {
+    let root = data
+        .cad120_annotations
+        .clone()
+        .or_else(|| data.cad120_segments.as_deref().and_then(data::cad120::find_activity_labels))
+        .ok_or_else(|| {
+            AppError::Usage(
+                "check-data: give --cad120-annotations DIR (the folder of the Subject<N>_annotations folders)".into(),
+            )
+        })?;
+    let ann = data::cad120::read_cad120_annotations(&root, data.max_input_bytes()?)?;
+    let ds = data.load()?;
+    let check = data::cad120::cross_check_segments(&ds, &ann);
+    print!("{ann}{check}");
+    if strict && !check.is_consistent() {
+        return Err(AppError::Input(format!(
+            "{} videos differ between {} and {}",
+            check.differences.len(),
+            data.source_name(),
+            root.display()
+        )));
+    }
+    Ok(())
 }
 
 /// Clap's parser of `--feature-set`: a named set or a spec, refused with the reason before anything runs.

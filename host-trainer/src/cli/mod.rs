@@ -237,6 +237,16 @@ pub enum Command {
     /// Convert a blob of format version 1 (or 2) to version 2 with the same weights bit for bit, adding or replacing
     /// the label names (`--labels`) and feature column names (`--features-names`).
     Upgrade(UpgradeArgs),
+    /// Cross-check segment data against the CAD-120 annotation files (labeling.txt, activityLabel.txt): prints the
+    /// annotations' quirks and names every video that differs.
+    CheckData {
+        /// Data source (e.g. --data segments.csv --cad120-annotations DIR).
+        #[command(flatten)]
+        data: DataArgs,
+        /// Exit with status 1 when a video differs.
+        #[arg(long)]
+        strict: bool,
+    },
     /// Measure the core on this machine (encoder step, full predict) and the training speed.
     Bench {
         /// Print JSON.
@@ -383,6 +393,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::Import(args)) => interop::import(&args),
         Some(Command::Export(args)) => interop::export(&args),
         Some(Command::Upgrade(args)) => upgrade::run(&args),
+        Some(Command::CheckData { data, strict }) => data_args::check_data(&data, strict),
     }
 }
 
@@ -392,6 +403,7 @@ fn default_data() -> DataArgs {
         builtin: None,
         cad120_skeleton: None,
         cad120_segments: None,
+        cad120_annotations: None,
         acticipate: None,
         rate_hz: None,
         data_seed: 0,
