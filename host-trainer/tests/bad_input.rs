@@ -90,6 +90,10 @@ const CASES: &[Case] = &[
     case("evaluate --model {model} --horizon 0", 2, &["--horizon 0"]),
     case("predict --model {model} --frame 100000", 2, &["--frame 100000", "frames"]),
     case("predict --model {model} --sequence nosuch", 2, &["--sequence nosuch"]),
+    case("tune --outer 1", 2, &["--outer 1"]),
+    case("tune --grid {missing}/g.json", 1, &["g.json"]),
+    case("tune --grid {model}", 1, &["m.model", "not a grid"]),
+    case("train --config {csv} --out {out}", 1, &["data.csv", "not a configuration"]),
     // Input files: exit status 1, the file named.
     case("cross-validate --data {missing}/d.csv", 1, &["d.csv"]),
     case("train --data {end} --out {out}", 1, &["end.csv", "`END`"]),

@@ -167,3 +167,31 @@ fn a_dash_is_standard_output_and_the_summary_moves_to_standard_error() {
     assert_eq!(stdout(&o), from_file);
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn tune_writes_the_configuration_that_train_reads() {
+    let d = scratch(SUITE, "tune");
+    let grid = d.join("grid.json");
+    std::fs::write(&grid, r#"{"lr": [0.003], "hidden": [8, 12], "embed": [16], "dropout": [0.0]}"#).unwrap();
+    let out = d.join("tuned.json");
+    let run = |args: &[&str]| bin().arg("-q").args(args).output().unwrap();
+    let args = ["tune", "--epochs", "3", "--patience", "0", "--horizon", "2", "--outer", "2", "--inner", "2"];
+    let o = run(&[&args[..], &["--grid", p(&grid), "--out", p(&out), "--json"]].concat());
+    let r = json(&o);
+    assert_eq!(r["candidates"].as_array().unwrap().len(), 2);
+    assert_eq!(r["trainings"], 2 * 2 * 2 + 2);
+    let folds = r["folds"].as_array().unwrap();
+    assert_eq!(folds.len(), 2);
+    for f in folds {
+        let scores: Vec<f64> = serde_json::from_value(f["scores"].clone()).unwrap();
+        let chosen = f["chosen"].as_u64().unwrap() as usize;
+        assert!(scores.iter().all(|&s| s <= scores[chosen]), "{f}");
+    }
+    let selected = r["selected"]["hidden"].as_u64().unwrap();
+    let model = d.join("m.model");
+    stdout(&run(&["train", "--epochs", "1", "--config", p(&out), "--out", p(&model)]));
+    let i = json(&run(&["inspect", "--model", p(&model), "--json"]));
+    assert_eq!(i["hidden"].as_u64().unwrap(), selected);
+    assert_eq!(i["embed"], 16);
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -9,6 +9,7 @@ mod interop;
 mod plan;
 mod quantize;
 mod train_args;
+mod tune;
 mod upgrade;
 
 pub use data_args::{Builtin, DataArgs, builtin};
@@ -16,6 +17,7 @@ pub use experiment_args::{ExpCommon, ExperimentCommand, run_experiment, run_repo
 pub use interop::{ExportArgs, ImportArgs, KindFlag};
 pub use plan::{CoopArgs, PlanArgs, PlanBeamsArgs};
 pub use train_args::TrainArgs;
+pub use tune::TuneArgs;
 pub use upgrade::UpgradeArgs;
 
 use crate::crossval::{CvConfig, CvReport, cross_validate};
@@ -237,6 +239,9 @@ pub enum Command {
     /// Convert a blob of format version 1 (or 2) to version 2 with the same weights bit for bit, adding or replacing
     /// the label names (`--labels`) and feature column names (`--features-names`).
     Upgrade(UpgradeArgs),
+    /// Search the training settings by nested cross-validation: per outer fold, the grid scored by inner folds of
+    /// its training subjects, the chosen configuration's outer F1, and the configuration to train with.
+    Tune(TuneArgs),
     /// Cross-check segment data against the CAD-120 annotation files (labeling.txt, activityLabel.txt): prints the
     /// annotations' quirks and names every video that differs.
     CheckData {
@@ -394,6 +399,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::Export(args)) => interop::export(&args),
         Some(Command::Upgrade(args)) => upgrade::run(&args),
         Some(Command::CheckData { data, strict }) => data_args::check_data(&data, strict),
+        Some(Command::Tune(args)) => tune::run(&args, quiet),
     }
 }
 

@@ -85,6 +85,10 @@ pub struct TrainArgs {
     /// Start decoding from the last observed action instead of START (the authors' code).
     #[arg(long)]
     pub start_from_last: bool,
+    /// Take the learning rate, H, E, batch, dropout, L2 and patience from this file (a `tune --out` report's
+    /// `selected` configuration, or one such configuration): its values replace those flags'.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<std::path::PathBuf>,
 }
 
 impl TrainArgs {
@@ -104,7 +108,10 @@ impl TrainArgs {
         check::at_least("epochs", self.epochs, 1)?;
         check::fraction("val-fraction", self.val_fraction)?;
         check::non_negative("sampling-rate", self.sampling_rate)?;
-        let cfg = self.unchecked();
+        let cfg = match &self.config {
+            Some(p) => super::tune::read_config(p)?.apply(&self.unchecked()),
+            None => self.unchecked(),
+        };
         // The flags above are every knob TrainConfig checks; a refusal here would be a bug of this mapping.
         cfg.check().map_err(|e| AppError::Usage(e.to_string()))?;
         Ok(cfg)
