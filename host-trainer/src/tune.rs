@@ -15,7 +15,7 @@
 
 use crate::data::Dataset;
 use crate::error::AppError;
-use crate::eval::evaluate_anticipation;
+use crate::eval::{Evaluation, PaperCounts, evaluate_anticipation};
 use crate::experiments::par_map;
 use crate::export::OwnedModel;
 use crate::progress::Progress;
@@ -142,6 +142,8 @@ pub struct OuterFold {
     pub greedy: Vec<f64>,
     /// Per step: the same for the most probable beam.
     pub beam: Vec<f64>,
+    /// The paper protocol's counts on the outer test fold ([`PaperCounts`]).
+    pub paper: PaperCounts,
 }
 
 /// The whole nested search.
@@ -159,6 +161,10 @@ pub struct TuneReport {
     pub greedy: Vec<crate::crossval::MeanStd>,
     /// The same for the best beam.
     pub beam: Vec<crate::crossval::MeanStd>,
+    /// Per step: the greedy and best-beam F1 of the paper's protocol, pooled over the outer test folds.
+    pub paper_greedy: Vec<f64>,
+    /// See `paper_greedy`.
+    pub paper_beam: Vec<f64>,
     /// The configuration written for `train`: the best mean inner score over all outer folds (chosen with every
     /// subject, so optimistic for it; the nested figures above estimate the procedure).
     pub selected: Candidate,
@@ -175,7 +181,7 @@ fn subset(ds: &Dataset, seqs: &[usize]) -> Dataset {
     Dataset { sequences: seqs.iter().map(|&s| ds.sequences[s].clone()).collect(), ..ds.clone() }
 }
 
-/// Trains `cfg` on `train` of `ds` and scores it on `test`: per step greedy and best-beam F1.
+/// Trains `cfg` on `train` of `ds` and scores it on `test`.
 fn fit_and_score(
     ds: &Dataset,
     train: &[usize],
@@ -183,13 +189,17 @@ fn fit_and_score(
     cfg: &TrainConfig,
     beams: usize,
     progress: &(dyn Fn(&EpochStats) + Sync),
-) -> Result<(Vec<f64>, Vec<f64>), AppError> {
+) -> Result<Evaluation, AppError> {
     let trained = train_anticipation(ds, train, cfg, &mut |s| progress(s))?;
     let owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
     let model =
         owned.model().map_err(|e| AppError::Capacity(format!("a tuned model is beyond the controller: {e}")))?;
-    let e = evaluate_anticipation(&model, ds, test, beams, cfg.horizon)?;
-    Ok((e.steps.iter().map(|s| s.greedy_f1).collect(), e.steps.iter().map(|s| s.beam_f1).collect()))
+    Ok(evaluate_anticipation(&model, ds, test, beams, cfg.horizon)?)
+}
+
+/// Per step greedy and best-beam strict F1 of an evaluation.
+fn f1s(e: &Evaluation) -> (Vec<f64>, Vec<f64>) {
+    (e.steps.iter().map(|s| s.greedy_f1).collect(), e.steps.iter().map(|s| s.beam_f1).collect())
 }
 
 fn mean(xs: &[f64]) -> f64 {
@@ -253,8 +263,8 @@ pub fn nested(
         let train: Vec<usize> = (0..sub.sequences.len()).filter(|s| !test.contains(s)).collect();
         let cfg = TrainConfig { seed: base.seed.wrapping_add(i as u64), ..candidates[c].apply(base) };
         let name = format!("outer {o} config {c} inner {i}");
-        let (greedy, _) = fit_and_score(sub, &train, test, &cfg, beams, &|s| progress.epoch(&name, &cfg, s))?;
-        Ok(mean(&greedy))
+        let e = fit_and_score(sub, &train, test, &cfg, beams, &|s| progress.epoch(&name, &cfg, s))?;
+        Ok(mean(&f1s(&e).0))
     });
     if inner_scores.len() != jobs.len() {
         return Err(AppError::Internal("a worker thread of the search failed".into()));
@@ -276,7 +286,8 @@ pub fn nested(
     }
     let mut folds = Vec::with_capacity(outer_folds.len());
     for (o, r) in outer_results.into_iter().enumerate() {
-        let (greedy, beam) = r?;
+        let e = r?;
+        let (greedy, beam) = f1s(&e);
         let mut test_groups: Vec<String> =
             outer_folds[o].iter().filter_map(|&i| ds.sequences[i].group.clone()).collect();
         test_groups.sort();
@@ -289,6 +300,7 @@ pub fn nested(
             config: candidates[chosen[o]],
             greedy,
             beam,
+            paper: e.paper,
         });
     }
     let horizon = base.horizon;
@@ -301,7 +313,10 @@ pub fn nested(
     let overall: Vec<f64> =
         (0..candidates.len()).map(|c| mean(&scores.iter().map(|s| s[c]).collect::<Vec<_>>())).collect();
     let selected_index = best(&overall);
+    let (paper_greedy, paper_beam) = PaperCounts::pooled(folds.iter().map(|f| &f.paper)).f1();
     Ok(TuneReport {
+        paper_greedy,
+        paper_beam,
         selected: candidates[selected_index],
         selected_index,
         trainings: jobs.len() + outer_jobs.len(),
@@ -338,13 +353,17 @@ impl TuneReport {
                 f.greedy.iter().map(|&x| num(x)).collect::<Vec<_>>().join(" ")
             );
         }
-        s += "\nthe nested estimate (outer folds, mean ± std):\nstep        greedy F1     best beam F1\n";
+        s += "\nthe nested estimate (outer folds: strict F1 mean ± std; the paper's protocol pooled over them):\n\
+              step        greedy F1     best beam F1  paper greedy    paper beam\n";
         for (i, (g, b)) in self.greedy.iter().zip(&self.beam).enumerate() {
+            let at = |v: &[f64]| v.get(i).map_or_else(|| "-".to_string(), |&x| num(x));
             s += &format!(
-                "{:>4}  {:>15}  {:>15}\n",
+                "{:>4}  {:>15}  {:>15}  {:>12}  {:>12}\n",
                 i + 1,
                 format!("{} ± {}", num(g.mean), num(g.std)),
-                format!("{} ± {}", num(b.mean), num(b.std))
+                format!("{} ± {}", num(b.mean), num(b.std)),
+                at(&self.paper_greedy),
+                at(&self.paper_beam)
             );
         }
         s += &format!(

@@ -91,6 +91,8 @@ const CASES: &[Case] = &[
     case("predict --model {model} --frame 100000", 2, &["--frame 100000", "frames"]),
     case("predict --model {model} --sequence nosuch", 2, &["--sequence nosuch"]),
     case("tune --outer 1", 2, &["--outer 1"]),
+    case("train --preset paper --features f1 --out {out}", 2, &["--preset paper", "--features"]),
+    case("cross-validate --preset paper", 2, &["--feature-set", "no column of family `skel`"]),
     case("tune --grid {missing}/g.json", 1, &["g.json"]),
     case("tune --grid {model}", 1, &["m.model", "not a grid"]),
     case("train --config {csv} --out {out}", 1, &["data.csv", "not a configuration"]),

@@ -279,7 +279,10 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
     let quiet = &report;
     match cli.command {
         None => main_job(&default_data(), &default_train(), 4, 11, Path::new("out"), quiet),
-        Some(Command::Run { data, train, folds, beams, out }) => main_job(&data, &train, folds, beams, &out, quiet),
+        Some(Command::Run { data, train, folds, beams, out }) => {
+            let data = train.preset_data(&data)?;
+            main_job(&data, &train, folds, beams, &out, quiet)
+        }
         Some(Command::Generate { dataset, seed, out }) => {
             check::output_file("out", &out, &[])?;
             let ds = builtin(dataset, seed);
@@ -301,6 +304,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         }
         Some(Command::Train { data, train, kind, out, checkpoint, json }) => {
             let cfg = train.controller_config()?;
+            let data = train.preset_data(&data)?;
             let inputs = data.input_paths();
             check::output_file("out", &out, &inputs)?;
             if let Some(c) = &checkpoint {
@@ -355,6 +359,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         }
         Some(Command::CrossValidate { data, train, folds, beams, json, plot }) => {
             let cfg = train.controller_config()?;
+            let data = train.preset_data(&data)?;
             check::beams("beams", beams)?;
             check::at_least("folds", folds, 2)?;
             if let Some(dir) = &plot {
@@ -376,6 +381,9 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                 print_json(&report)
             } else {
                 print!("{}", report.table())
+            }
+            if let Some(c) = train.preset_caveat() {
+                eprintln!("note: {c}");
             }
             Ok(())
         }

@@ -1,6 +1,6 @@
 //! Training knobs on the command line, mapped onto [`TrainConfig`].
 
-use super::check;
+use super::{DataArgs, check};
 use crate::error::AppError;
 use crate::train::{DecoderInput, TrainConfig};
 use clap::{Args, ValueEnum};
@@ -27,6 +27,23 @@ pub enum DecoderInputArg {
     /// Scheduled sampling, rising by --sampling-rate per epoch.
     Scheduled,
 }
+
+/// A fixed setting of inputs and architecture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PresetArg {
+    /// The paper's authors' setting: the `paper` feature set and the observed segments' labels as input, the
+    /// decoder starting from the last observed label, H = 10, E = 20 (the controller's blob budgets); its training
+    /// settings are a tune over all subjects (optimistic: `tune --preset paper` gives the nested figures).
+    Paper,
+}
+
+/// The paper preset's training settings, chosen by `tune --preset paper` over all four CAD-120 subjects: a
+/// cross-validation with them is optimistic (every subject helped choose them).
+pub const PAPER_LR: f32 = 0.003;
+/// See [`PAPER_LR`].
+pub const PAPER_DROPOUT: f32 = 0.2;
+/// See [`PAPER_LR`].
+pub const PAPER_BATCH: usize = 16;
 
 /// Training options.
 #[derive(Args, Clone, Debug)]
@@ -89,6 +106,10 @@ pub struct TrainArgs {
     /// `selected` configuration, or one such configuration): its values replace those flags'.
     #[arg(long, value_name = "FILE")]
     pub config: Option<std::path::PathBuf>,
+    /// Fix inputs and architecture as a known setting does (its values replace those flags'; `--config` still
+    /// replaces the training settings).
+    #[arg(long, value_enum)]
+    pub preset: Option<PresetArg>,
 }
 
 impl TrainArgs {
@@ -108,10 +129,21 @@ impl TrainArgs {
         check::at_least("epochs", self.epochs, 1)?;
         check::fraction("val-fraction", self.val_fraction)?;
         check::non_negative("sampling-rate", self.sampling_rate)?;
-        let cfg = match &self.config {
-            Some(p) => super::tune::read_config(p)?.apply(&self.unchecked()),
-            None => self.unchecked(),
-        };
+        let mut cfg = self.unchecked();
+        if self.preset == Some(PresetArg::Paper) {
+            cfg = TrainConfig {
+                hidden: 10,
+                embed: 20,
+                decoder_start: DecoderStart::LastObserved,
+                lr: PAPER_LR,
+                dropout: PAPER_DROPOUT,
+                batch: PAPER_BATCH,
+                ..cfg
+            };
+        }
+        if let Some(p) = &self.config {
+            cfg = super::tune::read_config(p)?.apply(&cfg);
+        }
         // The flags above are every knob TrainConfig checks; a refusal here would be a bug of this mapping.
         cfg.check().map_err(|e| AppError::Usage(e.to_string()))?;
         Ok(cfg)
@@ -122,6 +154,32 @@ impl TrainArgs {
         let cfg = self.config()?;
         check::controller_config(&cfg)?;
         Ok(cfg)
+    }
+
+    /// The data options as the preset needs them: the paper preset reads the `paper` feature set with the observed
+    /// labels' one-hot appended (refused beside `--features`, which would select other columns).
+    pub fn preset_data(&self, data: &DataArgs) -> Result<DataArgs, AppError> {
+        match self.preset {
+            None => Ok(data.clone()),
+            Some(PresetArg::Paper) => {
+                if !data.features.is_empty() || data.feature_set.is_some() {
+                    return Err(AppError::Usage(
+                        "--preset paper chooses the columns itself: leave out --features and --feature-set".into(),
+                    ));
+                }
+                let set = crate::data::FeatureSet::parse("paper").map_err(AppError::Internal)?;
+                Ok(DataArgs { feature_set: Some(set), label_onehot: true, ..data.clone() })
+            }
+        }
+    }
+
+    /// The warning a preset's results carry, if any.
+    pub fn preset_caveat(&self) -> Option<&'static str> {
+        self.preset.map(|PresetArg::Paper| {
+            "--preset paper feeds the ground-truth labels and segmentation of the observed segments, which a robot \
+             has neither of; its training settings were chosen over all subjects (optimistic: tune --preset paper \
+             gives the nested figures)"
+        })
     }
 
     fn unchecked(&self) -> TrainConfig {
@@ -153,5 +211,45 @@ impl TrainArgs {
             decoder_start: if self.start_from_last { DecoderStart::LastObserved } else { DecoderStart::StartToken },
             ..TrainConfig::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{FromArgMatches, Parser};
+
+    #[derive(Parser)]
+    struct Both {
+        #[command(flatten)]
+        data: DataArgs,
+        #[command(flatten)]
+        train: TrainArgs,
+    }
+
+    fn parse(args: &[&str]) -> Both {
+        let cmd = <Both as clap::CommandFactory>::command();
+        Both::from_arg_matches(&cmd.get_matches_from([&["t"], args].concat())).unwrap()
+    }
+
+    #[test]
+    fn the_paper_preset_fixes_inputs_and_architecture() {
+        let b = parse(&["--preset", "paper", "--hidden", "32"]);
+        let cfg = b.train.controller_config().unwrap();
+        // The preset's values replace the flags'.
+        assert_eq!((cfg.hidden, cfg.embed, cfg.batch), (10, 20, PAPER_BATCH));
+        assert_eq!((cfg.lr, cfg.dropout), (PAPER_LR, PAPER_DROPOUT));
+        assert_eq!(cfg.decoder_start, DecoderStart::LastObserved);
+        let data = b.train.preset_data(&b.data).unwrap();
+        assert!(data.label_onehot);
+        assert_eq!(data.feature_set.map(|s| s.to_string()).as_deref(), Some("skel+max(obj)+max(skelobj)+max(objobj)"));
+        assert!(b.train.preset_caveat().unwrap().contains("ground-truth labels and segmentation"));
+        // Without a preset nothing changes.
+        let plain = parse(&["--hidden", "12"]);
+        assert_eq!(plain.train.controller_config().unwrap().hidden, 12);
+        assert!(plain.train.preset_caveat().is_none());
+        // It chooses the columns: another selection beside it is refused.
+        let both = parse(&["--preset", "paper", "--features", "skel_"]);
+        assert!(matches!(both.train.preset_data(&both.data), Err(AppError::Usage(m)) if m.contains("--features")));
     }
 }

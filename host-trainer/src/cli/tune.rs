@@ -84,21 +84,32 @@ pub fn run(a: &TuneArgs, report: &Reporting) -> Result<(), AppError> {
     check::at_least("inner", a.inner, 2)?;
     check::beams("beams", a.beams)?;
     check::at_least("threads", a.threads, 1)?;
-    let grid = match &a.grid {
-        Some(p) => read_grid(p)?,
-        None => Grid::default(),
+    let data = a.train.preset_data(&a.data)?;
+    let grid = match (&a.grid, a.train.preset) {
+        (Some(p), _) => read_grid(p)?,
+        // A preset fixes the architecture: the search is over the training settings only.
+        (None, Some(super::train_args::PresetArg::Paper)) => Grid {
+            lr: vec![1e-3, 3e-3, 1e-2],
+            hidden: vec![base.hidden],
+            embed: vec![base.embed],
+            batch: vec![16, 32],
+            dropout: vec![0.0, 0.2],
+            l2: vec![0.0],
+            patience: vec![20],
+        },
+        (None, None) => Grid::default(),
     };
     check_grid(&grid)?;
     if let Some(p) = &a.out {
-        let mut inputs = a.data.input_paths();
+        let mut inputs = data.input_paths();
         if let Some(g) = &a.grid {
             inputs.push(("grid", g.as_path()));
         }
         check::output_file("out", p, &inputs)?;
     }
-    let ds = a.data.load()?;
-    crate::meta::check_trainable(&ds, ModelKind::Anticipation, &a.data.source_name())?;
-    check::training_data(&ds, &base, ModelKind::Anticipation, Some(a.outer), &a.data.source_name())?.warn(base.window);
+    let ds = data.load()?;
+    crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
+    check::training_data(&ds, &base, ModelKind::Anticipation, Some(a.outer), &data.source_name())?.warn(base.window);
     let progress = report.progress("tune");
     let plan = Plan { outer: a.outer, inner: a.inner, beams: a.beams, threads: a.threads };
     let r: TuneReport = nested(&ds, &base, &grid, &plan, &progress)?;
@@ -106,6 +117,12 @@ pub fn run(a: &TuneArgs, report: &Reporting) -> Result<(), AppError> {
     if let Some(p) = &a.out {
         let bytes = serde_json::to_vec_pretty(&r).map_err(|e| AppError::Internal(format!("tune report: {e}")))?;
         crate::data::write_atomic(p, &bytes)?;
+    }
+    if a.train.preset.is_some() {
+        eprintln!(
+            "note: --preset paper feeds the ground-truth labels and segmentation of the observed segments, which a \
+             robot has neither of"
+        );
     }
     if a.json {
         super::print_json(&r);
