@@ -4,7 +4,8 @@
 //!
 //! Fit on the training sequences: for every consecutive pair of actions, and for each sequence's last action followed
 //! by END, a count; the next action after `a` is the one with the most counts after `a` (the lowest id on ties;
-//! END after END). An action never seen in training is followed by the most frequent first-of-a-pair action overall.
+//! END after END). An action never seen in training is followed by the most frequent successor overall (END
+//! excluded).
 
 use crate::data::Dataset;
 use crate::eval::PaperCounts;
@@ -22,6 +23,9 @@ pub struct Bigram {
 
 impl Bigram {
     /// The bigram of the sequences `seqs` of `ds`.
+    ///
+    /// # Panics
+    /// If a sequence index or a label id is out of range (a [`Dataset::validate`]d data set has none).
     pub fn fit(ds: &Dataset, seqs: &[usize]) -> Bigram {
         let v = ds.label_names.len();
         let mut counts = vec![vec![0u64; v + 1]; v];

@@ -406,7 +406,11 @@ impl CvReport {
             self.paper.windows, "step", "paper greedy", "paper beam", "bigram F1", "bigram paper"
         );
         for i in 0..self.horizon {
-            let at = |v: &[f64]| v.get(i).map_or_else(|| "-".to_string(), |x| num(*x, 3, false));
+            // No kept window: no figure, rather than a 0 that reads as a score.
+            let at = |v: &[f64]| match v.get(i) {
+                Some(x) if self.paper.windows > 0 => num(*x, 3, false),
+                _ => "-".to_string(),
+            };
             s += &format!(
                 "{:>4}  {:>12}  {:>12}  {:>15}  {:>14}\n",
                 i + 1,

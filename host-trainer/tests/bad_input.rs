@@ -91,6 +91,8 @@ const CASES: &[Case] = &[
     case("predict --model {model} --frame 100000", 2, &["--frame 100000", "frames"]),
     case("predict --model {model} --sequence nosuch", 2, &["--sequence nosuch"]),
     case("tune --outer 1", 2, &["--outer 1"]),
+    case("experiment beam-mass --preset paper --out {dir}", 2, &["--preset applies to"]),
+    case("check-data --cad120-annotations {dir}", 2, &["check-data: name the segment data"]),
     case("train --preset paper --features f1 --out {out}", 2, &["--preset paper", "--features"]),
     case("cross-validate --preset paper", 2, &["--feature-set", "no column of family `skel`"]),
     case("tune --grid {missing}/g.json", 1, &["g.json"]),

@@ -190,6 +190,19 @@ fn cad120_segments_load_objects_and_fold_by_subject_and_check_against_the_annota
         .map(|f| f["test_groups"][0].as_str().unwrap().to_lowercase())
         .collect();
     assert_eq!(groups, ["subject1", "subject3"]);
+    // A model of pooled columns and the labels' one-hot reads the raw segments: its recipe rebuilds both.
+    let pooled = d.join("pooled.model");
+    let o =
+        run(&[&["train"][..], &base, &["--feature-set", "skeleton+objects", "--label-onehot", "--out", p(&pooled)]]
+            .concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["inspect", "--model", p(&pooled), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["features"], 630 + 180 + 10);
+    let o = run(&["evaluate", "--model", p(&pooled), "--cad120-segments", p(&segs), "--horizon", "1", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(e["windows"].as_u64().unwrap() > 0, "{e}");
     // The cross-check names the two fixture videos and what differs in each.
     let o = run(&["check-data", "--cad120-segments", p(&segs)]);
     let text = String::from_utf8_lossy(&o.stdout);

@@ -261,6 +261,11 @@ impl DataArgs {
 /// `anticipate check-data`: the annotation tree's summary and quirks, then the cross-check of the data against it
 /// (every video that differs, named); with `strict`, a difference is an error.
 pub fn check_data(data: &DataArgs, strict: bool) -> Result<(), AppError> {
+    if data.names_no_source() {
+        return Err(AppError::Usage(
+            "check-data: name the segment data (--data segments.csv or --cad120-segments DIR)".into(),
+        ));
+    }
     let root = data
         .cad120_annotations
         .clone()

@@ -38,6 +38,12 @@ pub struct ExpCommon {
 impl ExpCommon {
     /// The shared options checked (ranges, the controller's capacities, the output folder) as an experiment setup.
     fn setup(&self, progress: Option<Arc<Progress>>) -> Result<Setup, AppError> {
+        if self.train.preset.is_some() {
+            return Err(AppError::Usage(
+                "--preset applies to train, cross-validate, run and tune; the experiments vary the inputs themselves"
+                    .into(),
+            ));
+        }
         let train = self.train.controller_config()?;
         check::at_least("folds", self.folds, 2)?;
         check::at_least("threads", self.threads, 1)?;

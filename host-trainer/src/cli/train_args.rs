@@ -142,7 +142,12 @@ impl TrainArgs {
             };
         }
         if let Some(p) = &self.config {
+            let fixed = (cfg.hidden, cfg.embed);
             cfg = super::tune::read_config(p)?.apply(&cfg);
+            // With a preset, a configuration file replaces the training settings only, not the architecture.
+            if self.preset.is_some() {
+                (cfg.hidden, cfg.embed) = fixed;
+            }
         }
         // The flags above are every knob TrainConfig checks; a refusal here would be a bug of this mapping.
         cfg.check().map_err(|e| AppError::Usage(e.to_string()))?;

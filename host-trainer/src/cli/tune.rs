@@ -99,6 +99,12 @@ pub fn run(a: &TuneArgs, report: &Reporting) -> Result<(), AppError> {
         },
         (None, None) => Grid::default(),
     };
+    // A preset fixes the architecture: a grid file searches the training settings only.
+    let grid = if a.train.preset.is_some() {
+        Grid { hidden: vec![base.hidden], embed: vec![base.embed], ..grid }
+    } else {
+        grid
+    };
     check_grid(&grid)?;
     if let Some(p) = &a.out {
         let mut inputs = data.input_paths();

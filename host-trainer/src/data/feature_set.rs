@@ -8,7 +8,10 @@
 //!   that index over the family's slots, in index order. On binary features the maximum says "some object has it",
 //!   the mean "the fraction of the slots that have it" (empty slots count as zeros).
 //!
-//! The named sets, on CAD-120 segment data (`../shared/data/cad120-real/segments.csv`, or `--cad120-segments`):
+//! The named sets, on CAD-120 segment data as `../shared/data/cad120-real/segments.csv` holds it (0-based names, all
+//! four blocks; the release's own folder read by `--cad120-segments` gives only the skeleton and the objects, with
+//! 1-based names, so `skeleton` and `skeleton+objects` work on it and `paper` does not, and a model trained on one
+//! of the two sources does not read the other):
 //!
 //! | name | spec | columns |
 //! |---|---|---|
