@@ -225,9 +225,18 @@ impl ModelMeta {
         let f = usize::from(dims.features);
         // Columns the model reads that the data lacks are built as the recipe built them: the feature set from the
         // raw blocks (a model trained on pooled objects reads `objmax_*`, which raw segment data does not have).
+        let wants_onehot = self.recipe.as_ref().is_some_and(|r| r.label_onehot);
+        // The label columns the one-hot below will add: a model known only by its column count counts them too.
+        let onehot_columns = |out: &Dataset| {
+            if wants_onehot && !out.feature_names.iter().any(|n| n.starts_with("label_")) {
+                out.label_names.len()
+            } else {
+                0
+            }
+        };
         let lacks = |out: &Dataset| match self.features.as_ref().and_then(|f| f.names.as_ref()) {
             Some(names) => names.iter().any(|n| !n.starts_with("label_") && !out.feature_names.contains(n)),
-            None => out.num_features() != f,
+            None => out.num_features() + onehot_columns(out) != f,
         };
         if let Some(spec) = self.recipe.as_ref().and_then(|r| r.feature_set.as_deref())
             && lacks(&out)
@@ -236,7 +245,6 @@ impl ModelMeta {
                 .map_err(|e| usage(format!("{model}: its recipe's feature set `{spec}` does not parse: {e}")))?;
             out = set.apply(&out).map_err(|e| usage(format!("{source}: {} (as {model} reads it)", e.message)))?;
         }
-        let wants_onehot = self.recipe.as_ref().is_some_and(|r| r.label_onehot);
         if wants_onehot && !out.feature_names.iter().any(|n| n.starts_with("label_")) {
             out = out.with_label_onehot();
         }
@@ -529,6 +537,32 @@ mod tests {
         assert_eq!(out.feature_names, ds.feature_names);
         assert_eq!(out.sequences[0].features, ds.sequences[0].features);
         assert_eq!(out.sequences[1].id, "s1");
+    }
+
+    #[test]
+    fn the_recipe_rebuilds_pooled_columns_and_the_onehot_also_for_a_model_known_by_hash() {
+        // Trained on `skel+max(obj)` with the labels' one-hot: columns skel_0, objmax_0, label_a.
+        let columns = names(&["skel_0", "objmax_0", "label_a"]);
+        let recipe = Recipe { label_onehot: true, feature_set: Some("skel+max(obj)".into()), ..Recipe::default() };
+        let d = dims(ModelKind::Anticipation, 3, 2, true);
+        for features in [FeatureMeta::named(&columns), FeatureMeta { names: None, ..FeatureMeta::named(&columns) }] {
+            let m = ModelMeta {
+                labels: Some(names(&["a", END_NAME])),
+                features: Some(features),
+                recipe: Some(recipe.clone()),
+                ..ModelMeta::default()
+            };
+            // Raw blocks: the set is applied, then the one-hot.
+            let raw = data(&["a"], &["obj0_0", "obj1_0", "skel_0"], &[&[0, 0]]);
+            let out = m.conform(&raw, &d, "d.csv", "m.model").unwrap();
+            assert_eq!(out.feature_names, columns);
+            // Frame t: obj0_0 = 10t, obj1_0 = 10t + 1, skel_0 = 10t + 2.
+            assert_eq!(out.sequences[0].features, [2.0, 1.0, 1.0, 12.0, 11.0, 1.0]);
+            // Data pooled already is read as it is, not pooled again.
+            let pooled = data(&["a"], &["skel_0", "objmax_0"], &[&[0, 0]]);
+            let out = m.conform(&pooled, &d, "d.csv", "m.model").unwrap();
+            assert_eq!(out.feature_names, columns);
+        }
     }
 
     #[test]
