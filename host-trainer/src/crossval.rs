@@ -362,7 +362,7 @@ pub fn cross_validate(
             f1: (0..horizon).map(|s| col(&|r| r.baseline.f1[s])).collect(),
             paper: PaperCounts::pooled(per_fold.iter().map(|r| &r.baseline.paper)).f1().0,
         },
-        short_sequences: ds.sequences.iter().filter(|s| s.len() <= cfg.train.window).map(|s| s.id.clone()).collect(),
+        short_sequences: crate::train::windowless_sequences(ds, cfg.train.window),
         per_fold,
         seconds: start.elapsed().as_secs_f64(),
     })

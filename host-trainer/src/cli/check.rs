@@ -240,7 +240,7 @@ pub(crate) fn training_data(
         }
     };
     if kind == ModelKind::Anticipation {
-        notes.short = ds.sequences.iter().filter(|s| s.len() <= cfg.window).map(|s| s.id.clone()).collect();
+        notes.short = crate::train::windowless_sequences(ds, cfg.window);
     }
     let no_example = |set: &str| -> AppError {
         match kind {

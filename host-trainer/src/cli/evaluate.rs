@@ -67,7 +67,7 @@ pub fn run(
     let mut short_sequences = Vec::new();
     if let predictor_core::ContextMode::Window(w) = m.dims().context {
         let w = usize::from(w);
-        short_sequences = ds.sequences.iter().filter(|s| s.len() <= w).map(|s| s.id.clone()).collect();
+        short_sequences = crate::train::windowless_sequences(&ds, w);
         super::check::DataNotes { short: short_sequences.clone() }.warn(w);
     }
     let all: Vec<usize> = (0..ds.sequences.len()).collect();

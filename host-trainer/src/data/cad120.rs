@@ -202,33 +202,45 @@ fn parse_labeling(path: &Path, limit: u64) -> Result<Vec<(String, Vec<Cad120Segm
 pub(crate) fn parse_labeling_text(text: &str, path: &Path) -> Result<Vec<(String, Vec<Cad120Segment>)>, DataError> {
     let mut videos: Vec<(String, Vec<Cad120Segment>)> = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        let err =
-            |msg: String, field: &str| DataError::new(msg).at_path(path).at_line(i + 1).at_field(field.to_string());
         let f = fields(line);
         if f.is_empty() || f == [""] || f == ["END"] {
             continue;
         }
-        if f.len() < 4 {
-            return Err(err(format!("expected at least 4 fields, found {}", f.len()), "line"));
-        }
-        let frame = |s: &str, field: &str| {
-            s.parse::<u64>().ok().filter(|&v| v >= 1).ok_or_else(|| err(format!("`{s}` is not a frame number"), field))
-        };
-        let start = frame(f[1], "start_frame")?;
-        let end = frame(f[2], "end_frame")?;
-        if end < start {
-            return Err(err(format!("segment ends (frame {end}) before it starts (frame {start})"), "end_frame"));
-        }
-        let label = sub_activity_id(f[3]).ok_or_else(|| {
-            err(format!("unknown sub-activity `{}` (known: {})", f[3], SUB_ACTIVITIES.join(", ")), "sub_activity")
-        })?;
-        let segment = Cad120Segment { start, end, label };
+        let segment = parse_labeling_row(&f, path, i + 1)?;
         match videos.iter_mut().find(|(v, _)| v == f[0]) {
             Some((_, segs)) => segs.push(segment),
             None => videos.push((f[0].to_string(), vec![segment])),
         }
     }
     Ok(videos)
+}
+
+/// One `labeling.txt` row's segment, `f` its fields: at least 4, a non-empty video id, 1-based frames with the end
+/// not before the start, a known sub-activity. Errors name `path`, the 1-based `line` and the field. Shared by the
+/// skeleton loader and the annotation reader.
+pub(crate) fn parse_labeling_row(f: &[&str], path: &Path, line: usize) -> Result<Cad120Segment, DataError> {
+    let err = |msg: String, field: &str| DataError::new(msg).at_path(path).at_line(line).at_field(field);
+    if f.len() < 4 {
+        return Err(err(
+            format!("expected `video_id,start_frame,end_frame,sub_activity,...`, found {} fields", f.len()),
+            "line",
+        ));
+    }
+    if f[0].is_empty() {
+        return Err(err("empty video_id".into(), "video_id"));
+    }
+    let frame = |s: &str, field: &str| {
+        s.parse::<u64>().ok().filter(|&v| v >= 1).ok_or_else(|| err(format!("`{s}` is not a frame number"), field))
+    };
+    let start = frame(f[1], "start_frame")?;
+    let end = frame(f[2], "end_frame")?;
+    if end < start {
+        return Err(err(format!("segment ends (frame {end}) before it starts (frame {start})"), "end_frame"));
+    }
+    let label = sub_activity_id(f[3]).ok_or_else(|| {
+        err(format!("unknown sub-activity `{}` (known: {})", f[3], SUB_ACTIVITIES.join(", ")), "sub_activity")
+    })?;
+    Ok(Cad120Segment { start, end, label })
 }
 
 /// Parses `activityLabel.txt`: `video_id,activity,subject,objects...,`, returning video id -> subject.

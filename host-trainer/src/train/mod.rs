@@ -45,7 +45,7 @@ pub use trainer::{
     EvalStats, Trainer, evaluate, split_validation, train_anticipation, train_intention, train_resumable,
     validation_loss,
 };
-pub use windows::{WindowRef, Windows, count_windows, window_count};
+pub use windows::{WindowRef, Windows, count_windows, window_count, windowless_sequences};
 
 /// What the decoder reads after its first step during training.
 #[derive(Clone, Copy, Debug, PartialEq)]

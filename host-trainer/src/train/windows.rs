@@ -38,6 +38,11 @@ pub fn window_count(len: usize, window: usize) -> usize {
     len.saturating_sub(window.max(1))
 }
 
+/// The ids of the sequences of `ds` that give no window of `window` frames (at most `window` frames long), in order.
+pub fn windowless_sequences(ds: &Dataset, window: usize) -> Vec<String> {
+    ds.sequences.iter().filter(|s| window_count(s.len(), window) == 0).map(|s| s.id.clone()).collect()
+}
+
 /// Number of windows the sequences `seqs` of `ds` give.
 ///
 /// # Panics

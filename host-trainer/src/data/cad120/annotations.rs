@@ -25,7 +25,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use super::{Cad120Segment, SUB_ACTIVITIES, dirs_containing, fields, no_stdin_folder, sub_activity_id};
+use super::{Cad120Segment, SUB_ACTIVITIES, dirs_containing, fields, no_stdin_folder, parse_labeling_row};
 use crate::data::{DataError, Dataset, Sequence, fsutil};
 
 /// The annotation file of the high-level activity, subject and objects of each video.
@@ -383,26 +383,7 @@ fn parse_labeling_file(
             continue;
         }
         let err = |msg: String, field: &str| DataError::new(msg).at_path(path).at_line(i + 1).at_field(field);
-        if f.len() < 4 {
-            return Err(err(
-                format!("expected `video_id,start_frame,end_frame,sub_activity,...`, found {} fields", f.len()),
-                "line",
-            ));
-        }
-        if f[0].is_empty() {
-            return Err(err("empty video_id".into(), "video_id"));
-        }
-        let frame = |s: &str, field: &str| {
-            s.parse::<u64>().ok().filter(|&v| v >= 1).ok_or_else(|| err(format!("`{s}` is not a frame number"), field))
-        };
-        let start = frame(f[1], "start_frame")?;
-        let end = frame(f[2], "end_frame")?;
-        if end < start {
-            return Err(err(format!("segment ends (frame {end}) before it starts (frame {start})"), "end_frame"));
-        }
-        let label = sub_activity_id(f[3]).ok_or_else(|| {
-            err(format!("unknown sub-activity `{}` (known: {})", f[3], SUB_ACTIVITIES.join(", ")), "sub_activity")
-        })?;
+        let Cad120Segment { start, end, label } = parse_labeling_row(&f, path, i + 1)?;
         let index = match videos.iter().position(|(v, _)| v == f[0]) {
             Some(index) => index,
             None => {
