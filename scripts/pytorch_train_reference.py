@@ -20,6 +20,12 @@ accuracy) over the steps whose true action is a real one, the 11 beams' probabil
     pip install torch==2.15.0 numpy safetensors      # about 5 GB with its CUDA libraries; not needed by CI
     python3 scripts/pytorch_train_reference.py --seeds 0-9 --jobs 2 --json /tmp/torch-cv.json   # about 7 minutes here
     python3 scripts/pytorch_train_reference.py --seeds 0 --safetensors /tmp/torch-models
+    python3 scripts/pytorch_train_reference.py --data segments.csv --columns-prefix skel_ --seeds 0-9 --jobs 2
+
+The features are the CSV's columns `f<digits>`, or with `--columns-prefix P` the columns whose name starts with P, in
+file order (e.g. `skel_` for the skeleton block of the real CAD-120 `segments.csv`); the embedding's input size and the
+number of classes (the CSV's labels + END) follow from the data, the 32 features and 11 classes above being the
+reference's.
 
 With `--safetensors DIR` each fold's model is written as `DIR/seed<S>-fold<G>.safetensors` under the names
 `anticipate import` reads (`embed.*`, `encoder.*`, `decoder.*`, `proj.*`), so the core's own evaluation of the same
@@ -45,12 +51,13 @@ W, N, K = 3, 8, 11
 EMBED, HIDDEN, DROPOUT, LR, BATCH, PATIENCE, VAL_FRACTION, MAX_EPOCHS = 50, 20, 0.2, 1e-3, 32, 20, 0.15, 300
 
 
-def load(path):
-    """Sequences of the interchange CSV (`sequence,frame,label,group,f0..`), labels by sorted name."""
+def load(path, prefix=None):
+    """Sequences of the interchange CSV (`sequence,frame,label,group,f0..`), labels by sorted name; the features the
+    columns `f<digits>`, or those whose name starts with `prefix`."""
     rows = [r for r in csv.reader(open(path)) if r and not r[0].startswith("#")]
     head, rows = rows[0], rows[1:]
     col = {h: i for i, h in enumerate(head)}
-    feats = [i for i, h in enumerate(head) if h[0] == "f" and h[1:].isdigit()]
+    feats = [i for i, h in enumerate(head) if (h.startswith(prefix) if prefix else h[0] == "f" and h[1:].isdigit())]
     names = sorted({r[col["label"]] for r in rows})
     seqs = {}
     for r in rows:
@@ -212,13 +219,14 @@ def seeds_of(text):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=os.path.join(os.path.dirname(__file__), "../data/reference-cad120-like/data.csv"))
+    ap.add_argument("--columns-prefix", help="the feature columns are those whose name starts with this (default f<digits>)")
     ap.add_argument("--seeds", default="0", help="training seeds, e.g. 0-9 or 0,3,5")
     ap.add_argument("--json", help="write every fold's figures here")
     ap.add_argument("--safetensors", help="write each fold's model into this directory")
     ap.add_argument("--jobs", type=int, default=1, help="folds trained at once (each on one thread)")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    seqs, names, features = load(args.data)
+    seqs, names, features = load(args.data, args.columns_prefix)
     vocab = len(names) + 1
     groups = sorted({s["group"] for s in seqs})
     if args.safetensors:

@@ -115,7 +115,7 @@ mod tests {
         };
         Dataset {
             name: "t".into(),
-            rate_hz: 1.0,
+            step: crate::data::Step::Segment,
             feature_names: vec!["x".into()],
             label_names: vec!["a".into(), "b".into(), "c".into()],
             sequences: vec![seq("s0", &[0, 1, 2, 0, 1]), seq("s1", &[0, 1, 1, 2]), seq("s2", &[2, 0, 1, 2, 0, 1, 2])],

@@ -813,7 +813,7 @@ mod tests {
     fn tiny_set() -> (Dataset, Dims) {
         let ds = Dataset {
             name: "t".into(),
-            rate_hz: 5.0,
+            step: crate::data::Step::frames(5.0),
             feature_names: vec!["a".into(), "b".into()],
             label_names: vec!["x".into(), "y".into()],
             sequences: vec![Sequence {
@@ -895,7 +895,7 @@ mod tests {
     fn mismatched_models_are_refused() {
         let ds = Dataset {
             name: "t".into(),
-            rate_hz: 5.0,
+            step: crate::data::Step::frames(5.0),
             feature_names: vec!["a".into()],
             label_names: vec!["x".into()],
             sequences: vec![],

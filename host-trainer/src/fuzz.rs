@@ -449,7 +449,7 @@ fn cad120_annotations_hold(ann: &data::cad120::Cad120Annotations) {
     }
     let ds = data::Dataset {
         name: "fuzz".into(),
-        rate_hz: 1.0,
+        step: data::Step::Segment,
         feature_names: vec!["f".into()],
         label_names: data::SUB_ACTIVITIES.iter().map(|s| s.to_string()).collect(),
         sequences: ann

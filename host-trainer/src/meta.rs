@@ -35,8 +35,9 @@ pub struct FeatureMeta {
 pub struct Recipe {
     /// The data source the model was trained on (`csv`, `builtin:cad120-like`, `cad120-segments`, ...).
     pub source: String,
-    /// The frame rate of the data in Hz.
-    pub rate_hz: f32,
+    /// The frame rate of the data in Hz; `None` when its steps are segments (which have no rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_hz: Option<f32>,
     /// The `--features` prefixes that selected the columns (empty: every column).
     pub select_prefixes: Vec<String>,
     /// Whether the one-hot of each frame's label was appended as columns `label_<name>` (`--label-onehot`).
@@ -493,7 +494,7 @@ mod tests {
         let f = features.len();
         Dataset {
             name: "hand".into(),
-            rate_hz: 5.0,
+            step: crate::data::Step::frames(5.0),
             feature_names: names(features),
             label_names: names(labels),
             sequences: seqs
@@ -710,7 +711,7 @@ mod tests {
                 // This host's shape with a field it does not know: interpreted, and the field kept.
                 let back: serde_json::Value = serde_json::from_slice(written[0]).unwrap();
                 assert_eq!(back["window_ms"], 250);
-                assert_eq!(meta.recipe.as_ref().unwrap().rate_hz, 2.0);
+                assert_eq!(meta.recipe.as_ref().unwrap().rate_hz, Some(2.0));
             } else {
                 assert_eq!(written[0], recipe);
                 assert!(meta.recipe.is_none());

@@ -108,6 +108,9 @@ const CASES: &[Case] = &[
     case("evaluate --model {model} --data /dev/zero", 1, &["/dev/zero", "--max-input-mib"]),
     case("cross-validate --data /dev/zero --max-input-mib 1", 1, &["/dev/zero", "1 MiB"]),
     case("cross-validate --data {csv} --max-input-mib 0", 2, &["--max-input-mib 0"]),
+    // Segment data (index column `segment`) has no rate, and the intention experiments need one.
+    case("cross-validate --data {seg} --rate-hz 5", 1, &["seg.csv", "--rate-hz given for segment data"]),
+    case("experiment feature-importance --data {seg} --out {dir}", 1, &["seg", "need frame data"]),
 ];
 
 fn expand(args: &str, d: &Path) -> Vec<String> {
@@ -117,6 +120,7 @@ fn expand(args: &str, d: &Path) -> Vec<String> {
             .replace("{csv}", p(&d.join("data.csv")))
             .replace("{model}", p(&d.join("m.model")))
             .replace("{end}", p(&d.join("end.csv")))
+            .replace("{seg}", p(&d.join("seg.csv")))
             .replace("{corrupt}", p(&d.join("corrupt.model")))
             .replace("{missing}", p(&d.join("missing")))
     };
@@ -151,6 +155,14 @@ fn every_bad_request_is_refused_in_one_line_before_any_work() {
     let text = std::fs::read_to_string(&csv).unwrap();
     std::fs::write(d.join("end.csv"), text.replacen(",0,", ",END,", 1).replace("# labels: ", "# labels: END,"))
         .unwrap();
+    let segments: String = text
+        .lines()
+        .filter(|l| !l.starts_with("# rate_hz"))
+        .map(|l| if l.starts_with("sequence,frame,") { l.replacen(",frame,", ",segment,", 1) } else { l.to_string() })
+        .map(|l| l + "\n")
+        .collect();
+    std::fs::write(d.join("seg.csv"), segments).unwrap();
+    ok(&["cross-validate", "--data", p(&d.join("seg.csv")), "--epochs", "1", "--folds", "2"]);
     std::fs::write(d.join("out.model"), b"OLD").unwrap();
     let before = files(&d);
     let mut failures = Vec::new();

@@ -1,7 +1,7 @@
 //! The named feature sets on CAD-120's segment layout: their widths, and the controller's budgets for the blobs of
 //! the models that read them (f32 <= 256 KiB, int8 <= 64 KiB, with the feature names in the blob).
 
-use host_trainer::data::{Dataset, FeatureSet, Sequence};
+use host_trainer::data::{Dataset, FeatureSet, Sequence, Step};
 use host_trainer::export::OwnedModel;
 use host_trainer::meta::{ModelMeta, Recipe};
 use host_trainer::train::TrainConfig;
@@ -25,7 +25,7 @@ fn cad120_layout() -> Dataset {
     };
     Dataset {
         name: "cad120-layout".into(),
-        rate_hz: 1.0,
+        step: Step::Segment,
         feature_names: names,
         label_names: vec!["reaching".into(), "moving".into(), "placing".into()],
         sequences: vec![seq("v1", 1), seq("v2", 2)],

@@ -288,7 +288,8 @@ fn upgrade_refuses_bad_labels_corrupt_blobs_and_its_own_input() {
 fn upgrade_of_a_version_2_blob_keeps_its_sections_and_replaces_the_labels() {
     let d = scratch(SUITE, "v2");
     let mut m = model(dims());
-    let recipe = Recipe { source: "csv".into(), rate_hz: 7.5, select_prefixes: names(&["gaze_"]), ..Recipe::default() };
+    let recipe =
+        Recipe { source: "csv".into(), rate_hz: Some(7.5), select_prefixes: names(&["gaze_"]), ..Recipe::default() };
     m.meta = ModelMeta {
         labels: Some(names(&["a", "b", "c", "END"])),
         features: Some(FeatureMeta { count: 3, hash: feature_hash(["x", "y", "z"]), names: None }),
@@ -338,7 +339,7 @@ fn inspect_shows_every_section() {
     m.meta = ModelMeta {
         labels: Some(names(&["a", "b", "c", "END"])),
         features: Some(FeatureMeta::named(&columns)),
-        recipe: Some(Recipe { source: "csv".into(), rate_hz: 5.0, ..Recipe::default() }),
+        recipe: Some(Recipe { source: "csv".into(), rate_hz: Some(5.0), ..Recipe::default() }),
         training: Some("{\"seed\":3}".into()),
         temperature: Some(2.0),
         other: vec![(0x8001, vec![9; 5])],

@@ -57,7 +57,7 @@ fn trained(kind: ModelKind) -> Trained {
     .unwrap();
     // What `anticipate train` writes: the labels, the feature columns with their names, the recipe and the training
     // record, so the targets' loaders check every kind of section a trained blob carries.
-    let recipe = Recipe { source: format!("builtin:{}", ds.name), rate_hz: ds.rate_hz, ..Recipe::default() };
+    let recipe = Recipe { source: format!("builtin:{}", ds.name), rate_hz: ds.step.rate_hz(), ..Recipe::default() };
     let meta = ModelMeta::for_training(&ds, &t.dims, recipe, &cfg);
     let owned = OwnedModel { dims: t.dims, params: t.params, meta };
     let mut blobs = vec![("f32".to_string(), owned.to_blob().unwrap())];

@@ -13,7 +13,7 @@
 
 use consistency_tests::shared;
 use host_trainer::data::cad120::{QuirkKind, SegmentDifference, cross_check_segments, read_cad120_annotations};
-use host_trainer::data::{CsvOptions, DEFAULT_MAX_INPUT_BYTES, Dataset, SUB_ACTIVITIES, read_csv};
+use host_trainer::data::{CsvOptions, DEFAULT_MAX_INPUT_BYTES, Dataset, SUB_ACTIVITIES, Step, read_csv};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::Path;
@@ -67,7 +67,7 @@ fn real_cad120_segments_hold_what_the_release_annotates() {
     };
     let ds = read_csv(&csv, &CsvOptions::default()).unwrap();
     ds.validate().unwrap();
-    assert_eq!((ds.name.as_str(), ds.rate_hz), ("cad120-segments", 1.0));
+    assert_eq!((ds.name.as_str(), ds.step), ("cad120-segments", Step::frames(1.0)));
 
     // Size: 124 videos (one per sequence), 1 186 segments (one per step), 3 to 25 segments a video.
     assert_eq!(ds.sequences.len(), 124);

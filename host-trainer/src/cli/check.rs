@@ -315,7 +315,7 @@ mod tests {
     fn data(lens: &[(usize, Option<&str>)]) -> Dataset {
         Dataset {
             name: "t".into(),
-            rate_hz: 5.0,
+            step: crate::data::Step::frames(5.0),
             feature_names: vec!["a".into()],
             label_names: vec!["x".into(), "y".into()],
             sequences: lens

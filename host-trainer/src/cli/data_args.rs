@@ -39,7 +39,8 @@ pub struct DataArgs {
     /// ACTICIPATE-style trials: one CSV with a trial column, or a directory of per-trial CSVs.
     #[arg(long, value_name = "PATH", group = "source")]
     pub acticipate: Option<PathBuf>,
-    /// Frame rate in Hz of a CSV file without a `# rate_hz:` line (5 for CAD-120-like data).
+    /// Frame rate in Hz of a CSV file of frames without a `# rate_hz:` line (5 for CAD-120-like data); segment data
+    /// (index column `segment`) has none.
     #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub rate_hz: Option<f32>,
     /// Seed of the built-in generator.
@@ -249,7 +250,7 @@ impl DataArgs {
         };
         crate::meta::Recipe {
             source,
-            rate_hz: ds.rate_hz,
+            rate_hz: ds.step.rate_hz(),
             select_prefixes: self.features.clone(),
             label_onehot: self.label_onehot,
             feature_set: self.feature_set.as_ref().map(FeatureSet::to_string),

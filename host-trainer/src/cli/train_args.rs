@@ -60,7 +60,7 @@ pub struct TrainArgs {
     /// Dropout on the embedding.
     #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
     pub dropout: f32,
-    /// Observed frames per window, W.
+    /// Observed steps (frames, or segments) per window, W.
     #[arg(long, default_value_t = 3)]
     pub window: usize,
     /// Predicted actions, N.

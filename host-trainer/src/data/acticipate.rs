@@ -17,7 +17,7 @@ use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use super::csv::{Schema, Vocabulary, parse_table};
-use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, fsutil};
+use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Step, fsutil};
 
 /// The six ACTICIPATE actions; a label id is an index into this list.
 pub const ACTIONS: [&str; 6] = ["place_left", "place_centre", "place_right", "give_left", "give_centre", "give_right"];
@@ -52,6 +52,7 @@ const SCHEMA: Schema = Schema {
     sequence: &["trial", "sequence"],
     sequence_required: false,
     frame_required: false,
+    segments_allowed: false,
     group: &["subject", "group"],
 };
 
@@ -109,7 +110,7 @@ pub fn load_acticipate(path: &Path, opts: &ActicipateOptions) -> Result<Dataset,
         }
     }
     let name = opts.name.clone().unwrap_or_else(|| super::csv::file_stem(path));
-    Ok(Dataset { name, rate_hz: opts.rate_hz, feature_names, label_names: vocab.names, sequences })
+    Ok(Dataset { name, step: Step::frames(opts.rate_hz), feature_names, label_names: vocab.names, sequences })
 }
 
 /// For each wanted column, its index among `found`; fails naming a missing or extra column.
@@ -150,7 +151,7 @@ mod tests {
         let ds = load_acticipate(&path, &ActicipateOptions::default()).unwrap();
         ds.validate().unwrap();
         assert_eq!(ds.name, "session");
-        assert_eq!(ds.rate_hz, 120.0);
+        assert_eq!(ds.step, Step::frames(120.0));
         assert_eq!(ds.label_names, ACTIONS);
         assert_eq!(ds.feature_names, ["gaze_x", "gaze_y", "joint_rwrist_x"]);
         assert_eq!(ds.feature_groups(), ["gaze_", "joint_"]);

@@ -20,7 +20,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Sequence, fsutil};
+use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Sequence, Step, fsutil};
 
 pub mod annotations;
 pub(crate) use annotations::annotations_from_texts;
@@ -115,9 +115,6 @@ pub struct Cad120SegmentOptions {
     /// An `activityLabel.txt` file, or a directory searched for them (as the annotation folders), giving each video's
     /// subject as its group. `None` (the default): no groups.
     pub activity_labels: Option<PathBuf>,
-    /// Nominal step rate recorded in the data set (default 1 Hz). Segments are not evenly timed, so this only tells
-    /// consumers that steps are segments, not frames.
-    pub rate_hz: f32,
     /// Data set name (default `cad120-segments`).
     pub name: String,
     /// The largest file read (each segment feature file and `activityLabel.txt`), in bytes (default
@@ -131,7 +128,6 @@ impl Default for Cad120SegmentOptions {
             features: SegmentFeatures::Skeleton,
             max_objects: 5,
             activity_labels: None,
-            rate_hz: 1.0,
             name: "cad120-segments".into(),
             max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
         }
@@ -506,7 +502,7 @@ pub fn load_cad120_skeleton(dir: &Path, opts: &Cad120Options) -> Result<Dataset,
     }
     Ok(Dataset {
         name: opts.name.clone(),
-        rate_hz: opts.rate_hz,
+        step: Step::frames(opts.rate_hz),
         feature_names,
         label_names: SUB_ACTIVITIES.iter().map(|s| s.to_string()).collect(),
         sequences,
@@ -823,11 +819,6 @@ fn segment_file_name(stem: &str) -> Option<(&str, u64)> {
 /// indices are zero. The step's label is the skeleton block's sub-activity, 1..=10 in [`SUB_ACTIVITIES`] order.
 /// Edge blocks are checked but not used.
 pub fn load_cad120_segments(dir: &Path, opts: &Cad120SegmentOptions) -> Result<Dataset, DataError> {
-    if !(opts.rate_hz.is_finite() && opts.rate_hz > 0.0) {
-        return Err(
-            DataError::new(format!("rate must be positive and finite, not {}", opts.rate_hz)).at_field("rate_hz")
-        );
-    }
     let with_objects = opts.features == SegmentFeatures::SkeletonAndObjects;
     if with_objects && opts.max_objects == 0 {
         return Err(DataError::new("max_objects must be at least 1 to include objects").at_field("max_objects"));
@@ -900,7 +891,7 @@ pub fn load_cad120_segments(dir: &Path, opts: &Cad120SegmentOptions) -> Result<D
     }
     Ok(Dataset {
         name: opts.name.clone(),
-        rate_hz: opts.rate_hz,
+        step: Step::Segment,
         feature_names,
         label_names: SUB_ACTIVITIES.iter().map(|s| s.to_string()).collect(),
         sequences,
@@ -943,7 +934,7 @@ mod tests {
     fn skeleton_videos_resampled_labelled_and_grouped() {
         let ds = load_cad120_skeleton(&annotations(), &Cad120Options::default()).unwrap();
         ds.validate().unwrap();
-        assert_eq!(ds.rate_hz, 5.0);
+        assert_eq!(ds.step, Step::frames(5.0));
         assert_eq!(ds.label_names, SUB_ACTIVITIES);
         assert_eq!(ds.num_features(), 42);
         assert_eq!(ds.feature_names[..3], ["joint_HEAD_x", "joint_HEAD_y", "joint_HEAD_z"]);
@@ -1015,7 +1006,7 @@ mod tests {
         fs::copy(b.join("1130144242.txt"), skeletons.join("1130144242.txt")).unwrap();
         let opts = Cad120Options { skeleton_dir: Some(skeletons.clone()), rate_hz: 10.0, ..Cad120Options::default() };
         let ds = load_cad120_skeleton(&labels, &opts).unwrap();
-        assert_eq!(ds.rate_hz, 10.0);
+        assert_eq!(ds.step, Step::frames(10.0));
         // Every 3rd frame of A from 1: 1 (dropped) 4 7 10 (reaching) 13 16 (gap) 19 22 25 (pouring) 28 31 (placing).
         assert_eq!(ds.sequences[0].labels, [0, 0, 0, 2, 2, 2, 6, 6]);
         assert_eq!(ds.sequences[1].group.as_deref(), Some("Subject3"));

@@ -13,10 +13,12 @@
 //! * The header row is required. The columns `sequence`, `frame` and `label` are found by name, the optional
 //!   `group` column likewise; every other column is a feature, in header order. Column order is free.
 //! * Before the header, comment lines `# rate_hz: N`, `# name: TEXT` and `# labels: A,B,...` carry the data set's
-//!   metadata (other `#` lines and blank lines are ignored anywhere). [`write_csv`] writes all three, so a written
-//!   file reads back identically, including label names no frame uses.
-//! * `frame` is a non-negative integer; the rows of a sequence must be contiguous with strictly increasing frames
-//!   (gaps are allowed; frame numbers themselves are not kept).
+//!   metadata (other `#` lines and blank lines are ignored anywhere). [`write_csv`] writes them (`rate_hz` for frame
+//!   data only), so a written file reads back identically, including label names no frame uses.
+//! * The index column is `frame` or `segment`, a non-negative integer; the rows of a sequence must be contiguous
+//!   with strictly increasing indices (gaps are allowed; the numbers themselves are not kept). Its name says what a
+//!   row is: a `frame` at the rate of `# rate_hz:` (or `--rate-hz`), or a `segment` (one sub-activity of its own
+//!   duration, such as CAD-120's segment features), which has no rate: windows and horizons count segments.
 //! * A label cell is a name. When a label list is known (from [`CsvOptions::labels`], else the `# labels:` line) a
 //!   cell may also be an integer id below the list's length, and names outside the list are errors; otherwise the
 //!   label names are collected in order of first appearance.
@@ -30,13 +32,13 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Sequence, fsutil};
+use super::{DEFAULT_MAX_INPUT_BYTES, DataError, Dataset, Sequence, Step, fsutil};
 
 /// Options for reading the CSV interchange format.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CsvOptions {
-    /// Frame rate in Hz. `None` (the default): take it from the file's `# rate_hz:` line, and fail if there is none.
-    /// A value given here overrides the file's.
+    /// Frame rate in Hz. `None` (the default): take it from the file's `# rate_hz:` line, and fail if there is none
+    /// and the index column is `frame`. A value given here overrides the file's; it is refused for segment data.
     pub rate_hz: Option<f32>,
     /// The label vocabulary (label id = index). `None` (the default): the file's `# labels:` line, or else the
     /// names in order of first appearance. A list given here overrides the file's.
@@ -71,30 +73,41 @@ pub fn parse_csv(text: &str, source: &Path, opts: &CsvOptions) -> Result<Dataset
         (None, None) => Vocabulary::open(),
     };
     let table = parse_table(text, source, &INTERCHANGE, &mut vocab, None)?;
-    let rate_hz = match (opts.rate_hz, meta.rate_hz) {
-        (Some(r), _) => r,
-        (None, Some(r)) => r,
-        (None, None) => {
-            return Err(DataError::new(
-                "frame rate unknown: give --rate-hz HZ or add a `# rate_hz: N` line before the header",
-            )
-            .at_path(source)
-            .at_field("rate_hz"));
+    let step = if table.segments {
+        let given = match (opts.rate_hz, &meta.rate_hz) {
+            (Some(_), _) => Some(DataError::new("--rate-hz given for segment data (its index column is `segment`)")),
+            (None, Some((_, line))) => Some(
+                DataError::new("a `# rate_hz:` line in segment data (its index column is `segment`): remove one")
+                    .at_line(*line),
+            ),
+            (None, None) => None,
+        };
+        if let Some(e) = given {
+            return Err(e.at_path(source).at_field("rate_hz"));
         }
+        Step::Segment
+    } else {
+        let rate_hz = match (opts.rate_hz, &meta.rate_hz) {
+            (Some(r), _) => r,
+            (None, Some((r, _))) => *r,
+            (None, None) => {
+                return Err(DataError::new(
+                    "frame rate unknown: give --rate-hz HZ or add a `# rate_hz: N` line before the header (or \
+                     name the index column `segment` when each row is a segment)",
+                )
+                .at_path(source)
+                .at_field("rate_hz"));
+            }
+        };
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            return Err(DataError::new(format!("frame rate must be positive and finite, not {rate_hz}"))
+                .at_path(source)
+                .at_field("rate_hz"));
+        }
+        Step::frames(rate_hz)
     };
-    if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        return Err(DataError::new(format!("frame rate must be positive and finite, not {rate_hz}"))
-            .at_path(source)
-            .at_field("rate_hz"));
-    }
     let name = opts.name.clone().or(meta.name).unwrap_or_else(|| file_stem(source));
-    Ok(Dataset {
-        name,
-        rate_hz,
-        feature_names: table.feature_names,
-        label_names: vocab.names,
-        sequences: table.sequences,
-    })
+    Ok(Dataset { name, step, feature_names: table.feature_names, label_names: vocab.names, sequences: table.sequences })
 }
 
 /// Writes a data set in the interchange format, atomically (a temporary file in the same directory is renamed over
@@ -115,12 +128,15 @@ fn format_csv(ds: &Dataset) -> Result<String, DataError> {
     let mut out = String::with_capacity(64 + ds.num_frames() * (f * 10 + 24));
     // `write!` to a String cannot fail; the results are ignored for that reason.
     let _ = writeln!(out, "# name: {}", quote(&ds.name, "name")?);
-    let _ = writeln!(out, "# rate_hz: {}", ds.rate_hz);
+    if let Some(rate) = ds.step.rate_hz() {
+        let _ = writeln!(out, "# rate_hz: {rate}");
+    }
     out.push_str("# labels: ");
     push_record(&mut out, ds.label_names.iter().map(String::as_str), "label name")?;
     out.push('\n');
+    let index = ds.step.unit();
     let fixed: &[&str] =
-        if with_group { &["sequence", "frame", "label", "group"] } else { &["sequence", "frame", "label"] };
+        if with_group { &["sequence", index, "label", "group"] } else { &["sequence", index, "label"] };
     push_record(&mut out, fixed.iter().copied().chain(ds.feature_names.iter().map(String::as_str)), "feature name")?;
     out.push('\n');
     for seq in &ds.sequences {
@@ -187,12 +203,19 @@ pub(crate) struct Schema {
     pub sequence_required: bool,
     /// Whether the `frame` column is required (if not and absent, frames are numbered by row).
     pub frame_required: bool,
+    /// Whether the index column may be `segment` instead of `frame` (rows are segments, with no rate).
+    pub segments_allowed: bool,
     /// Accepted names of the optional group column.
     pub group: &'static [&'static str],
 }
 
-const INTERCHANGE: Schema =
-    Schema { sequence: &["sequence"], sequence_required: true, frame_required: true, group: &["group"] };
+const INTERCHANGE: Schema = Schema {
+    sequence: &["sequence"],
+    sequence_required: true,
+    frame_required: true,
+    segments_allowed: true,
+    group: &["group"],
+};
 
 /// A label vocabulary: fixed (a given list; cells may be names or ids) or open (names collected as they appear).
 pub(crate) struct Vocabulary {
@@ -256,7 +279,8 @@ impl Vocabulary {
 /// Data set metadata from the comment lines before the header.
 #[derive(Debug, Default)]
 pub(crate) struct Metadata {
-    pub rate_hz: Option<f32>,
+    /// The rate and the line it came from.
+    pub rate_hz: Option<(f32, usize)>,
     pub name: Option<String>,
     /// The label list and the line it came from.
     pub labels: Option<(Vec<String>, usize)>,
@@ -283,7 +307,7 @@ pub(crate) fn read_metadata(text: &str, source: &Path) -> Result<Metadata, DataE
         match key {
             "rate_hz" => {
                 let v = value.trim();
-                meta.rate_hz = Some(v.parse::<f32>().map_err(|_| at(format!("`{v}` is not a number"), key))?);
+                meta.rate_hz = Some((v.parse::<f32>().map_err(|_| at(format!("`{v}` is not a number"), key))?, i + 1));
             }
             "name" => match cells()?.as_slice() {
                 [one] => meta.name = Some(one.to_string()),
@@ -347,6 +371,8 @@ pub(crate) fn split_record(line: &str) -> Result<Vec<Cow<'_, str>>, String> {
 pub(crate) struct Table {
     pub feature_names: Vec<String>,
     pub sequences: Vec<Sequence>,
+    /// Whether the index column was `segment` (rows are segments).
+    pub segments: bool,
 }
 
 /// The sequence being assembled from contiguous rows.
@@ -385,10 +411,24 @@ pub(crate) fn parse_table(
     if seq_col.is_none() && (schema.sequence_required || default_sequence.is_none()) {
         return Err(missing(schema.sequence[0]));
     }
-    let frame_col = find(&["frame"]);
+    let (frame_col, segments) = match (find(&["frame"]), schema.segments_allowed.then(|| find(&["segment"])).flatten())
+    {
+        (Some(_), Some(_)) => {
+            return Err(err(header_line, "header has both `frame` and `segment` columns: keep one".into())
+                .at_field("segment".to_string()));
+        }
+        (None, Some(c)) => (Some(c), true),
+        (f, None) => (f, false),
+    };
     if frame_col.is_none() && schema.frame_required {
-        return Err(missing("frame"));
+        return Err(if schema.segments_allowed {
+            err(header_line, "header has no `frame` column (or `segment`, when each row is a segment)".into())
+                .at_field("frame".to_string())
+        } else {
+            missing("frame")
+        });
     }
+    let unit = if segments { "segment" } else { "frame" };
     let label_col = find(&["label"]).ok_or_else(|| missing("label"))?;
     let group_col = find(schema.group);
     let special = [seq_col, frame_col, Some(label_col), group_col];
@@ -453,14 +493,14 @@ pub(crate) fn parse_table(
         let frame = match frame_col {
             Some(c) => cells[c]
                 .parse::<u64>()
-                .map_err(|_| cell_err(c, format!("`{}` is not a frame number (a non-negative integer)", cells[c])))?,
+                .map_err(|_| cell_err(c, format!("`{}` is not a {unit} number (a non-negative integer)", cells[c])))?,
             None => cur.seq.len() as u64,
         };
         if !cur.seq.is_empty() && frame <= cur.last_frame {
             return Err(cell_err(
                 frame_col.unwrap_or_default(),
                 format!(
-                    "frame {frame} does not follow frame {} of sequence `{id}` (frames must increase)",
+                    "{unit} {frame} does not follow {unit} {} of sequence `{id}` ({unit}s must increase)",
                     cur.last_frame
                 ),
             ));
@@ -484,7 +524,7 @@ pub(crate) fn parse_table(
     if sequences.is_empty() {
         return Err(DataError::new("no data rows after the header").at_path(source));
     }
-    Ok(Table { feature_names: feature_cols.iter().map(|&c| columns[c].clone()).collect(), sequences })
+    Ok(Table { feature_names: feature_cols.iter().map(|&c| columns[c].clone()).collect(), sequences, segments })
 }
 
 #[cfg(test)]
@@ -510,7 +550,7 @@ mod tests {
                     v2,7,reach,,  4 ,5\r\n";
         let ds = parse(text).unwrap();
         assert_eq!(ds.name, "t");
-        assert_eq!(ds.rate_hz, 5.0);
+        assert_eq!(ds.step, Step::frames(5.0));
         assert_eq!(ds.feature_names, ["gaze_x", "joint_a"]);
         assert_eq!(ds.label_names, ["reach", "move"]);
         assert_eq!(ds.sequences.len(), 2);
@@ -530,6 +570,43 @@ mod tests {
         assert_eq!(ds.feature_names, ["a", "b"]);
         assert_eq!(ds.sequences[0].features, [1.0, 2.0, 3.0, 4.0]);
         assert_eq!(ds.sequences[0].group, None);
+    }
+
+    #[test]
+    fn a_segment_index_needs_no_rate_and_refuses_one() {
+        let text = "sequence,segment,label,x\ns,0,a,1\ns,3,b,2\nt,0,a,3\n";
+        let ds = parse_csv(text, Path::new("seg.csv"), &CsvOptions::default()).unwrap();
+        assert_eq!(ds.step, Step::Segment);
+        assert_eq!((ds.sequences.len(), ds.num_frames(), ds.feature_names.as_slice()), (2, 3, &["x".to_string()][..]));
+
+        // A rate contradicts segments, from the file or the caller; each refusal names where.
+        let err =
+            parse_csv(&format!("# rate_hz: 5\n{text}"), Path::new("seg.csv"), &CsvOptions::default()).unwrap_err();
+        assert_eq!((err.line, err.field.as_deref()), (Some(1), Some("rate_hz")));
+        let given = CsvOptions { rate_hz: Some(5.0), ..CsvOptions::default() };
+        let err = parse_csv(text, Path::new("seg.csv"), &given).unwrap_err();
+        assert!(err.message.contains("--rate-hz given for segment data"), "{err}");
+        let err = parse_err("sequence,frame,segment,label,x\ns,0,0,a,1\n");
+        assert!(err.message.contains("both `frame` and `segment`"), "{err}");
+        // Messages speak of segments.
+        let err = parse_err("sequence,segment,label,x\ns,2,a,1\ns,1,a,1\n");
+        assert!(err.message.contains("segment 1 does not follow segment 2"), "{err}");
+        // Frame data without a rate names the way out for segment data.
+        let err =
+            parse_csv("sequence,frame,label,x\ns,0,a,1\n", Path::new("f.csv"), &CsvOptions::default()).unwrap_err();
+        assert!(err.message.contains("`segment`"), "{err}");
+    }
+
+    #[test]
+    fn segment_data_round_trips_without_a_rate() {
+        let ds =
+            parse_csv("sequence,segment,label,x\ns,0,a,1.5\ns,1,b,2\n", Path::new("s.csv"), &CsvOptions::default())
+                .unwrap();
+        let text = format_csv(&ds).unwrap();
+        assert!(!text.contains("rate_hz") && text.contains("sequence,segment,label,x"), "{text}");
+        let back = parse_csv(&text, Path::new("s.csv"), &CsvOptions::default()).unwrap();
+        assert_eq!(back.step, Step::Segment);
+        assert_eq!(back.sequences, ds.sequences);
     }
 
     #[test]
@@ -559,7 +636,7 @@ mod tests {
                     sequence,frame,label,x\ns,0,1,0.5\n";
         let ds = parse_csv(text, Path::new("m.csv"), &CsvOptions::default()).unwrap();
         assert_eq!(ds.name, "demo, one");
-        assert_eq!(ds.rate_hz, 120.0);
+        assert_eq!(ds.step, Step::frames(120.0));
         assert_eq!(ds.label_names, ["p", "q", "r"]);
         assert_eq!(ds.sequences[0].labels, [1]);
         // Options override the file.
@@ -570,7 +647,7 @@ mod tests {
             ..CsvOptions::default()
         };
         let ds = parse_csv(text, Path::new("m.csv"), &opts).unwrap();
-        assert_eq!((ds.rate_hz, ds.label_names.len(), ds.sequences[0].labels[0]), (2.0, 2, 1));
+        assert_eq!((ds.step, ds.label_names.len(), ds.sequences[0].labels[0]), (Step::frames(2.0), 2, 1));
         let err =
             parse_csv("sequence,frame,label,x\ns,0,a,1\n", Path::new("m.csv"), &CsvOptions::default()).unwrap_err();
         assert_eq!(err.field.as_deref(), Some("rate_hz"));
@@ -673,7 +750,7 @@ mod tests {
     fn awkward() -> Dataset {
         Dataset {
             name: "odd, name".into(),
-            rate_hz: 29.97,
+            step: Step::frames(29.97),
             feature_names: vec!["gaze_x".into(), "#hash".into(), " pad".into()],
             label_names: vec!["a,b".into(), "unused".into(), "q\"uote".into(), "7".into()],
             sequences: vec![
@@ -711,7 +788,7 @@ mod tests {
     fn written_text_is_exact() {
         let ds = Dataset {
             name: "tiny".into(),
-            rate_hz: 5.0,
+            step: Step::frames(5.0),
             feature_names: vec!["f0".into(), "f1".into()],
             label_names: vec!["reaching".into(), "moving".into()],
             sequences: vec![Sequence {

@@ -192,7 +192,7 @@ impl FeatureSet {
             .collect();
         Ok(Dataset {
             name: ds.name.clone(),
-            rate_hz: ds.rate_hz,
+            step: ds.step,
             feature_names: plan.into_iter().map(|(n, _, _)| n).collect(),
             label_names: ds.label_names.clone(),
             sequences,
@@ -235,7 +235,7 @@ mod tests {
         ];
         Dataset {
             name: "t".into(),
-            rate_hz: 1.0,
+            step: crate::data::Step::Segment,
             feature_names: names,
             label_names: vec!["a".into()],
             sequences: vec![Sequence { id: "v".into(), group: None, features, labels: vec![0, 0] }],

@@ -71,13 +71,58 @@ impl Sequence {
     }
 }
 
+/// What one time step of a sequence is. Windows and horizons count steps either way; only what a step lasts differs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Step {
+    /// A frame sampled at a fixed rate in Hz (5 for CAD-120 resampled, 120 for ACTICIPATE).
+    Frame {
+        /// The frame rate in Hz.
+        rate_hz: f32,
+    },
+    /// A segment: one sub-activity of its own duration (CAD-120's segment features). A horizon counts segments, and
+    /// a step has no duration in seconds.
+    Segment,
+}
+
+impl Step {
+    /// Frames at `rate_hz`.
+    pub fn frames(rate_hz: f32) -> Step {
+        Step::Frame { rate_hz }
+    }
+
+    /// The frame rate, when steps are frames.
+    pub fn rate_hz(self) -> Option<f32> {
+        match self {
+            Step::Frame { rate_hz } => Some(rate_hz),
+            Step::Segment => None,
+        }
+    }
+
+    /// The unit's name in messages and reports (`frame` or `segment`).
+    pub fn unit(self) -> &'static str {
+        match self {
+            Step::Frame { .. } => "frame",
+            Step::Segment => "segment",
+        }
+    }
+}
+
+impl std::fmt::Display for Step {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Step::Frame { rate_hz } => write!(f, "frames at {rate_hz} Hz"),
+            Step::Segment => f.write_str("segments"),
+        }
+    }
+}
+
 /// A labelled data set.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dataset {
     /// A short name for reports ("cad120-like", a file name, ...).
     pub name: String,
-    /// Frame rate in Hz (5 for CAD-120 as used here, 120 for ACTICIPATE).
-    pub rate_hz: f32,
+    /// What a step of a sequence is: a frame at a rate, or a segment.
+    pub step: Step,
     /// Feature column names; their prefixes (`gaze_`, `joint_`, ...) define feature groups.
     pub feature_names: Vec<String>,
     /// Label names; a label id is an index into this list.

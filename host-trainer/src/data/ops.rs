@@ -27,9 +27,10 @@ impl Dataset {
     /// `label_names.len()`; every feature value finite; a positive, finite frame rate.
     pub fn validate(&self) -> Result<(), DataError> {
         let f = self.num_features();
-        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
-            return Err(DataError::new(format!("frame rate must be positive and finite, not {}", self.rate_hz))
-                .at_field("rate_hz"));
+        if let Some(rate) = self.step.rate_hz().filter(|r| !(r.is_finite() && *r > 0.0)) {
+            return Err(
+                DataError::new(format!("frame rate must be positive and finite, not {rate}")).at_field("rate_hz")
+            );
         }
         if f == 0 {
             return Err(DataError::new("data set has no features"));
@@ -217,7 +218,7 @@ impl Dataset {
     fn clone_header(&self) -> Dataset {
         Dataset {
             name: self.name.clone(),
-            rate_hz: self.rate_hz,
+            step: self.step,
             feature_names: self.feature_names.clone(),
             label_names: self.label_names.clone(),
             sequences: Vec::new(),
@@ -228,6 +229,7 @@ impl Dataset {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::data::Step;
 
     fn seq(id: &str, group: Option<&str>, features: &[f32], labels: &[u16]) -> Sequence {
         Sequence { id: id.into(), group: group.map(Into::into), features: features.to_vec(), labels: labels.to_vec() }
@@ -236,7 +238,7 @@ mod tests {
     fn small() -> Dataset {
         Dataset {
             name: "small".into(),
-            rate_hz: 5.0,
+            step: crate::data::Step::frames(5.0),
             feature_names: vec!["gaze_x".into(), "joint_a_x".into(), "gaze_y".into(), "f0".into()],
             label_names: vec!["reach".into(), "move".into()],
             sequences: vec![
@@ -285,8 +287,10 @@ mod tests {
         assert_eq!(ds.validate().unwrap_err().field.as_deref(), Some("gaze_x"));
 
         let mut ds = small();
-        ds.rate_hz = 0.0;
+        ds.step = Step::frames(0.0);
         assert!(ds.validate().is_err());
+        ds.step = Step::Segment;
+        ds.validate().unwrap();
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! randomness comes from [`crate::rng::Rng`], and the only transcendental functions used come from `libm`).
 
 use super::cad120::{Cad120Segment, Cad120Video, JOINTS, ORIENTED_JOINTS, SUB_ACTIVITIES};
-use super::{Dataset, Sequence};
+use super::{Dataset, Sequence, Step};
 use crate::data::acticipate::ACTIONS;
 use crate::rng::Rng;
 
@@ -333,7 +333,7 @@ pub fn cad120_like(cfg: &Cad120LikeConfig) -> Dataset {
     }
     Dataset {
         name: "cad120-like".into(),
-        rate_hz: cfg.rate_hz,
+        step: Step::frames(cfg.rate_hz),
         feature_names: (0..f).map(|j| format!("f{j}")).collect(),
         label_names: SUB_ACTIVITIES.iter().map(|s| s.to_string()).collect(),
         sequences,
@@ -791,7 +791,7 @@ pub fn acticipate_like_with_truth(cfg: &ActicipateLikeConfig) -> (Dataset, Vec<T
     }
     let ds = Dataset {
         name: "acticipate-like".into(),
-        rate_hz: cfg.rate_hz,
+        step: Step::frames(cfg.rate_hz),
         feature_names: ACTICIPATE_FEATURES.iter().map(|s| s.to_string()).collect(),
         label_names: ACTIONS.iter().map(|s| s.to_string()).collect(),
         sequences,
@@ -836,7 +836,7 @@ mod tests {
         let ds = cad120_like(&Cad120LikeConfig::default());
         ds.validate().unwrap();
         assert_eq!(ds.name, "cad120-like");
-        assert_eq!(ds.rate_hz, 5.0);
+        assert_eq!(ds.step, Step::frames(5.0));
         assert_eq!(ds.sequences.len(), 120);
         assert_eq!(ds.num_features(), 32);
         assert_eq!((ds.feature_names[0].as_str(), ds.feature_names[31].as_str()), ("f0", "f31"));
@@ -1018,7 +1018,7 @@ mod tests {
     fn acticipate_like_structure_and_determinism() {
         let (ds, truth) = acticipate_like_with_truth(&ActicipateLikeConfig::default());
         ds.validate().unwrap();
-        assert_eq!((ds.name.as_str(), ds.rate_hz), ("acticipate-like", 120.0));
+        assert_eq!((ds.name.as_str(), ds.step), ("acticipate-like", Step::frames(120.0)));
         assert_eq!(ds.sequences.len(), 120);
         assert_eq!(truth.len(), 120);
         assert_eq!(ds.label_names, ACTIONS);

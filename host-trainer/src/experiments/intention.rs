@@ -79,6 +79,16 @@ fn ms(n: f64, rate_hz: f32) -> f64 {
     n * 1000.0 / f64::from(rate_hz)
 }
 
+/// The frame rate of data the intention experiments read: they report time in ms, which segments do not have.
+fn frame_rate(ds: &Dataset) -> Result<f32, AppError> {
+    ds.step.rate_hz().ok_or_else(|| {
+        AppError::Input(format!(
+            "{}: the intention experiments measure time in ms and need frame data with a rate, not segments",
+            ds.name
+        ))
+    })
+}
+
 /// The `q`-quantile (0..=1) of ascending `sorted` values, linearly interpolated between order statistics (the
 /// usual "type 7" definition: the median of an even count is the mean of the middle two); None when empty.
 fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
@@ -188,6 +198,7 @@ pub fn intention_over_time(
     params: &IntentionOverTimeParams,
 ) -> Result<Experiment, AppError> {
     ds.validate()?;
+    let rate = frame_rate(ds)?;
     let folds = ds.folds(setup.folds, setup.train.seed)?;
     let jobs: Vec<(usize, &Vec<usize>)> = folds.iter().enumerate().collect();
     let runs = par_try(&jobs, setup.threads, &|&(k, test)| {
@@ -208,7 +219,7 @@ pub fn intention_over_time(
         let (m, s) = mean_std(&at);
         means.push(m);
         stds.push(s);
-        acc.push(vec![Cell::from(t + 1), Cell::from(ms((t + 1) as f64, ds.rate_hz)), Cell::from(m), Cell::from(s)]);
+        acc.push(vec![Cell::from(t + 1), Cell::from(ms((t + 1) as f64, rate)), Cell::from(m), Cell::from(s)]);
     }
     // The trial shown: by id, else the first test trial of fold 0.
     let all: Vec<&TrialRun> = runs.iter().flatten().collect();
@@ -232,13 +243,13 @@ pub fn intention_over_time(
     for t in 0..seq.len() {
         let mut row = vec![
             Cell::from(t + 1),
-            Cell::from(ms((t + 1) as f64, ds.rate_hz)),
+            Cell::from(ms((t + 1) as f64, rate)),
             Cell::from(ds.label_names[usize::from(seq.labels[t])].as_str()),
         ];
         row.extend(shown.probs[t * v..(t + 1) * v].iter().map(|&p| Cell::from(f64::from(p))));
         dist.push(row);
     }
-    let time: Vec<f64> = (0..frames).map(|t| ms((t + 1) as f64, ds.rate_hz)).collect();
+    let time: Vec<f64> = (0..frames).map(|t| ms((t + 1) as f64, rate)).collect();
     let acc_chart = Chart::line(
         "accuracy-over-time",
         "Intention recognition: accuracy against observed time",
@@ -261,9 +272,7 @@ pub fn intention_over_time(
             .map(|a| {
                 Series::new(
                     ds.label_names[a].clone(),
-                    (0..seq.len())
-                        .map(|t| (ms((t + 1) as f64, ds.rate_hz), f64::from(shown.probs[t * v + a])))
-                        .collect(),
+                    (0..seq.len()).map(|t| (ms((t + 1) as f64, rate), f64::from(shown.probs[t * v + a]))).collect(),
                 )
             })
             .collect(),
@@ -272,7 +281,7 @@ pub fn intention_over_time(
     .with_legend(LegendAt::MiddleRight);
     let at_frac = |f: f64| {
         let t = ((frames as f64 * f) as usize).clamp(1, frames.max(1)) - 1;
-        format!("{:.3} after {:.0} ms", means.get(t).copied().unwrap_or(0.0), ms((t + 1) as f64, ds.rate_hz))
+        format!("{:.3} after {:.0} ms", means.get(t).copied().unwrap_or(0.0), ms((t + 1) as f64, rate))
     };
     let mut findings = vec![format!(
         "mean accuracy {}, {}, {}, {} (chance {chance:.3})",
@@ -419,6 +428,7 @@ pub fn feature_importance(
     let mut folds: Vec<Vec<Vec<usize>>> = Vec::new();
     for src in &sources {
         src.ds.validate()?;
+        frame_rate(&src.ds)?;
         views.push(subs.iter().map(|s| src.ds.select_features(s)).collect::<Result<_, _>>()?);
         folds.push(src.ds.folds(setup.folds, setup.train.seed)?);
     }
@@ -442,7 +452,7 @@ pub fn feature_importance(
         let i = jobs.iter().position(|&j| j == (si, k, fold)).unwrap_or(0);
         &runs[i]
     };
-    let rate = first.ds.rate_hz;
+    let rate = frame_rate(&first.ds)?;
     let frames = sources.iter().map(|s| common_frames(&s.ds)).min().unwrap_or(0);
 
     // Accuracy against time per subset: mean and std over every (seed, fold) curve.

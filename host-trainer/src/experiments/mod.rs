@@ -311,11 +311,11 @@ pub fn describe(ds: &Dataset) -> String {
     let groups =
         if groups.len() <= 6 { format!("groups {}", groups.join(" ")) } else { format!("{} groups", groups.len()) };
     format!(
-        "{}: {} sequences, {} frames at {} Hz, {} features ({groups}), {} labels",
+        "{}: {} sequences, {} {}, {} features ({groups}), {} labels",
         ds.name,
         ds.sequences.len(),
         ds.num_frames(),
-        ds.rate_hz,
+        ds.step,
         ds.num_features(),
         ds.label_names.len()
     )

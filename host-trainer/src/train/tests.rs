@@ -35,7 +35,7 @@ pub(crate) fn random_dataset(seed: u64, n_seq: usize, lens: (usize, usize), f: u
         .collect();
     Dataset {
         name: "random".into(),
-        rate_hz: 5.0,
+        step: crate::data::Step::frames(5.0),
         feature_names: (0..f).map(|j| format!("f{j}")).collect(),
         label_names: (0..labels).map(|l| format!("a{l}")).collect(),
         sequences,
@@ -230,7 +230,7 @@ fn deterministic_dataset(n_seq: usize, labels: usize, horizon: usize) -> Dataset
         .collect();
     Dataset {
         name: "deterministic".into(),
-        rate_hz: 1.0,
+        step: crate::data::Step::Segment,
         feature_names: (0..f).map(|j| format!("f{j}")).collect(),
         label_names: (0..labels).map(|l| format!("a{l}")).collect(),
         sequences,

@@ -112,7 +112,7 @@ mod tests {
     fn dataset(lens: &[usize]) -> Dataset {
         Dataset {
             name: "t".into(),
-            rate_hz: 1.0,
+            step: crate::data::Step::Segment,
             feature_names: vec!["a".into()],
             label_names: vec!["x".into(), "y".into(), "z".into()],
             sequences: lens

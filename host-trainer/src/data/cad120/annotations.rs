@@ -868,7 +868,7 @@ mod tests {
     fn dataset(label_names: &[&str], sequences: &[(&str, Option<&str>, &[u16])]) -> Dataset {
         Dataset {
             name: "test".into(),
-            rate_hz: 1.0,
+            step: crate::data::Step::Segment,
             feature_names: vec!["f".into()],
             label_names: label_names.iter().map(|s| s.to_string()).collect(),
             sequences: sequences
