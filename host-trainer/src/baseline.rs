@@ -112,6 +112,7 @@ mod tests {
             group: None,
             features: vec![0.0; labels.len()],
             labels: labels.to_vec(),
+            observed: None,
         };
         Dataset {
             name: "t".into(),

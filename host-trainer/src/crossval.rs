@@ -14,6 +14,7 @@ use crate::eval::{
 };
 use crate::export::OwnedModel;
 use crate::quant::{quantize, weight_kind_name};
+use crate::recognize::{ObservedLabels, Recognition, recognize};
 use crate::train::{EpochStats, TrainConfig, count_windows, train_anticipation};
 use predictor_core::fixed::WeightKind;
 use serde::Serialize;
@@ -33,6 +34,8 @@ pub struct CvConfig {
     /// Fixed-point weight widths to evaluate beside the float model on the same folds (int16 and int8), each
     /// quantized from the fold's float model and calibrated on the fold's training sequences.
     pub fixed: Vec<WeightKind>,
+    /// Which labels the test windows observe: the truth, or the recognizer's ([`crate::recognize`]).
+    pub observed: ObservedLabels,
 }
 
 impl Default for CvConfig {
@@ -43,6 +46,7 @@ impl Default for CvConfig {
             train: TrainConfig::default(),
             threads: 2,
             fixed: vec![WeightKind::I16, WeightKind::I8],
+            observed: ObservedLabels::Truth,
         }
     }
 }
@@ -115,6 +119,9 @@ pub struct FoldResult {
     pub fixed: Vec<FixedFold>,
     /// The label-only bigram baseline fit on the fold's training sequences, on the same test windows.
     pub baseline: BaselineEval,
+    /// How well the observed labels were recognized, when they were ([`ObservedLabels::Recognized`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recognition: Option<Recognition>,
 }
 
 /// Mean and standard deviation over folds.
@@ -230,20 +237,29 @@ fn run_fold(
     let trained = train_anticipation(ds, &train, &tcfg, &mut |s| progress(fold, s))?;
     let owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
     let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
-    let eval = evaluate_anticipation(&model, ds, test, cfg.beams, cfg.train.horizon)?;
+    // The test windows observe the truth or the recognizer's labels; training and calibration always see the truth.
+    let (recognized, recognition) = match cfg.observed {
+        ObservedLabels::Truth => (None, None),
+        ObservedLabels::Recognized => {
+            let (d, r) = recognize(ds, &train, test, &tcfg)?;
+            (Some(d), Some(r))
+        }
+    };
+    let seen = recognized.as_ref().unwrap_or(ds);
+    let eval = evaluate_anticipation(&model, seen, test, cfg.beams, cfg.train.horizon)?;
     let blob_bytes = owned.to_blob()?.len();
     let mut fixed = Vec::with_capacity(cfg.fixed.len());
     for &kind in &cfg.fixed {
         let q = quantize(&owned, ds, &train, kind)?;
         let qm = q.model().map_err(|e| AppError::Capacity(format!("quantized model does not load: {e}")))?;
-        let eval = evaluate_anticipation_core(CoreModel::Fixed(qm), ds, test, cfg.beams, cfg.train.horizon)?;
+        let eval = evaluate_anticipation_core(CoreModel::Fixed(qm), seen, test, cfg.beams, cfg.train.horizon)?;
         fixed.push(FixedFold { weights: weight_kind_name(kind).to_string(), blob_bytes: q.blob.len(), eval });
     }
     let mut groups: Vec<String> = test.iter().filter_map(|&i| ds.sequences[i].group.clone()).collect();
     groups.sort();
     groups.dedup();
     let secs: f64 = trained.history.iter().map(|h| h.seconds).sum();
-    let baseline = evaluate_bigram(ds, &train, test, cfg.train.window, cfg.train.horizon);
+    let baseline = evaluate_bigram(seen, &train, test, cfg.train.window, cfg.train.horizon);
     Ok(FoldResult {
         baseline,
         fold,
@@ -256,6 +272,7 @@ fn run_fold(
         eval,
         blob_bytes,
         fixed,
+        recognition,
     })
 }
 
@@ -399,6 +416,10 @@ impl CvReport {
             );
         }
         s += &format!("\nprobability mass of the {} beams: {}\n", self.beams, c(self.beam_mass));
+        let recognized: Vec<Recognition> = self.per_fold.iter().filter_map(|r| r.recognition.clone()).collect();
+        if !recognized.is_empty() {
+            s += &format!("{}\n", crate::recognize::summary(&recognized));
+        }
         s += &legend(self.beams, self.folds);
         s += &format!(
             "\nthe paper's protocol (windows with at least two real actions ahead, END a class, {} windows pooled over \

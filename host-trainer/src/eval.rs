@@ -552,7 +552,7 @@ pub fn evaluate_anticipation_core(
         for t in first..=w.last {
             ant.step(seq.frame(t, f))?;
         }
-        let last_action = u8::try_from(seq.labels[w.last]).ok();
+        let last_action = u8::try_from(seq.observed_labels()[w.last]).ok();
         let g = ant.predict(horizon, 1, last_action)?;
         let p = ant.predict(horizon, beams, last_action)?;
         mass += p.mass;
@@ -821,6 +821,7 @@ mod tests {
                 group: None,
                 features: vec![0.5; 10],
                 labels: vec![0, 1, 1, 0, 1],
+                observed: None,
             }],
         };
         let dims = Dims {

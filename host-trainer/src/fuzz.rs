@@ -461,6 +461,7 @@ fn cad120_annotations_hold(ann: &data::cad120::Cad120Annotations) {
                 group: v.subject.clone(),
                 features: vec![0.0; v.segments.len()],
                 labels: v.segments.iter().map(|s| s.label).collect(),
+                observed: None,
             })
             .collect(),
     };

@@ -16,6 +16,7 @@ pub mod planning;
 pub mod plot;
 pub mod progress;
 pub mod quant;
+pub mod recognize;
 pub mod rng;
 pub mod train;
 pub mod tune;

@@ -505,6 +505,7 @@ mod tests {
                     group: None,
                     features: (0..l.len() * f).map(|i| (100 * k + 10 * (i / f) + i % f) as f32).collect(),
                     labels: l.to_vec(),
+                    observed: None,
                 })
                 .collect(),
         }

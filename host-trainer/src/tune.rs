@@ -224,6 +224,9 @@ pub struct Plan {
     pub outer: usize,
     /// Inner folds within each outer training fold.
     pub inner: usize,
+    /// Training seeds per inner fold: a configuration's score is the mean over the inner folds and these seeds, so
+    /// that one lucky or unlucky initialisation does not decide the choice.
+    pub inner_seeds: usize,
     /// Beam width K of the evaluations.
     pub beams: usize,
     /// Trainings run at once (the result does not depend on it).
@@ -238,7 +241,8 @@ pub fn nested(
     plan: &Plan,
     progress: &Progress,
 ) -> Result<TuneReport, AppError> {
-    let Plan { outer, inner, beams, threads } = *plan;
+    let Plan { outer, inner, inner_seeds, beams, threads } = *plan;
+    let inner_seeds = inner_seeds.max(1);
     let start = std::time::Instant::now();
     ds.validate()?;
     let candidates = grid.candidates();
@@ -253,16 +257,21 @@ pub fn nested(
         let folds = sub.folds(inner, base.seed)?;
         inner_sets.push((train, sub, folds));
     }
-    // Every inner training: (outer, candidate, inner).
-    let jobs: Vec<(usize, usize, usize)> = (0..outer_folds.len())
-        .flat_map(|o| (0..candidates.len()).flat_map(move |c| (0..inner).map(move |i| (o, c, i))))
+    // Every inner training: (outer, candidate, inner fold, seed index). Seed index r trains inner fold i with
+    // `seed + i + r * inner`, so the first seed is cross-validation's and no two trainings of a fold share a seed.
+    let jobs: Vec<(usize, usize, usize, usize)> = (0..outer_folds.len())
+        .flat_map(|o| {
+            (0..candidates.len())
+                .flat_map(move |c| (0..inner).flat_map(move |i| (0..inner_seeds).map(move |r| (o, c, i, r))))
+        })
         .collect();
-    let inner_scores = par_map(&jobs, threads, &|&(o, c, i)| -> Result<f64, AppError> {
+    let inner_scores = par_map(&jobs, threads, &|&(o, c, i, r)| -> Result<f64, AppError> {
         let (_, sub, folds) = &inner_sets[o];
         let test = &folds[i];
         let train: Vec<usize> = (0..sub.sequences.len()).filter(|s| !test.contains(s)).collect();
-        let cfg = TrainConfig { seed: base.seed.wrapping_add(i as u64), ..candidates[c].apply(base) };
-        let name = format!("outer {o} config {c} inner {i}");
+        let seed = base.seed.wrapping_add((i + r * inner) as u64);
+        let cfg = TrainConfig { seed, ..candidates[c].apply(base) };
+        let name = format!("outer {o} config {c} inner {i} seed {r}");
         let e = fit_and_score(sub, &train, test, &cfg, beams, &|s| progress.epoch(&name, &cfg, s))?;
         Ok(mean(&f1s(&e).0))
     });
@@ -270,8 +279,8 @@ pub fn nested(
         return Err(AppError::Internal("a worker thread of the search failed".into()));
     }
     let mut scores = vec![vec![0.0; candidates.len()]; outer_folds.len()];
-    for (&(o, c, _), r) in jobs.iter().zip(inner_scores) {
-        scores[o][c] += r? / inner as f64;
+    for (&(o, c, _, _), r) in jobs.iter().zip(inner_scores) {
+        scores[o][c] += r? / (inner * inner_seeds) as f64;
     }
     let chosen: Vec<usize> = scores.iter().map(|s| best(s)).collect();
     let outer_jobs: Vec<usize> = (0..outer_folds.len()).collect();
@@ -401,13 +410,23 @@ mod tests {
         let grid =
             Grid { lr: vec![1e-3, 1e-2], hidden: vec![8], embed: vec![8], dropout: vec![0.0], ..Grid::default() };
         let p = Progress::quiet();
-        let plan = Plan { outer: 2, inner: 2, beams: 3, threads: 1 };
+        let plan = Plan { outer: 2, inner: 2, inner_seeds: 1, beams: 3, threads: 1 };
         let a = nested(&ds, &base, &grid, &plan, &p).unwrap();
         let b = nested(&ds, &base, &grid, &Plan { threads: 2, ..plan }, &p).unwrap();
         assert_eq!(a.trainings, 2 * 2 * 2 + 2);
         for (x, y) in a.folds.iter().zip(&b.folds) {
             assert_eq!((x.chosen, &x.scores, &x.greedy), (y.chosen, &y.scores, &y.greedy));
         }
+        // Two seeds per inner fold: twice the inner trainings, the same for any thread count, and each score the
+        // mean of the first seed's (the one-seed search's) and the second's, so it moves off the one-seed score.
+        let two = Plan { inner_seeds: 2, ..plan };
+        let c = nested(&ds, &base, &grid, &two, &p).unwrap();
+        let d = nested(&ds, &base, &grid, &Plan { threads: 2, ..two }, &p).unwrap();
+        assert_eq!(c.trainings, 2 * 2 * 2 * 2 + 2);
+        for (x, y) in c.folds.iter().zip(&d.folds) {
+            assert_eq!((x.chosen, &x.scores, &x.greedy), (y.chosen, &y.scores, &y.greedy));
+        }
+        assert_ne!(c.folds[0].scores, a.folds[0].scores);
         // The chosen candidate is the best of its fold's inner scores.
         for f in &a.folds {
             assert!(f.scores.iter().all(|&s| s <= f.scores[f.chosen]));

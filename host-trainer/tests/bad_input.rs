@@ -108,6 +108,7 @@ const CASES: &[Case] = &[
     case("evaluate --model {model} --data /dev/zero", 1, &["/dev/zero", "--max-input-mib"]),
     case("cross-validate --data /dev/zero --max-input-mib 1", 1, &["/dev/zero", "1 MiB"]),
     case("cross-validate --data {csv} --max-input-mib 0", 2, &["--max-input-mib 0"]),
+    case("cross-validate --observed-labels recognized", 2, &["--observed-labels recognized", "--label-onehot"]),
     // Segment data (index column `segment`) has no rate, and the intention experiments need one.
     case("cross-validate --data {seg} --rate-hz 5", 1, &["seg.csv", "--rate-hz given for segment data"]),
     case("experiment feature-importance --data {seg} --out {dir}", 1, &["seg", "need frame data"]),

@@ -22,6 +22,7 @@ fn cad120_layout() -> Dataset {
         group: Some(format!("subject{salt}")),
         features: (0..6 * f).map(|j| f32::from(u8::from((j * 7 + salt).is_multiple_of(3)))).collect(),
         labels: vec![0, 1, 2, 1, 0, 2],
+        observed: None,
     };
     Dataset {
         name: "cad120-layout".into(),

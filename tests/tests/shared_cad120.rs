@@ -14,6 +14,7 @@
 use consistency_tests::shared;
 use host_trainer::data::cad120::{QuirkKind, SegmentDifference, cross_check_segments, read_cad120_annotations};
 use host_trainer::data::{CsvOptions, DEFAULT_MAX_INPUT_BYTES, Dataset, SUB_ACTIVITIES, Step, read_csv};
+use host_trainer::recognize::ObservedLabels;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::Path;
@@ -287,4 +288,21 @@ fn real_cad120_cross_validates_by_subject_under_both_metrics() {
     for x in r.paper.greedy.iter().chain(&r.paper.beam).chain(&r.baseline.paper) {
         assert!((0.0..=1.0).contains(x));
     }
+
+    // The realistic variant: the same models observe the labels their recognizer (the intention model, trained on
+    // each fold's training subjects) gives. It recognizes far above the most frequent label's share, and its
+    // errors cost F1 at the first step, where the observed label matters most.
+    let recognized = host_trainer::crossval::CvConfig { observed: ObservedLabels::Recognized, ..cfg.clone() };
+    let q = host_trainer::crossval::cross_validate(&ds, &recognized, &|_, _| {}).unwrap();
+    let mut counts = [0usize; 16];
+    ds.sequences.iter().flat_map(|s| &s.labels).for_each(|&l| counts[usize::from(l)] += 1);
+    let majority = *counts.iter().max().unwrap() as f64 / ds.num_frames() as f64;
+    for f in &q.per_fold {
+        let rec = f.recognition.as_ref().unwrap();
+        assert!(rec.accuracy > majority + 0.2 && rec.accuracy < 1.0, "fold {}: {rec:?}, majority {majority}", f.fold);
+    }
+    assert_eq!(q.per_fold.iter().map(|f| f.recognition.as_ref().unwrap().steps).sum::<usize>(), ds.num_frames());
+    assert!(q.steps[0].greedy.mean < r.steps[0].greedy.mean, "{:?} vs {:?}", q.steps[0].greedy, r.steps[0].greedy);
+    // The targets are the truth either way: the same windows are scored.
+    assert_eq!(q.paper.windows, r.paper.windows);
 }

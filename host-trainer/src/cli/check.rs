@@ -326,6 +326,7 @@ mod tests {
                     group: g.map(Into::into),
                     features: vec![0.0; n],
                     labels: vec![0; n],
+                    observed: None,
                 })
                 .collect(),
         }

@@ -27,6 +27,7 @@ use crate::eval::HostRunner;
 use crate::export::{AnyModel, OwnedModel};
 use crate::meta::ModelMeta;
 use crate::progress::{Mode, Progress};
+use crate::recognize::ObservedLabels;
 use crate::train::{self, EpochStats, TrainConfig};
 use clap::{Parser, Subcommand, ValueEnum};
 use predictor_core::ModelKind;
@@ -136,6 +137,11 @@ pub enum Command {
         /// Also draw the per-action F1, pooled over the folds, into this folder (`per-action-f1.svg`, `.png`).
         #[arg(long, value_name = "DIR")]
         plot: Option<PathBuf>,
+        /// The labels the test windows observe (the label one-hot input and the decoder's last observed label):
+        /// `truth`, or `recognized`, each test step's label as the intention model trained on the fold's training
+        /// sequences recognizes it, as a robot without ground truth would have them.
+        #[arg(long, value_enum, default_value_t = ObservedLabels::Truth)]
+        observed_labels: ObservedLabels,
     },
     /// Evaluate a saved model on data (every sequence).
     Evaluate {
@@ -357,11 +363,21 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             });
             Ok(())
         }
-        Some(Command::CrossValidate { data, train, folds, beams, json, plot }) => {
+        Some(Command::CrossValidate { data, train, folds, beams, json, plot, observed_labels }) => {
             let cfg = train.controller_config()?;
             let data = train.preset_data(&data)?;
             check::beams("beams", beams)?;
             check::at_least("folds", folds, 2)?;
+            if observed_labels == ObservedLabels::Recognized
+                && !data.label_onehot
+                && cfg.decoder_start != predictor_core::DecoderStart::LastObserved
+            {
+                return Err(AppError::Usage(
+                    "--observed-labels recognized: the model reads no observed label; add --label-onehot or \
+                     --start-from-last (or --preset paper)"
+                        .into(),
+                ));
+            }
             if let Some(dir) = &plot {
                 check::output_folder("plot", dir)?;
             }
@@ -369,7 +385,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
             check::training_data(&ds, &cfg, ModelKind::Anticipation, Some(folds), &data.source_name())?
                 .warn(cfg.window);
-            let report = run_cv(&ds, &cfg, folds, beams, quiet)?;
+            let report = run_cv(&ds, &cfg, (folds, beams, observed_labels), quiet)?;
             if let (Some(dir), Some(classes)) = (&plot, &report.classes) {
                 let title = format!(
                     "Per-action F1 of {folds}-fold cross-validation on {} (N = {}, K = {beams})",
@@ -382,7 +398,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             } else {
                 print!("{}", report.table())
             }
-            if let Some(c) = train.preset_caveat() {
+            if let Some(c) = train.preset_caveat().filter(|_| observed_labels == ObservedLabels::Truth) {
                 eprintln!("note: {c}");
             }
             Ok(())
@@ -478,14 +494,14 @@ impl Reporting {
     }
 }
 
+/// Cross-validates with `(folds, beams, observed labels)`.
 fn run_cv(
     ds: &Dataset,
     cfg: &TrainConfig,
-    folds: usize,
-    beams: usize,
+    (folds, beams, observed): (usize, usize, ObservedLabels),
     report: &Reporting,
 ) -> Result<CvReport, AppError> {
-    let cv = CvConfig { folds, beams, train: cfg.clone(), threads: 2, ..CvConfig::default() };
+    let cv = CvConfig { folds, beams, train: cfg.clone(), threads: 2, observed, ..CvConfig::default() };
     let progress = report.progress("cross-validation");
     cross_validate(ds, &cv, &|f, s| progress.epoch(&format!("fold {f}"), cfg, s))
 }
@@ -547,7 +563,7 @@ fn main_job(
         ds.num_features(),
         ds.label_names.len()
     );
-    let report = run_cv(&ds, &cfg, folds, beams, quiet)?;
+    let report = run_cv(&ds, &cfg, (folds, beams, ObservedLabels::Truth), quiet)?;
     print!("\n{}", report.table());
     let trained = train_all(&ds, &cfg, ModelKind::Anticipation, None, quiet)?;
     std::fs::create_dir_all(out).map_err(|error| AppError::Io { path: out.to_path_buf(), error })?;

@@ -23,6 +23,9 @@ pub struct TuneArgs {
     /// Inner folds, within each outer training fold.
     #[arg(long, default_value_t = 3)]
     pub inner: usize,
+    /// Training seeds per inner fold; a configuration's inner score is the mean over the folds and the seeds.
+    #[arg(long, default_value_t = 1)]
+    pub inner_seeds: usize,
     /// Beam width K of the evaluation.
     #[arg(long, default_value_t = 11)]
     pub beams: usize,
@@ -82,6 +85,7 @@ pub fn run(a: &TuneArgs, report: &Reporting) -> Result<(), AppError> {
     let base = a.train.controller_config()?;
     check::at_least("outer", a.outer, 2)?;
     check::at_least("inner", a.inner, 2)?;
+    check::at_least("inner-seeds", a.inner_seeds, 1)?;
     check::beams("beams", a.beams)?;
     check::at_least("threads", a.threads, 1)?;
     let data = a.train.preset_data(&a.data)?;
@@ -117,7 +121,7 @@ pub fn run(a: &TuneArgs, report: &Reporting) -> Result<(), AppError> {
     crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
     check::training_data(&ds, &base, ModelKind::Anticipation, Some(a.outer), &data.source_name())?.warn(base.window);
     let progress = report.progress("tune");
-    let plan = Plan { outer: a.outer, inner: a.inner, beams: a.beams, threads: a.threads };
+    let plan = Plan { outer: a.outer, inner: a.inner, inner_seeds: a.inner_seeds, beams: a.beams, threads: a.threads };
     let r: TuneReport = nested(&ds, &base, &grid, &plan, &progress)?;
     drop(progress);
     if let Some(p) = &a.out {

@@ -464,7 +464,8 @@ pub fn load_cad120_skeleton(dir: &Path, opts: &Cad120Options) -> Result<Dataset,
             };
             let skeleton = opts.skeleton_dir.as_deref().unwrap_or(&set).join(format!("{video}.txt"));
             let poses = parse_skeleton(&skeleton, limit)?;
-            let mut seq = Sequence { id: video.clone(), group, features: Vec::new(), labels: Vec::new() };
+            let mut seq =
+                Sequence { id: video.clone(), group, features: Vec::new(), labels: Vec::new(), observed: None };
             let first = poses[0].frame as f64;
             let last = poses[poses.len() - 1].frame as f64;
             for k in 0.. {
@@ -863,7 +864,7 @@ pub fn load_cad120_segments(dir: &Path, opts: &Cad120SegmentOptions) -> Result<D
                 DataError::new(format!("video `{video}` has no subject in the activity labels")).at_path(from)
             })?),
         };
-        let mut seq = Sequence { id: video, group, features: Vec::new(), labels: Vec::new() };
+        let mut seq = Sequence { id: video, group, features: Vec::new(), labels: Vec::new(), observed: None };
         for (path, segment) in segments.values() {
             seq.features.extend_from_slice(&segment.skeleton);
             if with_objects {

@@ -473,8 +473,13 @@ pub(crate) fn parse_table(
                         None => err(line_no, msg),
                     });
                 }
-                let seq =
-                    Sequence { id: id.to_string(), group: group.clone(), features: Vec::new(), labels: Vec::new() };
+                let seq = Sequence {
+                    id: id.to_string(),
+                    group: group.clone(),
+                    features: Vec::new(),
+                    labels: Vec::new(),
+                    observed: None,
+                };
                 open.insert(Open { seq, last_frame: 0 })
             }
         };
@@ -759,12 +764,14 @@ mod tests {
                     group: Some("g,1".into()),
                     features: vec![0.1, -0.0, f32::MIN_POSITIVE, 1e-45, f32::MAX, -3.4028235e38],
                     labels: vec![0, 3],
+                    observed: None,
                 },
                 Sequence {
                     id: "#2".into(),
                     group: None,
                     features: vec![1.0 / 3.0, 2.5e-7, 123456.79],
                     labels: vec![2],
+                    observed: None,
                 },
             ],
         }
@@ -796,6 +803,7 @@ mod tests {
                 group: None,
                 features: vec![0.1, 2.0, -1.5, 1e-7],
                 labels: vec![1, 0],
+                observed: None,
             }],
         };
         assert_eq!(

@@ -238,7 +238,7 @@ mod tests {
             step: crate::data::Step::Segment,
             feature_names: names,
             label_names: vec!["a".into()],
-            sequences: vec![Sequence { id: "v".into(), group: None, features, labels: vec![0, 0] }],
+            sequences: vec![Sequence { id: "v".into(), group: None, features, labels: vec![0, 0], observed: None }],
         }
     }
 

@@ -52,6 +52,10 @@ pub struct Sequence {
     pub features: Vec<f32>,
     /// The label id of each frame (an index into [`Dataset::label_names`]).
     pub labels: Vec<u16>,
+    /// The labels as the robot observed them, when they are not the truth: a recognizer's guess of each frame's
+    /// label (`None`: the observed labels are `labels`). The label one-hot input and the decoder's last observed
+    /// label read these; the targets and every score read `labels`.
+    pub observed: Option<Vec<u16>>,
 }
 
 impl Sequence {
@@ -63,6 +67,11 @@ impl Sequence {
     /// True when the sequence has no frames.
     pub fn is_empty(&self) -> bool {
         self.labels.is_empty()
+    }
+
+    /// The labels as observed: [`Sequence::observed`] when set, else the true labels.
+    pub fn observed_labels(&self) -> &[u16] {
+        self.observed.as_deref().unwrap_or(&self.labels)
     }
 
     /// The features of frame `t`, given the data set's feature count.

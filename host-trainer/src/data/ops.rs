@@ -23,7 +23,7 @@ impl Dataset {
     }
 
     /// Checks the invariants every consumer relies on: at least one feature, label and sequence; unique feature
-    /// names and sequence ids; no empty sequence; `features.len() == frames * F`; every label id below
+    /// names and sequence ids; no empty sequence; `features.len() == frames * F`; observed labels, when set, one per frame; every label id below
     /// `label_names.len()`; every feature value finite; a positive, finite frame rate.
     pub fn validate(&self) -> Result<(), DataError> {
         let f = self.num_features();
@@ -66,14 +66,23 @@ impl Dataset {
                     seq.len()
                 )));
             }
-            if let Some((t, &l)) =
-                seq.labels.iter().enumerate().find(|&(_, &l)| usize::from(l) >= self.label_names.len())
-            {
+            if seq.observed.as_ref().is_some_and(|o| o.len() != seq.len()) {
                 return Err(DataError::new(format!(
-                    "sequence `{}` frame {t}: label id {l} out of range ({} labels)",
+                    "sequence `{}` has observed labels for {} of its {} frames",
                     seq.id,
-                    self.label_names.len()
+                    seq.observed.as_ref().map_or(0, Vec::len),
+                    seq.len()
                 )));
+            }
+            for (which, labels) in [("label", Some(&seq.labels)), ("observed label", seq.observed.as_ref())] {
+                let out_of_range = |&(_, l): &(usize, &u16)| usize::from(*l) >= self.label_names.len();
+                if let Some((t, &l)) = labels.and_then(|ls| ls.iter().enumerate().find(out_of_range)) {
+                    return Err(DataError::new(format!(
+                        "sequence `{}` frame {t}: {which} id {l} out of range ({} labels)",
+                        seq.id,
+                        self.label_names.len()
+                    )));
+                }
             }
             if let Some(i) = seq.features.iter().position(|v| !v.is_finite()) {
                 return Err(DataError::new(format!(
@@ -139,8 +148,9 @@ impl Dataset {
         groups
     }
 
-    /// A copy with the one-hot encoding of each frame's label appended as features named `label_<name>`, one per
-    /// label name in id order (useful as decoder input or to check a pipeline can learn from the labels).
+    /// A copy with the one-hot encoding of each frame's label as observed ([`Sequence::observed_labels`]) appended as
+    /// features named `label_<name>`, one per label name in id order (useful as decoder input or to check a pipeline
+    /// can learn from the labels).
     pub fn with_label_onehot(&self) -> Dataset {
         let f = self.num_features();
         let k = self.label_names.len();
@@ -149,7 +159,7 @@ impl Dataset {
             .iter()
             .map(|seq| {
                 let mut features = Vec::with_capacity(seq.len() * (f + k));
-                for (t, &label) in seq.labels.iter().enumerate() {
+                for (t, &label) in seq.observed_labels().iter().enumerate() {
                     // `get` rather than indexing: an inconsistent data set yields short rows, not a panic.
                     features.extend_from_slice(seq.features.get(t * f..(t + 1) * f).unwrap_or_default());
                     features.extend((0..k).map(|j| if j == usize::from(label) { 1.0 } else { 0.0 }));
@@ -232,7 +242,13 @@ mod tests {
     use crate::data::Step;
 
     fn seq(id: &str, group: Option<&str>, features: &[f32], labels: &[u16]) -> Sequence {
-        Sequence { id: id.into(), group: group.map(Into::into), features: features.to_vec(), labels: labels.to_vec() }
+        Sequence {
+            id: id.into(),
+            group: group.map(Into::into),
+            features: features.to_vec(),
+            labels: labels.to_vec(),
+            observed: None,
+        }
     }
 
     fn small() -> Dataset {
@@ -267,6 +283,15 @@ mod tests {
         let mut ds = small();
         ds.sequences[0].labels[1] = 2;
         assert!(ds.validate().unwrap_err().message.contains("label id 2 out of range"));
+
+        let mut ds = small();
+        ds.sequences[0].observed = Some(vec![0]);
+        assert!(ds.validate().unwrap_err().message.contains("observed labels for 1 of its"));
+        let n = ds.sequences[0].len();
+        ds.sequences[0].observed = Some(vec![9; n]);
+        assert!(ds.validate().unwrap_err().message.contains("observed label id 9 out of range"));
+        ds.sequences[0].observed = Some(vec![0; n]);
+        ds.validate().unwrap();
 
         let mut ds = small();
         ds.sequences[0].features[6] = f32::NAN;

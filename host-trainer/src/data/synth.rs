@@ -309,6 +309,7 @@ pub fn cad120_like(cfg: &Cad120LikeConfig) -> Dataset {
                     group: Some(format!("subject{}", subject + 1)),
                     features: Vec::with_capacity(steps * f),
                     labels: Vec::with_capacity(steps),
+                    observed: None,
                 };
                 for (k, seg) in segments.iter().enumerate() {
                     let next = segments.get(k + 1).map_or(after, |n| n.label);
@@ -771,6 +772,7 @@ pub fn acticipate_like_with_truth(cfg: &ActicipateLikeConfig) -> (Dataset, Vec<T
             group: Some(format!("subject{}", subject + 1)),
             features: Vec::with_capacity(len * f),
             labels: vec![action as u16; len],
+            observed: None,
         };
         let scene = Scene { head, shoulder, elbow, wrist, hand_target, rest_gaze, target_gaze, lift };
         let jn = f64::from(cfg.joint_noise);

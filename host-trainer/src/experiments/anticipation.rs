@@ -74,6 +74,7 @@ pub fn prediction_length(ds: &Dataset, setup: &Setup, params: &PredictionLengthP
             threads: setup.threads,
             // The float model only: this experiment is about the prediction length.
             fixed: Vec::new(),
+            observed: Default::default(),
         };
         let report = cross_validate(ds, &cv, &|f, s| setup.epoch(&format!("N={n} fold {f}"), &cv.train, s))?;
         for s in &report.steps {
@@ -178,7 +179,7 @@ pub fn beam_mass(ds: &Dataset, setup: &Setup, params: &BeamMassParams) -> Result
         let mut sums = vec![0.0f64; params.horizons.len() * params.beams.len()];
         for w in &wins.items {
             observe(&mut ant, ds, *w, window)?;
-            let last = u8::try_from(ds.sequences[w.seq].labels[w.last]).ok();
+            let last = u8::try_from(ds.sequences[w.seq].observed_labels()[w.last]).ok();
             for (i, &n) in params.horizons.iter().enumerate() {
                 for (j, &k) in params.beams.iter().enumerate() {
                     let p = ant.predict(n, k, last).map_err(EvalError::Core)?;
@@ -426,7 +427,7 @@ pub fn decoding(ds: &Dataset, setup: &Setup, params: &DecodingParams) -> Result<
             DecodingCounts { support: vec![0; n], hits: [vec![0; n], vec![0; n], vec![0; n]], ..Default::default() };
         for (i, w) in wins.items.iter().enumerate() {
             observe(&mut ant, ds, *w, window)?;
-            let last = u8::try_from(ds.sequences[w.seq].labels[w.last]).ok();
+            let last = u8::try_from(ds.sequences[w.seq].observed_labels()[w.last]).ok();
             let g = ant.predict(n, 1, last).map_err(EvalError::Core)?;
             let b = ant.predict(n, params.beams, last).map_err(EvalError::Core)?;
             let ctx = ant.context().map_err(EvalError::Core)?;

@@ -30,7 +30,7 @@ pub(crate) fn random_dataset(seed: u64, n_seq: usize, lens: (usize, usize), f: u
                 .flat_map(|&y| (0..f).map(move |j| (usize::from(y), j)))
                 .map(|(y, j)| means[y * f + j] + 0.5 * rng.normal() as f32)
                 .collect();
-            Sequence { id: format!("s{i}"), group: None, features, labels: labels_v }
+            Sequence { id: format!("s{i}"), group: None, features, labels: labels_v, observed: None }
         })
         .collect();
     Dataset {
@@ -225,7 +225,7 @@ fn deterministic_dataset(n_seq: usize, labels: usize, horizon: usize) -> Dataset
                 features[t * f + usize::from(y)] = 1.0;
                 features[t * f + labels + (len - 1 - t).min(horizon)] = 1.0;
             }
-            Sequence { id: format!("d{i}"), group: None, features, labels: ys }
+            Sequence { id: format!("d{i}"), group: None, features, labels: ys, observed: None }
         })
         .collect();
     Dataset {

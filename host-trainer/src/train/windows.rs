@@ -91,10 +91,10 @@ impl Windows {
         &self.targets[i * self.horizon..(i + 1) * self.horizon]
     }
 
-    /// The label of the last observed frame of window `i`.
+    /// The label of the last observed frame of window `i`, as observed ([`crate::data::Sequence::observed_labels`]).
     pub fn last_observed(&self, ds: &Dataset, i: usize) -> u16 {
         let w = self.items[i];
-        ds.sequences[w.seq].labels[w.last]
+        ds.sequences[w.seq].observed_labels()[w.last]
     }
 
     /// The features of frame `k` (0..W) of window `i`.
@@ -123,6 +123,7 @@ mod tests {
                     group: None,
                     features: (0..n).map(|t| (100 * i + t) as f32).collect(),
                     labels: (0..n).map(|t| (t % 3) as u16).collect(),
+                    observed: None,
                 })
                 .collect(),
         }

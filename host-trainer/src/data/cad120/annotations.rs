@@ -878,6 +878,7 @@ mod tests {
                     group: group.map(str::to_string),
                     features: vec![0.0; labels.len()],
                     labels: labels.to_vec(),
+                    observed: None,
                 })
                 .collect(),
         }
