@@ -109,6 +109,12 @@ const CASES: &[Case] = &[
     case("cross-validate --data /dev/zero --max-input-mib 1", 1, &["/dev/zero", "1 MiB"]),
     case("cross-validate --data {csv} --max-input-mib 0", 2, &["--max-input-mib 0"]),
     case("cross-validate --observed-labels recognized", 2, &["--observed-labels recognized", "--label-onehot"]),
+    // The real CAD-120 experiment needs the segment data with every block, checked before any experiment runs.
+    case("experiment real-cad120 --out {dir}", 2, &["--data segments.csv"]),
+    case("experiment real-cad120 --data {csv} --feature-set skeleton --out {dir}", 2, &["leave out --features"]),
+    case("experiment real-cad120 --data {csv} --real-beams 40 --out {dir}", 2, &["--real-beams 40"]),
+    case("experiment real-cad120 --data {csv} --out {dir}", 1, &["data.csv", "`preset paper` setting"]),
+    case("report --real-cad120 {csv} --out {dir}", 1, &["data.csv", "`preset paper` setting"]),
     // Segment data (index column `segment`) has no rate, and the intention experiments need one.
     case("cross-validate --data {seg} --rate-hz 5", 1, &["seg.csv", "--rate-hz given for segment data"]),
     case("experiment feature-importance --data {seg} --out {dir}", 1, &["seg", "need frame data"]),

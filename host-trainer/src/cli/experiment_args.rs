@@ -168,6 +168,16 @@ pub enum ExperimentCommand {
         #[arg(long, default_value_t = 40)]
         curve_epochs: usize,
     },
+    /// The real CAD-120 segment data (`--data segments.csv`) under the settings docs/results-cad120.md reports,
+    /// over several training seeds, beside the paper's Table I.
+    RealCad120 {
+        /// Shared options (`--data` names the segment data, with every block of features).
+        #[command(flatten)]
+        common: ExpCommon,
+        /// The real-data options.
+        #[command(flatten)]
+        real: RealArgs,
+    },
     /// Greedy, beam and exhaustive decoding side by side (exhaustive costs V^N per window: N at most 4).
     Decoding {
         /// Shared options.
@@ -180,6 +190,54 @@ pub enum ExperimentCommand {
         #[arg(long, default_value_t = 11)]
         beams: usize,
     },
+}
+
+/// The options of the real CAD-120 experiment.
+#[derive(Args, Clone, Debug)]
+pub struct RealArgs {
+    /// Training seeds of the real-data experiment; each gives one cross-validation per setting.
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2,3,4,5,6,7,8,9")]
+    pub seeds: Vec<u64>,
+    /// Beam width K of the real-data experiment.
+    #[arg(long = "real-beams", default_value_t = 11)]
+    pub beams: usize,
+}
+
+/// The real CAD-120 experiment's data and settings, loaded from `data` and checked against every setting's
+/// trainings before the first one.
+fn prepare_real(
+    data: &DataArgs,
+    real: &RealArgs,
+    setup: &Setup,
+) -> Result<(Dataset, Vec<experiments::Prepared>, experiments::RealCad120Params), AppError> {
+    if data.data.is_none() {
+        return Err(AppError::Usage(
+            "the real CAD-120 experiment reads the segment data with every block: give --data segments.csv \
+             (../shared/data/cad120-real/segments.csv)"
+                .into(),
+        ));
+    }
+    if !data.features.is_empty() || data.feature_set.is_some() || data.label_onehot {
+        return Err(AppError::Usage(
+            "the real CAD-120 experiment's settings choose their inputs: leave out --features, --feature-set and \
+             --label-onehot"
+                .into(),
+        ));
+    }
+    check::beams("real-beams", real.beams)?;
+    let params = experiments::RealCad120Params { seeds: real.seeds.clone(), beams: real.beams, ..Default::default() };
+    let ds = data.load()?;
+    let source = data.source_name();
+    let prepared = experiments::prepare(&ds, &source, setup, &params)?;
+    for (i, p) in prepared.iter().enumerate() {
+        crate::meta::check_trainable(&p.data, ModelKind::Anticipation, &source)?;
+        check::controller_config(&p.config)?;
+        let notes = check::training_data(&p.data, &p.config, ModelKind::Anticipation, Some(setup.folds), &source)?;
+        if i == 0 {
+            notes.warn(p.config.window);
+        }
+    }
+    Ok((ds, prepared, params))
 }
 
 /// Prints an experiment and writes its files under `out`.
@@ -231,6 +289,7 @@ pub fn run_experiment(cmd: ExperimentCommand, report: &Reporting) -> Result<(), 
         ExperimentCommand::BeamMass { .. } => "beam-mass",
         ExperimentCommand::ContextSize { .. } => "context-size",
         ExperimentCommand::Decoding { .. } => "decoding",
+        ExperimentCommand::RealCad120 { .. } => "real-cad120",
     };
     let progress = Arc::new(report.progress(&format!("experiment {name}")));
     let p = || Some(Arc::clone(&progress));
@@ -294,15 +353,29 @@ pub fn run_experiment(cmd: ExperimentCommand, report: &Reporting) -> Result<(), 
             let p = DecodingParams { horizon: decode_horizon, beams };
             (experiments::decoding(&ds, &setup, &p)?, common.out)
         }
+        ExperimentCommand::RealCad120 { common, real } => {
+            let setup = common.setup(p())?;
+            let (ds, prepared, params) = prepare_real(&common.data, &real, &setup)?;
+            (experiments::real_cad120(&ds, &prepared, &setup, &params)?, common.out)
+        }
     };
     finish(&exp, &out, start)
 }
 
 /// Runs every experiment with its default parameters and writes `report.html` beside their folders.
-pub fn run_report(common: ExpCommon, report: &Reporting) -> Result<(), AppError> {
+pub fn run_report(common: ExpCommon, real: Option<(PathBuf, RealArgs)>, report: &Reporting) -> Result<(), AppError> {
     let start = Instant::now();
     let progress = Arc::new(report.progress("report"));
     let setup = common.setup(Some(Arc::clone(&progress)))?;
+    // The real data is read and checked first, so that a bad file fails before the first experiment trains.
+    let real = match &real {
+        Some((path, args)) => {
+            let data = DataArgs { data: Some(path.clone()), ..common.data.clone() };
+            let data = DataArgs { builtin: None, ..data };
+            Some(prepare_real(&data, args, &setup)?)
+        }
+        None => None,
+    };
     // A named source is read once (standard input can be read only once) and checked for both models; without
     // one, each model has its own built-in data.
     let (intention_ds, ds) = if common.data.names_no_source() {
@@ -315,7 +388,7 @@ pub fn run_report(common: ExpCommon, report: &Reporting) -> Result<(), AppError>
     };
     let named = (!common.data.names_no_source()).then_some(&intention_ds);
     let mut done = Vec::new();
-    let total = 6;
+    let total = 6 + usize::from(real.is_some());
     let mut step = |name: &str, run: &dyn Fn() -> Result<Experiment, AppError>| -> Result<(), AppError> {
         progress.stage(format!("experiment {} of {total}: {name}", done.len() + 1));
         let exp = run()?;
@@ -334,6 +407,9 @@ pub fn run_report(common: ExpCommon, report: &Reporting) -> Result<(), AppError>
     step("beam-mass", &|| experiments::beam_mass(&ds, &setup, &BeamMassParams::default()))?;
     step("context-size", &|| experiments::context_size(&ds, &setup, &ContextSizeParams::default()))?;
     step("decoding", &|| experiments::decoding(&ds, &setup, &DecodingParams::default()))?;
+    if let Some((real_ds, prepared, params)) = &real {
+        step("real-cad120", &|| experiments::real_cad120(real_ds, prepared, &setup, params))?;
+    }
     let args: Vec<String> = std::env::args().collect();
     let intro = format!(
         "Made by `{}` in {:.0} s; every number below is reproduced bit for bit by the same command (the same seeds \

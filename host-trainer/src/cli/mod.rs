@@ -237,6 +237,12 @@ pub enum Command {
         /// Shared options (data, training, folds, output folder).
         #[command(flatten)]
         common: ExpCommon,
+        /// Also run the real CAD-120 experiment on this segment data (`segments.csv`, every block of features).
+        #[arg(long, value_name = "FILE")]
+        real_cad120: Option<PathBuf>,
+        /// The real-data experiment's options.
+        #[command(flatten)]
+        real: experiment_args::RealArgs,
     },
     /// Import a PyTorch model from a safetensors file (nn.Linear / nn.LSTMCell / nn.LSTM names) into a model blob.
     Import(ImportArgs),
@@ -418,7 +424,9 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::PlanBeams(a)) => plan::plan_beams(&a),
         Some(Command::Coop(a)) => plan::coop(&a),
         Some(Command::Experiment { which }) => run_experiment(which, quiet),
-        Some(Command::Report { common }) => run_report(common, quiet),
+        Some(Command::Report { common, real_cad120, real }) => {
+            run_report(common, real_cad120.map(|p| (p, real)), quiet)
+        }
         Some(Command::Import(args)) => interop::import(&args),
         Some(Command::Export(args)) => interop::export(&args),
         Some(Command::Upgrade(args)) => upgrade::run(&args),

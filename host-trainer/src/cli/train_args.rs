@@ -37,14 +37,6 @@ pub enum PresetArg {
     Paper,
 }
 
-/// The paper preset's training settings, chosen by `tune --preset paper` over all four CAD-120 subjects: a
-/// cross-validation with them is optimistic (every subject helped choose them).
-pub const PAPER_LR: f32 = 0.003;
-/// See [`PAPER_LR`].
-pub const PAPER_DROPOUT: f32 = 0.2;
-/// See [`PAPER_LR`].
-pub const PAPER_BATCH: usize = 16;
-
 /// Training options.
 #[derive(Args, Clone, Debug)]
 pub struct TrainArgs {
@@ -131,15 +123,7 @@ impl TrainArgs {
         check::non_negative("sampling-rate", self.sampling_rate)?;
         let mut cfg = self.unchecked();
         if self.preset == Some(PresetArg::Paper) {
-            cfg = TrainConfig {
-                hidden: 10,
-                embed: 20,
-                decoder_start: DecoderStart::LastObserved,
-                lr: PAPER_LR,
-                dropout: PAPER_DROPOUT,
-                batch: PAPER_BATCH,
-                ..cfg
-            };
+            cfg = cfg.paper_preset();
         }
         if let Some(p) = &self.config {
             let fixed = (cfg.hidden, cfg.embed);
@@ -222,6 +206,7 @@ impl TrainArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::train::{PAPER_BATCH, PAPER_DROPOUT, PAPER_LR};
     use clap::{FromArgMatches, Parser};
 
     #[derive(Parser)]

@@ -143,7 +143,14 @@ impl FeatureSet {
                 order.entry(family).or_default().push(c);
             }
         }
-        let known = || families.keys().copied().collect::<Vec<_>>().join(", ");
+        let known = || {
+            let names = families.keys().copied().collect::<Vec<_>>().join(", ");
+            if names.is_empty() {
+                "none: no column is named `<family><slot>_<index>` or `<family>_<index>`".into()
+            } else {
+                names
+            }
+        };
         // Each output column: the input columns it reads and how.
         let mut plan: Vec<(String, Vec<usize>, Option<Pool>)> = Vec::new();
         for item in &self.items {

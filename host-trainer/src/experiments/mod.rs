@@ -16,6 +16,7 @@
 
 mod anticipation;
 mod intention;
+mod real;
 pub mod report;
 
 pub use anticipation::{
@@ -26,6 +27,7 @@ pub use intention::{
     DecisionStats, FeatureImportanceParams, INTENTION_BATCH, INTENTION_EPOCHS, INTENTION_LR, INTENTION_PATIENCE,
     IntentionBudget, IntentionOverTimeParams, decision_frame, feature_importance, intention_over_time,
 };
+pub use real::{PAPER_TABLE_I, Prepared, RealCad120Params, RealSetting, prepare, real_cad120, real_settings};
 
 use crate::data::{self, Dataset};
 use crate::error::AppError;

@@ -147,7 +147,30 @@ impl Default for TrainConfig {
     }
 }
 
+/// The paper preset's training settings, chosen by `tune --preset paper` over all four CAD-120 subjects: a
+/// cross-validation with them is optimistic (every subject helped choose them).
+pub const PAPER_LR: f32 = 0.003;
+/// See [`PAPER_LR`].
+pub const PAPER_DROPOUT: f32 = 0.2;
+/// See [`PAPER_LR`].
+pub const PAPER_BATCH: usize = 16;
+
 impl TrainConfig {
+    /// `self` as the paper preset trains (`--preset paper`): the authors' architecture within the controller's
+    /// blob budgets (H = 10, E = 20), the decoder starting from the last observed label, and [`PAPER_LR`],
+    /// [`PAPER_DROPOUT`] and [`PAPER_BATCH`]. Its inputs are the `paper` feature set with the label one-hot.
+    pub fn paper_preset(self) -> TrainConfig {
+        TrainConfig {
+            hidden: 10,
+            embed: 20,
+            decoder_start: DecoderStart::LastObserved,
+            lr: PAPER_LR,
+            dropout: PAPER_DROPOUT,
+            batch: PAPER_BATCH,
+            ..self
+        }
+    }
+
     /// Checks the knobs' ranges.
     pub fn check(&self) -> Result<(), TrainError> {
         let bad = |m: &str| Err(TrainError::InvalidConfig(m.to_string()));
