@@ -14,7 +14,7 @@ use crate::eval::{
 };
 use crate::export::OwnedModel;
 use crate::quant::{quantize, weight_kind_name};
-use crate::recognize::{ObservedLabels, Recognition, recognize};
+use crate::recognize::{CROSS_FIT_FOLDS, ObservedLabels, Recognition, cross_fit, recognize};
 use crate::train::{EpochStats, TrainConfig, count_windows, train_anticipation};
 use predictor_core::fixed::WeightKind;
 use serde::Serialize;
@@ -234,14 +234,20 @@ fn run_fold(
     let train: Vec<usize> = (0..ds.sequences.len()).filter(|i| !test.contains(i)).collect();
     let mut tcfg = cfg.train.clone();
     tcfg.seed = cfg.train.seed.wrapping_add(fold as u64);
-    let trained = train_anticipation(ds, &train, &tcfg, &mut |s| progress(fold, s))?;
+    // The training windows observe the truth, or (in training too) a cross-fitted recognizer's labels.
+    let fitted = match cfg.observed {
+        ObservedLabels::RecognizedInTraining => Some(cross_fit(ds, &train, CROSS_FIT_FOLDS, &tcfg)?.0),
+        ObservedLabels::Truth | ObservedLabels::Recognized => None,
+    };
+    let taught = fitted.as_ref().unwrap_or(ds);
+    let trained = train_anticipation(taught, &train, &tcfg, &mut |s| progress(fold, s))?;
     let owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
     let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
-    // The test windows observe the truth or the recognizer's labels; training and calibration always see the truth.
+    // The test windows observe the truth or the labels of a recognizer trained on the whole training fold.
     let (recognized, recognition) = match cfg.observed {
         ObservedLabels::Truth => (None, None),
-        ObservedLabels::Recognized => {
-            let (d, r) = recognize(ds, &train, test, &tcfg)?;
+        ObservedLabels::Recognized | ObservedLabels::RecognizedInTraining => {
+            let (d, r) = recognize(taught, &train, test, &tcfg)?;
             (Some(d), Some(r))
         }
     };
@@ -250,7 +256,7 @@ fn run_fold(
     let blob_bytes = owned.to_blob()?.len();
     let mut fixed = Vec::with_capacity(cfg.fixed.len());
     for &kind in &cfg.fixed {
-        let q = quantize(&owned, ds, &train, kind)?;
+        let q = quantize(&owned, taught, &train, kind)?;
         let qm = q.model().map_err(|e| AppError::Capacity(format!("quantized model does not load: {e}")))?;
         let eval = evaluate_anticipation_core(CoreModel::Fixed(qm), seen, test, cfg.beams, cfg.train.horizon)?;
         fixed.push(FixedFold { weights: weight_kind_name(kind).to_string(), blob_bytes: q.blob.len(), eval });

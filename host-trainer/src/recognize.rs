@@ -24,9 +24,17 @@ pub enum ObservedLabels {
     /// The ground-truth labels of the observed steps (the paper's setting).
     #[default]
     Truth,
-    /// The labels the intention model, trained on the training sequences, recognizes.
+    /// The labels the intention model, trained on the training sequences, recognizes; the anticipation model is
+    /// trained on the truth.
     Recognized,
+    /// As `recognized`, and the anticipation model is trained on recognized labels too: each part of the training
+    /// sequences observes the labels of a recognizer trained on the other parts ([`cross_fit`]), so the model learns
+    /// how far to trust a recognized label.
+    RecognizedInTraining,
 }
+
+/// The parts [`cross_fit`] splits the training sequences into (by subject when they name subjects).
+pub const CROSS_FIT_FOLDS: usize = 3;
 
 /// How well the recognizer did on one fold's test sequences.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -99,6 +107,35 @@ pub fn recognize(
     }
     let accuracy = if steps == 0 { 0.0 } else { right as f64 / steps as f64 };
     Ok((out, Recognition { steps, accuracy, epochs: trained.history.len() }))
+}
+
+/// `ds` with every sequence of `train` observing the labels of a recognizer that never saw it: `train` is split into
+/// `folds` parts ([`Dataset::folds`] of those sequences, by subject when they all name one, seeded with
+/// `cfg.seed`; fewer parts when there are fewer subjects), and each part is recognized by the intention model
+/// trained on the others ([`recognize`]). The recognition returned is pooled over the parts.
+pub fn cross_fit(
+    ds: &Dataset,
+    train: &[usize],
+    folds: usize,
+    cfg: &TrainConfig,
+) -> Result<(Dataset, Recognition), AppError> {
+    let sub = Dataset { sequences: train.iter().map(|&s| ds.sequences[s].clone()).collect(), ..ds.clone() };
+    let groups = sub.groups().len();
+    let parts = if groups >= 2 && sub.sequences.iter().all(|s| s.group.is_some()) { folds.min(groups) } else { folds };
+    let parts = sub.folds(parts.min(train.len()).max(2), cfg.seed)?;
+    let mut out = ds.clone();
+    let (mut right, mut steps, mut epochs) = (0.0, 0usize, 0usize);
+    for part in &parts {
+        let held: Vec<usize> = part.iter().map(|&i| train[i]).collect();
+        let rest: Vec<usize> = train.iter().copied().filter(|s| !held.contains(s)).collect();
+        let (d, r) = recognize(&out, &rest, &held, cfg)?;
+        out = d;
+        right += r.accuracy * r.steps as f64;
+        steps += r.steps;
+        epochs += r.epochs;
+    }
+    let accuracy = if steps == 0 { 0.0 } else { right / steps as f64 };
+    Ok((out, Recognition { steps, accuracy, epochs }))
 }
 
 /// One line on the recognizer: the mean and standard deviation of its accuracy over folds.
@@ -202,6 +239,21 @@ mod tests {
             s.observed = Some(s.labels.clone());
         }
         assert_eq!(f1(&same), 1.0);
+    }
+
+    #[test]
+    fn cross_fitting_recognizes_every_training_sequence_and_nothing_else() {
+        let ds = separable();
+        let cfg = TrainConfig { lr: 0.05, max_epochs: 200, patience: 200, val_fraction: 0.0, ..TrainConfig::default() };
+        let train = [0, 1, 2, 4];
+        let (out, rec) = cross_fit(&ds, &train, CROSS_FIT_FOLDS, &cfg).unwrap();
+        // Every step of the training sequences is recognized once, by a model that never saw its sequence.
+        assert_eq!((rec.steps, rec.accuracy), (4 * 6, 1.0));
+        for (i, seq) in out.sequences.iter().enumerate() {
+            assert_eq!(seq.observed.is_some(), train.contains(&i), "sequence {i}");
+        }
+        // Deterministic: the same seed gives the same labels.
+        assert_eq!(cross_fit(&ds, &train, CROSS_FIT_FOLDS, &cfg).unwrap().0, out);
     }
 
     #[test]

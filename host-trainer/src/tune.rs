@@ -4,9 +4,9 @@
 //! no test subject ever takes part in choosing the configuration it is scored with.
 //!
 //! - Outer folds: [`Dataset::folds`] (by subject when every sequence has one), seed = the base seed.
-//! - Inner folds: the same, over the outer fold's training sequences only. A configuration's score is the mean over
-//!   the inner folds and the horizon's steps of the strict greedy micro F1 ([`crate::eval`]); the highest score wins,
-//!   the first in grid order on ties.
+//! - Inner folds: the same, over the outer fold's training sequences only, each trained with [`Plan::inner_seeds`]
+//!   seeds. A configuration's score is the mean over the inner folds, the seeds and the horizon's steps of the
+//!   strict greedy micro F1 ([`crate::eval`]); the highest score wins, the first in grid order on ties.
 //! - Every training is seeded as in cross-validation (`seed + fold`), single-threaded, and the jobs land in their
 //!   own slots, so the result is the same for any `threads`.
 //! - The configuration written for `train` is the one with the best mean inner score over all outer folds: every

@@ -137,9 +137,10 @@ pub enum Command {
         /// Also draw the per-action F1, pooled over the folds, into this folder (`per-action-f1.svg`, `.png`).
         #[arg(long, value_name = "DIR")]
         plot: Option<PathBuf>,
-        /// The labels the test windows observe (the label one-hot input and the decoder's last observed label):
-        /// `truth`, or `recognized`, each test step's label as the intention model trained on the fold's training
-        /// sequences recognizes it, as a robot without ground truth would have them.
+        /// The labels the windows observe (the label one-hot input and the decoder's last observed label): `truth`;
+        /// `recognized`, each test step's label as the intention model trained on the fold's training sequences
+        /// recognizes it, as a robot without ground truth would have them; `recognized-in-training`, the training
+        /// windows' too (cross-fitted over 3 parts of the training subjects).
         #[arg(long, value_enum, default_value_t = ObservedLabels::Truth)]
         observed_labels: ObservedLabels,
     },
@@ -374,7 +375,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             let data = train.preset_data(&data)?;
             check::beams("beams", beams)?;
             check::at_least("folds", folds, 2)?;
-            if observed_labels == ObservedLabels::Recognized
+            if observed_labels != ObservedLabels::Truth
                 && !data.label_onehot
                 && cfg.decoder_start != predictor_core::DecoderStart::LastObserved
             {

@@ -23,8 +23,9 @@ pub struct TuneArgs {
     /// Inner folds, within each outer training fold.
     #[arg(long, default_value_t = 3)]
     pub inner: usize,
-    /// Training seeds per inner fold; a configuration's inner score is the mean over the folds and the seeds.
-    #[arg(long, default_value_t = 1)]
+    /// Training seeds per inner fold; a configuration's inner score is the mean over the folds and the seeds (one
+    /// seed's score moves with the initialisation as much as with the configuration).
+    #[arg(long, default_value_t = 3)]
     pub inner_seeds: usize,
     /// Beam width K of the evaluation.
     #[arg(long, default_value_t = 11)]
