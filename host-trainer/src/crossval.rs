@@ -119,7 +119,8 @@ pub struct FoldResult {
     pub fixed: Vec<FixedFold>,
     /// The label-only bigram baseline fit on the fold's training sequences, on the same test windows.
     pub baseline: BaselineEval,
-    /// How well the observed labels were recognized, when they were ([`ObservedLabels::Recognized`]).
+    /// How well the test windows' observed labels were recognized, when they were ([`ObservedLabels::Recognized`]
+    /// and [`ObservedLabels::RecognizedInTraining`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recognition: Option<Recognition>,
 }
@@ -489,7 +490,7 @@ impl CvReport {
         }
         if !self.short_sequences.is_empty() {
             s += &format!(
-                "{} sequences have at most W = {} frames and give no window: {}\n",
+                "{} sequences have at most W = {} steps and give no window: {}\n",
                 self.short_sequences.len(),
                 self.window,
                 crate::meta::ellipsis(&self.short_sequences, 8)

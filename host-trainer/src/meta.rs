@@ -219,7 +219,10 @@ impl ModelMeta {
             sequences: ds
                 .sequences
                 .iter()
-                .map(|s| Sequence { labels: s.labels.iter().map(|&l| map[usize::from(l)]).collect(), ..s.clone() })
+                .map(|s| {
+                    let renumber = |ls: &[u16]| ls.iter().map(|&l| map[usize::from(l)]).collect::<Vec<u16>>();
+                    Sequence { labels: renumber(&s.labels), observed: s.observed.as_deref().map(renumber), ..s.clone() }
+                })
                 .collect(),
             ..ds.clone()
         };

@@ -119,10 +119,21 @@ pub fn cross_fit(
     folds: usize,
     cfg: &TrainConfig,
 ) -> Result<(Dataset, Recognition), AppError> {
-    let sub = Dataset { sequences: train.iter().map(|&s| ds.sequences[s].clone()).collect(), ..ds.clone() };
+    if train.len() < 2 {
+        return Err(AppError::Input(format!(
+            "cross-fitting the recognized labels needs at least 2 training sequences, not {}",
+            train.len()
+        )));
+    }
+    let mut sub = Dataset { sequences: train.iter().map(|&s| ds.sequences[s].clone()).collect(), ..ds.clone() };
     let groups = sub.groups().len();
-    let parts = if groups >= 2 && sub.sequences.iter().all(|s| s.group.is_some()) { folds.min(groups) } else { folds };
-    let parts = sub.folds(parts.min(train.len()).max(2), cfg.seed)?;
+    let by_group = groups >= 2 && sub.sequences.iter().all(|s| s.group.is_some());
+    if !by_group {
+        // One subject (or none named): the parts are drawn by sequence instead.
+        sub.sequences.iter_mut().for_each(|s| s.group = None);
+    }
+    let parts = if by_group { folds.min(groups) } else { folds.min(train.len()) };
+    let parts = sub.folds(parts.max(2), cfg.seed)?;
     let mut out = ds.clone();
     let (mut right, mut steps, mut epochs) = (0.0, 0usize, 0usize);
     for part in &parts {
@@ -143,7 +154,7 @@ pub fn summary(per_fold: &[Recognition]) -> String {
     let acc: Vec<f64> = per_fold.iter().map(|r| r.accuracy).collect();
     let (m, s) = crate::eval::mean_std(&acc);
     format!(
-        "observed labels recognized by the intention model: accuracy {} +- {} over {} test steps",
+        "observed labels recognized by the intention model: accuracy {} ± {} over {} test steps",
         num(m, 3, false),
         num(s, 3, false),
         per_fold.iter().map(|r| r.steps).sum::<usize>()
@@ -254,6 +265,64 @@ mod tests {
         }
         // Deterministic: the same seed gives the same labels.
         assert_eq!(cross_fit(&ds, &train, CROSS_FIT_FOLDS, &cfg).unwrap().0, out);
+    }
+
+    /// Sequences of random labels whose features are random too, distinct per step: a recognizer can learn them
+    /// only by heart, so it is right on a sequence it saw and at chance on one it did not. The true labels' one-hot
+    /// is among the columns, as in the paper setting's data.
+    fn memorisable() -> Dataset {
+        let mut rng = crate::rng::Rng::new(7);
+        let seq = |i: usize, rng: &mut crate::rng::Rng| {
+            let labels: Vec<u16> = (0..24).map(|_| u16::from(rng.next_f32() < 0.5)).collect();
+            let features = (0..24 * 6).map(|_| rng.next_f32()).collect();
+            Sequence { id: format!("s{i}"), group: Some(format!("g{}", i % 3)), features, labels, observed: None }
+        };
+        Dataset {
+            name: "memorisable".into(),
+            step: Step::Segment,
+            feature_names: (0..6).map(|i| format!("f{i}")).collect(),
+            label_names: vec!["x".into(), "y".into()],
+            sequences: (0..6).map(|i| seq(i, &mut rng)).collect(),
+        }
+        .with_label_onehot()
+    }
+
+    #[test]
+    fn the_recognizer_reads_neither_the_label_columns_nor_the_sequences_it_labels() {
+        let ds = memorisable();
+        let cfg = TrainConfig {
+            embed: 32,
+            hidden: 32,
+            lr: 0.01,
+            max_epochs: 300,
+            patience: 300,
+            val_fraction: 0.0,
+            dropout: 0.0,
+            ..TrainConfig::default()
+        };
+        let all: Vec<usize> = (0..6).collect();
+        // Trained on the sequences it labels, the recognizer learns them by heart: the check below can fail.
+        let (_, seen) = recognize(&ds, &all, &all, &cfg).unwrap();
+        assert!(seen.accuracy > 0.9, "{seen:?}");
+        // Held-out sequences: chance, although their true labels' one-hot is in the data.
+        let (_, unseen) = recognize(&ds, &[0, 1, 2, 3], &[4, 5], &cfg).unwrap();
+        assert!(unseen.accuracy < 0.75, "{unseen:?}");
+        // Cross-fitting labels each training sequence with a recognizer that did not see it: chance again.
+        let (_, fitted) = cross_fit(&ds, &all, CROSS_FIT_FOLDS, &cfg).unwrap();
+        assert!(fitted.accuracy < 0.75, "{fitted:?}");
+    }
+
+    #[test]
+    fn cross_fitting_one_subject_draws_its_parts_by_sequence() {
+        let mut ds = separable();
+        ds.sequences.iter_mut().for_each(|s| s.group = Some("only".into()));
+        let cfg = TrainConfig { max_epochs: 3, val_fraction: 0.0, ..TrainConfig::default() };
+        let (out, rec) = cross_fit(&ds, &[0, 1, 2, 3, 4], CROSS_FIT_FOLDS, &cfg).unwrap();
+        assert_eq!(rec.steps, 5 * 6);
+        assert_eq!(out.sequences.iter().filter(|s| s.observed.is_some()).count(), 5);
+        // The groups are the data's still.
+        assert!(out.sequences.iter().all(|s| s.group.as_deref() == Some("only")));
+        assert!(cross_fit(&ds, &[0], CROSS_FIT_FOLDS, &cfg).is_err());
     }
 
     #[test]

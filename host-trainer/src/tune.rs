@@ -7,8 +7,9 @@
 //! - Inner folds: the same, over the outer fold's training sequences only, each trained with [`Plan::inner_seeds`]
 //!   seeds. A configuration's score is the mean over the inner folds, the seeds and the horizon's steps of the
 //!   strict greedy micro F1 ([`crate::eval`]); the highest score wins, the first in grid order on ties.
-//! - Every training is seeded as in cross-validation (`seed + fold`), single-threaded, and the jobs land in their
-//!   own slots, so the result is the same for any `threads`.
+//! - Every training is single-threaded and seeded from the base seed: the outer fold o's with `seed + o` (as in
+//!   cross-validation), inner fold i's r-th seed with `seed + i + r * inner`. The jobs land in their own slots, so the
+//!   result is the same for any `threads`.
 //! - The configuration written for `train` is the one with the best mean inner score over all outer folds: every
 //!   subject took part in choosing it, so the outer figures are the honest estimate of the procedure, not of that
 //!   configuration once chosen (labelled so in the report).
@@ -155,6 +156,8 @@ pub struct TuneReport {
     pub outer: usize,
     /// Inner folds.
     pub inner: usize,
+    /// Training seeds per inner fold.
+    pub inner_seeds: usize,
     /// The outer folds.
     pub folds: Vec<OuterFold>,
     /// Per step: mean and std over the outer folds of the greedy F1 (the nested estimate).
@@ -332,6 +335,7 @@ pub fn nested(
         candidates,
         outer: outer_folds.len(),
         inner,
+        inner_seeds,
         folds,
         greedy,
         beam,
@@ -344,10 +348,11 @@ impl TuneReport {
     pub fn table(&self) -> String {
         let num = |x: f64| crate::eval::fixed(x, 3, false);
         let mut s = format!(
-            "nested cross-validation: {} configurations, {} outer x {} inner folds, {} trainings, {:.0} s\n\n",
+            "nested cross-validation: {} configurations, {} outer x {} inner folds x {} seeds, {} trainings, {:.0} s\n\n",
             self.candidates.len(),
             self.outer,
             self.inner,
+            self.inner_seeds,
             self.trainings,
             self.seconds
         );

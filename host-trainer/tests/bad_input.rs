@@ -115,6 +115,8 @@ const CASES: &[Case] = &[
     case("experiment real-cad120 --data {csv} --real-beams 40 --out {dir}", 2, &["--real-beams 40"]),
     case("experiment real-cad120 --data {csv} --out {dir}", 1, &["data.csv", "`preset paper` setting"]),
     case("report --real-cad120 {csv} --out {dir}", 1, &["data.csv", "`preset paper` setting"]),
+    case("cross-validate --cad120-segments {dir} --rate-hz 5", 2, &["--rate-hz applies to"]),
+    case("report --real-beams 40 --out {dir}", 2, &["--real-cad120 FILE"]),
     // Segment data (index column `segment`) has no rate, and the intention experiments need one.
     case("cross-validate --data {seg} --rate-hz 5", 1, &["seg.csv", "--rate-hz given for segment data"]),
     case("experiment feature-importance --data {seg} --out {dir}", 1, &["seg", "need frame data"]),

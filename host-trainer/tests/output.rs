@@ -179,7 +179,8 @@ fn tune_writes_the_configuration_that_train_reads() {
     let o = run(&[&args[..], &["--grid", p(&grid), "--out", p(&out), "--json"]].concat());
     let r = json(&o);
     assert_eq!(r["candidates"].as_array().unwrap().len(), 2);
-    assert_eq!(r["trainings"], 2 * 2 * 2 + 2);
+    // 2 candidates x 2 outer x 2 inner folds x 3 seeds (the default --inner-seeds), then one per outer fold.
+    assert_eq!(r["trainings"], 2 * 2 * 2 * 3 + 2);
     let folds = r["folds"].as_array().unwrap();
     assert_eq!(folds.len(), 2);
     for f in folds {

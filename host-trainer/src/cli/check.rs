@@ -192,7 +192,7 @@ impl DataNotes {
     pub fn warn(&self, window: usize) {
         if !self.short.is_empty() {
             eprintln!(
-                "warning: {} sequences have at most {window} frames (--window {window}) and give no window: {}",
+                "warning: {} sequences have at most {window} steps (--window {window}) and give no window: {}",
                 self.short.len(),
                 crate::meta::ellipsis(&self.short, 8)
             );

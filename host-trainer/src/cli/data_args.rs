@@ -66,7 +66,34 @@ pub struct DataArgs {
     pub max_input_mib: u64,
 }
 
+impl Default for DataArgs {
+    /// The options of a command line that names no data: the built-in default source, no selection.
+    fn default() -> Self {
+        DataArgs {
+            data: None,
+            builtin: None,
+            cad120_skeleton: None,
+            cad120_segments: None,
+            cad120_annotations: None,
+            acticipate: None,
+            rate_hz: None,
+            data_seed: 0,
+            features: Vec::new(),
+            feature_set: None,
+            label_onehot: false,
+            labels: None,
+            max_input_mib: DEFAULT_MAX_INPUT_BYTES >> 20,
+        }
+    }
+}
+
 impl DataArgs {
+    /// The options that read the CSV file `path` with nothing else: no column selection, labels or rate, the input
+    /// limit of `self` (for a second data set beside the main one, such as `report --real-cad120`).
+    pub fn only_file(&self, path: &std::path::Path) -> DataArgs {
+        DataArgs { data: Some(path.to_path_buf()), max_input_mib: self.max_input_mib, ..DataArgs::default() }
+    }
+
     /// True when no data source is named (no file, directory or `--builtin`).
     pub fn names_no_source(&self) -> bool {
         self.data.is_none()
@@ -157,6 +184,12 @@ impl DataArgs {
         self.label_list()?;
         if let Some(r) = self.rate_hz {
             super::check::positive("rate-hz", r)?;
+            // The other sources fix their own rate (CAD-120 skeletons resampled to 5 Hz) or have none (segments).
+            if self.data.is_none() && self.acticipate.is_none() {
+                return Err(AppError::Usage(
+                    "--rate-hz applies to a CSV of frames (--data) or ACTICIPATE trials (--acticipate) only".into(),
+                ));
+            }
         }
         if let Some(i) = self.features.iter().position(String::is_empty) {
             return Err(AppError::Usage(format!("--features: prefix {} is empty", i + 1)));

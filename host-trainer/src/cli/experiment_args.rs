@@ -192,7 +192,7 @@ pub enum ExperimentCommand {
     },
 }
 
-/// The options of the real CAD-120 experiment.
+/// The options of the real CAD-120 experiment (their defaults are clap's).
 #[derive(Args, Clone, Debug)]
 pub struct RealArgs {
     /// Training seeds of the real-data experiment; each gives one cross-validation per setting.
@@ -201,6 +201,12 @@ pub struct RealArgs {
     /// Beam width K of the real-data experiment.
     #[arg(long = "real-beams", default_value_t = 11)]
     pub beams: usize,
+}
+
+impl Default for RealArgs {
+    fn default() -> Self {
+        RealArgs { seeds: (0..10).collect(), beams: 11 }
+    }
 }
 
 /// The real CAD-120 experiment's data and settings, loaded from `data` and checked against every setting's
@@ -363,17 +369,24 @@ pub fn run_experiment(cmd: ExperimentCommand, report: &Reporting) -> Result<(), 
 }
 
 /// Runs every experiment with its default parameters and writes `report.html` beside their folders.
-pub fn run_report(common: ExpCommon, real: Option<(PathBuf, RealArgs)>, report: &Reporting) -> Result<(), AppError> {
+pub fn run_report(
+    common: ExpCommon,
+    real_cad120: Option<PathBuf>,
+    real_args: RealArgs,
+    report: &Reporting,
+) -> Result<(), AppError> {
+    // The real-data options mean nothing without the real data: refused rather than ignored.
+    let defaults = RealArgs::default();
+    if real_cad120.is_none() && (real_args.seeds != defaults.seeds || real_args.beams != defaults.beams) {
+        return Err(AppError::Usage("--seeds and --real-beams apply to the real data: give --real-cad120 FILE".into()));
+    }
+    let real = real_cad120.map(|p| (p, real_args));
     let start = Instant::now();
     let progress = Arc::new(report.progress("report"));
     let setup = common.setup(Some(Arc::clone(&progress)))?;
     // The real data is read and checked first, so that a bad file fails before the first experiment trains.
     let real = match &real {
-        Some((path, args)) => {
-            let data = DataArgs { data: Some(path.clone()), ..common.data.clone() };
-            let data = DataArgs { builtin: None, ..data };
-            Some(prepare_real(&data, args, &setup)?)
-        }
+        Some((path, args)) => Some(prepare_real(&common.data.only_file(path), args, &setup)?),
         None => None,
     };
     // A named source is read once (standard input can be read only once) and checked for both models; without

@@ -291,7 +291,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
     };
     let quiet = &report;
     match cli.command {
-        None => main_job(&default_data(), &default_train(), 4, 11, Path::new("out"), quiet),
+        None => main_job(&DataArgs::default(), &default_train(), 4, 11, Path::new("out"), quiet),
         Some(Command::Run { data, train, folds, beams, out }) => {
             let data = train.preset_data(&data)?;
             main_job(&data, &train, folds, beams, &out, quiet)
@@ -405,8 +405,14 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             } else {
                 print!("{}", report.table())
             }
-            if let Some(c) = train.preset_caveat().filter(|_| observed_labels == ObservedLabels::Truth) {
-                eprintln!("note: {c}");
+            match train.preset_caveat() {
+                Some(c) if observed_labels == ObservedLabels::Truth => eprintln!("note: {c}"),
+                Some(_) => eprintln!(
+                    "note: --preset paper with recognized labels still feeds the ground-truth segmentation, and its \
+                     training settings were chosen over all subjects (optimistic: tune --preset paper gives the nested \
+                     figures)"
+                ),
+                None => {}
             }
             Ok(())
         }
@@ -425,32 +431,12 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::PlanBeams(a)) => plan::plan_beams(&a),
         Some(Command::Coop(a)) => plan::coop(&a),
         Some(Command::Experiment { which }) => run_experiment(which, quiet),
-        Some(Command::Report { common, real_cad120, real }) => {
-            run_report(common, real_cad120.map(|p| (p, real)), quiet)
-        }
+        Some(Command::Report { common, real_cad120, real }) => run_report(common, real_cad120, real, quiet),
         Some(Command::Import(args)) => interop::import(&args),
         Some(Command::Export(args)) => interop::export(&args),
         Some(Command::Upgrade(args)) => upgrade::run(&args),
         Some(Command::CheckData { data, strict }) => data_args::check_data(&data, strict),
         Some(Command::Tune(args)) => tune::run(&args, quiet),
-    }
-}
-
-fn default_data() -> DataArgs {
-    DataArgs {
-        data: None,
-        builtin: None,
-        cad120_skeleton: None,
-        cad120_segments: None,
-        cad120_annotations: None,
-        acticipate: None,
-        rate_hz: None,
-        data_seed: 0,
-        features: vec![],
-        feature_set: None,
-        label_onehot: false,
-        labels: None,
-        max_input_mib: crate::data::DEFAULT_MAX_INPUT_BYTES >> 20,
     }
 }
 
@@ -654,7 +640,7 @@ fn predict(model_path: &Path, data: &DataArgs, req: &Request<'_>) -> Result<(), 
     for k in first..=t {
         ant.step(seq.frame(k, f)).map_err(crate::eval::EvalError::Core)?;
     }
-    let last = u8::try_from(seq.labels[t]).ok();
+    let last = u8::try_from(seq.observed_labels()[t]).ok();
     let p = ant.predict(horizon, beams, last).map_err(crate::eval::EvalError::Core)?;
     let name = |a: usize| meta.label_name(a);
     let truth: Vec<String> = (1..=horizon)

@@ -86,7 +86,7 @@ pub fn run(a: &TuneArgs, report: &Reporting) -> Result<(), AppError> {
     let base = a.train.controller_config()?;
     check::at_least("outer", a.outer, 2)?;
     check::at_least("inner", a.inner, 2)?;
-    check::at_least("inner-seeds", a.inner_seeds, 1)?;
+    check::count("inner-seeds", a.inner_seeds, 1, 100, "")?;
     check::beams("beams", a.beams)?;
     check::at_least("threads", a.threads, 1)?;
     let data = a.train.preset_data(&a.data)?;

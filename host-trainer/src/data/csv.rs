@@ -77,8 +77,11 @@ pub fn parse_csv(text: &str, source: &Path, opts: &CsvOptions) -> Result<Dataset
         let given = match (opts.rate_hz, &meta.rate_hz) {
             (Some(_), _) => Some(DataError::new("--rate-hz given for segment data (its index column is `segment`)")),
             (None, Some((_, line))) => Some(
-                DataError::new("a `# rate_hz:` line in segment data (its index column is `segment`): remove one")
-                    .at_line(*line),
+                DataError::new(
+                    "a `# rate_hz:` line in segment data (its index column is `segment`): remove the line, or name the \
+                     index column `frame` if the rows are frames",
+                )
+                .at_line(*line),
             ),
             (None, None) => None,
         };

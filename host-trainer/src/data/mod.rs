@@ -53,8 +53,9 @@ pub struct Sequence {
     /// The label id of each frame (an index into [`Dataset::label_names`]).
     pub labels: Vec<u16>,
     /// The labels as the robot observed them, when they are not the truth: a recognizer's guess of each frame's
-    /// label (`None`: the observed labels are `labels`). The label one-hot input and the decoder's last observed
-    /// label read these; the targets and every score read `labels`.
+    /// label (`None`: the observed labels are `labels`). The decoder's last observed label reads these, and the label
+    /// one-hot columns are built from them ([`Dataset::with_label_onehot`], [`crate::recognize`]); the targets and
+    /// every score read `labels`.
     pub observed: Option<Vec<u16>>,
 }
 

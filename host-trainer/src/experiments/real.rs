@@ -155,18 +155,8 @@ pub fn real_cad120(
     );
     let mut summary = Table::new(
         "settings",
-        "Each setting: inputs, beam mass, recognition and time (mean and std over the training seeds)",
-        &[
-            "setting",
-            "columns",
-            "H",
-            "E",
-            "beam mass",
-            "std",
-            "recognition accuracy",
-            "std",
-            "seconds per cross-validation",
-        ],
+        "Each setting: inputs, beam mass and recognition (mean and std over the training seeds)",
+        &["setting", "columns", "H", "E", "beam mass", "std", "recognition accuracy", "std"],
     );
     let mut classes = Table::new(
         "per-action-f1",
@@ -240,7 +230,11 @@ pub fn real_cad120(
             if accs.is_empty() { f64::NAN } else { mean_std(&accs).0 }
         };
         let (rec, rec_std) = over_seeds(&reports, &recognition);
-        let (secs, _) = over_seeds(&reports, &|r| r.seconds);
+        // Time is reported as progress, not in the tables, which the same seeds reproduce byte for byte.
+        if let Some(p) = &setup.progress {
+            let (secs, _) = over_seeds(&reports, &|r| r.seconds);
+            p.stage(format!("{}: {secs:.1} s per cross-validation", setting.name));
+        }
         summary.push(vec![
             Cell::from(setting.name),
             Cell::from(data.num_features()),
@@ -250,7 +244,6 @@ pub fn real_cad120(
             Cell::from(mass_std),
             Cell::from(rec),
             Cell::from(rec_std),
-            Cell::from(secs),
         ]);
         if let Some(first) = reports.first().and_then(|r| r.classes.as_ref()) {
             for (a, row) in first.greedy.iter().enumerate() {

@@ -72,7 +72,7 @@ pub fn observe<'m>(
     for k in first..=t {
         ant.step(s.frame(k, f)).map_err(core)?;
     }
-    Ok((ant, s.labels.get(t).and_then(|&l| u8::try_from(l).ok())))
+    Ok((ant, s.observed_labels().get(t).and_then(|&l| u8::try_from(l).ok())))
 }
 
 /// Every robot sequence of `horizon` actions out of `robot`, in the planner's lexicographic order.

@@ -123,6 +123,13 @@ fn fingerprint(kind: ModelKind, cfg: &TrainConfig, ds: &Dataset, seqs: &[usize])
         for &y in &seq.labels {
             h.bytes(&y.to_le_bytes());
         }
+        // Observed labels change the decoder's first input; data without them hashes as before.
+        if let Some(observed) = &seq.observed {
+            h.bytes(b"observed");
+            for &y in observed {
+                h.bytes(&y.to_le_bytes());
+            }
+        }
         for &x in &seq.features {
             h.bytes(&x.to_bits().to_le_bytes());
         }
