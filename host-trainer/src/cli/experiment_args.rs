@@ -67,6 +67,11 @@ impl ExpCommon {
             self.data.source_name()
         };
         crate::meta::check_trainable(ds, kind, &source)?;
+        if kind == ModelKind::Intention && ds.step.rate_hz().is_none() {
+            return Err(AppError::Input(format!(
+                "{source}: the intention experiments measure time in ms and need frame data with a rate, not segments"
+            )));
+        }
         let notes = check::training_data(ds, &setup.train, kind, Some(setup.folds), &source)?;
         if kind == ModelKind::Anticipation {
             notes.warn(setup.train.window);
