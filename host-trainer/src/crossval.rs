@@ -9,8 +9,8 @@ use crate::baseline::{BaselineEval, evaluate_bigram};
 use crate::data::Dataset;
 use crate::error::AppError;
 use crate::eval::{
-    ClassReport, CoreModel, Evaluation, PaperCounts, evaluate_anticipation, evaluate_anticipation_core, fixed as num,
-    mean_std,
+    Calibration, ClassReport, CoreModel, Evaluation, PaperCounts, evaluate_anticipation, evaluate_anticipation_core,
+    fixed as num, mean_std,
 };
 use crate::export::OwnedModel;
 use crate::quant::{quantize, weight_kind_name};
@@ -189,6 +189,10 @@ pub struct CvReport {
     pub paper: PaperSummary,
     /// The label-only bigram baseline ([`crate::baseline`]) under both metrics.
     pub baseline: BaselineSummary,
+    /// The next-step distribution's top-label calibration, pooled over the test folds.
+    pub next_step_calibration: Calibration,
+    /// Its expected calibration error ([`Calibration::ece`]).
+    pub next_step_ece: f64,
     /// Sequences too short for the window (at most W frames): they give no window to train or test on.
     pub short_sequences: Vec<String>,
     /// Per-fold results.
@@ -370,6 +374,7 @@ pub fn cross_validate(
             }
         })
         .collect();
+    let calibration = Calibration::pooled(per_fold.iter().map(|r| &r.eval.next_step_calibration));
     Ok(CvReport {
         dataset: ds.name.clone(),
         folds: per_fold.len(),
@@ -387,6 +392,8 @@ pub fn cross_validate(
             paper: PaperCounts::pooled(per_fold.iter().map(|r| &r.baseline.paper)).f1().0,
         },
         short_sequences: crate::train::windowless_sequences(ds, cfg.train.window),
+        next_step_ece: calibration.ece(),
+        next_step_calibration: calibration,
         per_fold,
         seconds: start.elapsed().as_secs_f64(),
     })
@@ -423,6 +430,12 @@ impl CvReport {
             );
         }
         s += &format!("\nprobability mass of the {} beams: {}\n", self.beams, c(self.beam_mass));
+        s += &format!(
+            "next-step calibration error (top label, {} bins, {} windows pooled over the folds): {}\n",
+            crate::eval::CALIBRATION_BINS,
+            self.next_step_calibration.total(),
+            num(self.next_step_ece, 3, false)
+        );
         let recognized: Vec<Recognition> = self.per_fold.iter().filter_map(|r| r.recognition.clone()).collect();
         if !recognized.is_empty() {
             s += &format!("{}\n", crate::recognize::summary(&recognized));

@@ -246,6 +246,77 @@ pub struct Evaluation {
     pub classes: ClassReport,
     /// The counts of the paper's protocol on the same windows ([`PaperCounts`]).
     pub paper: PaperCounts,
+    /// The next-step distribution's top-label calibration over the windows (END a class: the next step of a window
+    /// at its sequence's end is END).
+    pub next_step_calibration: Calibration,
+}
+
+/// Equal-width confidence bins of [`Calibration`].
+pub const CALIBRATION_BINS: usize = 15;
+
+/// Top-label calibration counts: per bin of confidence (`CALIBRATION_BINS` equal-width bins of [0, 1], the last
+/// closed), the predictions that fell in it, the sum of their confidences and how many were right. Counts add up
+/// across folds ([`Calibration::pooled`]), so a cross-validation's error is computed over every test window.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Calibration {
+    /// Predictions per bin.
+    pub count: Vec<u64>,
+    /// The sum of their confidences per bin.
+    pub confidence: Vec<f64>,
+    /// The right ones per bin.
+    pub hits: Vec<u64>,
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        Calibration {
+            count: vec![0; CALIBRATION_BINS],
+            confidence: vec![0.0; CALIBRATION_BINS],
+            hits: vec![0; CALIBRATION_BINS],
+        }
+    }
+}
+
+impl Calibration {
+    /// Counts one prediction of probability `confidence` (clamped to [0, 1]; NaN counts as 0) that was `right` or not.
+    pub fn add(&mut self, confidence: f64, right: bool) {
+        let c = if confidence.is_nan() { 0.0 } else { confidence.clamp(0.0, 1.0) };
+        let bin = ((c * CALIBRATION_BINS as f64) as usize).min(CALIBRATION_BINS - 1);
+        self.count[bin] += 1;
+        self.confidence[bin] += c;
+        self.hits[bin] += u64::from(right);
+    }
+
+    /// The bins of several evaluations added up.
+    pub fn pooled<'a>(parts: impl IntoIterator<Item = &'a Calibration>) -> Calibration {
+        let mut out = Calibration::default();
+        for p in parts {
+            for b in 0..CALIBRATION_BINS.min(p.count.len()) {
+                out.count[b] += p.count[b];
+                out.confidence[b] += p.confidence[b];
+                out.hits[b] += p.hits[b];
+            }
+        }
+        out
+    }
+
+    /// Predictions counted.
+    pub fn total(&self) -> u64 {
+        self.count.iter().sum()
+    }
+
+    /// The expected calibration error: the mean over predictions of |accuracy - mean confidence| of their bin, i.e.
+    /// the sum over bins of `count / total * |hits / count - confidence / count|` (0 with no prediction).
+    pub fn ece(&self) -> f64 {
+        let total = self.total();
+        if total == 0 {
+            return 0.0;
+        }
+        (0..self.count.len())
+            .filter(|&b| self.count[b] > 0)
+            .map(|b| (self.hits[b] as f64 - self.confidence[b]).abs() / total as f64)
+            .sum()
+    }
 }
 
 /// The scoring of the paper's authors' code, kept beside the strict metric: only windows whose future holds at least
@@ -542,6 +613,7 @@ pub fn evaluate_anticipation_core(
     let mut mass = 0.0f64;
     let mut agree = 0usize;
     let mut paper = PaperCounts::new(horizon);
+    let mut calibration = Calibration::default();
     let end_id = end.map_or(u16::MAX, |e| e as u16);
     let mut ant = HostRunner::new(model)?;
     let streaming = model.dims().context == ContextMode::Streaming;
@@ -560,6 +632,10 @@ pub fn evaluate_anticipation_core(
             agree += 1;
         }
         let targets = &wins.targets[k * horizon..(k + 1) * horizon];
+        // The next step's top label and its probability: one step of greedy decoding.
+        let next = ant.predict(1, 1, last_action)?;
+        let truth = if targets[0] == wins.end_action { end_id } else { targets[0] };
+        calibration.add(next.probs[0], u16::from(next.beams[0][0]) == truth);
         paper.add(targets, end_id.min(wins.end_action), &g.beams[0], &p.beams[0]);
         let real = |truth: u16| Some(usize::from(truth)) != end && usize::from(truth) < v;
         let right = |b: &[u8]| targets.iter().zip(b).filter(|&(&t, &a)| real(t) && u16::from(a) == t).count();
@@ -614,6 +690,7 @@ pub fn evaluate_anticipation_core(
     Ok(Evaluation {
         classes: ClassReport::from_confusions(labels, greedy_confusion, beam_confusion),
         paper,
+        next_step_calibration: calibration,
         beams,
         horizon,
         windows: wins.len(),
@@ -732,6 +809,37 @@ pub fn mean_std(xs: &[f64]) -> (f64, f64) {
     let m = xs.iter().sum::<f64>() / n;
     let var = if xs.len() > 1 { xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) } else { 0.0 };
     (m, var.sqrt())
+}
+
+#[cfg(test)]
+mod calibration_tests {
+    use super::*;
+
+    #[test]
+    fn the_calibration_error_is_the_count_weighted_gap_of_each_bin() {
+        let mut c = Calibration::default();
+        // Bin 14 ([14/15, 1]): confidences 0.95 and 1.0, one right: accuracy .5, mean confidence .975.
+        c.add(0.95, true);
+        c.add(1.0, false);
+        // Bin 7 ([7/15, 8/15)): 0.5 twice, both right: accuracy 1, confidence .5.
+        c.add(0.5, true);
+        c.add(0.5, true);
+        assert_eq!((c.count[14], c.count[7], c.total()), (2, 2, 4));
+        // (2 |.5 - .975| + 2 |1 - .5|) / 4 = (.95 + 1) / 4.
+        assert!((c.ece() - 0.4875).abs() < 1e-12, "{}", c.ece());
+        // A perfectly calibrated bin adds nothing; pooling adds the counts.
+        let mut d = Calibration::default();
+        d.add(0.2, false);
+        assert_eq!(d.ece(), 0.2);
+        let p = Calibration::pooled([&c, &d]);
+        assert_eq!(p.total(), 5);
+        assert!((p.ece() - (0.95 + 1.0 + 0.2) / 5.0).abs() < 1e-12);
+        // Out-of-range and NaN confidences land in the end bins, never out of bounds.
+        d.add(f64::NAN, false);
+        d.add(7.0, true);
+        assert_eq!((d.count[0], d.count[14]), (1, 1));
+        assert_eq!(Calibration::default().ece(), 0.0);
+    }
 }
 
 #[cfg(test)]
@@ -874,6 +982,11 @@ mod tests {
         assert!((e.beam_mass - want).abs() < 1e-5, "{} vs {want}", e.beam_mass);
         assert_eq!(e.greedy_beam_agreement, 1.0);
         assert_eq!((e.steps[0].greedy_end_rate, e.steps[1].beam_end_rate), (0.0, 0.0));
+        // The next step is 1 with probability p1 in every window, right at t = 1 and 3 of the three: one bin, whose
+        // accuracy is 2/3 and mean confidence p1.
+        let c = &e.next_step_calibration;
+        assert_eq!((c.total(), c.hits.iter().sum::<u64>()), (3, 2));
+        assert!((c.ece() - (p1 - 2.0 / 3.0)).abs() < 1e-5, "{} vs {}", c.ece(), p1 - 2.0 / 3.0);
     }
 
     /// A model that prefers END: every decode ends at once, so at every step every real target meets an early END

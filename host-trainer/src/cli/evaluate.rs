@@ -118,8 +118,16 @@ pub fn run(
                 println!("{line}");
             }
             println!("beam probability mass {:.3}", e.beam_mass);
+            let ece = |c: &crate::eval::Calibration| format!("next-step calibration error {:.3}", c.ece());
+            println!("{} (top label, {} bins)", ece(&e.next_step_calibration), crate::eval::CALIBRATION_BINS);
             for f in &fx {
-                println!("{}: {} bytes, beam probability mass {:.3}", f.weights, f.bytes, f.eval.beam_mass);
+                println!(
+                    "{}: {} bytes, beam probability mass {:.3}, {}",
+                    f.weights,
+                    f.bytes,
+                    f.eval.beam_mass,
+                    ece(&f.eval.next_step_calibration)
+                );
             }
             println!(
                 "  greedy: the most probable action at each step; beam: the most probable of the K beams\n  \
