@@ -193,6 +193,10 @@ pub struct CvReport {
     pub next_step_calibration: Calibration,
     /// Its expected calibration error ([`Calibration::ece`]).
     pub next_step_ece: f64,
+    /// The K beams' probabilities against whether their whole futures came true, pooled over the test folds.
+    pub beam_calibration: Calibration,
+    /// Its expected calibration error.
+    pub beam_ece: f64,
     /// Sequences too short for the window (at most W frames): they give no window to train or test on.
     pub short_sequences: Vec<String>,
     /// Per-fold results.
@@ -375,6 +379,7 @@ pub fn cross_validate(
         })
         .collect();
     let calibration = Calibration::pooled(per_fold.iter().map(|r| &r.eval.next_step_calibration));
+    let beam_calibration = Calibration::pooled(per_fold.iter().map(|r| &r.eval.beam_calibration));
     Ok(CvReport {
         dataset: ds.name.clone(),
         folds: per_fold.len(),
@@ -393,6 +398,8 @@ pub fn cross_validate(
         },
         short_sequences: crate::train::windowless_sequences(ds, cfg.train.window),
         next_step_ece: calibration.ece(),
+        beam_ece: beam_calibration.ece(),
+        beam_calibration,
         next_step_calibration: calibration,
         per_fold,
         seconds: start.elapsed().as_secs_f64(),
@@ -435,6 +442,11 @@ impl CvReport {
             crate::eval::CALIBRATION_BINS,
             self.next_step_calibration.total(),
             num(self.next_step_ece, 3, false)
+        );
+        s += &format!(
+            "beam calibration error (each beam's probability against its whole future coming true, {} beams): {}\n",
+            self.beam_calibration.total(),
+            num(self.beam_ece, 3, false)
         );
         let recognized: Vec<Recognition> = self.per_fold.iter().filter_map(|r| r.recognition.clone()).collect();
         if !recognized.is_empty() {

@@ -249,6 +249,9 @@ pub struct Evaluation {
     /// The next-step distribution's top-label calibration over the windows (END a class: the next step of a window
     /// at its sequence's end is END).
     pub next_step_calibration: Calibration,
+    /// Each of the K beams' probability against whether its whole future came true (every step equal to the
+    /// target, END where the sequence has ended), over the windows.
+    pub beam_calibration: Calibration,
 }
 
 /// Equal-width confidence bins of [`Calibration`].
@@ -614,6 +617,7 @@ pub fn evaluate_anticipation_core(
     let mut agree = 0usize;
     let mut paper = PaperCounts::new(horizon);
     let mut calibration = Calibration::default();
+    let mut beam_calibration = Calibration::default();
     let end_id = end.map_or(u16::MAX, |e| e as u16);
     let mut ant = HostRunner::new(model)?;
     let streaming = model.dims().context == ContextMode::Streaming;
@@ -636,6 +640,10 @@ pub fn evaluate_anticipation_core(
         let next = ant.predict(1, 1, last_action)?;
         let truth = if targets[0] == wins.end_action { end_id } else { targets[0] };
         calibration.add(next.probs[0], u16::from(next.beams[0][0]) == truth);
+        let future: Vec<u16> = targets.iter().map(|&t| if t == wins.end_action { end_id } else { t }).collect();
+        for (b, &prob) in p.beams.iter().zip(&p.probs) {
+            beam_calibration.add(prob, b.iter().map(|&a| u16::from(a)).eq(future.iter().copied()));
+        }
         paper.add(targets, end_id.min(wins.end_action), &g.beams[0], &p.beams[0]);
         let real = |truth: u16| Some(usize::from(truth)) != end && usize::from(truth) < v;
         let right = |b: &[u8]| targets.iter().zip(b).filter(|&(&t, &a)| real(t) && u16::from(a) == t).count();
@@ -691,6 +699,7 @@ pub fn evaluate_anticipation_core(
         classes: ClassReport::from_confusions(labels, greedy_confusion, beam_confusion),
         paper,
         next_step_calibration: calibration,
+        beam_calibration,
         beams,
         horizon,
         windows: wins.len(),
@@ -987,6 +996,15 @@ mod tests {
         let c = &e.next_step_calibration;
         assert_eq!((c.total(), c.hits.iter().sum::<u64>()), (3, 2));
         assert!((c.ece() - (p1 - 2.0 / 3.0)).abs() < 1e-5, "{} vs {}", c.ece(), p1 - 2.0 / 3.0);
+        // The beams (1,1), (END,END), (1,0) in every window against the futures [1, 0], [0, 1], [1, END]: only
+        // (1,0) of t = 1 comes true, 1 of the 9 beams.
+        let b = &e.beam_calibration;
+        assert_eq!((b.total(), b.hits.iter().sum::<u64>()), (9, 1));
+        // (END,END) at p0 and (1,0) at p1 p0 both fall below 1/15, (1,1) at p1^2 in bin 12.
+        let p10 = p1 * p0;
+        assert_eq!((b.count[0], b.count[(p1 * p1 * 15.0) as usize]), (6, 3));
+        let want = (3.0 * p1 * p1 + (1.0 - 3.0 * p0 - 3.0 * p10).abs()) / 9.0;
+        assert!((b.ece() - want).abs() < 1e-5, "{} vs {want}", b.ece());
     }
 
     /// A model that prefers END: every decode ends at once, so at every step every real target meets an early END

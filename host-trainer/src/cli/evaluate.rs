@@ -119,7 +119,12 @@ pub fn run(
             }
             println!("beam probability mass {:.3}", e.beam_mass);
             let ece = |c: &crate::eval::Calibration| format!("next-step calibration error {:.3}", c.ece());
-            println!("{} (top label, {} bins)", ece(&e.next_step_calibration), crate::eval::CALIBRATION_BINS);
+            println!(
+                "{} (top label, {} bins); beam calibration error {:.3} (each beam against its whole future)",
+                ece(&e.next_step_calibration),
+                crate::eval::CALIBRATION_BINS,
+                e.beam_calibration.ece()
+            );
             for f in &fx {
                 println!(
                     "{}: {} bytes, beam probability mass {:.3}, {}",
