@@ -52,7 +52,7 @@ pub struct Recognition {
 pub fn label_columns(ds: &Dataset) -> Option<std::ops::Range<usize>> {
     let (f, l) = (ds.feature_names.len(), ds.label_names.len());
     let start = f.checked_sub(l)?;
-    let named = ds.label_names.iter().zip(&ds.feature_names[start..]).all(|(n, c)| *c == format!("label_{n}"));
+    let named = ds.label_names.iter().zip(&ds.feature_names[start..]).all(|(n, c)| *c == Dataset::label_column(n));
     (named && l > 0).then_some(start..f)
 }
 
@@ -79,15 +79,14 @@ pub fn recognize(
     let model = owned.model().map_err(|e| AppError::Capacity(format!("recognizer beyond capacity: {e}")))?;
     let mut tracker = IntentionTracker::<HOST_WINDOW>::new(model)
         .map_err(|e| AppError::Internal(format!("recognizer does not run: {e}")))?;
-    let mut out = ds.clone();
     let (mut right, mut steps) = (0usize, 0usize);
     for &s in test {
-        let seq = &mut out.sequences[s];
+        let seq = &mut base.sequences[s];
         tracker.reset();
         let mut guesses = Vec::with_capacity(seq.len());
         for t in 0..seq.len() {
             let probs = tracker
-                .step(&base.sequences[s].features[t * keep..(t + 1) * keep])
+                .step(seq.frame(t, keep))
                 .map_err(|e| AppError::Internal(format!("recognizer step failed: {e}")))?;
             // Lowest id on ties; a degenerate distribution (no argmax) counts as the first label.
             let g = predictor_core::argmax(probs).unwrap_or(0) as u16;
@@ -95,16 +94,11 @@ pub fn recognize(
             guesses.push(g);
         }
         steps += guesses.len();
-        if let Some(r) = &labels {
-            for (t, &g) in guesses.iter().enumerate() {
-                let row = &mut seq.features[t * f + r.start..t * f + r.end];
-                for (j, v) in row.iter_mut().enumerate() {
-                    *v = if j == usize::from(g) { 1.0 } else { 0.0 };
-                }
-            }
-        }
         seq.observed = Some(guesses);
     }
+    // The label columns, rebuilt from every sequence's observed labels (the truth where none is set), are the
+    // original columns but on the sequences just recognized.
+    let out = if labels.is_some() { base.with_label_onehot() } else { base };
     let accuracy = if steps == 0 { 0.0 } else { right as f64 / steps as f64 };
     Ok((out, Recognition { steps, accuracy, epochs: trained.history.len() }))
 }
@@ -125,7 +119,7 @@ pub fn cross_fit(
             train.len()
         )));
     }
-    let mut sub = Dataset { sequences: train.iter().map(|&s| ds.sequences[s].clone()).collect(), ..ds.clone() };
+    let mut sub = ds.subset(train);
     let groups = sub.groups().len();
     let by_group = groups >= 2 && sub.sequences.iter().all(|s| s.group.is_some());
     if !by_group {

@@ -179,11 +179,6 @@ pub struct TuneReport {
     pub seconds: f64,
 }
 
-/// The data set of `ds`'s sequences `seqs` (the header kept).
-fn subset(ds: &Dataset, seqs: &[usize]) -> Dataset {
-    Dataset { sequences: seqs.iter().map(|&s| ds.sequences[s].clone()).collect(), ..ds.clone() }
-}
-
 /// Trains `cfg` on `train` of `ds` and scores it on `test`.
 fn fit_and_score(
     ds: &Dataset,
@@ -256,7 +251,7 @@ pub fn nested(
     let mut inner_sets = Vec::with_capacity(outer_folds.len());
     for test in &outer_folds {
         let train: Vec<usize> = (0..ds.sequences.len()).filter(|i| !test.contains(i)).collect();
-        let sub = subset(ds, &train);
+        let sub = ds.subset(&train);
         let folds = sub.folds(inner, base.seed)?;
         inner_sets.push((train, sub, folds));
     }

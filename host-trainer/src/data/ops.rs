@@ -168,8 +168,21 @@ impl Dataset {
             })
             .collect();
         let mut feature_names = self.feature_names.clone();
-        feature_names.extend(self.label_names.iter().map(|n| format!("label_{n}")));
+        feature_names.extend(self.label_names.iter().map(|n| Dataset::label_column(n)));
         Dataset { feature_names, sequences, ..self.clone_header() }
+    }
+
+    /// The name of label `name`'s one-hot column, as [`Dataset::with_label_onehot`] appends it.
+    pub fn label_column(name: &str) -> String {
+        format!("label_{name}")
+    }
+
+    /// The data set of the sequences `seqs` (indices, in that order), with the same header.
+    ///
+    /// # Panics
+    /// If an index is out of range.
+    pub fn subset(&self, seqs: &[usize]) -> Dataset {
+        Dataset { sequences: seqs.iter().map(|&s| self.sequences[s].clone()).collect(), ..self.clone_header() }
     }
 
     /// The distinct group names of the sequences that have one, sorted.
