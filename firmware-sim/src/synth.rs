@@ -96,6 +96,11 @@ pub fn random_params(dims: &Dims, rng: &mut SplitMix, gain: f32) -> Vec<f32> {
 /// sections a trained model carries, so the targets' loaders check them too: label names (`a0`, `a1`, ..., END's
 /// last), the feature columns' count and hash (no names), and a user section, which the loader skips.
 pub fn blob(dims: Dims, params: &[f32]) -> Vec<u8> {
+    blob_with_temperature(dims, params, None)
+}
+
+/// [`blob`] with a temperature section when `temperature` is given (the loaders apply it).
+pub fn blob_with_temperature(dims: Dims, params: &[f32], temperature: Option<f32>) -> Vec<u8> {
     use predictor_core::format::{features_body_len, labels_body_len, write_features_body, write_labels_body};
     let model = Model::new(dims, params).unwrap_or_else(|e| panic!("synthetic model {dims:?}: {e}"));
     let mut names: Vec<String> = (0..dims.vocab).map(|i| format!("a{i}")).collect();
@@ -109,11 +114,15 @@ pub fn blob(dims: Dims, params: &[f32]) -> Vec<u8> {
     write_labels_body(&names, &mut labels).unwrap_or_else(|e| panic!("labels: {e}"));
     let mut features = vec![0u8; features_body_len(&columns, false)];
     write_features_body(&columns, false, &mut features).unwrap_or_else(|e| panic!("features: {e}"));
-    let sections = [
+    let t = temperature.map(f32::to_le_bytes);
+    let mut sections = vec![
         SectionRef::new(SectionKind::Labels, &labels),
         SectionRef::new(SectionKind::Features, &features),
         SectionRef { kind: 0x8000, body: b"firmware-sim" },
     ];
+    if let Some(t) = &t {
+        sections.push(SectionRef::new(SectionKind::Temperature, t));
+    }
     let mut out = vec![0u8; blob_len(&dims, &sections)];
     let n = encode(&model, &sections, &mut out).unwrap_or_else(|e| panic!("encode: {e}"));
     out.truncate(n);
@@ -172,7 +181,8 @@ pub fn random_dims(rng: &mut SplitMix, kind: ModelKind) -> Dims {
 }
 
 /// A random stream for `seed`: random dimensions and weights, 6 to 14 frames, random K, N, M (and last action when
-/// the model decodes from one). Every fourth seed gives an intention model.
+/// the model decodes from one). Every fourth seed gives an intention model; every third one a temperature (0.5,
+/// 1.7 or 2.3), which the loaders apply to every distribution.
 pub fn random_stream(seed: u64) -> Stream {
     let mut rng = SplitMix::new(seed);
     let kind = if seed % 4 == 3 { ModelKind::Intention } else { ModelKind::Anticipation };
@@ -191,13 +201,13 @@ pub fn random_stream(seed: u64) -> Stream {
             .then(|| rng.range(0, u64::from(dims.vocab) - 1) as u8),
         plan_horizon: 0,
     };
-    let mut stream = Stream {
-        name: format!("random seed {seed} ({})", describe(&dims)),
-        blob: blob(dims, &params),
-        coop: Vec::new(),
-        frames,
-        settings,
-    };
+    let temperature = (seed % 3 == 1).then(|| [0.5, 1.7, 2.3][rng.range(0, 2) as usize]);
+    let mut name = format!("random seed {seed} ({})", describe(&dims));
+    if let Some(t) = temperature {
+        name.push_str(&format!(", T={t}"));
+    }
+    let mut stream =
+        Stream { name, blob: blob_with_temperature(dims, &params, temperature), coop: Vec::new(), frames, settings };
     // A planner on every anticipation stream: 1 to 6 states, 1 to 4 robot actions, a plan horizon up to 4 and N.
     if kind == ModelKind::Anticipation {
         let (states, robot) = (rng.range(1, 6) as u8, rng.range(1, 4) as u8);
@@ -472,8 +482,11 @@ pub fn edge_streams() -> Vec<Stream> {
 pub fn fixed_stream(s: &Stream, kind: predictor_core::fixed::WeightKind) -> Stream {
     let header = predictor_core::read_header(&s.blob).unwrap_or_else(|e| panic!("{}: {e}", s.name));
     let mut params = vec![0.0f32; header.dims.param_count()];
-    let dims = *predictor_core::load(&s.blob, &mut params).unwrap_or_else(|e| panic!("{}: {e}", s.name)).dims();
-    let owned = host_trainer::export::OwnedModel { dims, params, meta: Default::default() };
+    let model = predictor_core::load(&s.blob, &mut params).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+    let (dims, t) = (*model.dims(), model.temperature());
+    // The temperature goes with the model into its fixed-point copy.
+    let meta = host_trainer::meta::ModelMeta { temperature: (t != 1.0).then_some(t), ..Default::default() };
+    let owned = host_trainer::export::OwnedModel { dims, params, meta };
     let q = host_trainer::quant::quantize_with_frames(&owned, s.frames.iter().map(Vec::as_slice), kind)
         .unwrap_or_else(|e| panic!("{}: {e}", s.name));
     Stream {

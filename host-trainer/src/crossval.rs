@@ -6,6 +6,7 @@
 //! results do not depend on the thread count.
 
 use crate::baseline::{BaselineEval, evaluate_bigram};
+use crate::calibrate::{TemperatureFit, TemperatureMode, fit_temperature, fit_temperature_cross};
 use crate::data::Dataset;
 use crate::error::AppError;
 use crate::eval::{
@@ -15,7 +16,7 @@ use crate::eval::{
 use crate::export::OwnedModel;
 use crate::quant::{quantize, weight_kind_name};
 use crate::recognize::{CROSS_FIT_FOLDS, ObservedLabels, Recognition, cross_fit, recognize};
-use crate::train::{EpochStats, TrainConfig, count_windows, train_anticipation};
+use crate::train::{EpochStats, TrainConfig, count_windows, split_validation, train_anticipation};
 use predictor_core::fixed::WeightKind;
 use serde::Serialize;
 use std::time::Instant;
@@ -36,6 +37,9 @@ pub struct CvConfig {
     pub fixed: Vec<WeightKind>,
     /// Which labels the test windows observe: the truth, or the recognizer's ([`crate::recognize`]).
     pub observed: ObservedLabels,
+    /// The temperature each fold's model gets ([`crate::calibrate`]): with one, the fold is also evaluated without
+    /// it, for the report's comparison.
+    pub temperature: TemperatureMode,
 }
 
 impl Default for CvConfig {
@@ -47,6 +51,7 @@ impl Default for CvConfig {
             threads: 2,
             fixed: vec![WeightKind::I16, WeightKind::I8],
             observed: ObservedLabels::Truth,
+            temperature: TemperatureMode::None,
         }
     }
 }
@@ -123,6 +128,14 @@ pub struct FoldResult {
     /// and [`ObservedLabels::RecognizedInTraining`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recognition: Option<Recognition>,
+    /// The temperature the fold's model got (1 without one).
+    pub temperature: f32,
+    /// Its fit on the training run's validation split (`--temperature fit`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temperature_fit: Option<TemperatureFit>,
+    /// The float model's evaluation without the temperature, when it has one (summarised in the report).
+    #[serde(skip)]
+    pub untempered: Option<Evaluation>,
 }
 
 /// Mean and standard deviation over folds.
@@ -197,6 +210,10 @@ pub struct CvReport {
     pub beam_calibration: Calibration,
     /// Its expected calibration error.
     pub beam_ece: f64,
+    /// The temperature the folds' models got and what it changed, when they got one (the figures above are with
+    /// it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<TemperatureSummary>,
     /// Sequences too short for the window (at most W frames): they give no window to train or test on.
     pub short_sequences: Vec<String>,
     /// Per-fold results.
@@ -220,6 +237,61 @@ impl PaperSummary {
     fn of(counts: &PaperCounts) -> Self {
         let (greedy, beam) = counts.f1();
         PaperSummary { windows: counts.windows, greedy, beam }
+    }
+}
+
+/// The folds' temperatures, and the float model's figures without them on the same windows.
+#[derive(Clone, Debug, Serialize)]
+pub struct TemperatureSummary {
+    /// Where the temperatures come from: `given`, `validation split` or `cross-fit`.
+    pub source: String,
+    /// Each fold's temperature.
+    pub per_fold: Vec<f32>,
+    /// Their mean and standard deviation.
+    pub temperature: MeanStd,
+    /// Held-out negative log-likelihood per decoder step at T = 1 and at the fitted T, over folds (fitted only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub validation_nll: Option<[MeanStd; 2]>,
+    /// Without the temperature: the next-step calibration error, pooled over the test folds.
+    pub untempered_next_step_ece: f64,
+    /// Without the temperature: the beams' calibration error.
+    pub untempered_beam_ece: f64,
+    /// Without the temperature: per step, the best beam's strict micro F1 over folds (greedy does not change).
+    pub untempered_beam: Vec<MeanStd>,
+    /// Without the temperature: the paper's protocol.
+    pub untempered_paper: PaperSummary,
+    /// Without the temperature: the beams' probability mass.
+    pub untempered_beam_mass: MeanStd,
+}
+
+impl TemperatureSummary {
+    /// The lines under the report's table: the temperatures, and each figure it changed with and without it.
+    fn table(&self, r: &CvReport) -> String {
+        let c = |m: MeanStd| format!("{} ± {}", num(m.mean, 3, false), num(m.std, 3, false));
+        let mut s = format!("temperature: {} over the folds", c(self.temperature));
+        if let Some([before, after]) = self.validation_nll {
+            let on = if self.source == "cross-fit" {
+                "out-of-subject predictions of models trained on the other parts of each training fold"
+            } else {
+                "the validation splits"
+            };
+            s += &format!(", fitted on {on} (NLL per decoder step {} at T = 1, {} fitted)", c(before), c(after));
+        }
+        s += &format!(
+            "
+  without -> with it: next-step calibration error {} -> {}, beam calibration error {} -> {}, beam \
+             mass {} -> {}
+  best beam F1 per step without it: {}
+",
+            num(self.untempered_next_step_ece, 3, false),
+            num(r.next_step_ece, 3, false),
+            num(self.untempered_beam_ece, 3, false),
+            num(r.beam_ece, 3, false),
+            c(self.untempered_beam_mass),
+            c(r.beam_mass),
+            self.untempered_beam.iter().map(|&m| num(m.mean, 3, false)).collect::<Vec<_>>().join(" ")
+        );
+        s
     }
 }
 
@@ -250,7 +322,22 @@ fn run_fold(
     };
     let taught = fitted.as_ref().unwrap_or(ds);
     let trained = train_anticipation(taught, &train, &tcfg, &mut |s| progress(fold, s))?;
-    let owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
+    let mut owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
+    let untempered = owned.clone();
+    let plain = untempered.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
+    // The temperature is fitted on the validation split the training run held out for early stopping.
+    let temperature_fit = match cfg.temperature {
+        TemperatureMode::Fit => {
+            let (_, val) = split_validation(&train, tcfg.val_fraction, tcfg.seed);
+            fit_temperature(&plain, taught, &val, tcfg.horizon)?
+        }
+        TemperatureMode::CrossFit => fit_temperature_cross(taught, &train, &tcfg)?,
+        TemperatureMode::None | TemperatureMode::Fixed(_) => None,
+    };
+    owned.meta.temperature = match cfg.temperature {
+        TemperatureMode::Fixed(t) => Some(t),
+        _ => temperature_fit.map(|f| f.temperature),
+    };
     let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
     // The test windows observe the truth or the labels of a recognizer trained on the whole training fold.
     let (recognized, recognition) = match cfg.observed {
@@ -262,6 +349,10 @@ fn run_fold(
     };
     let seen = recognized.as_ref().unwrap_or(ds);
     let eval = evaluate_anticipation(&model, seen, test, cfg.beams, cfg.train.horizon)?;
+    let untempered = match owned.meta.temperature {
+        Some(_) => Some(evaluate_anticipation(&plain, seen, test, cfg.beams, cfg.train.horizon)?),
+        None => None,
+    };
     let blob_bytes = owned.to_blob()?.len();
     let mut fixed = Vec::with_capacity(cfg.fixed.len());
     for &kind in &cfg.fixed {
@@ -288,6 +379,9 @@ fn run_fold(
         blob_bytes,
         fixed,
         recognition,
+        temperature: model.temperature(),
+        temperature_fit,
+        untempered,
     })
 }
 
@@ -380,6 +474,31 @@ pub fn cross_validate(
         .collect();
     let calibration = Calibration::pooled(per_fold.iter().map(|r| &r.eval.next_step_calibration));
     let beam_calibration = Calibration::pooled(per_fold.iter().map(|r| &r.eval.beam_calibration));
+    let untempered: Vec<&Evaluation> = per_fold.iter().filter_map(|r| r.untempered.as_ref()).collect();
+    let temperature = (!untempered.is_empty() && untempered.len() == per_fold.len()).then(|| {
+        let over = |f: &dyn Fn(&Evaluation) -> f64| MeanStd::of(&untempered.iter().map(|e| f(e)).collect::<Vec<_>>());
+        let fits: Vec<TemperatureFit> = per_fold.iter().filter_map(|r| r.temperature_fit).collect();
+        let per_fold_t: Vec<f32> = per_fold.iter().map(|r| r.temperature).collect();
+        TemperatureSummary {
+            source: match cfg.temperature {
+                TemperatureMode::Fit => "validation split",
+                TemperatureMode::CrossFit => "cross-fit",
+                TemperatureMode::None | TemperatureMode::Fixed(_) => "given",
+            }
+            .to_string(),
+            temperature: MeanStd::of(&per_fold_t.iter().map(|&t| f64::from(t)).collect::<Vec<_>>()),
+            per_fold: per_fold_t,
+            validation_nll: (fits.len() == per_fold.len()).then(|| {
+                let nll = |f: &dyn Fn(&TemperatureFit) -> f64| MeanStd::of(&fits.iter().map(f).collect::<Vec<_>>());
+                [nll(&|f| f.nll_before), nll(&|f| f.nll_after)]
+            }),
+            untempered_next_step_ece: Calibration::pooled(untempered.iter().map(|e| &e.next_step_calibration)).ece(),
+            untempered_beam_ece: Calibration::pooled(untempered.iter().map(|e| &e.beam_calibration)).ece(),
+            untempered_beam: (0..horizon).map(|s| over(&|e| e.steps[s].beam_f1)).collect(),
+            untempered_paper: PaperSummary::of(&PaperCounts::pooled(untempered.iter().map(|e| &e.paper))),
+            untempered_beam_mass: over(&|e| e.beam_mass),
+        }
+    });
     Ok(CvReport {
         dataset: ds.name.clone(),
         folds: per_fold.len(),
@@ -397,6 +516,7 @@ pub fn cross_validate(
             paper: PaperCounts::pooled(per_fold.iter().map(|r| &r.baseline.paper)).f1().0,
         },
         short_sequences: crate::train::windowless_sequences(ds, cfg.train.window),
+        temperature,
         next_step_ece: calibration.ece(),
         beam_ece: beam_calibration.ece(),
         beam_calibration,
@@ -448,6 +568,9 @@ impl CvReport {
             self.beam_calibration.total(),
             num(self.beam_ece, 3, false)
         );
+        if let Some(t) = &self.temperature {
+            s += &t.table(self);
+        }
         let recognized: Vec<Recognition> = self.per_fold.iter().filter_map(|r| r.recognition.clone()).collect();
         if !recognized.is_empty() {
             s += &format!("{}\n", crate::recognize::summary(&recognized));

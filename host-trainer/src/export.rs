@@ -56,9 +56,14 @@ pub struct OwnedModel {
 }
 
 impl OwnedModel {
-    /// The core's validated view (fails when a dimension is beyond the controller's capacities).
+    /// The core's validated view (fails when a dimension is beyond the controller's capacities), with the
+    /// metadata's temperature applied as a loader applies the blob's.
     pub fn model(&self) -> Result<Model<'_>, LoadError> {
-        Model::new(self.dims, &self.params)
+        let model = Model::new(self.dims, &self.params)?;
+        match self.meta.temperature {
+            Some(t) => model.with_temperature(t),
+            None => Ok(model),
+        }
     }
 
     /// The blob bytes, sections included; the blob is read back through the core before it is returned.

@@ -158,7 +158,7 @@ fn model_blob_as_is(data: &[u8]) {
 /// What a successful `Blob::parse` promises: the lengths add up, the sections tile the area after the weights with
 /// well-framed records (a known kind at most once), and the accessors return what the records hold, each known kind
 /// within its rule (labels: exactly V distinct non-empty names; features: F columns, the hash of the names when
-/// they are there; recipe and training: the body as text; temperature: finite and positive).
+/// they are there; recipe and training: the body as text; temperature: within the temperature range).
 fn blob_invariants(data: &[u8], b: &Blob<'_>) {
     let h = *b.header();
     let (f, v) = (usize::from(h.dims.features), usize::from(h.dims.vocab));
@@ -216,7 +216,7 @@ fn blob_invariants(data: &[u8], b: &Blob<'_>) {
     assert_eq!(b.recipe().map(str::as_bytes), b.section(SectionKind::Recipe), "the recipe is not its section");
     assert_eq!(b.training().map(str::as_bytes), b.section(SectionKind::Training), "the training record");
     match b.temperature() {
-        Some(t) => assert!(t.is_finite() && t > 0.0, "temperature {t}"),
+        Some(t) => assert!(predictor_core::Temperature::new(t).is_some(), "temperature {t}"),
         None => assert!(b.section(SectionKind::Temperature).is_none(), "a temperature section without temperature"),
     }
 }

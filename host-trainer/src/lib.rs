@@ -2,6 +2,7 @@
 
 pub mod baseline;
 pub mod bench;
+pub mod calibrate;
 pub mod cli;
 pub mod crossval;
 pub mod data;

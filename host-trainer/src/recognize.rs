@@ -119,6 +119,32 @@ pub fn cross_fit(
             train.len()
         )));
     }
+    let parts = cross_parts(ds, train, folds, cfg.seed)?;
+    let mut out = ds.clone();
+    let (mut right, mut steps, mut epochs) = (0.0, 0usize, 0usize);
+    for (held, rest) in &parts {
+        let (d, r) = recognize(&out, rest, held, cfg)?;
+        out = d;
+        right += r.accuracy * r.steps as f64;
+        steps += r.steps;
+        epochs += r.epochs;
+    }
+    let accuracy = if steps == 0 { 0.0 } else { right / steps as f64 };
+    Ok((out, Recognition { steps, accuracy, epochs }))
+}
+
+/// One part of a cross-fit: the held-out sequences and the others.
+pub type Part = (Vec<usize>, Vec<usize>);
+
+/// The parts of a cross-fit of the sequences `train` of `ds`, each as (held-out sequences, the others): `train`
+/// split into `folds` parts ([`Dataset::folds`] of those sequences, by subject when they all name one, seeded with
+/// `seed`; fewer parts when there are fewer subjects, by sequence when there is one).
+pub fn cross_parts(
+    ds: &Dataset,
+    train: &[usize],
+    folds: usize,
+    seed: u64,
+) -> Result<Vec<Part>, AppError> {
     let mut sub = ds.subset(train);
     let groups = sub.groups().len();
     let by_group = groups >= 2 && sub.sequences.iter().all(|s| s.group.is_some());
@@ -127,20 +153,15 @@ pub fn cross_fit(
         sub.sequences.iter_mut().for_each(|s| s.group = None);
     }
     let parts = if by_group { folds.min(groups) } else { folds.min(train.len()) };
-    let parts = sub.folds(parts.max(2), cfg.seed)?;
-    let mut out = ds.clone();
-    let (mut right, mut steps, mut epochs) = (0.0, 0usize, 0usize);
-    for part in &parts {
-        let held: Vec<usize> = part.iter().map(|&i| train[i]).collect();
-        let rest: Vec<usize> = train.iter().copied().filter(|s| !held.contains(s)).collect();
-        let (d, r) = recognize(&out, &rest, &held, cfg)?;
-        out = d;
-        right += r.accuracy * r.steps as f64;
-        steps += r.steps;
-        epochs += r.epochs;
-    }
-    let accuracy = if steps == 0 { 0.0 } else { right / steps as f64 };
-    Ok((out, Recognition { steps, accuracy, epochs }))
+    Ok(sub
+        .folds(parts.max(2), seed)?
+        .iter()
+        .map(|part| {
+            let held: Vec<usize> = part.iter().map(|&i| train[i]).collect();
+            let rest: Vec<usize> = train.iter().copied().filter(|s| !held.contains(s)).collect();
+            (held, rest)
+        })
+        .collect())
 }
 
 /// One line on the recognizer: the mean and standard deviation of its accuracy over folds.

@@ -120,6 +120,11 @@ const CASES: &[Case] = &[
     // Segment data (index column `segment`) has no rate, and the intention experiments need one.
     case("cross-validate --data {seg} --rate-hz 5", 1, &["seg.csv", "--rate-hz given for segment data"]),
     case("experiment feature-importance --data {seg} --out {dir}", 1, &["seg", "need frame data"]),
+    // A temperature: within the core's range, fitted only where there is something to fit it on.
+    case("cross-validate --temperature 0", 2, &["--temperature", "`0`", "0.015625..=64"]),
+    case("train --temperature hot --out {out}", 2, &["--temperature", "`hot`"]),
+    case("cross-validate --temperature fit --val-fraction 0", 2, &["--temperature fit", "--val-fraction 0"]),
+    case("train --kind intention --temperature fit --out {out}", 2, &["--temperature fit", "anticipation"]),
 ];
 
 fn expand(args: &str, d: &Path) -> Vec<String> {

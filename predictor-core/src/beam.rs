@@ -228,7 +228,8 @@ fn decoder_step_shared(
     let v = usize::from(dims.vocab);
     step_shared(&model.decoder, r, input, from, state);
     let out = lp.get_mut(..v).unwrap_or(&mut []);
-    dense_log_softmax(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), out).is_some()
+    let inv = model.temperature.map(|(_, inv)| inv);
+    dense_log_softmax(model.proj_w, model.proj_b, &state.h, usize::from(dims.hidden), inv, out).is_some()
 }
 
 /// The slot of a hypothesis without a state (a finished one): no slot index, K <= 255.

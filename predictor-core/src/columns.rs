@@ -162,6 +162,9 @@ impl ColumnDecoder<'_, '_> {
         let mut logits = [0.0f32; PROJ_ROWS];
         let h = state.h.get(..n).unwrap_or(&[]);
         matvec_columns(&c.proj, h, &c.proj_b, logits.get_mut(..c.actions).unwrap_or(&mut []));
+        if let Some((_, inv)) = self.model.temperature {
+            crate::temperature::scale_f32(&mut logits, inv);
+        }
         // log_softmax_checked's operations on the first V logits, its exps over whole vectors (the padding's exps
         // are computed and not used): the first largest by `>`, `e = exp(z - m)`, their sum in index order, then
         // `(z - m) - ln(sum)`.
@@ -284,7 +287,7 @@ mod tests {
 
     /// Every hidden size up to the capacity (each tail of the four partial sums, an odd block of eight rows) and
     /// vocabularies from 2 to the capacity: the recurrent product, the step and the log-probabilities equal the
-    /// row-major model's bit for bit, for a step in place and one from a parent.
+    /// row-major model's bit for bit, for a step in place and one from a parent, with and without a temperature.
     #[test]
     fn column_decoder_equals_the_models_decoder_bit_for_bit() {
         let mut params = [0.0f32; 40_000];
@@ -294,7 +297,8 @@ mod tests {
                 let p = &mut params[..dims.param_count()];
                 let len = p.len();
                 p.iter_mut().zip(values(len, u32::from(hidden * 31 + vocab), 3.0)).for_each(|(w, v)| *w = v);
-                let model = Model::new(dims, p).unwrap();
+                let t = [1.0, 0.6, 1.7][usize::from(hidden + vocab) % 3];
+                let model = Model::new(dims, p).unwrap().with_temperature(t).unwrap();
                 let columns = Columns::new(&model);
                 let fast = ColumnDecoder { model: &model, columns: &columns };
                 let mut parent = LstmState::ZERO;
@@ -325,8 +329,8 @@ mod tests {
 
     /// The staged search equals the search one hypothesis at a time (through the row-major model and through the
     /// column decoder) bit for bit: beams, log-probabilities, mass, and the error of an overflowing model, over
-    /// hidden sizes, vocabularies with and without END, every width, and weight scales from flat to peaked (where
-    /// most hypotheses are skipped) to overflowing.
+    /// hidden sizes, vocabularies with and without END, temperatures, every width, and weight scales from flat to
+    /// peaked (where most hypotheses are skipped) to overflowing.
     #[test]
     fn staged_search_equals_the_search_one_hypothesis_at_a_time() {
         use crate::beam::search_from_slot0;
@@ -344,7 +348,8 @@ mod tests {
                     p.iter_mut()
                         .zip(values(len, case as u32 * 7 + u32::from(has_end), scale))
                         .for_each(|(w, v)| *w = v);
-                    let model = Model::new(dims, p).unwrap();
+                    let t = [1.0, 2.3, 0.45][(case + usize::from(has_end)) % 3];
+                    let model = Model::new(dims, p).unwrap().with_temperature(t).unwrap();
                     let columns = Columns::new(&model);
                     let fast = ColumnDecoder { model: &model, columns: &columns };
                     let mut context = LstmState::ZERO;

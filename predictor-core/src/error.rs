@@ -142,6 +142,9 @@ pub enum LoadError {
     /// The blob does not start on a 4-byte boundary, so its f32 weights cannot be read in place (load it by copying,
     /// [`crate::format::load`], or place it aligned).
     Misaligned,
+    /// A temperature outside [`crate::temperature::MIN_TEMPERATURE`]`..=`[`crate::temperature::MAX_TEMPERATURE`]
+    /// given to `with_temperature` (a blob's own is a [`LoadError::Section`] fault).
+    Temperature,
     /// A fixed-point layer's requantization shifts out of their documented ranges (`L <= 18`, `17 <= S <= 32`).
     BadRequant {
         /// The layer, in payload order (see `fixed::model::MATRIX_NAMES`).
@@ -206,6 +209,12 @@ impl fmt::Display for LoadError {
                 }
             }
             LoadError::Misaligned => write!(f, "the blob is not 4-byte aligned; its weights cannot be read in place"),
+            LoadError::Temperature => write!(
+                f,
+                "a temperature must lie in {}..={}",
+                crate::temperature::MIN_TEMPERATURE,
+                crate::temperature::MAX_TEMPERATURE
+            ),
             LoadError::BadRequant { block, row } => {
                 let name = crate::fixed::MATRIX_NAMES.get(usize::from(block)).copied().unwrap_or("?");
                 write!(f, "requantization of {name} row {row} is out of range")

@@ -31,7 +31,8 @@ impl<'m, const W: usize> IntentionTracker<'m, W> {
     }
 
     /// Takes one frame and returns the distribution over the V intentions after it:
-    /// `softmax(proj.weight * h + proj.bias)` for the context h.
+    /// `softmax(proj.weight * h + proj.bias)` for the context h (the logits divided by the model's temperature, when
+    /// it has one, as [`crate::temperature`] documents).
     pub fn step(&mut self, frame: &[f32]) -> Result<&[f32], Error> {
         self.encoder.step(frame)?;
         let ctx = self.encoder.context()?;
@@ -40,6 +41,9 @@ impl<'m, const W: usize> IntentionTracker<'m, W> {
         let h = usize::from(model.dims().hidden);
         let out = self.probs.get_mut(..v).unwrap_or(&mut []);
         dense(model.proj_w, model.proj_b, &ctx.h, h, Activation::Identity, out);
+        if let Some((_, inv)) = model.temperature {
+            crate::temperature::scale_f32(out, inv);
+        }
         softmax(out);
         if !crate::math::all_finite(out) {
             return Err(Error::NonFiniteState);

@@ -44,6 +44,7 @@ pub mod lstm;
 pub mod math;
 pub mod model;
 pub mod planner;
+pub mod temperature;
 
 pub use beam::{Anticipator, Beam, Decoder, Prediction, Score, argmax, beam_search, exhaustive};
 pub use encoder::{Encoder, Window};
@@ -55,3 +56,4 @@ pub use intention::IntentionTracker;
 pub use lstm::{CellInput, LstmState, lstm_step};
 pub use model::{Activation, ContextMode, DecoderStart, Dims, Layout, LstmWeights, Model, ModelKind};
 pub use planner::{Candidates, CoopDims, CoopLoadError, CoopModel, Plan, PlanError, WeightedFuture, plan};
+pub use temperature::Temperature;

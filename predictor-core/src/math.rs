@@ -721,18 +721,32 @@ pub(crate) fn normalise(z: &mut [f32], m: f32, sum: f32) -> (f32, bool) {
 
 /// The log-probabilities of a dense layer's outputs: `out = log_softmax(dot(w[r], x) + b[r])` over the rows of `out`
 /// (`cols` columns), exactly [`crate::lstm::dense`] (identity activation) and then [`log_softmax`], so the same bits;
-/// returns the log-normaliser, or `None` when a log-probability is not finite (an overflow; the outputs are written
-/// all the same). On ARM hard-float targets with twenty columns (the paper's hidden size: every
-/// decoder step's projection) one assembly kernel computes the logits, their largest and the exps' sum, with `x` in
-/// registers throughout (the dense layer's block kernel, its tail rows and the log-softmax's loops took 1 430
-/// instructions per step with 11 actions, this 800; measured with `cargo run -p firmware-sim --release -- cost`).
-pub fn dense_log_softmax(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut [f32]) -> Option<f32> {
+/// with a temperature's reciprocal `inv_temperature` ([`crate::temperature`]), each logit is multiplied by it in
+/// between. Returns the log-normaliser, or `None` when a log-probability is not finite (an overflow; the outputs are
+/// written all the same). On ARM hard-float targets with twenty columns (the paper's hidden size: every
+/// decoder step's projection) and no temperature, one assembly kernel computes the logits, their largest and the
+/// exps' sum, with `x` in registers throughout (the dense layer's block kernel, its tail rows and the log-softmax's
+/// loops took 1 430 instructions per step with 11 actions, this 800; measured with
+/// `cargo run -p firmware-sim --release -- cost`).
+pub fn dense_log_softmax(
+    w: &[f32],
+    b: &[f32],
+    x: &[f32],
+    cols: usize,
+    inv_temperature: Option<f32>,
+    out: &mut [f32],
+) -> Option<f32> {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-    if let Some((m, sum)) = kernel::head20(w, b, x, cols, out) {
+    if inv_temperature.is_none()
+        && let Some((m, sum)) = kernel::head20(w, b, x, cols, out)
+    {
         let (norm, finite) = normalise(out, m, sum);
         return finite.then_some(norm);
     }
     crate::lstm::dense(w, b, x, cols, crate::model::Activation::Identity, out);
+    if let Some(inv) = inv_temperature {
+        crate::temperature::scale_f32(out, inv);
+    }
     let (norm, finite) = log_softmax_checked(out);
     finite.then_some(norm)
 }

@@ -20,6 +20,7 @@
 
 use crate::capacity::{MAX_EMBED, MAX_FEATURES, MAX_HIDDEN, MAX_VOCAB, MAX_WINDOW};
 use crate::error::{Field, LoadError};
+use crate::temperature::Temperature;
 
 /// Which of the two models.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -276,6 +277,8 @@ pub struct Model<'a> {
     pub(crate) proj_w: &'a [f32],
     /// `proj.bias`.
     pub(crate) proj_b: &'a [f32],
+    /// The probabilities' temperature and its reciprocal, the logits' scale (`None`: T = 1, nothing applied).
+    pub(crate) temperature: Option<(Temperature, f32)>,
 }
 
 fn block(params: &[f32], r: (usize, usize)) -> &[f32] {
@@ -321,7 +324,28 @@ impl<'a> Model<'a> {
             },
             proj_w: block(params, layout.proj_w),
             proj_b: block(params, layout.proj_b),
+            temperature: None,
         })
+    }
+
+    /// The model with the probabilities' temperature `t` ([`crate::temperature`]): every distribution it gives is
+    /// `softmax(z / t)`. `t = 1` applies none. The loaders set the blob's own; this replaces it. Fails, leaving
+    /// nothing changed, when `t` is outside [`crate::temperature::MIN_TEMPERATURE`]`..=`
+    /// [`crate::temperature::MAX_TEMPERATURE`].
+    pub fn with_temperature(self, t: f32) -> Result<Self, LoadError> {
+        let temperature = Temperature::new(t).ok_or(LoadError::Temperature)?;
+        Ok(self.with(Some(temperature)))
+    }
+
+    /// The model with a checked temperature (none, or T = 1: nothing applied).
+    pub(crate) fn with(self, temperature: Option<Temperature>) -> Self {
+        let temperature = temperature.filter(|t| !t.is_one()).map(|t| (t, t.inverse()));
+        Model { temperature, ..self }
+    }
+
+    /// The probabilities' temperature T (1 when none is applied).
+    pub fn temperature(&self) -> f32 {
+        self.temperature.map_or(1.0, |(t, _)| t.value())
     }
 
     /// The model's dimensions.

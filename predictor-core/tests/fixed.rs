@@ -218,6 +218,8 @@ struct RefModel {
     enc: Layer,
     dec: Option<Layer>,
     proj: Layer,
+    /// The probabilities' temperature, written as a section and applied to the logits.
+    temperature: Option<f32>,
 }
 
 impl RefModel {
@@ -237,12 +239,14 @@ impl RefModel {
         let dec = (dims.kind == ModelKind::Anticipation)
             .then(|| Layer::random(&mut rng, 4 * h, even(v + 1) + even(h), kind, per_matrix, ex(-3, 1), bs(6)));
         let proj = Layer::random(&mut rng, v, even(h), kind, per_matrix, ex(-3, 1), bs(4));
-        RefModel { dims, kind, per_matrix, frac_in, frac_emb, embed, enc, dec, proj }
+        RefModel { dims, kind, per_matrix, frac_in, frac_emb, embed, enc, dec, proj, temperature: None }
     }
 
     /// The blob, written from the documented layout.
     fn blob(&self) -> Vec<u8> {
-        self.blob_with(&[])
+        let t = self.temperature.map(f32::to_le_bytes);
+        let sections: Vec<SectionRef<'_>> = t.iter().map(|t| SectionRef::new(SectionKind::Temperature, t)).collect();
+        self.blob_with(&sections)
     }
 
     /// The blob with `sections` after the weights.
@@ -321,8 +325,17 @@ impl RefModel {
         Self::lstm(t, dec, usize::from(self.dims.vocab) + 1, 0, None, input, h, c);
     }
 
+    /// The Q24 logits, divided by the temperature when there is one: times `round(2^24 / T)` (in f64, where
+    /// `2^24 / T` is within half an ulp of exact for an f32 T), rounded back to Q24 and saturated.
     fn logits(&self, h: &[i128]) -> Vec<i128> {
-        (0..self.proj.rows).map(|r| s32(self.proj.pre(r, h))).collect()
+        let z = (0..self.proj.rows).map(|r| s32(self.proj.pre(r, h)));
+        match self.temperature {
+            None => z.collect(),
+            Some(t) => {
+                let s = (16_777_216.0f64 / f64::from(t) + 0.5).floor() as i128;
+                z.map(|z| s32(rs(z * s, 24))).collect()
+            }
+        }
     }
 
     /// The context (h, c) after the frames, for the model's context mode.
@@ -412,9 +425,12 @@ fn as_i16(x: &[i128]) -> Vec<i16> {
 fn check_anticipation(seed: u64, kind: WeightKind, per_matrix: bool, context: ContextMode, act: Activation, hot: bool) {
     let t = Tables::new();
     let d = dims(ModelKind::Anticipation, context, act);
-    let r = RefModel::random(seed, d, kind, per_matrix, hot);
+    let mut r = RefModel::random(seed, d, kind, per_matrix, hot);
+    // Every third seed's model has a temperature that softens its distributions, every third one that sharpens.
+    r.temperature = [None, Some(1.7), Some(0.6)][(seed % 3) as usize];
     let blob = r.blob();
     let model = fixed::load(&blob).unwrap();
+    assert_eq!(model.temperature(), r.temperature.unwrap_or(1.0));
     let mut ant: QAnticipator<'_, 4, 64, 3> = QAnticipator::new(model).unwrap();
     let fs = frames(seed, 6, 5, hot);
     for (k, x) in fs.iter().enumerate() {
@@ -493,7 +509,8 @@ fn intention_matches_the_reference_exactly() {
         let kind = if seed % 2 == 0 { WeightKind::I8 } else { WeightKind::I16 };
         let context = if seed % 2 == 0 { ContextMode::Streaming } else { ContextMode::Window(2) };
         let d = dims(ModelKind::Intention, context, Activation::Relu);
-        let r = RefModel::random(seed + 50, d, kind, seed % 4 >= 2, seed >= 6);
+        let mut r = RefModel::random(seed + 50, d, kind, seed % 4 >= 2, seed >= 6);
+        r.temperature = [None, Some(2.3), Some(0.45)][(seed % 3) as usize];
         let blob = r.blob();
         let mut tr: QIntentionTracker<'_, 4> = QIntentionTracker::new(fixed::load(&blob).unwrap()).unwrap();
         let fs = frames(seed, 7, 5, seed >= 6);
@@ -530,15 +547,17 @@ fn section_bodies(d: &Dims) -> Vec<(u16, Vec<u8>)> {
     ]
 }
 
-/// A blob corrupted from byte `first` on: the reader of the sections ([`Blob::parse`]) refuses it wherever the damage
-/// is; the loader, which does not read the sections, refuses it when the damage reaches the header or the weights
-/// (before `sections_at`) and loads it otherwise.
+/// A blob corrupted from byte `first` on: the reader of the sections ([`Blob::parse`]) and the loader, which checks
+/// every section record's frame and checksum to read the temperature, refuse it wherever the damage is (in the
+/// sections after `sections_at`, as a section fault).
 fn refused(b: &[u8], first: usize, sections_at: usize, what: &str) {
     assert!(Blob::parse(b).is_err(), "{what}: parsed");
-    if first < sections_at {
-        assert!(fixed::load(b).is_err(), "{what}: loaded");
-    } else {
-        assert!(fixed::load(b).is_ok(), "{what}: the loader read the sections");
+    match fixed::load(b) {
+        Ok(_) => panic!("{what}: loaded"),
+        Err(e) if first >= sections_at => {
+            assert!(matches!(e, predictor_core::LoadError::Section { .. }), "{what}: {e:?}")
+        }
+        Err(_) => {}
     }
 }
 

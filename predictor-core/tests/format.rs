@@ -224,12 +224,22 @@ fn malformed_sections_are_refused_with_their_kind_and_offset() {
     let (d, p) = small();
     let base = HEADER_LEN + 4 * d.param_count();
     let one = |kind: u16, body: &[u8]| blob_with(d, &p, &[SectionRef { kind, body }]);
-    // The reader of the sections refuses each blob below; the loaders, which do not read the sections, load it with
-    // the same weights.
+    // The reader of the sections refuses each blob below. The loaders, which check every record's frame, checksum
+    // and padding and the temperature's value, refuse it with the same error, except when only another kind's body
+    // breaks its rule: they do not read those bodies, and load the same weights.
     let err = |b: &[u8]| {
+        let parsed = Blob::parse(b).err();
         let mut buf = vec![0.0f32; d.param_count()];
-        assert_eq!(load(b, &mut buf).map(|m| m.params().to_vec()).ok().as_deref(), Some(&p[..]), "the loader");
-        Blob::parse(b).err()
+        let loaded = load(b, &mut buf).map(|m| m.params().to_vec());
+        match parsed {
+            Some(LoadError::Section { kind, fault: SectionFault::Body | SectionFault::Count { .. }, .. })
+                if kind != SectionKind::Temperature.code() =>
+            {
+                assert_eq!(loaded.ok().as_deref(), Some(&p[..]), "the loader")
+            }
+            _ => assert_eq!(loaded.err(), parsed, "the loader"),
+        }
+        parsed
     };
     let fault = |kind: u16, fault| Some(LoadError::Section { kind, offset: base, fault });
 
@@ -479,13 +489,18 @@ fn every_truncation_and_single_bit_flip_is_rejected() {
         for bit in 0..8 {
             let mut b = good.clone();
             b[byte] ^= 1 << bit;
-            // The reader of the sections refuses every flip; the loaders, which do not read the sections, every
-            // flip of the header or the weights (and load the blob when only a section is damaged).
-            assert!(Blob::parse(&b).is_err(), "flip of byte {byte} bit {bit} parsed");
-            assert_eq!(load(&b, &mut buf).is_err(), byte < sections_at, "flip of byte {byte} bit {bit}: the loader");
+            // The reader of the sections and the loaders refuse every flip (the loaders check every section
+            // record's frame and checksum to read the temperature): a damaged section is a section fault.
+            let parsed = Blob::parse(&b).err();
+            assert!(parsed.is_some(), "flip of byte {byte} bit {bit} parsed");
             let (words, _) = at_offset(&b, 0);
             let aligned = &bytemuck::cast_slice::<u32, u8>(&words)[..b.len()];
-            assert_eq!(load_in_place(aligned).is_err(), byte < sections_at, "flip of byte {byte} bit {bit}: in place");
+            for (how, loaded) in [("copy", load(&b, &mut buf).err()), ("in place", load_in_place(aligned).err())] {
+                let e = loaded.unwrap_or_else(|| panic!("flip of byte {byte} bit {bit}: loaded ({how})"));
+                if byte >= sections_at {
+                    assert_eq!(Some(e), parsed, "flip of byte {byte} bit {bit} ({how})");
+                }
+            }
         }
     }
 }

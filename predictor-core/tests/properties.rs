@@ -9,6 +9,7 @@ use predictor_core::format::{
     Blob, HEADER_LEN, SectionKind, SectionRef, feature_hash, features_body_len, labels_body_len, write_features_body,
     write_labels_body,
 };
+use predictor_core::temperature::{MAX_TEMPERATURE, MIN_TEMPERATURE};
 use predictor_core::{
     Activation, Anticipator, ContextMode, DecoderStart, Dims, Error, IntentionTracker, Model, ModelKind, blob_len,
     encode, load,
@@ -44,7 +45,7 @@ struct Meta {
     /// A recipe and a training record (any UTF-8 text).
     recipe: Option<String>,
     training: Option<String>,
-    /// A temperature (finite, positive).
+    /// A temperature (within the temperature range).
     temperature: Option<f32>,
     /// User sections (kinds 0x8000 and up), any bytes.
     user: Vec<(u16, Vec<u8>)>,
@@ -68,7 +69,7 @@ fn meta(d: Dims) -> impl Strategy<Value = Meta> {
         prop::option::of((prop::collection::vec(name(), f), any::<bool>())),
         prop::option::of(".{0,24}"),
         prop::option::of(".{0,24}"),
-        prop::option::of(prop_oneof![Just(f32::MIN_POSITIVE), 1e-3f32..1e3, Just(f32::MAX)]),
+        prop::option::of(prop_oneof![Just(MIN_TEMPERATURE), 0.02f32..60.0, Just(MAX_TEMPERATURE)]),
         prop::collection::vec((0x8000u16..=0xFFFF, prop::collection::vec(any::<u8>(), 0..13)), 0..3),
     )
         .prop_map(|(labels, features, recipe, training, temperature, user)| Meta {
@@ -149,18 +150,20 @@ impl Meta {
 }
 
 /// A blob of a model with weights `params`, corrupted from byte `first` on: the reader of the sections
-/// ([`Blob::parse`]) refuses it wherever the damage is; the loader, which does not read the sections, refuses it when
-/// the damage reaches the header or the weights, and otherwise loads exactly the model's weights.
+/// ([`Blob::parse`]) and the loader, which checks every section record's frame and checksum to read the temperature,
+/// refuse it wherever the damage is (in the section area, as a section fault).
 fn refused(blob: &[u8], first: usize, params: &[f32]) -> Result<(), TestCaseError> {
     prop_assert!(Blob::parse(blob).is_err(), "corruption from byte {} parsed", first);
     let sections_at = HEADER_LEN + 4 * params.len();
     let mut buf = vec![0.0f32; params.len()];
     match load(blob, &mut buf) {
-        Err(_) => prop_assert!(first < sections_at, "a damaged section at byte {} refused by the loader", first),
-        Ok(m) => {
-            prop_assert!(first >= sections_at, "corruption at byte {} of the header or weights loaded", first);
-            prop_assert_eq!(m.params(), params);
-        }
+        Err(e) => prop_assert!(
+            first < sections_at || matches!(e, predictor_core::LoadError::Section { .. }),
+            "a damaged section at byte {} refused as {:?}",
+            first,
+            e
+        ),
+        Ok(_) => prop_assert!(false, "corruption at byte {} loaded", first),
     }
     Ok(())
 }

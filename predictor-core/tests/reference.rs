@@ -14,11 +14,13 @@ use predictor_core::{
 struct Ref {
     d: Dims,
     p: Vec<f64>,
+    /// The temperature: every distribution is the softmax of the logits divided by it.
+    t: f64,
 }
 
 impl Ref {
     fn new(d: Dims, p: &[f32]) -> Self {
-        Ref { d, p: p.iter().map(|&x| x as f64).collect() }
+        Ref { d, p: p.iter().map(|&x| x as f64).collect(), t: 1.0 }
     }
     fn block(&self, r: (usize, usize)) -> &[f64] {
         &self.p[r.0..r.1]
@@ -64,7 +66,8 @@ impl Ref {
         }
         (h, c)
     }
-    fn softmax(z: Vec<f64>) -> Vec<f64> {
+    fn softmax(&self, z: Vec<f64>) -> Vec<f64> {
+        let z: Vec<f64> = z.into_iter().map(|v| v / self.t).collect();
         let m = z.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let e: Vec<f64> = z.iter().map(|v| (v - m).exp()).collect();
         let s: f64 = e.iter().sum();
@@ -87,7 +90,7 @@ impl Ref {
             let mut x = vec![0.0; v + 1];
             x[input] = 1.0;
             Self::lstm(self.block(l.dec_w_ih), self.block(l.dec_w_hh), self.block(l.dec_b), &x, &mut h, &mut c);
-            let probs = Self::softmax(Self::linear(self.block(l.proj_w), self.block(l.proj_b), &h));
+            let probs = self.softmax(Self::linear(self.block(l.proj_w), self.block(l.proj_b), &h));
             p *= probs[a as usize];
             input = a as usize;
             finished = Some(a) == end;
@@ -97,7 +100,7 @@ impl Ref {
     fn intention(&self, frames: &[Vec<f32>]) -> Vec<f64> {
         let l = self.d.layout();
         let (h, _) = self.encode(frames);
-        Self::softmax(Self::linear(self.block(l.proj_w), self.block(l.proj_b), &h))
+        self.softmax(Self::linear(self.block(l.proj_w), self.block(l.proj_b), &h))
     }
 }
 
@@ -211,4 +214,91 @@ fn exhaustive_probabilities_match_reference_and_sum_to_one_with_end() {
     // ... = 1 + 2 + 4 + 8 + 16 (END at k < 5) + 32 (no END) = 63.
     assert_eq!(count, 63);
     assert!((total - 1.0).abs() < 1e-9, "total {total}");
+}
+
+/// A model with a temperature, from a blob's temperature section (both loaders) and from `with_temperature`:
+/// every beam's probability is the reference's with the logits divided by T, an intention model's distribution
+/// too, the enumerated futures still sum to 1, and T = 1 gives the untempered model's bits.
+#[test]
+fn tempered_models_match_the_f64_reference() {
+    use predictor_core::format::{SectionKind, SectionRef, blob_len, encode, load_in_place};
+    let mut g = Gen(17);
+    let blob_of = |model: &Model<'_>, t: f32| {
+        let body = t.to_le_bytes();
+        let sections = [SectionRef::new(SectionKind::Temperature, &body)];
+        let mut words = vec![0u32; blob_len(model.dims(), &sections).div_ceil(4)];
+        let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut words);
+        let n = encode(model, &sections, bytes).unwrap();
+        (words, n)
+    };
+    for t in [0.6f32, 1.7, 1.0] {
+        let d = anticipation_dims(5, 7, 6, 4, true, ContextMode::Window(3));
+        let params = random_model(&mut g, d, 1.2);
+        let plain = Model::new(d, &params).unwrap();
+        let (words, n) = blob_of(&plain, t);
+        let bytes = &bytemuck::cast_slice::<u32, u8>(&words)[..n];
+        let mut buf = vec![0.0f32; d.param_count()];
+        let copied = predictor_core::load(bytes, &mut buf).unwrap();
+        let in_place = load_in_place(bytes).unwrap();
+        let set = plain.with_temperature(t).unwrap();
+        let mut r = Ref::new(d, &params);
+        r.t = f64::from(t);
+        let frames: Vec<Vec<f32>> = (0..3).map(|_| g.vec(5, 1.5)).collect();
+        let mut predictions = Vec::new();
+        for model in [copied, in_place, set] {
+            assert_eq!(model.temperature(), t);
+            let mut ant: Anticipator<'_, 3, 16, 5> = Anticipator::new(model).unwrap();
+            for fr in &frames {
+                ant.step(fr).unwrap();
+            }
+            let pred = ant.predict(5, 16, None).unwrap();
+            let ctx = r.encode(&frames);
+            for b in &pred.beams {
+                let p = r.seq_prob(&ctx, 4, &b.actions);
+                assert!(((b.prob as f64) - p).abs() <= REL_TOL * p + 1e-9, "T {t} {:?}: {} vs {p}", b.actions, b.prob);
+            }
+            let mut total = 0.0f64;
+            exhaustive(&model, &ant.context().unwrap(), 4, 4, &mut |_, lp| total += f64::from(lp).exp()).unwrap();
+            assert!((total - 1.0).abs() < 1e-5, "T {t}: total {total}");
+            predictions.push(pred);
+        }
+        // The three ways to the same temperature give the same bits; T = 1 gives the untempered model's.
+        assert_eq!(predictions[0], predictions[1]);
+        assert_eq!(predictions[0], predictions[2]);
+        if t == 1.0 {
+            let mut ant: Anticipator<'_, 3, 16, 5> = Anticipator::new(plain).unwrap();
+            for fr in &frames {
+                ant.step(fr).unwrap();
+            }
+            assert_eq!(ant.predict(5, 16, None).unwrap(), predictions[0]);
+        }
+    }
+    // An intention model's distribution after every frame.
+    let d = intention_dims(6, 8, 7, 6);
+    let params = random_model(&mut g, d, 0.8);
+    let model = Model::new(d, &params).unwrap().with_temperature(2.5).unwrap();
+    let mut r = Ref::new(d, &params);
+    r.t = 2.5;
+    let mut it: IntentionTracker<'_, 0> = IntentionTracker::new(model).unwrap();
+    let frames: Vec<Vec<f32>> = (0..6).map(|_| g.vec(6, 2.0)).collect();
+    for k in 0..frames.len() {
+        let ours = it.step(&frames[k]).unwrap().to_vec();
+        for (a, b) in ours.iter().zip(r.intention(&frames[..=k])) {
+            assert!((f64::from(*a) - b).abs() < REL_TOL, "frame {k}: {a} vs {b}");
+        }
+    }
+    // Out of range: refused, by `with_temperature` and in a blob.
+    let plain = Model::new(d, &params).unwrap();
+    for bad in [0.0f32, -1.0, f32::NAN, 65.0, 0.01] {
+        assert_eq!(plain.with_temperature(bad).err(), Some(predictor_core::LoadError::Temperature));
+        let (words, n) = blob_of(&plain, bad);
+        let bytes = &bytemuck::cast_slice::<u32, u8>(&words)[..n];
+        let fault = predictor_core::LoadError::Section {
+            kind: SectionKind::Temperature.code(),
+            offset: predictor_core::format::HEADER_LEN + 4 * d.param_count(),
+            fault: predictor_core::format::SectionFault::Body,
+        };
+        assert_eq!(load_in_place(bytes).err(), Some(fault));
+        assert_eq!(predictor_core::Blob::parse(bytes).err(), Some(fault));
+    }
 }

@@ -20,6 +20,7 @@ pub use train_args::TrainArgs;
 pub use tune::TuneArgs;
 pub use upgrade::UpgradeArgs;
 
+use crate::calibrate::TemperatureMode;
 use crate::crossval::{CvConfig, CvReport, cross_validate};
 use crate::data::{self, Dataset};
 use crate::error::AppError;
@@ -116,6 +117,12 @@ pub enum Command {
         /// Print the result as JSON.
         #[arg(long)]
         json: bool,
+        /// The probabilities' temperature, stored in the model blob and applied by the core: `none`; `fit`, fitted
+        /// on the training run's validation split (the decoder's held-out likelihood, up to each window's first END);
+        /// `cross-fit`, on out-of-subject predictions (3 parts of the training sequences by subject, each predicted
+        /// by a model trained on the others); or a value in 0.015625..=64.
+        #[arg(long, default_value = "none", value_parser = TemperatureMode::parse)]
+        temperature: TemperatureMode,
     },
     /// k-fold cross-validation of the anticipation model.
     CrossValidate {
@@ -143,6 +150,13 @@ pub enum Command {
         /// windows' too (cross-fitted over 3 parts of the training subjects).
         #[arg(long, value_enum, default_value_t = ObservedLabels::Truth)]
         observed_labels: ObservedLabels,
+        /// The probabilities' temperature, each fold's model gets (the report then also shows
+        /// the figures it changed without it): `none`; `fit`, fitted
+        /// on the fold's training run's validation split (the decoder's held-out likelihood, up to each window's first END);
+        /// `cross-fit`, on out-of-subject predictions (3 parts of the fold's training sequences by subject, each
+        /// predicted by a model trained on the others); or a value in 0.015625..=64.
+        #[arg(long, default_value = "none", value_parser = TemperatureMode::parse)]
+        temperature: TemperatureMode,
     },
     /// Evaluate a saved model on data (every sequence).
     Evaluate {
@@ -315,8 +329,12 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             }
             Ok(())
         }
-        Some(Command::Train { data, train, kind, out, checkpoint, json }) => {
+        Some(Command::Train { data, train, kind, out, checkpoint, json, temperature }) => {
             let cfg = train.controller_config()?;
+            check_temperature(temperature, &cfg)?;
+            if matches!(temperature, TemperatureMode::Fit | TemperatureMode::CrossFit) && kind == KindArg::Intention {
+                return Err(check::bad_flag("temperature", "fit", "is fitted for anticipation models"));
+            }
             let data = train.preset_data(&data)?;
             let inputs = data.input_paths();
             check::output_file("out", &out, &inputs)?;
@@ -342,7 +360,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                 eprintln!("resumed from {} after epoch {epoch}", c.display());
             }
             let meta = ModelMeta::for_training(&ds, &trained.dims, data.recipe(&ds), &cfg);
-            let owned = OwnedModel { dims: trained.dims, params: trained.params, meta };
+            let mut owned = OwnedModel { dims: trained.dims, params: trained.params, meta };
+            let fit = apply_temperature(&mut owned, &ds, &cfg, temperature)?;
             let bytes = owned.save(&out)?;
             let kind_name = match kind {
                 ModelKind::Anticipation => "anticipation",
@@ -358,6 +377,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                 "resumed_from": trained.resumed_from,
                 "short_sequences": short,
                 "history": trained.history,
+                "temperature": owned.meta.temperature,
+                "temperature_fit": fit,
             });
             emit(json, is_stdout(&out), &value, || {
                 format!(
@@ -370,8 +391,9 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             });
             Ok(())
         }
-        Some(Command::CrossValidate { data, train, folds, beams, json, plot, observed_labels }) => {
+        Some(Command::CrossValidate { data, train, folds, beams, json, plot, observed_labels, temperature }) => {
             let cfg = train.controller_config()?;
+            check_temperature(temperature, &cfg)?;
             let data = train.preset_data(&data)?;
             check::beams("beams", beams)?;
             check::at_least("folds", folds, 2)?;
@@ -392,7 +414,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
             check::training_data(&ds, &cfg, ModelKind::Anticipation, Some(folds), &data.source_name())?
                 .warn(cfg.window);
-            let report = run_cv(&ds, &cfg, (folds, beams, observed_labels), quiet)?;
+            let report = run_cv(&ds, &cfg, (folds, beams, observed_labels, temperature), quiet)?;
             if let (Some(dir), Some(classes)) = (&plot, &report.classes) {
                 let title = format!(
                     "Per-action F1 of {folds}-fold cross-validation on {} (N = {}, K = {beams})",
@@ -489,14 +511,54 @@ impl Reporting {
     }
 }
 
-/// Cross-validates with `(folds, beams, observed labels)`.
+/// `--temperature fit` needs the validation split it is fitted on.
+fn check_temperature(mode: TemperatureMode, cfg: &TrainConfig) -> Result<(), AppError> {
+    if mode == TemperatureMode::Fit && cfg.val_fraction == 0.0 {
+        return Err(check::bad_flag(
+            "temperature",
+            "fit",
+            "is fitted on the validation split, and --val-fraction 0 holds none out",
+        ));
+    }
+    Ok(())
+}
+
+/// Gives a trained anticipation model its temperature (fitted on the validation split the training run held out,
+/// when `mode` is `fit`) and returns the fit.
+fn apply_temperature(
+    owned: &mut OwnedModel,
+    ds: &Dataset,
+    cfg: &TrainConfig,
+    mode: TemperatureMode,
+) -> Result<Option<crate::calibrate::TemperatureFit>, AppError> {
+    let fit = match mode {
+        TemperatureMode::Fit => {
+            let all: Vec<usize> = (0..ds.sequences.len()).collect();
+            let (_, val) = train::split_validation(&all, cfg.val_fraction, cfg.seed);
+            let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
+            crate::calibrate::fit_temperature(&model, ds, &val, cfg.horizon)?
+        }
+        TemperatureMode::CrossFit => {
+            let all: Vec<usize> = (0..ds.sequences.len()).collect();
+            crate::calibrate::fit_temperature_cross(ds, &all, cfg)?
+        }
+        TemperatureMode::None | TemperatureMode::Fixed(_) => None,
+    };
+    owned.meta.temperature = match mode {
+        TemperatureMode::Fixed(t) => Some(t),
+        _ => fit.map(|f| f.temperature),
+    };
+    Ok(fit)
+}
+
+/// Cross-validates with `(folds, beams, observed labels, temperature)`.
 fn run_cv(
     ds: &Dataset,
     cfg: &TrainConfig,
-    (folds, beams, observed): (usize, usize, ObservedLabels),
+    (folds, beams, observed, temperature): (usize, usize, ObservedLabels, TemperatureMode),
     report: &Reporting,
 ) -> Result<CvReport, AppError> {
-    let cv = CvConfig { folds, beams, train: cfg.clone(), threads: 2, observed, ..CvConfig::default() };
+    let cv = CvConfig { folds, beams, train: cfg.clone(), threads: 2, observed, temperature, ..CvConfig::default() };
     let progress = report.progress("cross-validation");
     cross_validate(ds, &cv, &|f, s| progress.epoch(&format!("fold {f}"), cfg, s))
 }
@@ -558,7 +620,7 @@ fn main_job(
         ds.num_features(),
         ds.label_names.len()
     );
-    let report = run_cv(&ds, &cfg, (folds, beams, ObservedLabels::Truth), quiet)?;
+    let report = run_cv(&ds, &cfg, (folds, beams, ObservedLabels::Truth, TemperatureMode::None), quiet)?;
     print!("\n{}", report.table());
     let trained = train_all(&ds, &cfg, ModelKind::Anticipation, None, quiet)?;
     std::fs::create_dir_all(out).map_err(|error| AppError::Io { path: out.to_path_buf(), error })?;

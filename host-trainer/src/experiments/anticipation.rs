@@ -75,6 +75,7 @@ pub fn prediction_length(ds: &Dataset, setup: &Setup, params: &PredictionLengthP
             // The float model only: this experiment is about the prediction length.
             fixed: Vec::new(),
             observed: Default::default(),
+            temperature: crate::calibrate::TemperatureMode::None,
         };
         let report = cross_validate(ds, &cv, &|f, s| setup.epoch(&format!("N={n} fold {f}"), &cv.train, s))?;
         for s in &report.steps {

@@ -178,6 +178,7 @@ pub fn real_cad120(
                 threads: setup.threads,
                 fixed: Vec::new(),
                 observed: setting.observed,
+                temperature: crate::calibrate::TemperatureMode::None,
             };
             let name = format!("{} seed {seed}", setting.name);
             reports.push(cross_validate(data, &cv, &|f, s| setup.epoch(&format!("{name} fold {f}"), &cv.train, s))?);

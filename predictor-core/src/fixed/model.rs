@@ -44,6 +44,7 @@
 use crate::error::LoadError;
 use crate::format::{Blob, ScalarKind};
 use crate::model::{Dims, ModelKind};
+use crate::temperature::Temperature;
 
 /// The payload layout this core reads (the fourth payload byte).
 pub const LAYOUT: u8 = 1;
@@ -268,6 +269,8 @@ pub struct QModel<'a> {
     pub(crate) encoder: QLstm<'a>,
     pub(crate) decoder: QLstm<'a>,
     pub(crate) proj: QLayer<'a>,
+    /// The probabilities' temperature and its Q24 scale of the logits (`None`: T = 1, nothing applied).
+    pub(crate) temperature: Option<(Temperature, i32)>,
 }
 
 /// The layers in payload order: (rows, stride). An absent decoder has zero rows.
@@ -346,7 +349,9 @@ pub fn load(blob: &[u8]) -> Result<QModel<'_>, LoadError> {
         encoder: QLstm { layer: enc, inputs: e, hidden: h, h_shift: 15 - frac_emb },
         decoder: QLstm { layer: dec, inputs: v + 1, hidden: h, h_shift: 0 },
         proj,
-    })
+        temperature: None,
+    }
+    .with(blob.temperature_section()?))
 }
 
 impl<'a> QModel<'a> {
@@ -374,6 +379,33 @@ impl<'a> QModel<'a> {
     /// The layers in payload order: embedding, encoder, decoder (zero rows in an intention model), projection.
     pub fn layers(&self) -> [QLayer<'a>; 4] {
         [self.embed, self.encoder.layer, self.decoder.layer, self.proj]
+    }
+
+    /// The model with the probabilities' temperature `t` ([`crate::temperature`]): every distribution it gives is
+    /// the log-softmax of its Q24 logits scaled by `round(2^24 / t)`. `t = 1` applies none. The loader sets the
+    /// blob's own; this replaces it. Fails, leaving nothing changed, when `t` is outside
+    /// [`crate::temperature::MIN_TEMPERATURE`]`..=`[`crate::temperature::MAX_TEMPERATURE`]. No float operation.
+    pub fn with_temperature(self, t: f32) -> Result<Self, LoadError> {
+        Ok(self.with(Some(Temperature::new(t).ok_or(LoadError::Temperature)?)))
+    }
+
+    /// The model with a checked temperature (none, or T = 1: nothing applied).
+    pub(crate) fn with(self, temperature: Option<Temperature>) -> Self {
+        let temperature = temperature.filter(|t| !t.is_one()).map(|t| (t, t.scale_q24()));
+        QModel { temperature, ..self }
+    }
+
+    /// The probabilities' temperature T (1 when none is applied).
+    pub fn temperature(&self) -> f32 {
+        self.temperature.map_or(1.0, |(t, _)| t.value())
+    }
+
+    /// Scales Q24 logits by the temperature, when the model has one.
+    #[inline]
+    pub(crate) fn temper(&self, z: &mut [i32]) {
+        if let Some((_, s)) = self.temperature {
+            crate::temperature::scale_q24(z, s);
+        }
     }
 }
 

@@ -56,6 +56,7 @@ impl Decoder for QModel<'_> {
         let mut logits = [0i32; MAX_VOCAB];
         let z = logits.get_mut(..v).unwrap_or(&mut []);
         qlogits(&self.proj, &state.h, z);
+        self.temper(z);
         log_softmax_q16(z, lp.get_mut(..v).unwrap_or(&mut []));
         Ok(())
     }
@@ -224,7 +225,8 @@ impl<'m, const W: usize> QIntentionTracker<'m, W> {
         self.probs = [0; MAX_VOCAB];
     }
 
-    /// Takes one frame and returns the distribution after it: `exp(log_softmax(proj.weight * h + proj.bias))`, Q30.
+    /// Takes one frame and returns the distribution after it: `exp(log_softmax(proj.weight * h + proj.bias))`, Q30
+    /// (the logits scaled by the model's temperature, when it has one).
     pub fn step(&mut self, frame: &[i16]) -> Result<&[i32], Error> {
         self.encoder.step(frame)?;
         let ctx = self.encoder.context();
@@ -233,6 +235,7 @@ impl<'m, const W: usize> QIntentionTracker<'m, W> {
         let mut logits = [0i32; MAX_VOCAB];
         let z = logits.get_mut(..v).unwrap_or(&mut []);
         qlogits(&model.proj, &ctx.h, z);
+        model.temper(z);
         let out = self.probs.get_mut(..v).unwrap_or(&mut []);
         log_softmax_q16(z, out);
         for p in out.iter_mut() {

@@ -31,8 +31,10 @@
 //!   area the checked header announces), checksum, header values, dimensions against the capacities, the weights'
 //!   length (exactly 4 bytes a weight for f32, a multiple of 4 for fixed point);
 //! - the loaders ([`load`], [`load_in_place`], [`crate::fixed::load`]) check the same, then the weights themselves
-//!   (finiteness; the fixed-point layout). They do not read the sections: a controller that uses none skips them,
-//!   and none of their code is in its image;
+//!   (finiteness; the fixed-point layout), and one section, the temperature, which changes the model's
+//!   probabilities: every record's frame, checksum and padding (so damage in the section area is refused, not
+//!   read as a blob without its temperature) and the temperature's value. No other kind's body is read, and none
+//!   of their rules' code is in a controller's image;
 //! - [`Blob::parse`] checks what [`read_header`] checks and every section ([`sections`]: frame, checksum, padding,
 //!   and the rules of the kinds this core knows), not the weights' values; a reader of the sections starts there,
 //!   and the host's tools call it (and a loader) on every blob, so a blob whose sections are damaged is refused
@@ -271,12 +273,17 @@ impl<'a> Blob<'a> {
         self.section(SectionKind::Training).and_then(|b| core::str::from_utf8(b).ok())
     }
 
-    /// The probability temperature (a reserved section: this core checks it, the search does not apply it yet).
+    /// The probabilities' temperature, which the loaders apply ([`crate::temperature`]).
     pub fn temperature(&self) -> Option<f32> {
         match self.section(SectionKind::Temperature) {
             Some(&[a, b, c, d]) => Some(f32::from_le_bytes([a, b, c, d])),
             _ => None,
         }
+    }
+
+    /// The temperature section, as the loaders read it (`sections::find_temperature`).
+    pub(crate) fn temperature_section(&self) -> Result<Option<crate::temperature::Temperature>, LoadError> {
+        sections::find_temperature(self.sections, HEADER_LEN + self.header.weights_len, &self.header.dims)
     }
 
     /// The number of f32 weights, checked: the blob holds f32 weights, exactly as many as its dimensions imply.
@@ -342,7 +349,8 @@ pub fn load<'a>(blob: &[u8], params: &'a mut [f32]) -> Result<Model<'a>, LoadErr
     for (w, bytes) in buf.iter_mut().zip(b.weights.chunks_exact(4)) {
         *w = f32::from_le_bytes(<[u8; 4]>::try_from(bytes).unwrap_or([0; 4]));
     }
-    Model::of_valid(b.header.dims, params.get(..needed).unwrap_or(&[]))
+    let temperature = b.temperature_section()?;
+    Ok(Model::of_valid(b.header.dims, params.get(..needed).unwrap_or(&[]))?.with(temperature))
 }
 
 /// Loads an f32 blob in place: the model's weights are a slice of `blob` itself (no copy, no buffer), so a blob in
@@ -356,7 +364,8 @@ pub fn load_in_place(blob: &[u8]) -> Result<Model<'_>, LoadError> {
     let b = Blob::unchecked_sections(blob)?;
     b.f32_count()?;
     let weights: &[f32] = bytemuck::try_cast_slice(b.weights).map_err(|_| LoadError::Misaligned)?;
-    Model::of_valid(b.header.dims, weights)
+    let temperature = b.temperature_section()?;
+    Ok(Model::of_valid(b.header.dims, weights)?.with(temperature))
 }
 
 /// Length of an f32 blob for a model with these dimensions and sections.

@@ -16,8 +16,10 @@
 //! Kinds: 1-5 are the ones below; 6..=0x7FFF are reserved for later versions of this format and 0x8000..=0xFFFF for
 //! a user's own sections. [`crate::format::Blob::parse`], where a reader of the sections starts, skips a kind it does
 //! not know (after checking its frame and checksum); a malformed record, a known kind twice, or a known kind whose
-//! body breaks its rule is an error ([`crate::LoadError::Section`]). The model loaders do not read the sections at
-//! all, so a controller that uses none carries none of this code.
+//! body breaks its rule is an error ([`crate::LoadError::Section`]). The model loaders read one section, the
+//! temperature, since it changes the model's probabilities: they check every record's frame and checksum (damage
+//! anywhere in the area is refused rather than read as a blob without a temperature) and the temperature's value,
+//! and no other kind's body, so a controller carries none of the other sections' code.
 //!
 //! | kind | body |
 //! |---:|---|
@@ -25,7 +27,7 @@
 //! | 2, features | u16 count (= F), u8 flags (bit 0: the names follow), u8 0, u64 [`feature_hash`] of the names; then, with bit 0, each name: u16 length (at least 1), UTF-8 bytes (the hash must match them) |
 //! | 3, recipe | UTF-8 text: how the feature columns are built from the data (the trainer writes JSON) |
 //! | 4, training | UTF-8 text: the training configuration and a fingerprint of the data (the trainer writes JSON) |
-//! | 5, temperature | f32, finite and positive: the temperature of the probabilities (reserved: checked, not yet applied) |
+//! | 5, temperature | f32 in `2^-6..=2^6`: the temperature of the probabilities ([`crate::temperature`]), applied by the loaders' models |
 //!
 //! All integers little-endian. Feature names are not checked for distinctness here (the host checks them when it
 //! matches columns by name): at F = 4 096 a pairwise check would dominate a controller's load.
@@ -33,6 +35,7 @@
 use super::{crc32, u16_at, u32_at};
 use crate::error::{Error, LoadError};
 use crate::model::Dims;
+use crate::temperature::Temperature;
 
 /// Bytes of a section record's frame before the body.
 const FRAME: usize = 12;
@@ -192,20 +195,42 @@ impl<'a> Iterator for Sections<'a> {
 
 /// Checks every record of a section area that starts `base` bytes into the blob.
 pub(crate) fn check(area: &[u8], base: usize, dims: &Dims) -> Result<(), LoadError> {
+    walk::<true>(area, base, dims).map(|_| ())
+}
+
+/// The temperature of a section area that starts `base` bytes into the blob: the one section the loaders read, as it
+/// changes what the model computes. Every record's frame, checksum, padding and kind are checked as [`check`] checks
+/// them (so damage anywhere in the area is refused, not read as a blob without a temperature), and the
+/// temperature's value; the other kinds' bodies are not read, and their rules' code is not in a controller's image.
+pub(crate) fn find_temperature(area: &[u8], base: usize, dims: &Dims) -> Result<Option<Temperature>, LoadError> {
+    walk::<false>(area, base, dims)
+}
+
+/// Checks every record, each known kind's body with `BODIES` (else only the temperature's), and returns the
+/// temperature.
+fn walk<const BODIES: bool>(area: &[u8], base: usize, dims: &Dims) -> Result<Option<Temperature>, LoadError> {
     let mut seen = 0u32;
+    let mut temperature = None;
     let mut at = 0usize;
     while at < area.len() {
-        at = record(area, at, dims, &mut seen).map_err(|fault| LoadError::Section {
+        at = record::<BODIES>(area, at, dims, &mut seen, &mut temperature).map_err(|fault| LoadError::Section {
             kind: u16_at(area, at),
             offset: base + at,
             fault,
         })?;
     }
-    Ok(())
+    Ok(temperature)
 }
 
-/// Checks the record at `at` (`seen`: the known kinds before it, one bit each) and returns where the next starts.
-fn record(area: &[u8], at: usize, dims: &Dims, seen: &mut u32) -> Result<usize, SectionFault> {
+/// Checks the record at `at` (`seen`: the known kinds before it, one bit each) and returns where the next starts;
+/// a temperature is checked and kept in `temperature`.
+fn record<const BODIES: bool>(
+    area: &[u8],
+    at: usize,
+    dims: &Dims,
+    seen: &mut u32,
+    temperature: &mut Option<Temperature>,
+) -> Result<usize, SectionFault> {
     let (kind, body, body_end, end) = frame(area, at)?;
     let bytes = area.get(body..body_end).unwrap_or(&[]);
     if crc32(crc32(0, area.get(at..at + 8).unwrap_or(&[])), bytes) != u32_at(area, at + 8) {
@@ -225,7 +250,11 @@ fn record(area: &[u8], at: usize, dims: &Dims, seen: &mut u32) -> Result<usize, 
             return Err(SectionFault::Duplicate);
         }
         *seen |= bit;
-        check_body(known, bytes, dims)?;
+        if known == SectionKind::Temperature {
+            *temperature = Some(temperature_body(bytes)?);
+        } else if BODIES {
+            check_body(known, bytes, dims)?;
+        }
     }
     Ok(end)
 }
@@ -265,13 +294,15 @@ fn check_body(kind: SectionKind, body: &[u8], dims: &Dims) -> Result<(), Section
             Ok(())
         }
         SectionKind::Recipe | SectionKind::Training => text(body, 0).map(|_| ()).ok_or(SectionFault::Body),
-        SectionKind::Temperature => match body {
-            &[a, b, c, d] => {
-                let t = f32::from_le_bytes([a, b, c, d]);
-                if t.is_finite() && t > 0.0 { Ok(()) } else { Err(SectionFault::Body) }
-            }
-            _ => Err(SectionFault::Body),
-        },
+        SectionKind::Temperature => temperature_body(body).map(|_| ()),
+    }
+}
+
+/// The temperature a body holds: 4 bytes, an f32 within the temperature range.
+fn temperature_body(body: &[u8]) -> Result<Temperature, SectionFault> {
+    match body {
+        &[a, b, c, d] => Temperature::new(f32::from_le_bytes([a, b, c, d])).ok_or(SectionFault::Body),
+        _ => Err(SectionFault::Body),
     }
 }
 

@@ -172,6 +172,7 @@ pub fn load_error_code(e: &LoadError) -> u32 {
         LoadError::BadRequant { .. } => 17,
         LoadError::Section { .. } => 18,
         LoadError::Misaligned => 19,
+        LoadError::Temperature => 20,
     }
 }
 
