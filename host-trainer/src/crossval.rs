@@ -252,8 +252,12 @@ pub struct TemperatureSummary {
     /// Held-out negative log-likelihood per decoder step at T = 1 and at the fitted T, over folds (fitted only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub validation_nll: Option<[MeanStd; 2]>,
-    /// Without the temperature: the next-step calibration error, pooled over the test folds.
+    /// Without the temperature: the next-step calibration, pooled over the test folds.
+    pub untempered_next_step_calibration: Calibration,
+    /// Its calibration error.
     pub untempered_next_step_ece: f64,
+    /// Without the temperature: the beams' calibration.
+    pub untempered_beam_calibration: Calibration,
     /// Without the temperature: the beams' calibration error.
     pub untempered_beam_ece: f64,
     /// Without the temperature: per step, the best beam's strict micro F1 over folds (greedy does not change).
@@ -492,7 +496,9 @@ pub fn cross_validate(
                 let nll = |f: &dyn Fn(&TemperatureFit) -> f64| MeanStd::of(&fits.iter().map(f).collect::<Vec<_>>());
                 [nll(&|f| f.nll_before), nll(&|f| f.nll_after)]
             }),
+            untempered_next_step_calibration: Calibration::pooled(untempered.iter().map(|e| &e.next_step_calibration)),
             untempered_next_step_ece: Calibration::pooled(untempered.iter().map(|e| &e.next_step_calibration)).ece(),
+            untempered_beam_calibration: Calibration::pooled(untempered.iter().map(|e| &e.beam_calibration)),
             untempered_beam_ece: Calibration::pooled(untempered.iter().map(|e| &e.beam_calibration)).ece(),
             untempered_beam: (0..horizon).map(|s| over(&|e| e.steps[s].beam_f1)).collect(),
             untempered_paper: PaperSummary::of(&PaperCounts::pooled(untempered.iter().map(|e| &e.paper))),
@@ -527,6 +533,18 @@ pub fn cross_validate(
 }
 
 impl CvReport {
+    /// The reliability diagrams of the next-step distribution and the beams, pooled over the test folds (beside
+    /// the same models without their temperature, when they have one).
+    pub fn reliability_charts(&self) -> [crate::plot::Chart; 2] {
+        let of = format!(
+            "{}-fold cross-validation on {} (N = {}, K = {})",
+            self.folds, self.dataset, self.horizon, self.beams
+        );
+        let without =
+            self.temperature.as_ref().map(|t| (&t.untempered_next_step_calibration, &t.untempered_beam_calibration));
+        Calibration::charts(&of, (&self.next_step_calibration, &self.beam_calibration), without)
+    }
+
     /// The human-readable table.
     pub fn table(&self) -> String {
         let mut s = format!(

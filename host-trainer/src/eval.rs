@@ -308,6 +308,64 @@ impl Calibration {
         self.count.iter().sum()
     }
 
+    /// The bins holding predictions, as (mean confidence, accuracy) points in bin order.
+    pub fn reliability(&self) -> Vec<(f64, f64)> {
+        (0..self.count.len())
+            .filter(|&b| self.count[b] > 0)
+            .map(|b| (self.confidence[b] / self.count[b] as f64, self.hits[b] as f64 / self.count[b] as f64))
+            .collect()
+    }
+
+    /// The reliability diagrams of an evaluation's next-step distribution and beams, each with a second
+    /// calibration beside it when given (the same model without its temperature).
+    pub fn charts(
+        of: &str,
+        (next, beams): (&Calibration, &Calibration),
+        without: Option<(&Calibration, &Calibration)>,
+    ) -> [crate::plot::Chart; 2] {
+        fn parts<'c>(c: &'c Calibration, without: Option<&'c Calibration>) -> Vec<(&'static str, &'c Calibration)> {
+            match without {
+                Some(w) => vec![("with its temperature", c), ("without it", w)],
+                None => vec![("the model", c)],
+            }
+        }
+        [
+            Calibration::chart(
+                "reliability-next-step",
+                &format!("Next-step calibration of {of}"),
+                "top next action",
+                &parts(next, without.map(|w| w.0)),
+            ),
+            Calibration::chart(
+                "reliability-beams",
+                &format!("Beam calibration of {of}"),
+                "beams (whole futures)",
+                &parts(beams, without.map(|w| w.1)),
+            ),
+        ]
+    }
+
+    /// A reliability diagram named `name`: accuracy against mean confidence per bin for each labelled calibration,
+    /// beside the diagonal of perfect calibration.
+    pub fn chart(name: &str, title: &str, what: &str, parts: &[(&str, &Calibration)]) -> crate::plot::Chart {
+        use crate::plot::{Chart, LegendAt, Series};
+        let mut series = vec![Series::new("perfect calibration", vec![(0.0, 0.0), (1.0, 1.0)])];
+        for (label, c) in parts {
+            series.push(Series::new(format!("{label} (ECE {:.3})", c.ece()), c.reliability()));
+        }
+        let mut chart = Chart::line(
+            name,
+            title,
+            format!("mean probability of the {what} in each of {CALIBRATION_BINS} bins"),
+            "fraction that came true",
+            series,
+        )
+        .with_y_range(0.0, 1.0)
+        .with_legend(LegendAt::UpperLeft);
+        chart.x_range = Some((0.0, 1.0));
+        chart
+    }
+
     /// The expected calibration error: the mean over predictions of |accuracy - mean confidence| of their bin, i.e.
     /// the sum over bins of `count / total * |hits / count - confidence / count|` (0 with no prediction).
     pub fn ece(&self) -> f64 {
@@ -848,6 +906,16 @@ mod calibration_tests {
         d.add(7.0, true);
         assert_eq!((d.count[0], d.count[14]), (1, 1));
         assert_eq!(Calibration::default().ece(), 0.0);
+        // The reliability diagram's points: each non-empty bin's mean confidence and accuracy, in bin order.
+        assert_eq!(c.reliability(), vec![(0.5, 1.0), (0.975, 0.5)]);
+        let chart = Calibration::chart("r", "t", "x", &[("c", &c)]);
+        assert_eq!(chart.series.len(), 2);
+        assert_eq!(chart.series[0].points, vec![(0.0, 0.0), (1.0, 1.0)]);
+        assert_eq!(chart.series[1].name, "c (ECE 0.487)");
+        let [next, beams] = Calibration::charts("m", (&c, &d), Some((&d, &c)));
+        assert_eq!((next.name.as_str(), beams.name.as_str()), ("reliability-next-step", "reliability-beams"));
+        assert_eq!(next.series[2].points, d.reliability());
+        assert_eq!(beams.series[2].points, c.reliability());
     }
 }
 

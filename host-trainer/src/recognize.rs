@@ -139,12 +139,7 @@ pub type Part = (Vec<usize>, Vec<usize>);
 /// The parts of a cross-fit of the sequences `train` of `ds`, each as (held-out sequences, the others): `train`
 /// split into `folds` parts ([`Dataset::folds`] of those sequences, by subject when they all name one, seeded with
 /// `seed`; fewer parts when there are fewer subjects, by sequence when there is one).
-pub fn cross_parts(
-    ds: &Dataset,
-    train: &[usize],
-    folds: usize,
-    seed: u64,
-) -> Result<Vec<Part>, AppError> {
+pub fn cross_parts(ds: &Dataset, train: &[usize], folds: usize, seed: u64) -> Result<Vec<Part>, AppError> {
     let mut sub = ds.subset(train);
     let groups = sub.groups().len();
     let by_group = groups >= 2 && sub.sequences.iter().all(|s| s.group.is_some());

@@ -4,7 +4,7 @@
 
 use super::DataArgs;
 use crate::error::AppError;
-use crate::eval::{CoreModel, evaluate_anticipation_core, evaluate_intention_core, fixed as fixed_num};
+use crate::eval::{Calibration, CoreModel, evaluate_anticipation_core, evaluate_intention_core, fixed as fixed_num};
 use crate::export::AnyModel;
 use crate::quant::{parse_weight_kind, quantize, weight_kind_name};
 use predictor_core::ModelKind;
@@ -95,6 +95,10 @@ pub fn run(
             if let Some(dir) = plot {
                 let title = format!("Per-action F1 of {} on {} (N = {horizon}, K = {beams})", path.display(), ds.name);
                 crate::plot::save(&e.classes.chart(&title), dir)?;
+                let of = format!("{} on {} (N = {horizon}, K = {beams})", path.display(), ds.name);
+                for chart in Calibration::charts(&of, (&e.next_step_calibration, &e.beam_calibration), None) {
+                    crate::plot::save(&chart, dir)?;
+                }
             }
             if json {
                 super::print_json(&WithFixed { eval: e, fixed: fx, short_sequences });

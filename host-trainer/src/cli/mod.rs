@@ -141,7 +141,9 @@ pub enum Command {
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
-        /// Also draw the per-action F1, pooled over the folds, into this folder (`per-action-f1.svg`, `.png`).
+        /// Also draw the per-action F1 and the reliability diagrams of the next-step distribution and the beams,
+        /// pooled over the folds, into this folder (`per-action-f1`, `reliability-next-step`, `reliability-beams`;
+        /// `.svg` and `.png`).
         #[arg(long, value_name = "DIR")]
         plot: Option<PathBuf>,
         /// The labels the windows observe (the label one-hot input and the decoder's last observed label): `truth`;
@@ -179,7 +181,8 @@ pub enum Command {
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
-        /// Also draw the per-action F1 of an anticipation model into this folder (`per-action-f1.svg`, `.png`).
+        /// Also draw the per-action F1 and the reliability diagrams of an anticipation model into this folder
+        /// (`per-action-f1`, `reliability-next-step`, `reliability-beams`; `.svg` and `.png`).
         #[arg(long, value_name = "DIR")]
         plot: Option<PathBuf>,
     },
@@ -421,6 +424,11 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                     ds.name, cfg.horizon
                 );
                 crate::plot::save(&classes.chart(&title), dir)?;
+            }
+            if let Some(dir) = &plot {
+                for chart in report.reliability_charts() {
+                    crate::plot::save(&chart, dir)?;
+                }
             }
             if json {
                 print_json(&report)
