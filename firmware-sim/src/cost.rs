@@ -27,6 +27,10 @@ const INTENTION: usize = 3;
 const FIXED8_STREAMING: usize = 4;
 const FIXED8_WINDOW: usize = 5;
 const FIXED16_STREAMING: usize = 6;
+const TEMPERED_WINDOW: usize = 7;
+const FIXED8_TEMPERED_WINDOW: usize = 8;
+/// The temperature of the tempered cost scenarios.
+const COST_TEMPERATURE: f32 = 1.3;
 /// Frames per cost scenario.
 const TICKS: usize = 6;
 
@@ -37,7 +41,8 @@ pub const COST_COOP: (u8, u8, u8) = (2, 11, 3);
 /// The cost suite: the paper-size model (F = 32, E = 50, H = 20, V = 11) in window mode (W = 3) and in streaming
 /// mode, the window model without END (every beam decodes every step: the worst case), the paper-size intention
 /// model, and the fixed-point path (int8 streaming and window, int16 streaming), each with a prediction after every
-/// frame at K = 11, N = 8; the window-mode models (float with and without END, int8) plan after every prediction
+/// frame at K = 11, N = 8, and the window model with a temperature (float and int8); the window-mode models (float
+/// with and without END, int8) plan after every prediction
 /// ([`COST_COOP`], H = 3).
 pub fn cost_streams() -> Vec<Stream> {
     let s = LoopSettings::CAD120;
@@ -57,6 +62,14 @@ pub fn cost_streams() -> Vec<Stream> {
     let fixed8_streaming = fixed_stream(&streaming, WeightKind::I8);
     let fixed8_window = fixed_stream(&window, WeightKind::I8);
     let fixed16_streaming = fixed_stream(&streaming, WeightKind::I16);
+    // The window model with a temperature (the float head then leaves its fused kernel), and its int8 copy.
+    let tempered = {
+        let mut params = vec![0.0f32; paper_dims().param_count()];
+        let dims = predictor_core::load(&window.blob, &mut params).map_or(paper_dims(), |m| *m.dims());
+        let blob = crate::synth::blob_with_temperature(dims, &params, Some(COST_TEMPERATURE));
+        Stream { name: format!("{}, T = {COST_TEMPERATURE}", window.name), blob, ..window.clone() }
+    };
+    let fixed8_tempered = fixed_stream(&tempered, WeightKind::I8);
     vec![
         window.with_coop(coop.clone()),
         streaming,
@@ -65,6 +78,8 @@ pub fn cost_streams() -> Vec<Stream> {
         fixed8_streaming,
         fixed8_window.with_coop(coop),
         fixed16_streaming,
+        tempered,
+        fixed8_tempered,
     ]
 }
 
@@ -265,6 +280,10 @@ pub struct TargetCost {
     pub fixed8_predict_max: u64,
     /// Fixed point, int16 weights: streaming encoder step (median).
     pub fixed16_encoder_step: u64,
+    /// The full predict in window mode with a temperature, worst tick.
+    pub predict_tempered_max: u64,
+    /// The same on the fixed-point path, int8.
+    pub fixed8_predict_tempered_max: u64,
     /// Fixed point, int8: one plan (K = 11 beams, H = 3, 27 candidates), worst tick.
     pub fixed8_plan_max: u64,
     /// One plan (K = 11 beams, H = 3, 27 candidates), worst tick.
@@ -320,6 +339,8 @@ fn from_run(run: &TargetRun, footprint: Footprint) -> TargetCost {
         fixed8_encoder_step: median(sc(FIXED8_STREAMING).iter().map(|t| t.step).collect()),
         fixed8_predict_max: max(&full(FIXED8_WINDOW), |t| t.predict),
         fixed16_encoder_step: median(sc(FIXED16_STREAMING).iter().map(|t| t.step).collect()),
+        predict_tempered_max: max(&full(TEMPERED_WINDOW), |t| t.predict),
+        fixed8_predict_tempered_max: max(&full(FIXED8_TEMPERED_WINDOW), |t| t.predict),
         fixed8_plan_max: sc(FIXED8_WINDOW).iter().map(|t| t.plan).max().unwrap_or(0),
         plan_max: [WINDOW, NO_END].iter().flat_map(|&i| sc(i).iter().map(|t| t.plan)).max().unwrap_or(0),
         plan_median: median(
@@ -423,6 +444,8 @@ impl CostReport {
                         "fixed_int8_encoder_step_streaming": t.fixed8_encoder_step,
                         "fixed_int8_instructions_per_mac": t.fixed_per_mac().0,
                         "fixed_int8_predict_full_window3_max": t.fixed8_predict_max,
+                        "predict_full_window3_tempered_max": t.predict_tempered_max,
+                        "fixed_int8_predict_full_window3_tempered_max": t.fixed8_predict_tempered_max,
                         "fixed_int16_encoder_step_streaming": t.fixed16_encoder_step,
                         "fixed_int16_instructions_per_mac": t.fixed_per_mac().1,
                         "fixed_int8_plan_k11_h3_max": t.fixed8_plan_max,
@@ -505,6 +528,9 @@ impl CostReport {
         row("  full predict without END (worst case)", &|t| t.predict_no_end.to_string());
         row("    beam search alone, 78 decoder steps", &|t| t.beam_no_end.to_string());
         row("    per decoder step (1820 MACs + gates)", &|t| (t.beam_no_end / 78).to_string());
+        row(&format!("  full predict with a temperature (T = {COST_TEMPERATURE}), worst"), &|t| {
+            t.predict_tempered_max.to_string()
+        });
         row("  intention step (stream, with distribution)", &|t| t.intention_step.to_string());
         row("  fixed point, int8: encoder step, streaming", &|t| {
             let ok = if t.fixed8_encoder_step < t.encoder_step { "< f32" } else { "MISS" };
@@ -512,12 +538,15 @@ impl CostReport {
         });
         row("    per MAC", &|t| format!("{:.2}", t.fixed_per_mac().0));
         row("    full predict, W=3 K=11 N=8, worst", &|t| t.fixed8_predict_max.to_string());
+        row(&format!("    the same with a temperature (T = {COST_TEMPERATURE})"), &|t| {
+            t.fixed8_predict_tempered_max.to_string()
+        });
         row("    plan, K=11 H=3, 27 candidates, worst", &|t| t.fixed8_plan_max.to_string());
         row("  fixed point, int16: encoder step, streaming", &|t| t.fixed16_encoder_step.to_string());
         row("    per MAC", &|t| format!("{:.2}", t.fixed_per_mac().1));
         row("  plan: K=11 beams, H=3, 27 candidates, worst", &|t| t.plan_max.to_string());
         row("    median", &|t| t.plan_median.to_string());
-        row("  blob load (40 KB: CRC, weight copy; sections not read)", &|t| t.load.to_string());
+        row("  blob load (40 KB: CRCs, weight copy, the temperature)", &|t| t.load.to_string());
         row("kernels (instructions per call)", &|_| String::new());
         let names: Vec<String> =
             cols.first().map(|t| t.kernels.iter().map(|k| k.0.clone()).collect()).unwrap_or_default();

@@ -5,6 +5,7 @@ use super::{Cell, Experiment, Setup, Table, describe, mean_std, param};
 use crate::crossval::{CvConfig, CvReport, cross_validate};
 use crate::data::{Dataset, FeatureSet};
 use crate::error::AppError;
+use crate::eval::Calibration;
 use crate::plot::{Chart, Series};
 use crate::recognize::ObservedLabels;
 use crate::train::TrainConfig;
@@ -155,8 +156,22 @@ pub fn real_cad120(
     );
     let mut summary = Table::new(
         "settings",
-        "Each setting: inputs, beam mass and recognition (mean and std over the training seeds)",
-        &["setting", "columns", "H", "E", "beam mass", "std", "recognition accuracy", "std"],
+        "Each setting: inputs, beam mass, calibration errors of the next step and the beams (15 bins, pooled over \
+         each seed's test folds), and recognition (mean and std over the training seeds)",
+        &[
+            "setting",
+            "columns",
+            "H",
+            "E",
+            "beam mass",
+            "std",
+            "next-step ECE",
+            "std",
+            "beam ECE",
+            "std",
+            "recognition accuracy",
+            "std",
+        ],
     );
     let mut classes = Table::new(
         "per-action-f1",
@@ -164,6 +179,8 @@ pub fn real_cad120(
         &["setting", "action", "support", "greedy F1", "std"],
     );
     let mut findings = Vec::new();
+    // Per setting, the calibration pooled over every seed's test folds (the reliability diagrams).
+    let mut calibrations: Vec<(&str, Calibration, Calibration)> = Vec::new();
     let mut series = vec![Series::new(
         "paper (Table I)",
         PAPER_TABLE_I.iter().enumerate().map(|(i, &f)| ((i + 1) as f64, f)).collect(),
@@ -225,7 +242,14 @@ pub fn real_cad120(
             PAPER_TABLE_I.len().min(horizon),
             if reached.is_empty() { "none".to_string() } else { reached.join(", ") }
         ));
+        calibrations.push((
+            setting.name,
+            Calibration::pooled(reports.iter().map(|r| &r.next_step_calibration)),
+            Calibration::pooled(reports.iter().map(|r| &r.beam_calibration)),
+        ));
         let (mass, mass_std) = over_seeds(&reports, &|r| r.beam_mass.mean);
+        let (ece, ece_std) = over_seeds(&reports, &|r| r.next_step_ece);
+        let (beam_ece, beam_ece_std) = over_seeds(&reports, &|r| r.beam_ece);
         let recognition = |r: &CvReport| {
             let accs: Vec<f64> = r.per_fold.iter().filter_map(|f| f.recognition.as_ref().map(|x| x.accuracy)).collect();
             if accs.is_empty() { f64::NAN } else { mean_std(&accs).0 }
@@ -243,6 +267,10 @@ pub fn real_cad120(
             Cell::from(base.embed),
             Cell::from(mass),
             Cell::from(mass_std),
+            Cell::from(ece),
+            Cell::from(ece_std),
+            Cell::from(beam_ece),
+            Cell::from(beam_ece_std),
             Cell::from(rec),
             Cell::from(rec_std),
         ]);
@@ -269,6 +297,22 @@ pub fn real_cad120(
         series,
     )
     .with_y_range(0.0, 1.02);
+    let next: Vec<(&str, &Calibration)> = calibrations.iter().map(|(n, c, _)| (*n, c)).collect();
+    let beams: Vec<(&str, &Calibration)> = calibrations.iter().map(|(n, _, b)| (*n, b)).collect();
+    let reliability = [
+        Calibration::chart(
+            "reliability-next-step",
+            "Next-step calibration, pooled over the seeds' test folds",
+            "top next action",
+            &next,
+        ),
+        Calibration::chart(
+            "reliability-beams",
+            "Beam calibration, pooled over the seeds' test folds",
+            "beams (whole futures)",
+            &beams,
+        ),
+    ];
     let mut parameters = setup.params();
     parameters.retain(|p| p.name != "training seed");
     parameters.push(param("training seeds", format!("{:?}", params.seeds)));
@@ -291,7 +335,7 @@ pub fn real_cad120(
         parameters,
         findings,
         tables: vec![steps, summary, classes],
-        charts: vec![chart],
+        charts: [vec![chart], reliability.into()].concat(),
     })
 }
 
@@ -346,9 +390,14 @@ mod tests {
         assert_eq!((column(0, 1), column(0, 2), column(0, 3)), (Some(13.0), Some(10.0), Some(20.0)));
         assert_eq!(column(2, 1), Some(4.0 + 2.0 + 3.0));
         assert_eq!((column(3, 1), column(3, 2)), (Some(4.0), Some(20.0)));
-        // Only the recognized setting has a recognition accuracy.
-        assert!(column(1, 6).is_some_and(|a| (0.0..=1.0).contains(&a)));
-        assert!([0, 2, 3].iter().all(|&r| column(r, 6).is_none()));
+        // Only the recognized setting has a recognition accuracy; every setting has its calibration errors.
+        assert!(column(1, 10).is_some_and(|a| (0.0..=1.0).contains(&a)));
+        assert!([0, 2, 3].iter().all(|&r| column(r, 10).is_none()));
+        assert!((0..4).all(|r| [6, 8].iter().all(|&c| column(r, c).is_some_and(|e| (0.0..=1.0).contains(&e)))));
+        // The reliability diagrams: the diagonal and one curve per setting.
+        let names: Vec<&str> = e.charts.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["paper-protocol", "reliability-next-step", "reliability-beams"]);
+        assert!(e.charts[1..].iter().all(|c| c.series.len() == 1 + 4));
         // Per action: every real action (END is not scored by the strict metric), for each setting.
         assert_eq!(e.table("per-action-f1").unwrap().rows.len(), 4 * 3);
         assert_eq!(e.findings.len(), 4);
