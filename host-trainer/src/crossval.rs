@@ -260,7 +260,8 @@ pub struct TemperatureSummary {
     pub untempered_beam_calibration: Calibration,
     /// Without the temperature: the beams' calibration error.
     pub untempered_beam_ece: f64,
-    /// Without the temperature: per step, the best beam's strict micro F1 over folds (greedy does not change).
+    /// Without the temperature: per step, the best beam's strict micro F1 over folds (greedy does not change, up to
+    /// ties that the scaling's rounding makes).
     pub untempered_beam: Vec<MeanStd>,
     /// Without the temperature: the paper's protocol.
     pub untempered_paper: PaperSummary,
@@ -338,6 +339,9 @@ fn run_fold(
         TemperatureMode::CrossFit => fit_temperature_cross(taught, &train, &tcfg)?,
         TemperatureMode::None | TemperatureMode::Fixed(_) => None,
     };
+    if temperature_fit.is_none() && matches!(cfg.temperature, TemperatureMode::Fit | TemperatureMode::CrossFit) {
+        return Err(AppError::Input(format!("fold {fold}: no held-out window to fit the temperature on")));
+    }
     owned.meta.temperature = match cfg.temperature {
         TemperatureMode::Fixed(t) => Some(t),
         _ => temperature_fit.map(|f| f.temperature),

@@ -35,6 +35,9 @@
 //! In a name map either form is accepted, or a JSON array itself. In Python:
 //! `save_file(tensors, path, metadata={"labels": json.dumps(names)})`. `anticipate import` refuses a model that
 //! none of them names the labels of.
+//!
+//! The probabilities' temperature travels in the entry [`TEMPERATURE_KEY`] (`temperature`, a number as text, in
+//! the core's range), which [`export_safetensors`] writes for a model that has one.
 
 use crate::export::OwnedModel;
 use predictor_core::{Activation, ContextMode, DecoderStart, Dims, ModelKind};
@@ -87,6 +90,10 @@ pub const LABELS_KEY: &str = "labels";
 
 /// The `__metadata__` key of the feature column names in order, in the same forms as [`LABELS_KEY`].
 pub const FEATURES_KEY: &str = "features";
+
+/// The `__metadata__` key of the probabilities' temperature ([`predictor_core::temperature`]), a number as text
+/// (`"1.25"`): an exported model that has one keeps it through an import.
+pub const TEMPERATURE_KEY: &str = "temperature";
 
 /// The names of a metadata entry or name-map string: a JSON array of strings when the text starts with `[`, else a
 /// comma-separated list, each name trimmed of surrounding whitespace. The message of an error says which form failed.
@@ -601,6 +608,17 @@ pub fn import_named(
     if let Some((list, source)) = entry(&given.features, FEATURES_KEY)? {
         meta.features = Some(crate::meta::feature_list(&dims, &list).map_err(|m| file_err(format!("{source}: {m}")))?);
     }
+    if let Some(text) = header.metadata().as_ref().and_then(|m| m.get(TEMPERATURE_KEY)) {
+        let t = text.trim().parse::<f32>().ok().filter(|&t| predictor_core::Temperature::new(t).is_some());
+        let Some(t) = t else {
+            return Err(file_err(format!(
+                "metadata `{TEMPERATURE_KEY}`: `{text}` is not a temperature in {}..={}",
+                predictor_core::temperature::MIN_TEMPERATURE,
+                predictor_core::temperature::MAX_TEMPERATURE
+            )));
+        };
+        meta.temperature = Some(t);
+    }
     Ok(OwnedModel { dims, params, meta })
 }
 
@@ -630,8 +648,9 @@ fn push_cell(
 
 /// The bytes of a safetensors file holding `model` under `names`, LSTM tensors named per `style`: the combined bias as
 /// `bias_ih`, zeros (-0.0) as `bias_hh`, the model's options as JSON in the metadata entry [`METADATA_KEY`], and its
-/// label and feature column names (when it has them) as JSON arrays in [`LABELS_KEY`] and [`FEATURES_KEY`], so that
-/// [`import_safetensors`] gives back the same model, names included. The same model gives the same bytes (the
+/// label and feature column names (when it has them) as JSON arrays in [`LABELS_KEY`] and [`FEATURES_KEY`], and its
+/// temperature (when it has one) in [`TEMPERATURE_KEY`], so that [`import_safetensors`] gives back the same model,
+/// names and temperature included. The same model gives the same bytes (the
 /// metadata entries in key order).
 pub fn export_safetensors(model: &OwnedModel, names: &NameMap, style: LstmNames) -> Result<Vec<u8>, String> {
     let d = &model.dims;
@@ -678,6 +697,10 @@ pub fn export_safetensors(model: &OwnedModel, names: &NameMap, style: LstmNames)
     }
     if let Some(features) = model.meta.features.as_ref().and_then(|f| f.names.as_ref()) {
         metadata.insert(FEATURES_KEY.to_string(), json(features)?);
+    }
+    if let Some(t) = model.meta.temperature {
+        // Rust's shortest text of an f32 reads back as the same f32.
+        metadata.insert(TEMPERATURE_KEY.to_string(), t.to_string());
     }
     let bytes = safetensors::serialize(views, None).map_err(|e| format!("cannot write the safetensors file: {e}"))?;
     with_metadata(&bytes, &metadata)

@@ -62,7 +62,8 @@ pub struct ModelMeta {
     pub recipe: Option<Recipe>,
     /// The training record (JSON text: the configuration and the data's fingerprint).
     pub training: Option<String>,
-    /// The probabilities' temperature (a reserved section, kept as it is).
+    /// The probabilities' temperature, which the core applies (`train --temperature` sets it; kept by `quantize`,
+    /// `upgrade`, `export` and `import`).
     pub temperature: Option<f32>,
     /// Sections of kinds this host does not interpret (kind code, body), kept as they are.
     pub other: Vec<(u16, Vec<u8>)>,

@@ -6,8 +6,8 @@
 
 use host_trainer::export::OwnedModel;
 use host_trainer::interop::{
-    FEATURES_KEY, GivenNames, LABELS_KEY, LstmNames, MapFile, ModelOptions, NameMap, export_safetensors, import_named,
-    import_safetensors, list_tensors,
+    FEATURES_KEY, GivenNames, LABELS_KEY, LstmNames, MapFile, ModelOptions, NameMap, TEMPERATURE_KEY,
+    export_safetensors, import_named, import_safetensors, list_tensors,
 };
 use host_trainer::meta::FeatureMeta;
 use predictor_core::beam::{decoder_step, first_input};
@@ -495,6 +495,26 @@ fn export_then_import_round_trips_the_label_and_feature_names() {
     assert_eq!(metadata(&bytes).keys().collect::<Vec<_>>(), ["anticipate"]);
     let back = import_safetensors(&bytes, Path::new("x"), &NameMap::default(), &ModelOptions::default()).unwrap();
     assert_eq!(back.meta.labels, None);
+    assert_eq!(back.meta.temperature, None);
+    // A temperature goes out as text and comes back as the same f32; a bad one is refused naming the entry.
+    for t in [1.3f32, 0.015625, 0.7123457] {
+        owned.meta.temperature = Some(t);
+        let bytes = export_safetensors(&owned, &NameMap::default(), LstmNames::Cell).unwrap();
+        assert_eq!(metadata(&bytes)[TEMPERATURE_KEY].parse::<f32>().unwrap().to_bits(), t.to_bits());
+        let back = import_safetensors(&bytes, Path::new("x"), &NameMap::default(), &ModelOptions::default()).unwrap();
+        assert_eq!(back, owned);
+    }
+    for bad in ["100", "hot", "-1"] {
+        let e = import_named(
+            &with_metadata(&[("temperature", bad)]),
+            Path::new("m.safetensors"),
+            &NameMap::default(),
+            &ModelOptions::default(),
+            &GivenNames::default(),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("metadata `temperature`"), "{e}");
+    }
 }
 
 /// A safetensors file of the intention tensors with the given metadata.

@@ -5,8 +5,9 @@
 //! read it) or from [`crate::Model::with_temperature`] and [`crate::fixed::QModel::with_temperature`]; without one,
 //! `T = 1` and nothing is applied.
 //!
-//! A temperature does not change which action each step ranks first, but it changes beam search's ranking of whole
-//! futures (a sum of log-probabilities over steps of different confidence) and every probability the planner weighs.
+//! A temperature does not change which action each step ranks first (up to rounding: two logits that differ by
+//! less than the scaling resolves, or that saturate on the fixed-point path, tie, and a tie goes to the lower id),
+//! but it changes beam search's ranking of whole futures (a sum of log-probabilities over steps of different confidence) and every probability the planner weighs.
 //!
 //! # Arithmetic (the same on every target)
 //! - f32: each logit times `1 / T`, the reciprocal one correctly rounded division when the temperature is made, the
@@ -67,16 +68,18 @@ impl Temperature {
     }
 }
 
-/// Scales float logits in place by the reciprocal `inv` of a temperature: `z[i] * inv`.
-#[inline]
+/// Scales float logits in place by the reciprocal `inv` of a temperature: `z[i] * inv`. Out of line: one copy for
+/// the decoder's and the intention model's heads (a controller's flash), a call per step against V multiplications.
+#[inline(never)]
 pub(crate) fn scale_f32(z: &mut [f32], inv: f32) {
     for v in z.iter_mut() {
         *v *= inv;
     }
 }
 
-/// Scales Q24 logits in place by a [`Temperature::scale_q24`] `s`: `(z[i] s + 2^23) >> 24`, saturated.
-#[inline]
+/// Scales Q24 logits in place by a [`Temperature::scale_q24`] `s`: `(z[i] s + 2^23) >> 24`, saturated. Out of
+/// line, as [`scale_f32`].
+#[inline(never)]
 pub(crate) fn scale_q24(z: &mut [i32], s: i32) {
     let s = i64::from(s);
     for v in z.iter_mut() {

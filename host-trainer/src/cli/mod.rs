@@ -335,8 +335,9 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         Some(Command::Train { data, train, kind, out, checkpoint, json, temperature }) => {
             let cfg = train.controller_config()?;
             check_temperature(temperature, &cfg)?;
-            if matches!(temperature, TemperatureMode::Fit | TemperatureMode::CrossFit) && kind == KindArg::Intention {
-                return Err(check::bad_flag("temperature", "fit", "is fitted for anticipation models"));
+            if let (TemperatureMode::Fit | TemperatureMode::CrossFit, KindArg::Intention) = (temperature, kind) {
+                let value = if temperature == TemperatureMode::Fit { "fit" } else { "cross-fit" };
+                return Err(check::bad_flag("temperature", value, "is fitted for anticipation models"));
             }
             let data = train.preset_data(&data)?;
             let inputs = data.input_paths();
@@ -356,6 +357,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             let ds = data.load()?;
             crate::meta::check_trainable(&ds, kind, &data.source_name())?;
             let notes = check::training_data(&ds, &cfg, kind, None, &data.source_name())?;
+            check_temperature_data(temperature, &ds, &cfg, None)?;
             notes.warn(cfg.window);
             let short = notes.short;
             let trained = train_all(&ds, &cfg, kind, checkpoint.as_deref(), quiet)?;
@@ -417,6 +419,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
             check::training_data(&ds, &cfg, ModelKind::Anticipation, Some(folds), &data.source_name())?
                 .warn(cfg.window);
+            check_temperature_data(temperature, &ds, &cfg, Some(folds))?;
             let report = run_cv(&ds, &cfg, (folds, beams, observed_labels, temperature), quiet)?;
             if let (Some(dir), Some(classes)) = (&plot, &report.classes) {
                 let title = format!(
@@ -531,6 +534,47 @@ fn check_temperature(mode: TemperatureMode, cfg: &TrainConfig) -> Result<(), App
     Ok(())
 }
 
+/// `--temperature fit` on data: every validation split it is fitted on (the whole data's for `train`, each fold's
+/// training part's for a cross-validation of `folds`) must give a window, checked before any training.
+fn check_temperature_data(
+    mode: TemperatureMode,
+    ds: &Dataset,
+    cfg: &TrainConfig,
+    folds: Option<usize>,
+) -> Result<(), AppError> {
+    if mode != TemperatureMode::Fit {
+        return Ok(());
+    }
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    let parts: Vec<(Vec<usize>, u64)> = match folds {
+        None => vec![(all, cfg.seed)],
+        Some(k) => ds
+            .folds(k, cfg.seed)?
+            .iter()
+            .enumerate()
+            .map(|(f, test)| {
+                (all.iter().copied().filter(|i| !test.contains(i)).collect(), cfg.seed.wrapping_add(f as u64))
+            })
+            .collect(),
+    };
+    for (train, seed) in parts {
+        let (_, val) = train::split_validation(&train, cfg.val_fraction, seed);
+        if train::count_windows(ds, &val, cfg.window) == 0 {
+            return Err(check::bad_flag(
+                "temperature",
+                "fit",
+                format!(
+                    "is fitted on the validation split, and its {} sequence(s) give no window of {} steps (raise \
+                     --val-fraction, or use cross-fit)",
+                    val.len(),
+                    cfg.window + 1
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Gives a trained anticipation model its temperature (fitted on the validation split the training run held out,
 /// when `mode` is `fit`) and returns the fit.
 fn apply_temperature(
@@ -552,6 +596,9 @@ fn apply_temperature(
         }
         TemperatureMode::None | TemperatureMode::Fixed(_) => None,
     };
+    if fit.is_none() && matches!(mode, TemperatureMode::Fit | TemperatureMode::CrossFit) {
+        return Err(AppError::Input(format!("{}: no held-out window to fit the temperature on", ds.name)));
+    }
     owned.meta.temperature = match mode {
         TemperatureMode::Fixed(t) => Some(t),
         _ => fit.map(|f| f.temperature),

@@ -374,7 +374,9 @@ pub fn blob_len(dims: &Dims, sections: &[SectionRef<'_>]) -> usize {
 }
 
 /// Writes the f32 blob of `model` with `sections` into `out` and returns its length. The sections' bodies are
-/// written as given: a reader checks them ([`Blob::parse`]), so a writer should parse what it wrote.
+/// written as given: a reader checks them ([`Blob::parse`]), so a writer should parse what it wrote. The model's own
+/// temperature ([`Model::temperature`]) is not written unless `sections` holds it: the blob's temperature is its
+/// temperature section's.
 pub fn encode(model: &Model<'_>, sections: &[SectionRef<'_>], out: &mut [u8]) -> Result<usize, Error> {
     let dims = model.dims();
     let weights_len = 4 * dims.param_count();
