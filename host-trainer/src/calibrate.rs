@@ -115,6 +115,41 @@ fn held_out_steps(model: &Model<'_>, ds: &Dataset, seqs: &[usize], horizon: usiz
     Ok(steps)
 }
 
+/// Why [`fit_temperature`] on the validation split of a training run with `cfg` would find nothing to fit on:
+/// the whole data's split (`folds` `None`, what `train` holds out) or each fold's training part's (a
+/// cross-validation of `folds` folds, fold `f` seeded with `cfg.seed + f`), when one gives no window. `None` when
+/// every split gives one.
+pub fn fit_data_problem(
+    ds: &Dataset,
+    cfg: &crate::train::TrainConfig,
+    folds: Option<usize>,
+) -> Result<Option<String>, crate::error::AppError> {
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    let parts: Vec<(Vec<usize>, u64)> = match folds {
+        None => vec![(all, cfg.seed)],
+        Some(k) => ds
+            .folds(k, cfg.seed)?
+            .iter()
+            .enumerate()
+            .map(|(f, test)| {
+                (all.iter().copied().filter(|i| !test.contains(i)).collect(), cfg.seed.wrapping_add(f as u64))
+            })
+            .collect(),
+    };
+    for (train, seed) in parts {
+        let (_, val) = crate::train::split_validation(&train, cfg.val_fraction, seed);
+        if crate::train::count_windows(ds, &val, cfg.window) == 0 {
+            return Ok(Some(format!(
+                "is fitted on the validation split, and its {} sequence(s) give no window of {} steps (raise \
+                 --val-fraction, or use cross-fit)",
+                val.len(),
+                cfg.window + 1
+            )));
+        }
+    }
+    Ok(None)
+}
+
 /// Mean NLL of the steps at inverse temperature `b`, and its derivative in `b`.
 fn nll_and_slope(steps: &[Step], b: f64) -> (f64, f64) {
     let (mut nll, mut slope) = (0.0f64, 0.0f64);
@@ -226,6 +261,27 @@ mod tests {
                 })
                 .collect(),
         }
+    }
+
+    /// A validation split of short sequences gives nothing to fit on, and says so; a longer one does.
+    #[test]
+    fn a_validation_split_without_a_window_is_named() {
+        let mut ds = dataset();
+        for s in ds.sequences.iter_mut().skip(1) {
+            s.labels.truncate(3);
+            s.features.truncate(6);
+        }
+        // Every split of one sequence in six is short unless it draws sequence 0: some seed draws another.
+        let cfg = crate::train::TrainConfig { window: 3, val_fraction: 0.15, ..Default::default() };
+        let refused = (0..8u64).filter_map(|seed| {
+            let cfg = crate::train::TrainConfig { seed, ..cfg.clone() };
+            fit_data_problem(&ds, &cfg, None).unwrap()
+        });
+        let why = refused.clone().next().expect("a seed whose split holds a short sequence");
+        assert!(why.contains("1 sequence(s) give no window of 4 steps"), "{why}");
+        assert!(refused.count() < 8, "a split of sequence 0 has windows");
+        assert_eq!(fit_data_problem(&dataset(), &cfg, None).unwrap(), None);
+        assert_eq!(fit_data_problem(&dataset(), &cfg, Some(2)).unwrap(), None);
     }
 
     /// Scaling a model's logits by 2 (its projection's weights and bias) doubles the fitted temperature: the

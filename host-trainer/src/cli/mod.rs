@@ -534,8 +534,8 @@ fn check_temperature(mode: TemperatureMode, cfg: &TrainConfig) -> Result<(), App
     Ok(())
 }
 
-/// `--temperature fit` on data: every validation split it is fitted on (the whole data's for `train`, each fold's
-/// training part's for a cross-validation of `folds`) must give a window, checked before any training.
+/// `--temperature fit` on data: every validation split it is fitted on must give a window
+/// ([`crate::calibrate::fit_data_problem`]), checked before any training.
 fn check_temperature_data(
     mode: TemperatureMode,
     ds: &Dataset,
@@ -545,34 +545,10 @@ fn check_temperature_data(
     if mode != TemperatureMode::Fit {
         return Ok(());
     }
-    let all: Vec<usize> = (0..ds.sequences.len()).collect();
-    let parts: Vec<(Vec<usize>, u64)> = match folds {
-        None => vec![(all, cfg.seed)],
-        Some(k) => ds
-            .folds(k, cfg.seed)?
-            .iter()
-            .enumerate()
-            .map(|(f, test)| {
-                (all.iter().copied().filter(|i| !test.contains(i)).collect(), cfg.seed.wrapping_add(f as u64))
-            })
-            .collect(),
-    };
-    for (train, seed) in parts {
-        let (_, val) = train::split_validation(&train, cfg.val_fraction, seed);
-        if train::count_windows(ds, &val, cfg.window) == 0 {
-            return Err(check::bad_flag(
-                "temperature",
-                "fit",
-                format!(
-                    "is fitted on the validation split, and its {} sequence(s) give no window of {} steps (raise \
-                     --val-fraction, or use cross-fit)",
-                    val.len(),
-                    cfg.window + 1
-                ),
-            ));
-        }
+    match crate::calibrate::fit_data_problem(ds, cfg, folds)? {
+        Some(why) => Err(check::bad_flag("temperature", "fit", why)),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Gives a trained anticipation model its temperature (fitted on the validation split the training run held out,
