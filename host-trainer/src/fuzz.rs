@@ -66,7 +66,7 @@ fn text(data: &[u8]) -> Option<String> {
 }
 
 /// The model loaders on arbitrary bytes, as they are and resealed ([`reseal_model_blob`]: the checksums rewritten
-/// so that mutations reach the checks behind them): see [`model_blob_as_is`].
+/// so that mutations reach the checks behind them): see `model_blob_as_is`.
 pub fn model_blob(data: &[u8]) {
     model_blob_as_is(data);
     if let Some(sealed) = reseal_model_blob(data)

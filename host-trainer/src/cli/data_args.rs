@@ -25,10 +25,10 @@ pub struct DataArgs {
     /// A built-in synthetic data set (the default source: cad120-like).
     #[arg(long, value_enum, group = "source")]
     pub builtin: Option<Builtin>,
-    /// A CAD-120 annotation/skeleton directory (labeling.txt, activityLabel.txt, <video>.txt).
+    /// A CAD-120 annotation/skeleton directory (`labeling.txt`, `activityLabel.txt`, `<video>.txt`).
     #[arg(long, value_name = "DIR", group = "source")]
     pub cad120_skeleton: Option<PathBuf>,
-    /// A CAD-120 segment-feature directory (features_binary_svm_format, <video>_<segment>.txt).
+    /// A CAD-120 segment-feature directory (`features_binary_svm_format`, `<video>_<segment>.txt`).
     #[arg(long, value_name = "DIR", group = "source")]
     pub cad120_segments: Option<PathBuf>,
     /// The CAD-120 annotation folder (of `Subject<N>_annotations/<activity>/activityLabel.txt` and `labeling.txt`):
