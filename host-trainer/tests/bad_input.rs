@@ -125,6 +125,7 @@ const CASES: &[Case] = &[
     case("train --temperature hot --out {out}", 2, &["--temperature", "`hot`"]),
     case("cross-validate --temperature fit --val-fraction 0", 2, &["--temperature fit", "--val-fraction 0"]),
     case("train --kind intention --temperature fit --out {out}", 2, &["--temperature fit", "anticipation"]),
+    case("run --temperature fit --val-fraction 0 --out {dir}", 2, &["--temperature fit", "--val-fraction 0"]),
 ];
 
 fn expand(args: &str, d: &Path) -> Vec<String> {

@@ -84,6 +84,10 @@ pub enum Command {
         /// Output folder for the model blob and the report.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// The probabilities' temperature of the cross-validation's models and of the final model (stored in its
+        /// blobs): `none`, `fit`, `cross-fit` or a value, as `train --temperature`.
+        #[arg(long, default_value = "none", value_parser = TemperatureMode::parse)]
+        temperature: TemperatureMode,
     },
     /// Write a built-in synthetic data set to a CSV file in the interchange format.
     Generate {
@@ -308,10 +312,12 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
     };
     let quiet = &report;
     match cli.command {
-        None => main_job(&DataArgs::default(), &default_train(), 4, 11, Path::new("out"), quiet),
-        Some(Command::Run { data, train, folds, beams, out }) => {
+        None => {
+            main_job(&DataArgs::default(), &default_train(), (4, 11, TemperatureMode::None), Path::new("out"), quiet)
+        }
+        Some(Command::Run { data, train, folds, beams, out, temperature }) => {
             let data = train.preset_data(&data)?;
-            main_job(&data, &train, folds, beams, &out, quiet)
+            main_job(&data, &train, (folds, beams, temperature), &out, quiet)
         }
         Some(Command::Generate { dataset, seed, out }) => {
             check::output_file("out", &out, &[])?;
@@ -615,19 +621,21 @@ fn train_all(
 fn main_job(
     data: &DataArgs,
     train: &TrainArgs,
-    folds: usize,
-    beams: usize,
+    (folds, beams, temperature): (usize, usize, TemperatureMode),
     out: &Path,
     quiet: &Reporting,
 ) -> Result<(), AppError> {
     let start = Instant::now();
     let cfg = train.controller_config()?;
+    check_temperature(temperature, &cfg)?;
     check::beams("beams", beams)?;
     check::at_least("folds", folds, 2)?;
     check::output_folder("out", out)?;
     let ds = data.load()?;
     crate::meta::check_trainable(&ds, ModelKind::Anticipation, &data.source_name())?;
     check::training_data(&ds, &cfg, ModelKind::Anticipation, Some(folds), &data.source_name())?.warn(cfg.window);
+    check_temperature_data(temperature, &ds, &cfg, Some(folds))?;
+    check_temperature_data(temperature, &ds, &cfg, None)?;
     // The files are named after the data set: a name that is not a plain file name would write elsewhere.
     if ds.name.is_empty() || ds.name.contains(['/', '\\']) || ds.name.starts_with('.') {
         return Err(AppError::Input(format!(
@@ -651,12 +659,13 @@ fn main_job(
         ds.num_features(),
         ds.label_names.len()
     );
-    let report = run_cv(&ds, &cfg, (folds, beams, ObservedLabels::Truth, TemperatureMode::None), quiet)?;
+    let report = run_cv(&ds, &cfg, (folds, beams, ObservedLabels::Truth, temperature), quiet)?;
     print!("\n{}", report.table());
     let trained = train_all(&ds, &cfg, ModelKind::Anticipation, None, quiet)?;
     std::fs::create_dir_all(out).map_err(|error| AppError::Io { path: out.to_path_buf(), error })?;
     let meta = ModelMeta::for_training(&ds, &trained.dims, data.recipe(&ds), &cfg);
-    let owned = OwnedModel { dims: trained.dims, params: trained.params, meta };
+    let mut owned = OwnedModel { dims: trained.dims, params: trained.params, meta };
+    apply_temperature(&mut owned, &ds, &cfg, temperature)?;
     let model_path = out.join(format!("{}.model", ds.name));
     let bytes = owned.save(&model_path)?;
     let all: Vec<usize> = (0..ds.sequences.len()).collect();
@@ -676,6 +685,9 @@ fn main_job(
         int8_path.display(),
         report_path.display()
     );
+    if let Some(t) = owned.meta.temperature {
+        println!("both blobs carry the temperature {t}");
+    }
     println!("done in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }
