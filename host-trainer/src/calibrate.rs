@@ -199,6 +199,33 @@ pub fn fit_temperature_cross(
     Ok(fit_steps(&steps))
 }
 
+/// The temperature `mode` gives the model `plain` (without one) trained with `cfg` on the sequences `train` of `ds`,
+/// and its fit when it is fitted: `fit` on the validation split the training run held out for early stopping,
+/// `cross-fit` by [`fit_temperature_cross`], a given value as it is. A fit that finds no held-out window is an error
+/// naming `what` (the data set, or the fold).
+pub fn resolve_temperature(
+    mode: TemperatureMode,
+    plain: &Model<'_>,
+    ds: &Dataset,
+    train: &[usize],
+    cfg: &crate::train::TrainConfig,
+    what: &str,
+) -> Result<(Option<f32>, Option<TemperatureFit>), crate::error::AppError> {
+    let fit = match mode {
+        TemperatureMode::None => return Ok((None, None)),
+        TemperatureMode::Fixed(t) => return Ok((Some(t), None)),
+        TemperatureMode::Fit => {
+            let (_, val) = crate::train::split_validation(train, cfg.val_fraction, cfg.seed);
+            fit_temperature(plain, ds, &val, cfg.horizon)?
+        }
+        TemperatureMode::CrossFit => fit_temperature_cross(ds, train, cfg)?,
+    };
+    match fit {
+        Some(f) => Ok((Some(f.temperature), Some(f))),
+        None => Err(crate::error::AppError::Input(format!("{what}: no held-out window to fit the temperature on"))),
+    }
+}
+
 /// Parts of [`fit_temperature_cross`].
 pub const CROSS_FIT_PARTS: usize = 3;
 

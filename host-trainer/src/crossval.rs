@@ -6,7 +6,7 @@
 //! results do not depend on the thread count.
 
 use crate::baseline::{BaselineEval, evaluate_bigram};
-use crate::calibrate::{TemperatureFit, TemperatureMode, fit_temperature, fit_temperature_cross};
+use crate::calibrate::{TemperatureFit, TemperatureMode, resolve_temperature};
 use crate::data::Dataset;
 use crate::error::AppError;
 use crate::eval::{
@@ -16,7 +16,8 @@ use crate::eval::{
 use crate::export::OwnedModel;
 use crate::quant::{quantize, weight_kind_name};
 use crate::recognize::{CROSS_FIT_FOLDS, ObservedLabels, Recognition, cross_fit, recognize};
-use crate::train::{EpochStats, TrainConfig, count_windows, split_validation, train_anticipation};
+use crate::train::{EpochStats, TrainConfig, count_windows, train_anticipation};
+use predictor_core::Model;
 use predictor_core::fixed::WeightKind;
 use serde::Serialize;
 use std::time::Instant;
@@ -328,24 +329,12 @@ fn run_fold(
     let taught = fitted.as_ref().unwrap_or(ds);
     let trained = train_anticipation(taught, &train, &tcfg, &mut |s| progress(fold, s))?;
     let mut owned = OwnedModel { dims: trained.dims, params: trained.params, meta: Default::default() };
-    let untempered = owned.clone();
-    let plain = untempered.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
-    // The temperature is fitted on the validation split the training run held out for early stopping.
-    let temperature_fit = match cfg.temperature {
-        TemperatureMode::Fit => {
-            let (_, val) = split_validation(&train, tcfg.val_fraction, tcfg.seed);
-            fit_temperature(&plain, taught, &val, tcfg.horizon)?
-        }
-        TemperatureMode::CrossFit => fit_temperature_cross(taught, &train, &tcfg)?,
-        TemperatureMode::None | TemperatureMode::Fixed(_) => None,
-    };
-    if temperature_fit.is_none() && matches!(cfg.temperature, TemperatureMode::Fit | TemperatureMode::CrossFit) {
-        return Err(AppError::Input(format!("fold {fold}: no held-out window to fit the temperature on")));
-    }
-    owned.meta.temperature = match cfg.temperature {
-        TemperatureMode::Fixed(t) => Some(t),
-        _ => temperature_fit.map(|f| f.temperature),
-    };
+    // The untempered model borrows the weights while the temperature goes into the metadata beside them.
+    let plain = Model::new(owned.dims, &owned.params)
+        .map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
+    let (temperature, temperature_fit) =
+        resolve_temperature(cfg.temperature, &plain, taught, &train, &tcfg, &format!("fold {fold}"))?;
+    owned.meta.temperature = temperature;
     let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
     // The test windows observe the truth or the labels of a recognizer trained on the whole training fold.
     let (recognized, recognition) = match cfg.observed {
@@ -487,6 +476,8 @@ pub fn cross_validate(
         let over = |f: &dyn Fn(&Evaluation) -> f64| MeanStd::of(&untempered.iter().map(|e| f(e)).collect::<Vec<_>>());
         let fits: Vec<TemperatureFit> = per_fold.iter().filter_map(|r| r.temperature_fit).collect();
         let per_fold_t: Vec<f32> = per_fold.iter().map(|r| r.temperature).collect();
+        let next = Calibration::pooled(untempered.iter().map(|e| &e.next_step_calibration));
+        let beams = Calibration::pooled(untempered.iter().map(|e| &e.beam_calibration));
         TemperatureSummary {
             source: match cfg.temperature {
                 TemperatureMode::Fit => "validation split",
@@ -500,10 +491,10 @@ pub fn cross_validate(
                 let nll = |f: &dyn Fn(&TemperatureFit) -> f64| MeanStd::of(&fits.iter().map(f).collect::<Vec<_>>());
                 [nll(&|f| f.nll_before), nll(&|f| f.nll_after)]
             }),
-            untempered_next_step_calibration: Calibration::pooled(untempered.iter().map(|e| &e.next_step_calibration)),
-            untempered_next_step_ece: Calibration::pooled(untempered.iter().map(|e| &e.next_step_calibration)).ece(),
-            untempered_beam_calibration: Calibration::pooled(untempered.iter().map(|e| &e.beam_calibration)),
-            untempered_beam_ece: Calibration::pooled(untempered.iter().map(|e| &e.beam_calibration)).ece(),
+            untempered_next_step_ece: next.ece(),
+            untempered_next_step_calibration: next,
+            untempered_beam_ece: beams.ece(),
+            untempered_beam_calibration: beams,
             untempered_beam: (0..horizon).map(|s| over(&|e| e.steps[s].beam_f1)).collect(),
             untempered_paper: PaperSummary::of(&PaperCounts::pooled(untempered.iter().map(|e| &e.paper))),
             untempered_beam_mass: over(&|e| e.beam_mass),

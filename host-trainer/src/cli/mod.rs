@@ -557,34 +557,19 @@ fn check_temperature_data(
     }
 }
 
-/// Gives a trained anticipation model its temperature (fitted on the validation split the training run held out,
-/// when `mode` is `fit`) and returns the fit.
+/// Gives an anticipation model trained on all of `ds` its temperature ([`crate::calibrate::resolve_temperature`])
+/// and returns the fit.
 fn apply_temperature(
     owned: &mut OwnedModel,
     ds: &Dataset,
     cfg: &TrainConfig,
     mode: TemperatureMode,
 ) -> Result<Option<crate::calibrate::TemperatureFit>, AppError> {
-    let fit = match mode {
-        TemperatureMode::Fit => {
-            let all: Vec<usize> = (0..ds.sequences.len()).collect();
-            let (_, val) = train::split_validation(&all, cfg.val_fraction, cfg.seed);
-            let model = owned.model().map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
-            crate::calibrate::fit_temperature(&model, ds, &val, cfg.horizon)?
-        }
-        TemperatureMode::CrossFit => {
-            let all: Vec<usize> = (0..ds.sequences.len()).collect();
-            crate::calibrate::fit_temperature_cross(ds, &all, cfg)?
-        }
-        TemperatureMode::None | TemperatureMode::Fixed(_) => None,
-    };
-    if fit.is_none() && matches!(mode, TemperatureMode::Fit | TemperatureMode::CrossFit) {
-        return Err(AppError::Input(format!("{}: no held-out window to fit the temperature on", ds.name)));
-    }
-    owned.meta.temperature = match mode {
-        TemperatureMode::Fixed(t) => Some(t),
-        _ => fit.map(|f| f.temperature),
-    };
+    let all: Vec<usize> = (0..ds.sequences.len()).collect();
+    let plain = predictor_core::Model::new(owned.dims, &owned.params)
+        .map_err(|e| AppError::Capacity(format!("trained model beyond capacity: {e}")))?;
+    let (temperature, fit) = crate::calibrate::resolve_temperature(mode, &plain, ds, &all, cfg, &ds.name)?;
+    owned.meta.temperature = temperature;
     Ok(fit)
 }
 
