@@ -7,6 +7,7 @@
 
 use crate::cross::{CrossError, TargetRun, compare, prepare_with, run_target};
 use crate::stream::{LoopSettings, Stream};
+use crate::symbols::llvm_tool;
 use crate::synth::{
     SplitMix, blob, fixed_stream, paper_dims, paper_intention_stream, paper_stream, random_coop, random_frames,
     random_params,
@@ -137,20 +138,6 @@ impl Footprint {
     pub fn rodata_constants(&self) -> u64 {
         self.rodata.saturating_sub(self.suite)
     }
-}
-
-/// The LLVM tool `name` of the Rust toolchain (`rustup component add llvm-tools`), if installed.
-pub fn llvm_tool(name: &str) -> Option<std::path::PathBuf> {
-    let sysroot = Command::new("rustc").args(["--print", "sysroot"]).output().ok()?;
-    let vv = Command::new("rustc").arg("-vV").output().ok()?;
-    let host =
-        String::from_utf8_lossy(&vv.stdout).lines().find_map(|l| l.strip_prefix("host: ").map(str::to_string))?;
-    let p = Path::new(String::from_utf8_lossy(&sysroot.stdout).trim())
-        .join("lib/rustlib")
-        .join(host)
-        .join("bin")
-        .join(name);
-    p.exists().then_some(p)
 }
 
 fn crate_of(symbol: &str) -> &'static str {

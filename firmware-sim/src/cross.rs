@@ -122,7 +122,7 @@ pub fn prepare_with(name: &str, streams: &[Stream], flags: u32) -> Result<Prepar
     let suite_path = generated_dir().join(format!("{name}.bin"));
     write_if_changed(&suite_path, &suite)?;
     let (host_trace, status) = run_host(&suite);
-    if status != fw_common::run::STATUS_OK {
+    if status != fw_common::suite::STATUS_OK {
         return Err(CrossError::Host(status));
     }
     let _ = std::fs::write(suite_path.with_extension("host.trace"), &host_trace);

@@ -2,10 +2,23 @@
 //! The fixed-point path's promise on RV32 (no soft-float routine on it) is checked with [`reachable`] and
 //! [`is_float_routine`].
 
-use crate::cost::llvm_tool;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::process::Command;
+
+/// The LLVM tool `name` of the Rust toolchain (`rustup component add llvm-tools`), if installed.
+pub fn llvm_tool(name: &str) -> Option<std::path::PathBuf> {
+    let sysroot = Command::new("rustc").args(["--print", "sysroot"]).output().ok()?;
+    let vv = Command::new("rustc").arg("-vV").output().ok()?;
+    let host =
+        String::from_utf8_lossy(&vv.stdout).lines().find_map(|l| l.strip_prefix("host: ").map(str::to_string))?;
+    let p = Path::new(String::from_utf8_lossy(&sysroot.stdout).trim())
+        .join("lib/rustlib")
+        .join(host)
+        .join("bin")
+        .join(name);
+    p.exists().then_some(p)
+}
 
 /// Function name -> every symbol its instructions refer to (calls, tail calls, branches, taken addresses).
 pub type CallGraph = BTreeMap<String, BTreeSet<String>>;

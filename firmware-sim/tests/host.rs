@@ -42,7 +42,7 @@ fn truncated_suite_is_an_input_error_not_a_panic() {
     let bytes = encode_suite(&[random_stream(1)]).unwrap();
     for cut in [0, 3, 10, 20, bytes.len() / 2, bytes.len() - 1] {
         let (trace, status) = run_host(&bytes[..cut]);
-        assert_eq!(status, fw_common::run::STATUS_BAD_INPUT, "cut at {cut}");
+        assert_eq!(status, fw_common::suite::STATUS_BAD_INPUT, "cut at {cut}");
         assert!(trace.lines().any(|l| l.starts_with("F ")), "cut at {cut}: {trace}");
     }
 }

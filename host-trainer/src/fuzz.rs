@@ -44,7 +44,7 @@ pub const TARGETS: &[Target] = &[
     Target { name: "safetensors_import", about: "PyTorch weights from a safetensors file", entry: safetensors_import },
     Target {
         name: "coop_blob",
-        about: "predictor_core::planner::load_coop and load_coop_q16, then a plan on both paths",
+        about: "predictor_core::planner::load_coop and fixed::load_coop_q16, then a plan on both paths",
         entry: coop_blob,
     },
 ];
@@ -337,7 +337,8 @@ fn fixed_blob(data: &[u8], header: Header) {
 /// header's size and one too small; a model that loads on both paths plans over a few futures, and the two paths
 /// agree on what is valid.
 pub fn coop_blob(data: &[u8]) {
-    use predictor_core::planner::{COOP_HEADER_LEN, Candidates, load_coop, load_coop_q16, read_coop_header};
+    use predictor_core::fixed::load_coop_q16;
+    use predictor_core::planner::{COOP_HEADER_LEN, Candidates, load_coop, read_coop_header};
     let mut inputs = vec![data.to_vec()];
     if data.len() >= COOP_HEADER_LEN {
         let mut sealed = data.to_vec();

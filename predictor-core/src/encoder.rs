@@ -7,8 +7,9 @@
 
 use crate::capacity::MAX_EMBED;
 use crate::error::{Error, Field};
-use crate::lstm::{CellInput, LstmState, dense, lstm_step};
+use crate::lstm::{CellInput, LstmState, lstm_step};
 use crate::math::all_finite;
+use crate::math::dense;
 use crate::model::{ContextMode, Model};
 
 /// The last `W` embedded frames, oldest first (`T` is `f32` on the float path, `i16` on the fixed-point path).

@@ -116,7 +116,7 @@ pub enum LoadError {
     /// loader, or the reverse).
     ScalarKindMismatch {
         /// The blob's scalar kind.
-        found: crate::format::ScalarKind,
+        found: crate::format::kinds::ScalarKind,
     },
     /// Weights of another length in bytes than the dimensions and scalar kind imply.
     PayloadLength {
@@ -137,7 +137,7 @@ pub enum LoadError {
         /// The record's offset from the blob's start.
         offset: usize,
         /// What is wrong.
-        fault: crate::format::SectionFault,
+        fault: crate::format::kinds::SectionFault,
     },
     /// The blob does not start on a 4-byte boundary, so its f32 weights cannot be read in place (load it by copying,
     /// [`crate::format::load`], or place it aligned).
@@ -160,7 +160,7 @@ impl fmt::Display for LoadError {
             LoadError::Truncated { needed, got } => write!(f, "blob truncated: needs {needed} bytes, has {got}"),
             LoadError::BadMagic => write!(f, "not a model blob (bad magic)"),
             LoadError::UnsupportedVersion(v) => {
-                write!(f, "unsupported format version {v} (this core reads {})", crate::format::FORMAT_VERSION)
+                write!(f, "unsupported format version {v} (this core reads {})", crate::format::kinds::FORMAT_VERSION)
             }
             LoadError::UnknownValue { field, value } => write!(f, "unknown {field} value {value}"),
             LoadError::ZeroDimension(d) => write!(f, "dimension {d} is zero"),
@@ -187,11 +187,11 @@ impl fmt::Display for LoadError {
                 write!(f, "the weights take {got} bytes, the dimensions imply {expected}")
             }
             LoadError::BadBiasShift { block } => {
-                let name = crate::fixed::model::BIAS_NAMES.get(usize::from(block)).copied().unwrap_or("?");
-                write!(f, "shift of {name} is beyond {}", crate::fixed::model::MAX_BIAS_SHIFT)
+                let name = crate::fixed::layout::BIAS_NAMES.get(usize::from(block)).copied().unwrap_or("?");
+                write!(f, "shift of {name} is beyond {}", crate::fixed::layout::MAX_BIAS_SHIFT)
             }
             LoadError::Section { kind, offset, fault } => {
-                use crate::format::{SectionFault, SectionKind};
+                use crate::format::kinds::{SectionFault, SectionKind};
                 match SectionKind::from_code(kind) {
                     Some(k) => write!(f, "{} section at byte {offset}: ", k.name())?,
                     None => write!(f, "section of kind {kind} at byte {offset}: ")?,
@@ -216,7 +216,7 @@ impl fmt::Display for LoadError {
                 crate::temperature::MAX_TEMPERATURE
             ),
             LoadError::BadRequant { block, row } => {
-                let name = crate::fixed::MATRIX_NAMES.get(usize::from(block)).copied().unwrap_or("?");
+                let name = crate::fixed::layout::MATRIX_NAMES.get(usize::from(block)).copied().unwrap_or("?");
                 write!(f, "requantization of {name} row {row} is out of range")
             }
         }

@@ -4,7 +4,7 @@
 use crate::capacity::MAX_VOCAB;
 use crate::encoder::Encoder;
 use crate::error::Error;
-use crate::lstm::dense;
+use crate::math::dense;
 use crate::math::softmax;
 use crate::model::{Activation, Model, ModelKind};
 

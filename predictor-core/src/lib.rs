@@ -31,6 +31,7 @@
 //! assert!(prediction.mass <= 1.0);
 //! ```
 
+pub mod anticipator;
 pub mod beam;
 pub mod capacity;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
@@ -46,7 +47,8 @@ pub mod model;
 pub mod planner;
 pub mod temperature;
 
-pub use beam::{Anticipator, Beam, Decoder, Prediction, Score, argmax, beam_search, exhaustive};
+pub use anticipator::Anticipator;
+pub use beam::{Beam, Decoder, Prediction, Score, argmax, beam_search, exhaustive};
 pub use encoder::{Encoder, Window};
 pub use error::{Error, Field, LoadError};
 #[cfg(target_endian = "little")]

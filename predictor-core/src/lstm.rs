@@ -233,30 +233,6 @@ pub(crate) fn cell_update(zs: &mut [f32], state: &mut LstmState) {
     }
 }
 
-/// `out[r] = act(dot(w[r], x) + b[r])` for each row `r` of the row-major `w` (`out.len()` rows of `cols` columns;
-/// a dense layer of the crate, through [`matvec`]).
-pub fn dense(w: &[f32], b: &[f32], x: &[f32], cols: usize, act: crate::model::Activation, out: &mut [f32]) {
-    use crate::model::Activation;
-    let done = crate::math::dense_kernel(w, b, x, cols, act == Activation::Relu, out);
-    let (w_rest, b_rest) = (w.get(done * cols.max(1)..).unwrap_or(&[]), b.get(done..).unwrap_or(&[]));
-    let rest = out.get_mut(done..).unwrap_or(&mut []);
-    if !rest.is_empty() {
-        matvec(w_rest, cols, x, rest);
-    }
-    for (o, bias) in rest.iter_mut().zip(b_rest) {
-        *o += bias;
-    }
-    match act {
-        Activation::Tanh => tanh_in_place(out),
-        Activation::Relu => {
-            for o in rest.iter_mut() {
-                *o = act.apply(*o);
-            }
-        }
-        Activation::Identity => {}
-    }
-}
-
 #[cfg(test)]
 #[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {

@@ -20,6 +20,7 @@
 
 use crate::capacity::{MAX_EMBED, MAX_FEATURES, MAX_HIDDEN, MAX_VOCAB, MAX_WINDOW};
 use crate::error::{Field, LoadError};
+pub use crate::math::Activation;
 use crate::temperature::Temperature;
 
 /// Which of the two models.
@@ -29,37 +30,6 @@ pub enum ModelKind {
     Anticipation,
     /// Intention recognition: a distribution over intentions after every frame.
     Intention,
-}
-
-/// Activation of the embedding layer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Activation {
-    /// No activation.
-    Identity,
-    /// `max(0, x)`.
-    Relu,
-    /// `tanh(x)` with `libm::tanhf`.
-    Tanh,
-}
-
-impl Activation {
-    /// Applies the activation.
-    #[inline]
-    pub fn apply(self, x: f32) -> f32 {
-        match self {
-            Activation::Identity => x,
-            // `x <= 0` rather than `max`: -0.0 maps to 0.0, and a NaN from an overflow (inf - inf) passes through, so
-            // the encoder's finiteness check reports it instead of a silently zeroed feature.
-            Activation::Relu => {
-                if x <= 0.0 {
-                    0.0
-                } else {
-                    x
-                }
-            }
-            Activation::Tanh => crate::math::tanh(x),
-        }
-    }
 }
 
 /// What the decoder reads at its first step.

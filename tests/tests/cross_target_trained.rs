@@ -311,7 +311,7 @@ fn fixed_point_plans_follow_the_traced_beams() {
     let coop_blob = assembly_coop(&r.ant.ds);
     let dims = predictor_core::planner::read_coop_header(&coop_blob).unwrap();
     let (mut next, mut reward) = (vec![0u8; dims.table_len()], vec![0i32; dims.table_len()]);
-    let coop = predictor_core::planner::load_coop_q16(&coop_blob, &mut next, &mut reward).unwrap();
+    let coop = predictor_core::fixed::load_coop_q16(&coop_blob, &mut next, &mut reward).unwrap();
     let mut plans = 0usize;
     let mut firsts = std::collections::BTreeSet::new();
     for (i, (s, kind, _)) in r.streams.iter().enumerate() {

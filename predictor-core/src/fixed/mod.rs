@@ -25,6 +25,7 @@
 
 pub mod arith;
 pub mod kernel;
+pub(crate) mod layout;
 pub mod lstm;
 pub mod model;
 pub mod plan;
@@ -33,5 +34,5 @@ mod tables;
 
 pub use lstm::{QInput, QState, qlstm_step};
 pub use model::{MATRIX_NAMES, QLayer, QLstm, QModel, WeightKind, load, payload_len, quantize_input};
-pub use plan::{QCoopModel, QPlan};
+pub use plan::{QCoopModel, QPlan, load_coop_q16};
 pub use run::{QAnticipator, QEncoder, QIntentionTracker};

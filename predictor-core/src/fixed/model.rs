@@ -41,21 +41,11 @@
 //! `2^-f_x` and output format `2^-f_out`: `m_r 2^(L - S) ~= s_r 2^(f_out - f_x)`. Since `m < 2^16 <= 2^(S - 1)`,
 //! `rs(A m, S)` is the rounded high word of `A * (m 2^(32 - S))`, a 32-bit multiplier below 2^31.
 
+pub use super::layout::{BIAS_NAMES, LAYOUT, MATRIX_NAMES, MAX_BIAS_SHIFT, MAX_PRE_SHIFT, MAX_SHIFT, MIN_SHIFT};
 use crate::error::LoadError;
 use crate::format::{Blob, ScalarKind};
 use crate::model::{Dims, ModelKind};
 use crate::temperature::Temperature;
-
-/// The payload layout this core reads (the fourth payload byte).
-pub const LAYOUT: u8 = 1;
-/// Largest pre-activation shift `L`.
-pub const MAX_PRE_SHIFT: u8 = 18;
-/// Largest bias shift: `b 2^bs` stays within +-2^30, so a bias and a requantized sum of a short row add in i32.
-pub const MAX_BIAS_SHIFT: u8 = 15;
-/// Smallest requantization shift: `m 2^(32 - S)` stays below 2^31.
-pub const MIN_SHIFT: u8 = 17;
-/// Largest requantization shift.
-pub const MAX_SHIFT: u8 = 32;
 
 /// The width of the stored weights.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -408,12 +398,6 @@ impl<'a> QModel<'a> {
         }
     }
 }
-
-/// The layers' weight matrices in payload order, as fixed-point load errors number them.
-pub const MATRIX_NAMES: [&str; 4] =
-    ["embed.weight", "encoder.weight_ih|weight_hh", "decoder.weight_ih|weight_hh", "proj.weight"];
-/// The layers' bias vectors in payload order, as fixed-point load errors number them.
-pub const BIAS_NAMES: [&str; 4] = ["embed.bias", "encoder.bias", "decoder.bias", "proj.bias"];
 
 /// A sensor value in a model's input format: `round(x * 2^frac_in)` (ties away from zero), saturated to i16, NaN to 0.
 /// This is the controller's front end, where readings arrive as floats; the fixed-point path itself never executes a

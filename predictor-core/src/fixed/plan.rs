@@ -9,6 +9,7 @@
 
 use crate::beam::Beam;
 use crate::capacity::MAX_PLAN_HORIZON;
+use crate::planner::blob::load_tables;
 use crate::planner::{Candidates, CoopDims, CoopLoadError, PlanError, check_request, choose};
 
 /// A validated cooperation model with rewards in Q16 (`round(R * 2^16)`), over borrowed tables laid out as
@@ -111,4 +112,15 @@ pub fn plan<const N: usize>(
     })?;
     let value = (num / den).clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32;
     Ok(QPlan { actions, len: horizon as u8, value, candidate })
+}
+
+/// Loads a blob for the fixed-point planner: the same blob as [`crate::planner::load_coop`], its rewards converted to
+/// Q16 ([`crate::planner::q16_from_f32_bits`], integer operations only) into the caller's `reward` table.
+pub fn load_coop_q16<'a>(
+    blob: &[u8],
+    next: &'a mut [u8],
+    reward: &'a mut [i32],
+) -> Result<QCoopModel<'a>, CoopLoadError> {
+    let (dims, next, reward) = load_tables(blob, next, reward)?;
+    QCoopModel::new(dims, next, reward)
 }

@@ -43,46 +43,25 @@
 //! Version 1 (a 28-byte header and a postcard sequence of the weights, no sections) is refused with
 //! [`LoadError::UnsupportedVersion`]; the host's `anticipate upgrade OLD NEW` converts such a blob.
 
+pub(crate) mod bytes;
+pub(crate) mod kinds;
 pub mod sections;
 
+pub use bytes::crc32;
+pub(crate) use bytes::{byte_at, u16_at, u32_at};
+pub use kinds::{FORMAT_VERSION, MAGIC, ScalarKind, SectionFault, SectionKind};
 pub use sections::{
-    Features, Names, Section, SectionFault, SectionKind, SectionRef, Sections, area_len, feature_hash,
-    features_body_len, labels_body_len, section_len, write_features_body, write_features_hash_body, write_labels_body,
+    Features, Names, Section, SectionRef, Sections, area_len, feature_hash, features_body_len, labels_body_len,
+    section_len, write_features_body, write_features_hash_body, write_labels_body,
 };
 
 use crate::error::{Error, Field, LoadError};
 use crate::model::{Activation, ContextMode, DecoderStart, Dims, Model, ModelKind};
 
-/// The first four bytes of every blob.
-pub const MAGIC: [u8; 4] = *b"ANTM";
-/// The format version this core writes and reads.
-pub const FORMAT_VERSION: u16 = 2;
 /// Header length in bytes (a multiple of 4: the weights after it stay word-aligned).
 pub const HEADER_LEN: usize = 32;
 /// The header bytes the checksum covers before the weights (every field but the checksum itself).
 const CHECKED_HEADER: usize = 28;
-
-/// The kind of scalar the weights are stored as.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ScalarKind {
-    /// IEEE-754 binary32.
-    F32,
-    /// Fixed point with int8 weights (see [`crate::fixed`]).
-    I8,
-    /// Fixed point with int16 weights (see [`crate::fixed`]).
-    I16,
-}
-
-impl ScalarKind {
-    /// The header byte.
-    pub const fn byte(self) -> u8 {
-        match self {
-            ScalarKind::F32 => 0,
-            ScalarKind::I8 => 1,
-            ScalarKind::I16 => 2,
-        }
-    }
-}
 
 /// A decoded, checked header.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -105,60 +84,6 @@ pub struct Blob<'a> {
     header: Header,
     weights: &'a [u8],
     sections: &'a [u8],
-}
-
-/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), continued from `crc` (start with 0). Out of line: the
-/// loader calls it for the header, the weights and every section, and one copy of its loop is enough.
-#[inline(never)]
-pub fn crc32(crc: u32, bytes: &[u8]) -> u32 {
-    // Nibble table: 64 bytes of flash instead of 1 KiB, fast enough for a load-time check.
-    // Indexing in a const initialiser is checked at compile time.
-    #[allow(clippy::indexing_slicing)]
-    const TABLE: [u32; 16] = {
-        let mut t = [0u32; 16];
-        let mut i = 0;
-        while i < 16 {
-            let mut c = i as u32;
-            let mut k = 0;
-            while k < 4 {
-                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
-                k += 1;
-            }
-            t[i] = c;
-            i += 1;
-        }
-        t
-    };
-    let mut c = !crc;
-    for &b in bytes {
-        c ^= u32::from(b);
-        for _ in 0..2 {
-            let idx = (c & 0xF) as usize;
-            c = (c >> 4) ^ TABLE.get(idx).copied().unwrap_or(0);
-        }
-    }
-    !c
-}
-
-/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
-pub(crate) fn u16_at(b: &[u8], at: usize) -> u16 {
-    match b.get(at..at + 2) {
-        Some(&[x, y]) => u16::from_le_bytes([x, y]),
-        _ => 0,
-    }
-}
-
-/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
-pub(crate) fn u32_at(b: &[u8], at: usize) -> u32 {
-    match b.get(at..at + 4) {
-        Some(&[a, b1, c, d]) => u32::from_le_bytes([a, b1, c, d]),
-        _ => 0,
-    }
-}
-
-/// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
-pub(crate) fn byte_at(b: &[u8], at: usize) -> u8 {
-    b.get(at).copied().unwrap_or(0)
 }
 
 /// The checksum a blob's header should hold: CRC-32 of its first 28 bytes and of the weights its header announces

@@ -32,7 +32,8 @@
 //! All integers little-endian. Feature names are not checked for distinctness here (the host checks them when it
 //! matches columns by name): at F = 4 096 a pairwise check would dominate a controller's load.
 
-use super::{crc32, u16_at, u32_at};
+use super::bytes::{crc32, u16_at, u32_at};
+use super::kinds::{SectionFault, SectionKind};
 use crate::error::{Error, LoadError};
 use crate::model::Dims;
 use crate::temperature::Temperature;
@@ -41,90 +42,6 @@ use crate::temperature::Temperature;
 const FRAME: usize = 12;
 /// Bytes of the features body before the names.
 const FEATURES_PREFIX: usize = 12;
-
-/// The section kinds this core knows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum SectionKind {
-    /// The label names in id order.
-    Labels,
-    /// The feature columns: count, hash and optionally names.
-    Features,
-    /// How the feature columns are built from the data.
-    Recipe,
-    /// The training configuration and data fingerprint.
-    Training,
-    /// The probabilities' temperature.
-    Temperature,
-}
-
-impl SectionKind {
-    /// Every known kind, in code order.
-    pub const ALL: [SectionKind; 5] = [
-        SectionKind::Labels,
-        SectionKind::Features,
-        SectionKind::Recipe,
-        SectionKind::Training,
-        SectionKind::Temperature,
-    ];
-
-    /// The kind's code in a record.
-    pub const fn code(self) -> u16 {
-        match self {
-            SectionKind::Labels => 1,
-            SectionKind::Features => 2,
-            SectionKind::Recipe => 3,
-            SectionKind::Training => 4,
-            SectionKind::Temperature => 5,
-        }
-    }
-
-    /// The known kind of a code, if any.
-    pub const fn from_code(code: u16) -> Option<SectionKind> {
-        match code {
-            1 => Some(SectionKind::Labels),
-            2 => Some(SectionKind::Features),
-            3 => Some(SectionKind::Recipe),
-            4 => Some(SectionKind::Training),
-            5 => Some(SectionKind::Temperature),
-            _ => None,
-        }
-    }
-
-    /// A short name for messages.
-    pub const fn name(self) -> &'static str {
-        match self {
-            SectionKind::Labels => "labels",
-            SectionKind::Features => "features",
-            SectionKind::Recipe => "recipe",
-            SectionKind::Training => "training",
-            SectionKind::Temperature => "temperature",
-        }
-    }
-}
-
-/// What is wrong with a section record.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SectionFault {
-    /// The record or its body runs past the section area.
-    Truncated,
-    /// The record's CRC-32 does not match.
-    Checksum,
-    /// A reserved field or a padding byte is not zero.
-    Padding,
-    /// Kind 0.
-    ZeroKind,
-    /// A known kind that appeared before.
-    Duplicate,
-    /// A list of another length than the model's dimension (labels against V, features against F).
-    Count {
-        /// The model's dimension.
-        expected: usize,
-        /// The list's length.
-        got: usize,
-    },
-    /// A known kind's body that breaks its rule (length, UTF-8, an empty or repeated name, a hash, a value).
-    Body,
-}
 
 /// A section to write: its kind code (a [`SectionKind::code`] or a user kind from 0x8000) and its body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

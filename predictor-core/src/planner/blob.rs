@@ -104,7 +104,7 @@ impl<'de, T: serde::Deserialize<'de>> Visitor<'de> for FillSeed<'_, T> {
 }
 
 /// Where the reward table goes: f32 as stored, or Q16 integers for the fixed-point planner.
-trait RewardOut {
+pub(crate) trait RewardOut {
     /// Entries.
     fn len(&self) -> usize;
     /// Stores entry `index`, read as `value`.
@@ -243,26 +243,23 @@ fn decode_tables<O: RewardOut + ?Sized>(blob: &[u8], next: &mut [u8], reward: &m
     Ok(())
 }
 
-/// Loads a blob for the fixed-point planner: the same blob as [`load_coop`], its rewards converted to Q16
-/// ([`q16_from_f32_bits`], integer operations only) into the caller's `reward` table.
-pub fn load_coop_q16<'a>(
-    blob: &[u8],
-    next: &'a mut [u8],
-    reward: &'a mut [i32],
-) -> Result<crate::fixed::QCoopModel<'a>, CoopLoadError> {
-    let dims = read_coop_header(blob)?;
-    let needed = dims.table_len();
-    let got = next.len().min(reward.len());
-    let (Some(next), Some(reward)) = (next.get_mut(..needed), reward.get_mut(..needed)) else {
-        return Err(CoopLoadError::BufferTooSmall { needed, got });
-    };
-    decode_tables(blob, &mut *next, &mut *reward)?;
-    crate::fixed::QCoopModel::new(dims, next, reward)
-}
-
 /// Loads a blob into the caller's tables (each at least S x V x R entries; see [`read_coop_header`] and
 /// [`CoopDims::table_len`]) and returns the validated model borrowing them.
 pub fn load_coop<'a>(blob: &[u8], next: &'a mut [u8], reward: &'a mut [f32]) -> Result<CoopModel<'a>, CoopLoadError> {
+    let (dims, next, reward) = load_tables(blob, next, reward)?;
+    CoopModel::new(dims, next, reward)
+}
+
+/// The loaders' common part: the header, the first S x V x R entries of each of the caller's tables, and the
+/// payload decoded into them.
+pub(crate) fn load_tables<'a, R>(
+    blob: &[u8],
+    next: &'a mut [u8],
+    reward: &'a mut [R],
+) -> Result<(CoopDims, &'a [u8], &'a [R]), CoopLoadError>
+where
+    [R]: RewardOut,
+{
     let dims = read_coop_header(blob)?;
     let needed = dims.table_len();
     let got = next.len().min(reward.len());
@@ -270,7 +267,7 @@ pub fn load_coop<'a>(blob: &[u8], next: &'a mut [u8], reward: &'a mut [f32]) -> 
         return Err(CoopLoadError::BufferTooSmall { needed, got });
     };
     decode_tables(blob, &mut *next, &mut *reward)?;
-    CoopModel::new(dims, next, reward)
+    Ok((dims, next, reward))
 }
 
 /// Bytes of a postcard varint holding `n`.

@@ -43,8 +43,8 @@ mod error;
 pub mod model;
 
 pub use blob::{
-    COOP_FORMAT_VERSION, COOP_HEADER_LEN, COOP_MAGIC, coop_blob_len, encode_coop, load_coop, load_coop_q16,
-    q16_from_f32_bits, read_coop_header,
+    COOP_FORMAT_VERSION, COOP_HEADER_LEN, COOP_MAGIC, coop_blob_len, encode_coop, load_coop, q16_from_f32_bits,
+    read_coop_header,
 };
 pub use error::{CoopField, CoopLoadError, PlanError};
 pub use model::{CoopDims, CoopModel};

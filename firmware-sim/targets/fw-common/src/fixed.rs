@@ -77,14 +77,14 @@ pub mod calls {
         t.encoder().context()
     }
 
-    /// `predictor_core::planner::load_coop_q16`.
+    /// `predictor_core::fixed::load_coop_q16`.
     #[inline(never)]
     pub fn load_coop<'a>(
         blob: &[u8],
         next: &'a mut [u8],
         reward: &'a mut [i32],
     ) -> Result<predictor_core::fixed::QCoopModel<'a>, predictor_core::planner::CoopLoadError> {
-        predictor_core::planner::load_coop_q16(blob, next, reward)
+        predictor_core::fixed::load_coop_q16(blob, next, reward)
     }
 
     /// `predictor_core::fixed::plan::plan` over the beams of a prediction, every robot sequence of `horizon` actions.

@@ -1,15 +1,11 @@
-//! The loop: one encoder step per frame, a prediction every M ticks and a plan after it, everything traced.
+//! The float model's scenario: one encoder step per frame, a prediction every M ticks and a plan after it, everything
+//! traced; and the trace lines the fixed-point loop ([`crate::fixed`]) shares.
 
 use crate::calls;
-use crate::input::{Scenario, Suite};
+use crate::input::Scenario;
 use crate::trace::{Writer, coop_load_error_code, error_code, load_error_code, plan_error_code};
 use crate::{COUNTER_UNITS_PER_INSTRUCTION, CoopBuffers, FRAME_CAP, FwAnticipator, FwTracker, Platform};
 use predictor_core::{ContextMode, CoopModel, Dims, LstmState, Model, ModelKind};
-
-/// Exit status: every scenario ran (core errors are outputs and recorded, not failures).
-pub const STATUS_OK: u8 = 0;
-/// Exit status: the suite is malformed.
-pub const STATUS_BAD_INPUT: u8 = 2;
 
 /// Turns counter readings into instructions.
 #[derive(Clone, Copy, Debug)]
@@ -25,52 +21,6 @@ impl Clock {
         let n = (units + COUNTER_UNITS_PER_INSTRUCTION / 2) / COUNTER_UNITS_PER_INSTRUCTION;
         u32::try_from(n).unwrap_or(u32::MAX)
     }
-}
-
-/// Runs every scenario of `suite`, loading each model into `params` (at least the suite's largest weight count)
-/// and each cooperation model into `coop`, and writes the trace to the platform. Returns the exit status.
-pub fn run_suite<P: Platform>(suite: &[u8], params: &mut [f32], coop: CoopBuffers<'_>, p: &mut P) -> u8 {
-    let mut coop = coop;
-    let mut w = Writer::new(p);
-    let a = w.platform().counter();
-    let b = w.platform().counter();
-    let clock = Clock { overhead: b.wrapping_sub(a) };
-    w.start("O", u32::try_from(clock.overhead).unwrap_or(u32::MAX));
-    w.end();
-    w.start("M", core::mem::size_of::<FwAnticipator<'_>>() as u32);
-    w.dec(core::mem::size_of::<FwTracker<'_>>() as u32);
-    w.end();
-    let status = match Suite::parse(suite) {
-        Ok(s) => {
-            w.start("U", u32::from(s.count));
-            w.end();
-            if s.flags & crate::input::SUITE_FLAG_KERNELS != 0 {
-                crate::bench::run(&mut w, clock, params);
-            }
-            let mut status = STATUS_OK;
-            for (idx, sc) in s.scenarios().enumerate() {
-                match sc {
-                    Ok(sc) => run_scenario(idx as u32, &sc, params, &mut coop, &mut w, clock),
-                    Err(e) => {
-                        w.start("F", e.code());
-                        w.end();
-                        status = STATUS_BAD_INPUT;
-                        break;
-                    }
-                }
-            }
-            status
-        }
-        Err(e) => {
-            w.start("F", e.code());
-            w.end();
-            STATUS_BAD_INPUT
-        }
-    };
-    w.start("D", u32::from(status));
-    w.end();
-    w.flush();
-    status
 }
 
 fn window(d: &Dims) -> u32 {
@@ -133,7 +83,8 @@ pub(crate) fn load_planner<M, P: Platform>(
     (sc.plan_horizon > 0).then_some((m, usize::from(sc.plan_horizon)))
 }
 
-fn run_scenario<P: Platform>(
+/// Runs one scenario of a float model.
+pub(crate) fn run_scenario<P: Platform>(
     idx: u32,
     sc: &Scenario<'_>,
     params: &mut [f32],
@@ -141,9 +92,6 @@ fn run_scenario<P: Platform>(
     w: &mut Writer<'_, P>,
     clock: Clock,
 ) {
-    if predictor_core::read_header(sc.blob).is_ok_and(|h| h.scalar != predictor_core::ScalarKind::F32) {
-        return crate::fixed::run_scenario(idx, sc, coop, w, clock);
-    }
     let t0 = w.platform().counter();
     let loaded = calls::load(sc.blob, params);
     let t1 = w.platform().counter();

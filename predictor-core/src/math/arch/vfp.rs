@@ -4,7 +4,7 @@
 //! decoder step from a shared recurrent product (`predictor_core_vfp_child`), the decoder's head (logits, their
 //! largest and the exps' sum: `predictor_core_vfp_head20`), exp's loop and the finiteness check.
 //!
-//! The operations are exactly those of the portable code in `math.rs`: lane `l` of a row starts at `+0.0` and
+//! The operations are exactly those of the portable code in `super::dot` and `super::scalar`: lane `l` of a row starts at `+0.0` and
 //! takes `acc = acc + w * x` for element `l` of every chunk in chunk order. `VMLA.F32` is the non-fused
 //! multiply-accumulate (the product is rounded to f32, then the sum is rounded: two roundings, as in Rust's
 //! `acc + w * x`), and `VMLS.F32` likewise for `acc - w * x`, so results are bit-identical to the portable code on
@@ -612,7 +612,7 @@ core::arch::global_asm!(
 /// `v[i] = sigmoid(v[i])` (`TANH`: `tanh(v[i])`) for every element, by the assembly loops above.
 #[inline(always)]
 pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
-    let table = if TANH { super::TANH_CUBICS } else { super::SIGMOID_CUBICS };
+    let table = if TANH { super::scalar::TANH_CUBICS } else { super::scalar::SIGMOID_CUBICS };
     let mid = table.get(128..).unwrap_or(&[]);
     if mid.is_empty() {
         return;
@@ -802,7 +802,7 @@ core::arch::global_asm!(
 pub(super) fn exp_shifted(v: &mut [f32], m: f32) {
     // SAFETY: the loop reads and writes exactly the `v.len()` f32 at `v`, once each, and reads the twelve constants of
     // EXP_CONSTANTS; it saves and restores the callee-saved s16-s27 it uses and otherwise uses scratch registers.
-    unsafe { predictor_core_vfp_exp_shifted(v.as_mut_ptr(), v.len(), super::EXP_CONSTANTS.as_ptr(), m) }
+    unsafe { predictor_core_vfp_exp_shifted(v.as_mut_ptr(), v.len(), super::scalar::EXP_CONSTANTS.as_ptr(), m) }
 }
 
 /// `sum_i exp(v[i] - m)`, summed in index order from +0, by the loop above (log-softmax's normaliser, without a
@@ -812,7 +812,7 @@ pub(super) fn exp_shifted(v: &mut [f32], m: f32) {
 pub(super) fn exp_sum(v: &[f32], m: f32) -> f32 {
     // SAFETY: the loop reads exactly the `v.len()` f32 at `v`, once each, and the twelve constants of EXP_CONSTANTS;
     // it saves and restores the callee-saved s16-s27 it uses and otherwise uses scratch registers.
-    unsafe { predictor_core_vfp_exp_sum(v.as_ptr(), v.len(), super::EXP_CONSTANTS.as_ptr(), m) }
+    unsafe { predictor_core_vfp_exp_sum(v.as_ptr(), v.len(), super::scalar::EXP_CONSTANTS.as_ptr(), m) }
 }
 
 /// The arguments of `predictor_core_vfp_child`, read from memory by offset (the assembly names them).
@@ -867,7 +867,8 @@ pub(super) fn child(
     let fits = c.len() == n && c_in.is_none_or(|ci| ci.len() >= n);
     let fits = fits && r.len() >= rows && w_ih.len() >= rows * cols;
     let (Ok(nn), Ok(stride)) = (u32::try_from(n), u32::try_from(cols * 4)) else { return false };
-    let (Some(mid), Some(mid_tanh)) = (super::SIGMOID_CUBICS.get(128..), super::TANH_CUBICS.get(128..)) else {
+    let (Some(mid), Some(mid_tanh)) = (super::scalar::SIGMOID_CUBICS.get(128..), super::scalar::TANH_CUBICS.get(128..))
+    else {
         return false;
     };
     if !fits || mid.is_empty() || mid_tanh.is_empty() {
@@ -1162,7 +1163,7 @@ pub(super) fn head20(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut [f3
         bias: b.as_ptr(),
         out: out.as_mut_ptr(),
         zeros: ZEROS.as_ptr(),
-        consts: super::EXP_CONSTANTS.as_ptr(),
+        consts: super::scalar::EXP_CONSTANTS.as_ptr(),
         rows: u32::try_from(rows).ok()?,
         max: f32::NEG_INFINITY,
     };
