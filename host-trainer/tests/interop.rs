@@ -10,8 +10,8 @@ use host_trainer::interop::{
     export_safetensors, import_named, import_safetensors, list_tensors,
 };
 use host_trainer::meta::FeatureMeta;
-use predictor_core::beam::{decoder_step, first_input};
 use predictor_core::capacity::MAX_VOCAB;
+use predictor_core::decoder::{decoder_step, first_input};
 use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, IntentionTracker, ModelKind};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde_json::Value;

@@ -1,11 +1,13 @@
 //! The [`Anticipator`] that firmware drives: frames stream in through the encoder, and after any frame a prediction
 //! of the `K` most probable futures by the beam search of [`crate::beam`].
 
-use crate::beam::{Prediction, check_request, first_input};
+use crate::beam::check_request;
+use crate::decoder::first_input;
 use crate::encoder::Encoder;
 use crate::error::{Error, Field};
 use crate::lstm::LstmState;
 use crate::model::{Model, ModelKind};
+use crate::prediction::Prediction;
 
 /// The anticipation model as firmware runs it: frames stream in, a prediction can be asked for after any frame.
 ///

@@ -15,14 +15,16 @@
 //! capacities), built once when the anticipator is made.
 
 use crate::beam::{
-    Cands, Decoder, Groups, NO_SLOT, Prediction, beams_of, check_search, expand, group_by_slot, input_of,
-    last_of_group, next_hypotheses, offer_finished, root, take_free,
+    Cands, Groups, NO_SLOT, beams_of, check_search, expand, group_by_slot, input_of, last_of_group, next_hypotheses,
+    offer_finished, root, take_free,
 };
 use crate::capacity::{MAX_HIDDEN, MAX_VOCAB};
+use crate::decoder::Decoder;
 use crate::error::Error;
 use crate::lstm::{LstmState, cell, cell_update};
 use crate::math::{exp, gates_in_place, largest, matvec_columns, normalise};
 use crate::model::Model;
+use crate::prediction::Prediction;
 
 /// Largest gate row count, 4 H: a multiple of eight, so every column of a padded gate matrix fits.
 const GATE_ROWS: usize = 4 * MAX_HIDDEN;

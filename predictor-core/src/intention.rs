@@ -62,7 +62,7 @@ impl<'m, const W: usize> IntentionTracker<'m, W> {
         if self.encoder.frames_seen() == 0 {
             return None;
         }
-        crate::beam::argmax(self.probabilities())
+        crate::prediction::argmax(self.probabilities())
     }
 
     /// The encoder.

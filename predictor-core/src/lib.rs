@@ -36,8 +36,10 @@ pub mod beam;
 pub mod capacity;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 mod columns;
+pub mod decoder;
 pub mod encoder;
 pub mod error;
+pub mod exhaustive;
 pub mod fixed;
 pub mod format;
 pub mod intention;
@@ -45,12 +47,15 @@ pub mod lstm;
 pub mod math;
 pub mod model;
 pub mod planner;
+pub mod prediction;
 pub mod temperature;
 
 pub use anticipator::Anticipator;
-pub use beam::{Beam, Decoder, Prediction, Score, argmax, beam_search, exhaustive};
+pub use beam::beam_search;
+pub use decoder::Decoder;
 pub use encoder::{Encoder, Window};
 pub use error::{Error, Field, LoadError};
+pub use exhaustive::exhaustive;
 #[cfg(target_endian = "little")]
 pub use format::load_in_place;
 pub use format::{Blob, Header, ScalarKind, SectionKind, SectionRef, blob_len, encode, encode_raw, load, read_header};
@@ -58,4 +63,5 @@ pub use intention::IntentionTracker;
 pub use lstm::{CellInput, LstmState, lstm_step};
 pub use model::{Activation, ContextMode, DecoderStart, Dims, Layout, LstmWeights, Model, ModelKind};
 pub use planner::{Candidates, CoopDims, CoopLoadError, CoopModel, Plan, PlanError, WeightedFuture, plan};
+pub use prediction::{Beam, Prediction, Score, argmax};
 pub use temperature::Temperature;

@@ -6,7 +6,7 @@ mod common;
 
 use common::{Gen, anticipation_dims};
 use predictor_core::{
-    Anticipator, ContextMode, Error, Field, LstmState, Model, argmax, beam::decoder_step, capacity::MAX_VOCAB,
+    Anticipator, ContextMode, Error, Field, LstmState, Model, argmax, capacity::MAX_VOCAB, decoder::decoder_step,
     exhaustive,
 };
 

@@ -7,7 +7,7 @@ mod common;
 
 use common::{Gen, anticipation_dims, intention_dims};
 use predictor_core::{
-    Activation, Anticipator, ContextMode, DecoderStart, Dims, IntentionTracker, Model, beam::first_input, exhaustive,
+    Activation, Anticipator, ContextMode, DecoderStart, Dims, IntentionTracker, Model, decoder::first_input, exhaustive,
 };
 
 /// Reference weights, split by PyTorch tensor name, in f64.

@@ -432,7 +432,7 @@ pub fn decoding(ds: &Dataset, setup: &Setup, params: &DecodingParams) -> Result<
             let g = ant.predict(n, 1, last).map_err(EvalError::Core)?;
             let b = ant.predict(n, params.beams, last).map_err(EvalError::Core)?;
             let ctx = ant.context().map_err(EvalError::Core)?;
-            let first = predictor_core::beam::first_input(&model, last).map_err(EvalError::Core)?;
+            let first = predictor_core::decoder::first_input(&model, last).map_err(EvalError::Core)?;
             let (mut best, mut best_lp, mut mass, mut visited) = (Vec::new(), f32::NEG_INFINITY, 0.0f64, 0usize);
             predictor_core::exhaustive(&model, &ctx, first, n, &mut |seq: &[u8], lp: f32| {
                 visited += 1;

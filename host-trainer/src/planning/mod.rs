@@ -13,7 +13,7 @@ pub use coop_file::{CoopSpec, END_NAME, human_vocabulary, parse_coop, read_coop,
 use crate::data::Dataset;
 use crate::error::AppError;
 use crate::eval::{EvalError, HostAnticipator};
-use predictor_core::beam::first_input;
+use predictor_core::decoder::first_input;
 use predictor_core::planner::{path_reward, plan_visit};
 use predictor_core::{Candidates, ContextMode, Model, Plan, PlanError, Prediction, exhaustive};
 use serde::Serialize;

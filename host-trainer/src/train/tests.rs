@@ -514,8 +514,8 @@ fn supports_sizes_beyond_the_controller() {
 /// The trainer's forward pass and predictor-core's inference give the same probabilities.
 #[test]
 fn forward_matches_predictor_core() {
-    use predictor_core::beam::{decoder_step, first_input};
     use predictor_core::capacity::MAX_VOCAB;
+    use predictor_core::decoder::{decoder_step, first_input};
     use predictor_core::{Encoder, IntentionTracker, Model};
 
     let ds = random_dataset(10, 8, (6, 14), 5, 3);

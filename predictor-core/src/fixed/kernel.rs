@@ -1111,6 +1111,8 @@ mod dsp {
     ///
     /// # Safety
     /// `q` is on the Dsp16 path (word-aligned weights and input, even segment offsets).
+    // One inline-assembly block: its lines are the loop's instructions, one per line, as in every kernel here.
+    #[allow(clippy::too_many_lines)]
     pub(super) unsafe fn fill_z_i16(q: &super::Quads<'_, '_>, q0: usize, out: &mut [[i32; 4]]) {
         let Some(mut job) = Fill::new(q, q0, out) else { return };
         let m4 = [q.m_layer.unwrap_or(0) as u16; 4];

@@ -7,10 +7,10 @@
 //! planner's tie-break), found without a division; its value `num / den` (Q16, the quotient truncated toward zero)
 //! is computed once. Integer arithmetic is exact, so every target agrees bit for bit; no float operation runs.
 
-use crate::beam::Beam;
 use crate::capacity::MAX_PLAN_HORIZON;
 use crate::planner::blob::load_tables;
 use crate::planner::{Candidates, CoopDims, CoopLoadError, PlanError, check_request, choose};
+use crate::prediction::Beam;
 
 /// A validated cooperation model with rewards in Q16 (`round(R * 2^16)`), over borrowed tables laid out as
 /// [`crate::planner::CoopModel`]'s: index `(s * V + h) * R + r`.

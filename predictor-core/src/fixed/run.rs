@@ -4,11 +4,13 @@ use super::arith::{log_softmax_q16, prob_q30};
 use super::kernel::XBuf;
 use super::lstm::{QInput, QState, qembed, qlogits, qlstm_step, step_dense};
 use super::model::QModel;
-use crate::beam::{Decoder, Prediction, Score, check_request, first_input_for, search_from_slot0};
+use crate::beam::{check_request, search_from_slot0};
 use crate::capacity::{MAX_EMBED, MAX_VOCAB};
+use crate::decoder::{Decoder, first_input_for};
 use crate::encoder::Window;
 use crate::error::{Error, Field};
 use crate::model::{ContextMode, ModelKind};
+use crate::prediction::{Prediction, Score};
 
 /// Fixed-point scores: log-probabilities in Q16 nats (saturating sums), probabilities in Q30.
 impl Score for i32 {

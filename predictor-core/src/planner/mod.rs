@@ -49,8 +49,8 @@ pub use blob::{
 pub use error::{CoopField, CoopLoadError, PlanError};
 pub use model::{CoopDims, CoopModel};
 
-use crate::beam::Beam;
 use crate::capacity::{MAX_PLAN_CANDIDATES, MAX_PLAN_HORIZON};
+use crate::prediction::Beam;
 
 /// A predicted future: human actions and their probability.
 pub trait WeightedFuture {

@@ -131,7 +131,7 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]
     };
     let mut lp = [0.0f32; predictor_core::capacity::MAX_VOCAB];
     let t0 = w.platform().counter();
-    predictor_core::beam::decoder_step(black_box(&model), 3, &mut state, &mut lp);
+    predictor_core::decoder::decoder_step(black_box(&model), 3, &mut state, &mut lp);
     let t1 = w.platform().counter();
     report(w, clock, "decoder_step", 1, (t0, t1), black_box(lp.iter().sum()));
     let t0 = w.platform().counter();

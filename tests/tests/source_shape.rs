@@ -1,5 +1,6 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
-//! No import circle between the source files of `predictor-core`, `fw-common` and `firmware-sim`.
+//! The shape of the sources: no import circle between the files of `predictor-core`, `fw-common` and
+//! `firmware-sim`, and no file of the core longer than a reader can take in.
 //!
 //! A circle (a.rs uses b.rs, which uses a.rs) means neither file can be read, tested or moved without the other.
 //! This check reads the sources as text (no compiler), so it is fast and runs on every `cargo test`:
@@ -540,6 +541,41 @@ fn report(root: &Path) -> (Crate, String) {
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// Longest non-test source file of the core, in lines. The assembly kernels (`asm!` and `global_asm!` listings, one
+/// instruction per line) are exempt; a file's own `#[cfg(test)]` module does not count.
+const MAX_CORE_FILE_LINES: usize = 600;
+
+/// The lines of `src` before its test module (a `#[cfg(test)]` line followed by a `mod` line), or all of them.
+fn non_test_lines(src: &str) -> usize {
+    let lines: Vec<&str> = src.lines().collect();
+    let test_module = lines.windows(2).position(|w| {
+        w[0].trim() == "#[cfg(test)]" && (w[1].trim_start().starts_with("mod ") || w[1].trim_start().starts_with("#["))
+    });
+    test_module.unwrap_or(lines.len())
+}
+
+#[test]
+fn core_files_stay_short() {
+    let (krate, _) = report(&workspace().join(CRATE_ROOTS[0]));
+    let mut long = Vec::new();
+    for file in &krate.files {
+        let src = std::fs::read_to_string(&file.path).unwrap();
+        let assembly = src.contains("asm!(");
+        let n = non_test_lines(&src);
+        if !assembly && n > MAX_CORE_FILE_LINES {
+            long.push(format!("{}: {n} lines", file.path.display()));
+        }
+    }
+    assert!(
+        long.is_empty(),
+        "core files over {MAX_CORE_FILE_LINES} lines (split them by concern):\n{}",
+        long.join("\n")
+    );
+    // The count itself: a file with a test module counts up to it.
+    assert_eq!(non_test_lines("a\nb\n#[cfg(test)]\nmod tests {\n}\n"), 2);
+    assert_eq!(non_test_lines("a\nb\n"), 2);
 }
 
 #[test]
