@@ -36,7 +36,7 @@ static ZERO_COLUMN: [f32; GATE_ROWS] = [0.0; GATE_ROWS];
 
 /// The decoder's weights in column-major order, each column padded with zero rows to a multiple of eight.
 #[derive(Clone)]
-pub(crate) struct Columns {
+pub struct Columns {
     /// Padded gate rows, `(4 H).next_multiple_of(8)`: the stride of `w_hh` and `w_ih`.
     gates: usize,
     /// Padded projection rows, `V.next_multiple_of(8)`: the stride of `proj`.

@@ -5,11 +5,9 @@
 //! W frames in a ring and re-encodes them from the zero state whenever a context is asked for (the paper's W = 3):
 //! its per-frame cost is the embedding only, and each context costs W LSTM steps.
 
+use crate::backend::Backend;
 use crate::capacity::MAX_EMBED;
 use crate::error::{Error, Field};
-use crate::lstm::{CellInput, LstmState, lstm_step};
-use crate::math::all_finite;
-use crate::math::dense;
 use crate::model::{ContextMode, Model};
 
 /// The last `W` embedded frames, oldest first (`T` is `f32` on the float path, `i16` on the fixed-point path).
@@ -71,92 +69,78 @@ impl<const W: usize, T: Copy + Default> Default for Window<W, T> {
     }
 }
 
-/// The encoder of a model, with room for a window of up to `W` frames.
+/// The streaming encoder over a model of either number system ([`Backend`]); [`Encoder`] is the float one and
+/// [`crate::fixed::QEncoder`] the fixed-point one. Its memory is this struct: the model's view, one state and a
+/// window of `W` embeddings.
 #[derive(Clone, Copy, Debug)]
-pub struct Encoder<'m, const W: usize> {
-    model: Model<'m>,
-    state: LstmState,
-    window: Window<W>,
+pub struct EncoderOf<M: Backend, const W: usize> {
+    model: M,
+    state: M::State,
+    window: Window<W, M::Embedding>,
     frames: u32,
 }
 
-impl<'m, const W: usize> Encoder<'m, W> {
+/// The float encoder.
+pub type Encoder<'m, const W: usize> = EncoderOf<Model<'m>, W>;
+
+impl<M: Backend, const W: usize> EncoderOf<M, W> {
     /// An encoder in its reset state. Fails when the model's window is longer than `W`.
-    pub fn new(model: Model<'m>) -> Result<Self, Error> {
+    pub fn new(model: M) -> Result<Self, Error> {
         if let ContextMode::Window(w) = model.dims().context
             && usize::from(w) > W
         {
             return Err(Error::OutOfRange { field: Field::Window, value: usize::from(w), max: W });
         }
-        Ok(Encoder { model, state: LstmState::ZERO, window: Window::new(), frames: 0 })
+        Ok(EncoderOf { model, state: M::ZERO_STATE, window: Window::new(), frames: 0 })
     }
 
     /// The model.
-    pub fn model(&self) -> &Model<'m> {
+    pub fn model(&self) -> &M {
         &self.model
     }
 
-    /// Forgets every observed frame: zero state, empty window.
+    /// Forgets every observed frame.
     pub fn reset(&mut self) {
-        self.state = LstmState::ZERO;
+        self.state = M::ZERO_STATE;
         self.window.clear();
         self.frames = 0;
     }
 
-    /// Frames observed since the last reset (saturating).
+    /// Frames taken since the last reset (saturating).
     pub fn frames_seen(&self) -> u32 {
         self.frames
     }
 
-    /// Takes one frame of F features. A frame of the wrong length or holding NaN or an infinity is rejected and
-    /// leaves the encoder as it was.
-    pub fn step(&mut self, frame: &[f32]) -> Result<(), Error> {
+    /// Takes one frame of F features: embeds it and, for a streaming model, advances the state (left as it was
+    /// when the step fails); a window model keeps the embedding instead.
+    pub fn step(&mut self, frame: &[M::Frame]) -> Result<(), Error> {
         let dims = self.model.dims();
         let f = usize::from(dims.features);
         if frame.len() != f {
             return Err(Error::FrameLength { expected: f, got: frame.len() });
         }
-        if !all_finite(frame) {
-            let index = frame.iter().position(|x| !x.is_finite()).unwrap_or(0);
-            return Err(Error::NonFiniteFrame { index });
-        }
-        let mut e = [0.0f32; MAX_EMBED];
-        let out = e.get_mut(..usize::from(dims.embed)).unwrap_or(&mut []);
-        dense(self.model.embed_w, self.model.embed_b, frame, f, dims.activation, out);
-        if !all_finite(out) {
-            return Err(Error::NonFiniteState);
-        }
-        match dims.context {
-            ContextMode::Streaming => {
-                // Untouched on failure (see `lstm_step`): the state stays as it was.
-                if !lstm_step(&self.model.encoder, CellInput::Dense(&e), &mut self.state) {
-                    return Err(Error::NonFiniteState);
-                }
-            }
-            ContextMode::Window(w) => self.window.push(&e, usize::from(w)),
-        }
+        let window = &mut self.window;
+        self.model.take_frame(frame, &mut self.state, |e, w| window.push(e, w))?;
         self.frames = self.frames.saturating_add(1);
         Ok(())
     }
 
-    /// The context: the encoder's final state over what has been observed (see the module docs for the two modes).
-    /// Before any frame it is the zero state. Fails only when re-encoding a window overflows.
-    pub fn context(&self) -> Result<LstmState, Error> {
-        let mut s = LstmState::ZERO;
+    /// The context over the frames observed so far.
+    pub fn context(&self) -> Result<M::State, Error> {
+        let mut s = M::ZERO_STATE;
         self.context_into(&mut s)?;
         Ok(s)
     }
 
-    /// [`Encoder::context`] written into `out` (the beam search's first state slot), saving a copy on the stack.
-    pub fn context_into(&self, out: &mut LstmState) -> Result<(), Error> {
+    /// [`EncoderOf::context`] into `out`: the state itself (streaming), or the window's embeddings encoded from the
+    /// zero state (window).
+    pub fn context_into(&self, out: &mut M::State) -> Result<(), Error> {
         match self.model.dims().context {
             ContextMode::Streaming => *out = self.state,
             ContextMode::Window(w) => {
-                *out = LstmState::ZERO;
+                *out = M::ZERO_STATE;
                 for e in self.window.iter(usize::from(w)) {
-                    if !lstm_step(&self.model.encoder, CellInput::Dense(e), out) {
-                        return Err(Error::NonFiniteState);
-                    }
+                    self.model.encode(e, out)?;
                 }
             }
         }

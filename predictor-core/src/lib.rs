@@ -32,6 +32,7 @@
 //! ```
 
 pub mod anticipator;
+pub mod backend;
 pub mod beam;
 pub mod capacity;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
@@ -50,16 +51,17 @@ pub mod planner;
 pub mod prediction;
 pub mod temperature;
 
-pub use anticipator::Anticipator;
+pub use anticipator::{Anticipator, AnticipatorOf};
+pub use backend::Backend;
 pub use beam::beam_search;
 pub use decoder::Decoder;
-pub use encoder::{Encoder, Window};
+pub use encoder::{Encoder, EncoderOf, Window};
 pub use error::{Error, Field, LoadError};
 pub use exhaustive::exhaustive;
 #[cfg(target_endian = "little")]
 pub use format::load_in_place;
 pub use format::{Blob, Header, ScalarKind, SectionKind, SectionRef, blob_len, encode, encode_raw, load, read_header};
-pub use intention::IntentionTracker;
+pub use intention::{IntentionTracker, IntentionTrackerOf};
 pub use lstm::{CellInput, LstmState, lstm_step};
 pub use model::{Activation, ContextMode, DecoderStart, Dims, Layout, LstmWeights, Model, ModelKind};
 pub use planner::{Candidates, CoopDims, CoopLoadError, CoopModel, Plan, PlanError, WeightedFuture, plan};

@@ -436,7 +436,7 @@ fn check_anticipation(seed: u64, kind: WeightKind, per_matrix: bool, context: Co
     for (k, x) in fs.iter().enumerate() {
         ant.step(&as_i16(x)).unwrap();
         let (h, c) = r.context(&t, &fs[..=k]);
-        let ctx = ant.encoder().context();
+        let ctx = ant.encoder().context().unwrap();
         assert_eq!(ctx.h[..4].iter().map(|&v| i128::from(v)).collect::<Vec<_>>(), h, "seed {seed} frame {k}: h");
         assert_eq!(ctx.c[..4].iter().map(|&v| i128::from(v)).collect::<Vec<_>>(), c, "seed {seed} frame {k}: c");
         let mut all = r.enumerate(&t, &h, &c, 4, 3);

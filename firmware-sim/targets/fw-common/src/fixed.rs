@@ -55,10 +55,10 @@ pub mod calls {
         a.predict(horizon, width, last_action)
     }
 
-    /// `QEncoder::context`.
+    /// `QEncoder::context` (which cannot fail on integers: the zero state is never returned).
     #[inline(never)]
     pub fn context(a: &FwQAnticipator<'_>) -> QState {
-        a.encoder().context()
+        a.encoder().context().unwrap_or(QState::ZERO)
     }
 
     /// `QIntentionTracker::step`, copying the distribution into `out`; returns V.
@@ -71,10 +71,10 @@ pub mod calls {
         Ok(p.len())
     }
 
-    /// The tracker's context.
+    /// The tracker's context (as [`context`]).
     #[inline(never)]
     pub fn intention_context(t: &FwQTracker<'_>) -> QState {
-        t.encoder().context()
+        t.encoder().context().unwrap_or(QState::ZERO)
     }
 
     /// `predictor_core::fixed::load_coop_q16`.
