@@ -15,7 +15,9 @@
 use crate::data::Dataset;
 use crate::train::Windows;
 use predictor_core::fixed::{QAnticipator, QIntentionTracker, QModel};
-use predictor_core::{Anticipator, ContextMode, Dims, Error as CoreError, IntentionTracker, Model, ModelKind};
+use predictor_core::{
+    AnticipatorOf, ContextMode, Dims, Error as CoreError, HostModel, IntentionTracker, Model, ModelKind,
+};
 use serde::Serialize;
 use std::fmt;
 
@@ -26,8 +28,9 @@ pub const HOST_BEAMS: usize = 32;
 /// Horizon capacity of the host's predictor.
 pub const HOST_HORIZON: usize = 16;
 
-/// The anticipator the host runs: the core's, with capacities for any request the CLI accepts.
-pub type HostAnticipator<'m> = Anticipator<'m, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>;
+/// The anticipator the host runs: the core's on its fastest float backend (the same bits as the controllers'),
+/// with capacities for any request the CLI accepts.
+pub type HostAnticipator<'m> = AnticipatorOf<HostModel<'m>, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>;
 /// The fixed-point anticipator the host runs, with the same capacities.
 pub type HostQAnticipator<'m> = QAnticipator<'m, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>;
 
@@ -78,7 +81,7 @@ impl<'m> HostRunner<'m> {
     /// An anticipator in its reset state.
     pub fn new(model: CoreModel<'m>) -> Result<Self, CoreError> {
         Ok(match model {
-            CoreModel::F32(m) => HostRunner::F32(Box::new(HostAnticipator::new(m)?)),
+            CoreModel::F32(m) => HostRunner::F32(Box::new(HostAnticipator::new(m.into())?)),
             CoreModel::Fixed(m) => HostRunner::Fixed(Box::new(HostQAnticipator::new(m)?), Vec::new()),
         })
     }

@@ -8,6 +8,7 @@
 //! encoder, decodes (as a [`Decoder`]), runs the beam search on its own decoder, and turns a context into an
 //! intention distribution. The trait is sealed: the cross-target guarantee is made for these two only.
 
+use crate::beam::search_from_slot0;
 use crate::capacity::MAX_EMBED;
 use crate::decoder::Decoder;
 use crate::error::Error;
@@ -28,8 +29,8 @@ pub trait Backend: Decoder<State: core::fmt::Debug> + Copy + Sealed {
     type Frame: Copy;
     /// An embedding's element, as a window keeps it.
     type Embedding: Copy + Default + core::fmt::Debug;
-    /// What the beam search keeps beside the model (the AVX2 build's column-major copy of the float decoder;
-    /// nothing elsewhere).
+    /// What the beam search keeps beside the model: nothing for the controllers' backends, the decoder's
+    /// column-major copy for the x86-64 host's `ColumnModel`.
     type Search: Clone + core::fmt::Debug;
     /// The zero (reset) state.
     const ZERO_STATE: Self::State;
@@ -68,9 +69,6 @@ impl Sealed for Model<'_> {}
 impl Backend for Model<'_> {
     type Frame = f32;
     type Embedding = f32;
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    type Search = crate::columns::Columns;
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
     type Search = ();
     const ZERO_STATE: LstmState = LstmState::ZERO;
 
@@ -114,37 +112,18 @@ impl Backend for Model<'_> {
         if lstm_step(&self.encoder, CellInput::Dense(embedding), state) { Ok(()) } else { Err(Error::NonFiniteState) }
     }
 
-    fn search(&self) -> Self::Search {
-        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-        {
-            crate::columns::Columns::new(self)
-        }
-        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
-        {}
-    }
+    fn search(&self) {}
 
     #[inline]
     fn predict_from_slot0<const K: usize, const N: usize>(
         &self,
-        search: &Self::Search,
+        _: &(),
         first: usize,
         horizon: usize,
         width: usize,
         slots: &mut [LstmState; K],
     ) -> Result<Prediction<K, N>, Error> {
-        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-        return crate::columns::search_batched(
-            &crate::columns::ColumnDecoder { model: self, columns: search },
-            first,
-            horizon,
-            width,
-            slots,
-        );
-        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
-        {
-            let () = *search;
-            crate::beam::search_from_slot0(self, first, horizon, width, slots)
-        }
+        search_from_slot0(self, first, horizon, width, slots)
     }
 
     #[inline(always)]

@@ -10,20 +10,23 @@
 //! other target's. The same holds for the one-hot input's column (contiguous, so a child's gates are one vector
 //! addition per eight) and the projection.
 //!
-//! The copies live in the [`crate::Anticipator`] on this target only: [`Columns`] holds
+//! A host opts in with the [`ColumnModel`] backend (`AnticipatorOf<ColumnModel, W, K, N>`, or
+//! [`crate::HostModel`] for the fastest backend of any build); the controllers' [`crate::Anticipator`] has the same
+//! layout on every target. The copies live in that anticipator: [`Columns`] holds
 //! `(MAX_HIDDEN + MAX_VOCAB + 2) * 4 * MAX_HIDDEN + (MAX_HIDDEN + 1) * PROJ_ROWS` f32 (27 712 bytes with the crate's
 //! capacities), built once when the anticipator is made.
 
+use crate::backend::Backend;
 use crate::beam::{
     Cands, Groups, NO_SLOT, beams_of, check_search, expand, group_by_slot, input_of, last_of_group, next_hypotheses,
     offer_finished, root, take_free,
 };
-use crate::capacity::{MAX_HIDDEN, MAX_VOCAB};
+use crate::capacity::{MAX_EMBED, MAX_HIDDEN, MAX_VOCAB};
 use crate::decoder::Decoder;
 use crate::error::Error;
 use crate::lstm::{LstmState, cell, cell_update};
 use crate::math::{exp, gates_in_place, largest, matvec_columns, normalise};
-use crate::model::Model;
+use crate::model::{Dims, Model};
 use crate::prediction::Prediction;
 
 /// Largest gate row count, 4 H: a multiple of eight, so every column of a padded gate matrix fits.
@@ -34,7 +37,8 @@ const _: () = assert!(GATE_ROWS.is_multiple_of(8) && PROJ_ROWS.is_multiple_of(8)
 /// The column of an input beyond the matrix (a static: a local array would be zeroed on every step).
 static ZERO_COLUMN: [f32; GATE_ROWS] = [0.0; GATE_ROWS];
 
-/// The decoder's weights in column-major order, each column padded with zero rows to a multiple of eight.
+/// The decoder's weights in column-major order, each column padded with zero rows to a multiple of eight (what a
+/// [`ColumnModel`]'s anticipator keeps).
 #[derive(Clone)]
 pub struct Columns {
     /// Padded gate rows, `(4 H).next_multiple_of(8)`: the stride of `w_hh` and `w_ih`.
@@ -73,7 +77,7 @@ fn transpose_into(src: &[f32], rows: usize, cols: usize, stride: usize, dst: &mu
 
 impl Columns {
     /// The copies of `model`'s decoder (an anticipation model, its dimensions within the capacities).
-    pub(crate) fn new(model: &Model<'_>) -> Self {
+    pub fn new(model: &Model<'_>) -> Self {
         let w = model.decoder;
         let (rows, v) = (4 * w.hidden, usize::from(model.dims().vocab));
         let (gates, actions) = (rows.next_multiple_of(8).min(GATE_ROWS), v.next_multiple_of(8).min(PROJ_ROWS));
@@ -396,5 +400,100 @@ mod tests {
             out.iter_mut().zip(self).for_each(|(o, v)| *o = v.to_bits());
             out
         }
+    }
+}
+
+/// The float model run with its decoder's column-major copy (x86-64 with AVX2): the same beams as [`Model`], bit for
+/// bit, with the beam search's products across vector lanes. Everything but the search is [`Model`]'s.
+#[derive(Clone, Copy, Debug)]
+pub struct ColumnModel<'m>(pub Model<'m>);
+
+impl<'m> From<Model<'m>> for ColumnModel<'m> {
+    fn from(model: Model<'m>) -> Self {
+        ColumnModel(model)
+    }
+}
+
+impl<'m> core::ops::Deref for ColumnModel<'m> {
+    type Target = Model<'m>;
+    fn deref(&self) -> &Model<'m> {
+        &self.0
+    }
+}
+
+impl Decoder for ColumnModel<'_> {
+    type State = LstmState;
+    type Score = f32;
+    type Shared = <Model<'static> as Decoder>::Shared;
+    const SHARED: Self::Shared = <Model<'static> as Decoder>::SHARED;
+    fn vocab(&self) -> usize {
+        self.0.vocab()
+    }
+    fn end_action(&self) -> Option<u8> {
+        self.0.end_action()
+    }
+    fn share(&self, state: &LstmState, shared: &mut Self::Shared) {
+        self.0.share(state, shared);
+    }
+    fn decode(
+        &self,
+        shared: &Self::Shared,
+        input: usize,
+        from: Option<&LstmState>,
+        state: &mut LstmState,
+        lp: &mut [f32; MAX_VOCAB],
+    ) -> Result<(), Error> {
+        self.0.decode(shared, input, from, state, lp)
+    }
+}
+
+impl crate::backend::Sealed for ColumnModel<'_> {}
+
+impl Backend for ColumnModel<'_> {
+    type Frame = f32;
+    type Embedding = f32;
+    type Search = Columns;
+    const ZERO_STATE: LstmState = LstmState::ZERO;
+
+    fn dims(&self) -> &Dims {
+        self.0.dims()
+    }
+
+    #[inline(always)]
+    fn take_frame<F: FnOnce(&[f32; MAX_EMBED], usize)>(
+        &self,
+        frame: &[f32],
+        state: &mut LstmState,
+        keep: F,
+    ) -> Result<(), Error> {
+        self.0.take_frame(frame, state, keep)
+    }
+
+    #[inline(always)]
+    fn encode(&self, embedding: &[f32; MAX_EMBED], state: &mut LstmState) -> Result<(), Error> {
+        self.0.encode(embedding, state)
+    }
+
+    fn search(&self) -> Columns {
+        Columns::new(&self.0)
+    }
+
+    fn predict_from_slot0<const K: usize, const N: usize>(
+        &self,
+        columns: &Columns,
+        first: usize,
+        horizon: usize,
+        width: usize,
+        slots: &mut [LstmState; K],
+    ) -> Result<Prediction<K, N>, Error> {
+        search_batched(&ColumnDecoder { model: &self.0, columns }, first, horizon, width, slots)
+    }
+
+    fn intention(&self, context: &LstmState, out: &mut [f32]) -> Result<(), Error> {
+        self.0.intention(context, out)
+    }
+
+    fn argmax(probabilities: &[f32]) -> Option<usize> {
+        <Model<'_> as Backend>::argmax(probabilities)
     }
 }

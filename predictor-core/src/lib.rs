@@ -53,6 +53,16 @@ pub mod temperature;
 
 pub use anticipator::{Anticipator, AnticipatorOf};
 pub use backend::Backend;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+pub use columns::{ColumnModel, Columns};
+/// The fastest float backend of this build, for hosts: [`ColumnModel`] on x86-64 with AVX2, [`Model`] elsewhere
+/// (the same outputs, bit for bit). `HostModel::from(model)` makes one.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+pub type HostModel<'m> = ColumnModel<'m>;
+/// The fastest float backend of this build, for hosts: `ColumnModel` on x86-64 with AVX2, [`Model`] elsewhere
+/// (the same outputs, bit for bit). `HostModel::from(model)` makes one.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+pub type HostModel<'m> = Model<'m>;
 pub use beam::beam_search;
 pub use decoder::Decoder;
 pub use encoder::{Encoder, EncoderOf, Window};
