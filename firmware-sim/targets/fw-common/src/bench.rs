@@ -5,7 +5,7 @@
 //! compared).
 
 use crate::Platform;
-use crate::run::Clock;
+use crate::platform::Clock;
 use crate::trace::Writer;
 use core::hint::black_box;
 use predictor_core::math::{dot, exp, log_softmax, matvec, sigmoid, sigmoid_in_place, tanh, tanh_in_place};

@@ -1,5 +1,5 @@
-//! The loop for fixed-point models (scalar kind int8 or int16): the same ticks, predictions and trace as the float
-//! loop, on integers. The model is read in place from the blob (no weight buffer) and the frames of a fixed-point
+//! The fixed-point path of the loop ([`crate::path`]; scalar kind int8 or int16): the same ticks, predictions and
+//! trace as the float path, on integers. The model is read in place from the blob (no weight buffer) and the frames of a fixed-point
 //! scenario are i16 readings in the model's input format, stored in the suite as sign-extended i32
 //! ([`crate::input`]).
 //!
@@ -9,16 +9,16 @@
 //! (the value Q16; `predictor_core::fixed::plan`, rewards loaded to Q16 by integer operations). The scenario line's
 //! kind is `qa` or `qi`; the cooperation model's `C` line is the float loop's.
 //!
-//! Nothing here executes a float operation: with the `fixed-only` feature the image holds no float code at all,
-//! which the cross-target tests check on the RV32 image's symbols.
+//! Nothing on this path executes a float operation: the cross-target tests check on the RV32 image's symbols that
+//! nothing [`calls`] reaches is a float routine.
 
 use crate::input::Scenario;
-use crate::run::{Clock, cost_line, error_line, load_failed, scenario_start};
-use crate::trace::{Writer, plan_error_code};
-use crate::{CoopBuffers, FRAME_CAP, Platform};
+use crate::path::{FwPrediction, Path};
+use crate::{CoopBuffers, FRAME_CAP};
 use predictor_core::capacity::MAX_VOCAB;
-use predictor_core::fixed::{QCoopModel, QModel, QState};
-use predictor_core::{Dims, Error, LoadError, ModelKind};
+use predictor_core::fixed::{QCoopModel, QModel, QPlan, QState};
+use predictor_core::planner::{CoopDims, CoopLoadError, PlanError};
+use predictor_core::{Dims, Error, LoadError};
 
 /// The fixed-point anticipator the firmware runs.
 pub type FwQAnticipator<'m> =
@@ -103,181 +103,91 @@ pub mod calls {
 /// A frame buffer at word alignment, as a controller's DMA buffer would be: the core's word-load kernels read
 /// aligned frames (others go through its portable kernels, with the same results).
 #[repr(C, align(4))]
-struct FrameBuf([i16; FRAME_CAP]);
+pub struct FrameBuf([i16; FRAME_CAP]);
 
-/// The fixed-point planner of a scenario: its cooperation model (rewards in Q16) and plan horizon.
-type QPlanner<'c> = Option<(QCoopModel<'c>, usize)>;
+/// The fixed-point path: i16 frames, models read in place from the blob, every value traced as the two's-complement
+/// bits of its integer (tags `p`, `b`, `a`, `x`, `y`, `i`; scenario kinds `qa`, `qi`).
+pub struct Fixed;
 
-/// Loads the scenario's cooperation model for the fixed-point planner (traced as the float loop's `C` line).
-fn planner<'c, P: Platform>(
-    idx: u32,
-    sc: &Scenario<'_>,
-    dims: &Dims,
-    coop: &'c mut CoopBuffers<'_>,
-    w: &mut Writer<'_, P>,
-) -> QPlanner<'c> {
-    crate::run::load_planner(
-        idx,
-        sc,
-        dims,
-        w,
-        move || calls::load_coop(sc.coop, &mut *coop.next, &mut *coop.reward_q16),
-        |m: &QCoopModel<'_>| *m.dims(),
-    )
-}
+impl Path for Fixed {
+    type Model<'m> = QModel<'m>;
+    type Anticipator<'m> = FwQAnticipator<'m>;
+    type Tracker<'m> = FwQTracker<'m>;
+    type Frame = i16;
+    type FrameBuf = FrameBuf;
+    type Score = i32;
+    type State = QState;
+    type Coop<'c> = QCoopModel<'c>;
+    type Plan = QPlan;
+    const KINDS: [&'static str; 2] = ["qa", "qi"];
+    const TAGS: [&'static str; 6] = ["p", "b", "a", "x", "y", "i"];
+    const FRAME_BUF: FrameBuf = FrameBuf([0; FRAME_CAP]);
 
-fn words<P: Platform>(w: &mut Writer<'_, P>, tag: &str, tick: u32, values: impl Iterator<Item = u32>) {
-    w.start(tag, tick);
-    for v in values {
-        w.word(v);
+    fn load<'a>(blob: &'a [u8], _: &'a mut [f32]) -> Result<QModel<'a>, LoadError> {
+        calls::load(blob)
     }
-    w.end();
-}
-
-fn context_lines<P: Platform>(w: &mut Writer<'_, P>, tick: u32, hidden: usize, ctx: &QState) {
-    words(w, "x", tick, ctx.h.iter().take(hidden).map(|&v| i32::from(v) as u32));
-    words(w, "y", tick, ctx.c.iter().take(hidden).map(|&v| v as u32));
-}
-
-/// Runs one fixed-point scenario (the blob's header names a fixed-point scalar kind).
-pub fn run_scenario<P: Platform>(
-    idx: u32,
-    sc: &Scenario<'_>,
-    coop: &mut CoopBuffers<'_>,
-    w: &mut Writer<'_, P>,
-    clock: Clock,
-) {
-    let t0 = w.platform().counter();
-    let loaded: Result<QModel<'_>, LoadError> = calls::load(sc.blob);
-    let t1 = w.platform().counter();
-    let model = match loaded {
-        Ok(m) => m,
-        Err(e) => return load_failed(idx, sc, &e, w),
-    };
-    let d = *model.dims();
-    let anticipation = d.kind == ModelKind::Anticipation;
-    scenario_start(idx, sc, &d, if anticipation { "qa" } else { "qi" }, clock.instructions(t0, t1), w);
-    if anticipation {
-        let planner = planner(idx, sc, &d, coop, w);
-        anticipate(sc, model, planner, w, clock);
-    } else {
-        intention(sc, model, w, clock);
+    fn dims(model: &QModel<'_>) -> Dims {
+        *model.dims()
     }
-    w.start("Z", idx);
-    w.end();
-}
-
-fn anticipate<P: Platform>(
-    sc: &Scenario<'_>,
-    model: QModel<'_>,
-    planner: QPlanner<'_>,
-    w: &mut Writer<'_, P>,
-    clock: Clock,
-) {
-    let hidden = usize::from(model.dims().hidden);
-    let mut a = match FwQAnticipator::new(model) {
-        Ok(a) => a,
-        Err(e) => return error_line(w, 0, "new", &e),
-    };
-    let mut buf = FrameBuf([0; FRAME_CAP]);
-    let every = u32::from(sc.predict_every);
-    let (horizon, width) = (usize::from(sc.horizon), usize::from(sc.width));
-    // The world state the planner plans from.
-    let mut state = planner.as_ref().map_or(0, |(c, _)| c.dims().initial);
-    for tick in 0..sc.frames {
-        let Some(frame) = sc.frame_i16(tick as usize, &mut buf.0) else { break };
-        let due = (tick + 1) % every == 0;
-        w.platform().paint_stack();
-        let t0 = w.platform().counter();
-        let stepped: Result<(), Error> = calls::step(&mut a, frame);
-        let t1 = w.platform().counter();
-        let predicted = if due { Some(calls::predict(&mut a, horizon, width, sc.last_action)) } else { None };
-        let t2 = w.platform().counter();
-        let planned = match (&predicted, &planner) {
-            (Some(Ok(pred)), Some((coop, h))) => Some(calls::plan(coop, state, pred, *h)),
-            _ => None,
-        };
-        let t2p = w.platform().counter();
-        let stack = w.platform().stack_used();
-        let t3 = w.platform().counter();
-        let ctx = if due { Some(calls::context(&a)) } else { None };
-        let t4 = w.platform().counter();
-        if let Err(e) = stepped {
-            error_line(w, tick, "step", &e);
-        }
-        match predicted {
-            Some(Ok(pred)) => {
-                w.start("p", tick);
-                w.dec(pred.beams.len() as u32);
-                w.word(pred.mass as u32);
-                w.end();
-                for (i, beam) in pred.beams.iter().enumerate() {
-                    w.start("b", tick);
-                    w.dec(i as u32);
-                    w.hex_bytes(&beam.actions);
-                    w.word(beam.log_prob as u32);
-                    w.word(beam.prob as u32);
-                    w.end();
-                }
-                match (&planned, &planner) {
-                    (Some(Ok(plan)), Some((coop, _))) => {
-                        w.start("a", tick);
-                        w.dec(u32::from(state));
-                        w.dec(u32::from(plan.first()));
-                        w.hex_bytes(plan.actions());
-                        w.word(plan.value as u32);
-                        w.dec(plan.candidate as u32);
-                        w.end();
-                        // The world moves by the most probable human action and the robot's first action.
-                        let human = pred.beams.first().and_then(|b| b.actions.first().copied());
-                        if let Some((next, _)) = human.and_then(|h| coop.step(state, h, plan.first())) {
-                            state = next;
-                        }
-                    }
-                    (Some(Err(e)), _) => {
-                        w.start("E", tick);
-                        w.text(" plan");
-                        w.dec(plan_error_code(e));
-                        w.end();
-                    }
-                    _ => {}
-                }
-            }
-            Some(Err(e)) => error_line(w, tick, "predict", &e),
-            None => {}
-        }
-        if let Some(ctx) = ctx {
-            context_lines(w, tick, hidden, &ctx);
-        }
-        let (p, c) = if due { (clock.instructions(t1, t2), clock.instructions(t3, t4)) } else { (0, 0) };
-        let pl = if planned.is_some() { clock.instructions(t2, t2p) } else { 0 };
-        cost_line(w, tick, [clock.instructions(t0, t1), p, c], stack, pl);
+    fn anticipator<'m>(model: QModel<'m>) -> Result<FwQAnticipator<'m>, Error>
+    where
+        'm: 'm, // early-bound, as the trait's lifetime (it appears only in a projection there)
+    {
+        FwQAnticipator::new(model)
     }
-}
-
-fn intention<P: Platform>(sc: &Scenario<'_>, model: QModel<'_>, w: &mut Writer<'_, P>, clock: Clock) {
-    let hidden = usize::from(model.dims().hidden);
-    let mut t = match FwQTracker::new(model) {
-        Ok(t) => t,
-        Err(e) => return error_line(w, 0, "new", &e),
-    };
-    let mut buf = FrameBuf([0; FRAME_CAP]);
-    let mut probs = [0i32; MAX_VOCAB];
-    for tick in 0..sc.frames {
-        let Some(frame) = sc.frame_i16(tick as usize, &mut buf.0) else { break };
-        w.platform().paint_stack();
-        let t0 = w.platform().counter();
-        let stepped = calls::intention_step(&mut t, frame, &mut probs);
-        let t1 = w.platform().counter();
-        let stack = w.platform().stack_used();
-        let t2 = w.platform().counter();
-        let ctx = calls::intention_context(&t);
-        let t3 = w.platform().counter();
-        match stepped {
-            Ok(v) => words(w, "i", tick, probs.iter().take(v).map(|&p| p as u32)),
-            Err(e) => error_line(w, tick, "step", &e),
-        }
-        context_lines(w, tick, hidden, &ctx);
-        cost_line(w, tick, [clock.instructions(t0, t1), 0, clock.instructions(t2, t3)], stack, 0);
+    fn tracker<'m>(model: QModel<'m>) -> Result<FwQTracker<'m>, Error>
+    where
+        'm: 'm, // early-bound, as the trait's lifetime (it appears only in a projection there)
+    {
+        FwQTracker::new(model)
+    }
+    fn frame<'b>(sc: &Scenario<'_>, tick: usize, buf: &'b mut FrameBuf) -> Option<&'b [i16]> {
+        sc.frame_i16(tick, &mut buf.0)
+    }
+    fn step(a: &mut FwQAnticipator<'_>, frame: &[i16]) -> Result<(), Error> {
+        calls::step(a, frame)
+    }
+    fn predict(
+        a: &mut FwQAnticipator<'_>,
+        horizon: usize,
+        width: usize,
+        last: Option<u8>,
+    ) -> Result<FwPrediction<i32>, Error> {
+        calls::predict(a, horizon, width, last)
+    }
+    fn context(a: &FwQAnticipator<'_>) -> Result<QState, Error> {
+        Ok(calls::context(a))
+    }
+    fn intention_step(t: &mut FwQTracker<'_>, frame: &[i16], out: &mut [i32; MAX_VOCAB]) -> Result<usize, Error> {
+        calls::intention_step(t, frame, out)
+    }
+    fn intention_context(t: &FwQTracker<'_>) -> Result<QState, Error> {
+        Ok(calls::intention_context(t))
+    }
+    fn load_coop<'c>(blob: &[u8], coop: &'c mut CoopBuffers<'_>) -> Result<QCoopModel<'c>, CoopLoadError> {
+        calls::load_coop(blob, &mut *coop.next, &mut *coop.reward_q16)
+    }
+    fn coop_dims(coop: &QCoopModel<'_>) -> CoopDims {
+        *coop.dims()
+    }
+    fn coop_step(coop: &QCoopModel<'_>, state: u8, human: u8, robot: u8) -> Option<u8> {
+        coop.step(state, human, robot).map(|(next, _)| next)
+    }
+    fn plan(
+        coop: &QCoopModel<'_>,
+        state: u8,
+        prediction: &FwPrediction<i32>,
+        horizon: usize,
+    ) -> Result<QPlan, PlanError> {
+        calls::plan(coop, state, prediction, horizon)
+    }
+    fn plan_fields(plan: &QPlan) -> (u8, &[u8], u32, usize) {
+        (plan.first(), plan.actions(), plan.value as u32, plan.candidate)
+    }
+    fn bits(score: i32) -> u32 {
+        score as u32
+    }
+    fn state_bits(state: &QState, cell: bool, i: usize) -> Option<u32> {
+        if cell { state.c.get(i).map(|&v| v as u32) } else { state.h.get(i).map(|&v| i32::from(v) as u32) }
     }
 }

@@ -20,9 +20,10 @@
 pub mod bench;
 pub mod calls;
 pub mod fixed;
+pub mod float;
 pub mod input;
+pub mod path;
 pub mod platform;
-pub mod run;
 pub mod suite;
 pub mod trace;
 

@@ -39,3 +39,19 @@ pub trait Platform {
 pub type FwAnticipator<'m> = predictor_core::Anticipator<'m, WINDOW_CAP, BEAMS_CAP, HORIZON_CAP>;
 /// The intention tracker the firmware runs.
 pub type FwTracker<'m> = predictor_core::IntentionTracker<'m, WINDOW_CAP>;
+
+/// Turns counter readings into instructions.
+#[derive(Clone, Copy, Debug)]
+pub struct Clock {
+    /// Counter units of one pair of back-to-back readings: what every measured interval includes besides the work.
+    pub overhead: u64,
+}
+
+impl Clock {
+    /// Instructions between readings `t0` and `t1` (overhead removed, rounded; saturates at `u32::MAX`).
+    pub fn instructions(self, t0: u64, t1: u64) -> u32 {
+        let units = t1.wrapping_sub(t0).saturating_sub(self.overhead);
+        let n = (units + COUNTER_UNITS_PER_INSTRUCTION / 2) / COUNTER_UNITS_PER_INSTRUCTION;
+        u32::try_from(n).unwrap_or(u32::MAX)
+    }
+}

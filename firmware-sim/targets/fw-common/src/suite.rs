@@ -1,8 +1,11 @@
-//! The suite loop: every scenario of a suite, each run by the loop of its model's number system ([`crate::run`] for
-//! f32, [`crate::fixed`] for int8 and int16), between the trace's opening and closing lines.
+//! The suite loop: every scenario of a suite, each run by the loop of [`crate::path`] on its model's number system
+//! ([`crate::float`] for f32, [`crate::fixed`] for int8 and int16), between the trace's opening and closing lines.
 
+use crate::fixed::Fixed;
+use crate::float::Float;
 use crate::input::{Scenario, Suite};
-use crate::run::Clock;
+use crate::path::run_scenario;
+use crate::platform::Clock;
 use crate::trace::Writer;
 use crate::{CoopBuffers, FwAnticipator, FwTracker, Platform};
 
@@ -34,8 +37,10 @@ pub fn run_suite<P: Platform>(suite: &[u8], params: &mut [f32], coop: CoopBuffer
             let mut status = STATUS_OK;
             for (idx, sc) in s.scenarios().enumerate() {
                 match sc {
-                    Ok(sc) if is_fixed(&sc) => crate::fixed::run_scenario(idx as u32, &sc, &mut coop, &mut w, clock),
-                    Ok(sc) => crate::run::run_scenario(idx as u32, &sc, params, &mut coop, &mut w, clock),
+                    Ok(sc) if is_fixed(&sc) => {
+                        run_scenario::<Fixed, P>(idx as u32, &sc, params, &mut coop, &mut w, clock)
+                    }
+                    Ok(sc) => run_scenario::<Float, P>(idx as u32, &sc, params, &mut coop, &mut w, clock),
                     Err(e) => {
                         w.start("F", e.code());
                         w.end();
