@@ -477,21 +477,27 @@ pub fn edge_streams() -> Vec<Stream> {
     out
 }
 
-/// A fixed-point copy of a float stream: its model quantized to `kind` (host-trainer's quantizer) and calibrated on
-/// the stream's own frames; the frames are the same (the suite carries them in the model's input format).
+/// A fixed-point copy of a float stream: its model quantized to `kind` (the core's quantizer) and calibrated on the
+/// stream's own frames, with the float blob's sections (the temperature among them); the frames are the same (the
+/// suite carries them in the model's input format).
 pub fn fixed_stream(s: &Stream, kind: predictor_core::fixed::WeightKind) -> Stream {
     let header = predictor_core::read_header(&s.blob).unwrap_or_else(|e| panic!("{}: {e}", s.name));
     let mut params = vec![0.0f32; header.dims.param_count()];
     let model = predictor_core::load(&s.blob, &mut params).unwrap_or_else(|e| panic!("{}: {e}", s.name));
-    let (dims, t) = (*model.dims(), model.temperature());
-    // The temperature goes with the model into its fixed-point copy.
-    let meta = host_trainer::meta::ModelMeta { temperature: (t != 1.0).then_some(t), ..Default::default() };
-    let owned = host_trainer::export::OwnedModel { dims, params, meta };
-    let q = host_trainer::quant::quantize_with_frames(&owned, s.frames.iter().map(Vec::as_slice), kind)
+    let blob = predictor_core::Blob::parse(&s.blob).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+    let sections: Vec<predictor_core::SectionRef<'_>> =
+        blob.sections().map(|x| predictor_core::SectionRef { kind: x.kind, body: x.body }).collect();
+    let mut q = vec![0u8; predictor_core::fixed::quantized_len(&model, kind, &sections)];
+    let n = predictor_core::fixed::quantize(&model, s.frames.iter().map(Vec::as_slice), kind, &sections, &mut q)
         .unwrap_or_else(|e| panic!("{}: {e}", s.name));
+    q.truncate(n);
+    let width = match kind {
+        predictor_core::fixed::WeightKind::I8 => "int8",
+        predictor_core::fixed::WeightKind::I16 => "int16",
+    };
     Stream {
-        name: format!("{} {}", s.name, host_trainer::quant::weight_kind_name(kind)),
-        blob: q.blob,
+        name: format!("{} {width}", s.name),
+        blob: q,
         coop: Vec::new(),
         frames: s.frames.clone(),
         settings: s.settings,

@@ -81,7 +81,7 @@ impl<'m> HostRunner<'m> {
     /// An anticipator in its reset state.
     pub fn new(model: CoreModel<'m>) -> Result<Self, CoreError> {
         Ok(match model {
-            CoreModel::F32(m) => HostRunner::F32(Box::new(HostAnticipator::new(m.into())?)),
+            CoreModel::F32(m) => HostRunner::F32(Box::new(HostAnticipator::new(predictor_core::host_model(m))?)),
             CoreModel::Fixed(m) => HostRunner::Fixed(Box::new(HostQAnticipator::new(m)?), Vec::new()),
         })
     }

@@ -31,13 +31,13 @@ fn bench(c: &mut Criterion) {
     let d = dims(ContextMode::Streaming);
     let p = params(d.param_count());
     let model = Model::new(d, &p).unwrap();
-    let mut ant: HostAnticipator<'_, 0> = AnticipatorOf::new(model.into()).unwrap();
+    let mut ant: HostAnticipator<'_, 0> = AnticipatorOf::new(predictor_core::host_model(model)).unwrap();
     c.bench_function("encoder step (F=32, E=50, H=20)", |b| b.iter(|| ant.step(black_box(&frames[0])).unwrap()));
 
     let d = dims(ContextMode::Window(3));
     let p = params(d.param_count());
     let model = Model::new(d, &p).unwrap();
-    let mut ant: HostAnticipator<'_, 3> = AnticipatorOf::new(model.into()).unwrap();
+    let mut ant: HostAnticipator<'_, 3> = AnticipatorOf::new(predictor_core::host_model(model)).unwrap();
     c.bench_function("full predict (3 frames, K=11, N=8)", |b| {
         b.iter(|| {
             ant.reset();
@@ -52,7 +52,7 @@ fn bench(c: &mut Criterion) {
     let d_live = Dims { has_end: false, ..d };
     let p_live = params(d_live.param_count());
     let live = Model::new(d_live, &p_live).unwrap();
-    let mut ant_live: HostAnticipator<'_, 3> = AnticipatorOf::new(live.into()).unwrap();
+    let mut ant_live: HostAnticipator<'_, 3> = AnticipatorOf::new(predictor_core::host_model(live)).unwrap();
     c.bench_function("full predict, no END (every beam live)", |b| {
         b.iter(|| {
             ant_live.reset();

@@ -56,13 +56,25 @@ pub use backend::Backend;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 pub use columns::{ColumnModel, Columns};
 /// The fastest float backend of this build, for hosts: [`ColumnModel`] on x86-64 with AVX2, [`Model`] elsewhere
-/// (the same outputs, bit for bit). `HostModel::from(model)` makes one.
+/// (the same outputs, bit for bit). [`host_model`] makes one.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 pub type HostModel<'m> = ColumnModel<'m>;
 /// The fastest float backend of this build, for hosts: `ColumnModel` on x86-64 with AVX2, [`Model`] elsewhere
-/// (the same outputs, bit for bit). `HostModel::from(model)` makes one.
+/// (the same outputs, bit for bit). [`host_model`] makes one.
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
 pub type HostModel<'m> = Model<'m>;
+
+/// The [`HostModel`] of a model: its fastest float backend on this build.
+pub fn host_model(model: Model<'_>) -> HostModel<'_> {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        ColumnModel(model)
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    {
+        model
+    }
+}
 pub use beam::beam_search;
 pub use decoder::Decoder;
 pub use encoder::{Encoder, EncoderOf, Window};

@@ -176,7 +176,7 @@ pub fn beam_mass(ds: &Dataset, setup: &Setup, params: &BeamMassParams) -> Result
         if wins.is_empty() {
             return Err(EvalError::Empty.into());
         }
-        let mut ant = Box::new(HostAnticipator::new(model.into()).map_err(EvalError::Core)?);
+        let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(model)).map_err(EvalError::Core)?);
         let mut sums = vec![0.0f64; params.horizons.len() * params.beams.len()];
         for w in &wins.items {
             observe(&mut ant, ds, *w, window)?;
@@ -423,7 +423,7 @@ pub fn decoding(ds: &Dataset, setup: &Setup, params: &DecodingParams) -> Result<
         }
         let v = usize::from(model.dims().vocab);
         let end = model.dims().end_action().map(usize::from);
-        let mut ant = Box::new(HostAnticipator::new(model.into()).map_err(EvalError::Core)?);
+        let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(model)).map_err(EvalError::Core)?);
         let mut c =
             DecodingCounts { support: vec![0; n], hits: [vec![0; n], vec![0; n], vec![0; n]], ..Default::default() };
         for (i, w) in wins.items.iter().enumerate() {

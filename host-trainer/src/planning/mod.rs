@@ -64,7 +64,7 @@ pub fn observe<'m>(
         )));
     }
     let f = ds.feature_names.len();
-    let mut ant = Box::new(HostAnticipator::new(model.into()).map_err(core)?);
+    let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(model)).map_err(core)?);
     let first = match model.dims().context {
         ContextMode::Window(w) => (t + 1).saturating_sub(usize::from(w)),
         ContextMode::Streaming => 0,

@@ -29,10 +29,12 @@ pub(crate) mod layout;
 pub mod lstm;
 pub mod model;
 pub mod plan;
+pub mod quantize;
 pub mod run;
 mod tables;
 
 pub use lstm::{QInput, QState, qlstm_step};
 pub use model::{MATRIX_NAMES, QLayer, QLstm, QModel, WeightKind, load, payload_len, quantize_input};
 pub use plan::{QCoopModel, QPlan, load_coop_q16};
+pub use quantize::{QuantizeError, per_matrix_scales, quantize, quantized_len};
 pub use run::{QAnticipator, QEncoder, QIntentionTracker};

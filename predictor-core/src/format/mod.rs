@@ -336,12 +336,30 @@ pub fn encode_raw(
     let Some(out) = out.get_mut(..needed) else {
         return Err(Error::BufferTooSmall { needed, got });
     };
-    let (head, rest) = out.split_at_mut(HEADER_LEN);
-    let (body, area) = rest.split_at_mut(weights.len());
-    body.copy_from_slice(weights);
-    sections::write_area(sections, area);
-    head.copy_from_slice(&header_bytes(dims, scalar, weights, area_len));
+    if let Some(body) = out.get_mut(HEADER_LEN..HEADER_LEN + weights.len()) {
+        body.copy_from_slice(weights);
+    }
+    finish_in_place(dims, scalar, weights.len(), sections, out);
     Ok(needed)
+}
+
+/// Completes a blob whose `weights_len` bytes of weights already follow the header's place in `out` (the blob's
+/// exact length): writes the section area, then the header with its checksum. The fixed-point writer
+/// ([`crate::fixed::quantize()`]) builds the weights in place and calls this.
+pub(crate) fn finish_in_place(
+    dims: &Dims,
+    scalar: ScalarKind,
+    weights_len: usize,
+    sections: &[SectionRef<'_>],
+    out: &mut [u8],
+) {
+    let (head, rest) = out.split_at_mut(HEADER_LEN.min(out.len()));
+    let (weights, area) = rest.split_at_mut(weights_len.min(rest.len()));
+    sections::write_area(sections, area);
+    let header = header_bytes(dims, scalar, weights, area.len());
+    if head.len() == HEADER_LEN {
+        head.copy_from_slice(&header);
+    }
 }
 
 /// The header for `dims`, `scalar`, `weights` and a section area of `sections_len` bytes, checksum included.
