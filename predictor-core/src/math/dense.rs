@@ -1,7 +1,8 @@
 //! The dense layer and its activations.
 
+use super::arch;
 use super::gates::tanh_in_place;
-use super::matrix::{dense_kernel, matvec};
+use super::matrix::matvec;
 
 /// Activation of the embedding layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -37,7 +38,7 @@ impl Activation {
 /// `out[r] = act(dot(w[r], x) + b[r])` for each row `r` of the row-major `w` (`out.len()` rows of `cols` columns;
 /// a dense layer of the crate, through [`matvec`]).
 pub fn dense(w: &[f32], b: &[f32], x: &[f32], cols: usize, act: Activation, out: &mut [f32]) {
-    let done = dense_kernel(w, b, x, cols, act == Activation::Relu, out);
+    let done = arch::dense(w, b, x, cols, act == Activation::Relu, out);
     let (w_rest, b_rest) = (w.get(done * cols.max(1)..).unwrap_or(&[]), b.get(done..).unwrap_or(&[]));
     let rest = out.get_mut(done..).unwrap_or(&mut []);
     if !rest.is_empty() {

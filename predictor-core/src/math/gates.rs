@@ -1,8 +1,7 @@
 //! The gate functions over slices ([`sigmoid_in_place`], [`tanh_in_place`], an LSTM's gates in one pass), the
 //! shifted exps and the finiteness check, each by the target's kernel where it has one.
 
-#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-use super::arch as kernel;
+use super::arch;
 use super::order::{DOT_LANES, reduce};
 
 /// `v[i] = sigmoid(v[i])` for every element: [`sigmoid`](crate::math::sigmoid) in one loop of its own, so the code exists once and a
@@ -22,16 +21,10 @@ pub fn tanh_in_place(v: &mut [f32]) {
 /// The two gate loops: [`sigmoid`](crate::math::sigmoid) over `v`, or [`tanh`](crate::math::tanh) when `TANH`, by the target's kernel where it has one.
 #[inline(always)]
 fn gate_in_place<const TANH: bool>(v: &mut [f32]) {
-    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-    kernel::cubics::<TANH>(v);
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    super::avx2::cubics::<TANH>(v);
-    #[cfg(not(any(
-        all(target_arch = "arm", target_abi = "eabihf"),
-        all(target_arch = "x86_64", target_feature = "avx2")
-    )))]
-    for x in v.iter_mut() {
-        *x = if TANH { super::scalar::tanh(*x) } else { super::scalar::sigmoid(*x) };
+    if !arch::cubics::<TANH>(v) {
+        for x in v.iter_mut() {
+            *x = if TANH { super::scalar::tanh(*x) } else { super::scalar::sigmoid(*x) };
+        }
     }
 }
 
@@ -42,10 +35,7 @@ fn gate_in_place<const TANH: bool>(v: &mut [f32]) {
 #[cfg_attr(all(target_arch = "x86_64", target_feature = "avx2"), inline(never))]
 #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx2")), inline(always))]
 pub fn gates_in_place(z: &mut [f32], h: usize) {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    super::avx2::gates(z, h);
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
-    {
+    if !arch::gates(z, h) {
         let (if_, rest) = z.split_at_mut((2 * h).min(z.len()));
         let (g_, o_) = rest.split_at_mut(h.min(rest.len()));
         sigmoid_in_place(if_);
@@ -58,11 +48,10 @@ pub fn gates_in_place(z: &mut [f32], h: usize) {
 /// targets an assembly loop of the same operations: a fifth of the compiled loop's flash).
 #[inline(never)]
 pub fn exp_shifted_in_place(v: &mut [f32], m: f32) {
-    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-    kernel::exp_shifted(v, m);
-    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
-    for x in v.iter_mut() {
-        *x = super::scalar::exp(*x - m);
+    if !arch::exp_shifted(v, m) {
+        for x in v.iter_mut() {
+            *x = super::scalar::exp(*x - m);
+        }
     }
 }
 
@@ -72,9 +61,9 @@ pub fn exp_shifted_in_place(v: &mut [f32], m: f32) {
 /// optimisation level).
 #[inline]
 pub fn all_finite(v: &[f32]) -> bool {
-    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-    return kernel::all_finite(v);
-    #[allow(unreachable_code)]
+    if let Some(finite) = arch::all_finite(v) {
+        return finite;
+    }
     let (chunks, rest) = v.as_chunks::<DOT_LANES>();
     let mut acc = [0.0f32; DOT_LANES];
     for c in chunks {

@@ -9,8 +9,8 @@
 //! One file per concern: [`dot()`]'s order and its primitives (`order.rs`), the matrix products and the fused kernels'
 //! entry points (`matrix.rs`), the scalar functions and their tables (`scalar.rs`), the gate loops (`gates.rs`),
 //! the log-softmax and the decoder's head (`softmax.rs`), and the dense layer (`dense.rs`). The target-specific
-//! kernels live in `arch/`, one file per target family, and are chosen below and nowhere else: every kernel computes
-//! exactly the portable code's operations, so the choice never changes a bit.
+//! kernels live in `arch/`, one file per target family, and are chosen in `arch/mod.rs` and nowhere else: every kernel
+//! computes exactly the portable code's operations, so the choice never changes a bit.
 
 mod dense;
 mod gates;
@@ -19,28 +19,15 @@ mod order;
 mod scalar;
 mod softmax;
 
-/// The matrix kernels of ARM hard-float targets: VFP assembly.
-#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-#[path = "arch/vfp.rs"]
-#[allow(unsafe_code)] // VFP assembly: the measured reason is in the module's documentation.
 mod arch;
 
-/// The matrix kernels of every other target: portable blocks of rows (through `avx2` on AVX2 builds).
-#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
-#[path = "arch/portable.rs"]
-mod arch;
-
-/// The x86-64 AVX2 kernels.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-#[path = "arch/avx2.rs"]
-#[allow(unsafe_code)] // AVX2 intrinsics: the measured reason is in the module's documentation.
-mod avx2;
-
+pub(crate) use arch::matvec_columns;
+pub(crate) use arch::{
+    lstm_child as lstm_child_kernel, lstm_gates as lstm_gates_kernel, recurrent as recurrent_kernel,
+};
 pub use dense::{Activation, dense};
 pub use gates::{all_finite, exp_shifted_in_place, gates_in_place, sigmoid_in_place, tanh_in_place};
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-pub(crate) use matrix::matvec_columns;
-pub(crate) use matrix::{lstm_child_kernel, lstm_gates_kernel, recurrent_kernel};
 pub use matrix::{matvec, matvec_add};
 pub use order::{DOT_LANES, dot};
 pub use scalar::{

@@ -1,8 +1,7 @@
 //! The log-softmax and the decoder's head: log-probabilities with their normaliser, and the finiteness check that
 //! turns an overflow into an error.
 
-#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-use super::arch as kernel;
+use super::arch;
 use super::dense::{Activation, dense};
 use super::gates::exp_shifted_in_place;
 
@@ -39,19 +38,19 @@ fn log_softmax_checked(z: &mut [f32]) -> (f32, bool) {
     let z = z.get_mut(..n).unwrap_or(&mut []);
     let m = largest(z);
     // The exps' sum in index order: on ARM hard-float targets one assembly loop (the exps are not kept).
-    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
-    let sum = kernel::exp_sum(z, m);
-    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
-    let sum = {
-        let mut e = [0.0f32; crate::capacity::MAX_VOCAB];
-        let e = e.get_mut(..n).unwrap_or(&mut []);
-        e.copy_from_slice(z);
-        exp_shifted_in_place(e, m);
-        let mut sum = 0.0f32;
-        for &v in e.iter() {
-            sum += v;
+    let sum = match arch::exp_sum(z, m) {
+        Some(sum) => sum,
+        None => {
+            let mut e = [0.0f32; crate::capacity::MAX_VOCAB];
+            let e = e.get_mut(..n).unwrap_or(&mut []);
+            e.copy_from_slice(z);
+            exp_shifted_in_place(e, m);
+            let mut sum = 0.0f32;
+            for &v in e.iter() {
+                sum += v;
+            }
+            sum
         }
-        sum
     };
     normalise(z, m, sum)
 }
@@ -87,9 +86,8 @@ pub fn dense_log_softmax(
     inv_temperature: Option<f32>,
     out: &mut [f32],
 ) -> Option<f32> {
-    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     if inv_temperature.is_none()
-        && let Some((m, sum)) = kernel::head20(w, b, x, cols, out)
+        && let Some((m, sum)) = arch::head20(w, b, x, cols, out)
     {
         let (norm, finite) = normalise(out, m, sum);
         return finite.then_some(norm);

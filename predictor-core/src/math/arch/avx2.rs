@@ -1,13 +1,13 @@
 //! The x86-64 kernels for AVX2 builds (the workspace builds for `x86-64-v3`), with explicit vector instructions.
 //!
-//! The operations are exactly those of the portable code in `super::dot` and `super::scalar`, so the results are the same bits:
+//! The operations are exactly those of the portable code in `crate::math::dot` and `crate::math::scalar`, so the results are the same bits:
 //! - the block of eight rows: two rows per 256-bit accumulator (row `2k` in the low half, `2k + 1` in the high half),
 //!   lane `l` of each half taking `acc + w * x` for element `l` of every chunk of four, in chunk order (VMULPS then
 //!   VADDPS: no fused multiply-add); the tail of one to three elements by masked loads, whose zero lanes add `+-0` to
 //!   lanes that cannot be `-0` (a lane starts at `+0`, and a sum is `-0` only when both terms are), so they stay as
 //!   they are; then `(acc[0] + acc[1]) + (acc[2] + acc[3])` per row by two horizontal additions (VHADDPS adds
 //!   adjacent lanes) and an interleave that puts the rows in order.
-//! - the gate functions: `super::scalar::cubic_piece` eight elements at a time, each piece's four coefficients read as two
+//! - the gate functions: `crate::math::scalar::cubic_piece` eight elements at a time, each piece's four coefficients read as two
 //!   64-bit pairs by gathers. The index is computed in the float domain (`clamp(t - 1.5 * 2^23, -128, 127)`),
 //!   which equals the portable code's clamped difference of bit patterns for every finite input; for NaN and
 //!   infinite inputs the fraction is NaN and the result NaN whichever entry is read (the index only has to stay in
@@ -89,21 +89,21 @@ pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], 
         // SAFETY: `block` holds exactly `8 cols` f32 (chunks_exact) and `x` at least `cols` (checked above).
         let v = unsafe { block8(block.as_ptr(), cols, x.as_ptr()) };
         for (o, v) in o.iter_mut().zip(v) {
-            super::order::put(o, v, add);
+            crate::math::order::put(o, v, add);
         }
         done += BLOCK;
     }
     done
 }
 
-/// `super::scalar::cubic_piece` of eight elements `x`, each with its own scale (8 for the sigmoid, 16 for tanh) and table
+/// `crate::math::scalar::cubic_piece` of eight elements `x`, each with its own scale (8 for the sigmoid, 16 for tanh) and table
 /// (`first`: the index of its table's first entry in `GATE_CUBICS`, 0 for the sigmoid's, 256 for tanh's).
 ///
 /// # Safety
 /// Every lane of `first` must be 0 or 256.
 #[inline(always)]
 unsafe fn pieces8(x: __m256, scale: __m256, first: __m256i) -> __m256 {
-    let table = super::scalar::GATE_CUBICS.as_ptr().cast::<f32>();
+    let table = crate::math::scalar::GATE_CUBICS.as_ptr().cast::<f32>();
     // SAFETY: each gather reads the 8 bytes at `table + 16 e` or `table + 16 e + 8` (entry e's two coefficient pairs)
     // for `e = first + clamp(..) + 128`, within 0..512 (the clamp bounds the second term to 0..=255 and the caller
     // `first` to 0 or 256), inside GATE_CUBICS's 8 192 bytes (an unaligned 64-bit read is allowed to gathers).
@@ -150,7 +150,7 @@ pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
         }
     }
     for x in rest.iter_mut() {
-        *x = if TANH { super::scalar::tanh(*x) } else { super::scalar::sigmoid(*x) };
+        *x = if TANH { crate::math::scalar::tanh(*x) } else { crate::math::scalar::sigmoid(*x) };
     }
 }
 
@@ -182,7 +182,11 @@ pub(super) fn gates(z: &mut [f32], h: usize) {
     }
     for (j, x) in rest.iter_mut().enumerate() {
         let index = done + j;
-        *x = if (g_lo..g_hi).contains(&index) { super::scalar::tanh(*x) } else { super::scalar::sigmoid(*x) };
+        *x = if (g_lo..g_hi).contains(&index) {
+            crate::math::scalar::tanh(*x)
+        } else {
+            crate::math::scalar::sigmoid(*x)
+        };
     }
 }
 

@@ -1,8 +1,10 @@
-//! Four rows' dot products with `x`, each in exactly [`dot`]'s order over `x.len()` elements; all four are zero
+//! Four rows' dot products with `x`, each in exactly [`crate::math::dot()`]'s order over `x.len()` elements; all four are zero
 //! when a row is shorter than `x` (callers pass rows of `x`'s length). Every implementation computes exactly these
 //! operations, so the choice of implementation never changes a bit.
+// On AVX2 builds the block kernel is `avx2`'s (chosen in `arch/mod.rs`): only the tail rows' `dot4` is used here.
+#![cfg_attr(all(target_arch = "x86_64", target_feature = "avx2"), allow(dead_code))]
 
-use super::order::{DOT_LANES, mac, put, tail};
+use crate::math::order::{DOT_LANES, mac, put, tail};
 
 type Chunk = [f32; DOT_LANES];
 
@@ -19,16 +21,13 @@ pub(super) const BLOCK: usize = 4;
 #[cfg(not(target_arch = "x86_64"))]
 #[inline(always)]
 pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 4] {
-    dot4(super::order::rows4(block, x.len()), x)
+    dot4(crate::math::order::rows4(block, x.len()), x)
 }
 
 /// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `add`) for the rows in whole blocks of [`BLOCK`]
 /// (`cols = x.len()` columns); returns the number of rows done (the caller does the rest).
 #[inline(always)]
 pub(super) fn matvec_blocks(w: &[f32], cols: usize, x: &[f32], out: &mut [f32], add: bool) -> usize {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    return super::avx2::matvec_blocks(w, cols, x, out, add);
-    #[allow(unreachable_code)]
     let mut done = 0;
     for (block, o) in w.chunks_exact((BLOCK * cols).max(1)).zip(out.chunks_exact_mut(BLOCK)) {
         for (o, v) in o.iter_mut().zip(dot_block(block, x)) {
@@ -55,7 +54,7 @@ pub(super) fn dot_block(block: &[f32], x: &[f32]) -> [f32; 8] {
     for (a, (_, t)) in acc.iter_mut().zip(parts) {
         tail(a, t, xt);
     }
-    acc.map(super::order::reduce)
+    acc.map(crate::math::order::reduce)
 }
 
 /// The lanes of eight rows over the whole chunks (not inlined, as [`chunks4`]).

@@ -4,7 +4,7 @@
 //! decoder step from a shared recurrent product (`predictor_core_vfp_child`), the decoder's head (logits, their
 //! largest and the exps' sum: `predictor_core_vfp_head20`), exp's loop and the finiteness check.
 //!
-//! The operations are exactly those of the portable code in `super::dot` and `super::scalar`: lane `l` of a row starts at `+0.0` and
+//! The operations are exactly those of the portable code in `crate::math::dot` and `crate::math::scalar`: lane `l` of a row starts at `+0.0` and
 //! takes `acc = acc + w * x` for element `l` of every chunk in chunk order. `VMLA.F32` is the non-fused
 //! multiply-accumulate (the product is rounded to f32, then the sum is rounded: two roundings, as in Rust's
 //! `acc + w * x`), and `VMLS.F32` likewise for `acc - w * x`, so results are bit-identical to the portable code on
@@ -73,7 +73,7 @@ struct Blocks {
 }
 
 unsafe extern "C" {
-    /// Runs `args.blocks` blocks of four rows: the dot products of `super::dot` (the same operations in the same
+    /// Runs `args.blocks` blocks of four rows: the dot products of `crate::math::dot` (the same operations in the same
     /// order, so the same bits), then [`Mode`]'s combination.
     fn predictor_core_vfp_blocks(args: *const Blocks);
 }
@@ -362,7 +362,7 @@ fn run_blocks(args: &Blocks, w_len: usize, x_len: usize, out_len: usize, gates: 
 }
 
 /// `out[r] = dot(w[r], x)` (or `out[r] + dot(w[r], x)` when `add`) for the rows in whole blocks of four, each in
-/// [`super::dot`]'s order over `x.len()` elements (the caller's `cols`). Returns the number of rows done (a multiple
+/// [`crate::math::dot`]'s order over `x.len()` elements (the caller's `cols`). Returns the number of rows done (a multiple
 /// of four; the caller does the rest), 0 when a length does not fit.
 #[inline]
 pub(super) fn matvec_blocks(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32], add: bool) -> usize {
@@ -387,7 +387,7 @@ pub(super) fn matvec_blocks(w: &[f32], _cols: usize, x: &[f32], out: &mut [f32],
 }
 
 /// A dense layer's rows in whole blocks of four: `out[r] = dot(w[r], x) + b[r]`, then ReLU when `relu`, each product
-/// in [`super::dot`]'s order over `x.len()` elements. Returns the number of rows done (the caller does the rest), 0
+/// in [`crate::math::dot`]'s order over `x.len()` elements. Returns the number of rows done (the caller does the rest), 0
 /// when a length does not fit.
 #[inline]
 pub(super) fn matvec_bias(w: &[f32], x: &[f32], b: &[f32], relu: bool, out: &mut [f32]) -> usize {
@@ -427,7 +427,7 @@ pub(super) fn matvec_bias(w: &[f32], x: &[f32], b: &[f32], relu: bool, out: &mut
 }
 
 /// An LSTM's gate pre-activations `z[r] = (dot(w_hh[r], h) + dot(w_ih[r], x)) + bias[r]` for every row of `z`
-/// (`z.len()` a multiple of four), each product in [`super::dot`]'s order. False (nothing written) when a length does
+/// (`z.len()` a multiple of four), each product in [`crate::math::dot`]'s order. False (nothing written) when a length does
 /// not fit.
 #[inline]
 pub(super) fn gates(w_hh: &[f32], h: &[f32], w_ih: &[f32], x: &[f32], bias: &[f32], z: &mut [f32]) -> bool {
@@ -460,7 +460,7 @@ unsafe extern "C" {
     fn predictor_core_vfp_tanh(v: *mut f32, n: usize, mid: *const f32);
 }
 
-// The gate functions (`super::sigmoid`, `super::tanh`: `cubic_piece(scale x)` on the function's table), the same
+// The gate functions (`crate::math::sigmoid`, `crate::math::tanh`: `cubic_piece(scale x)` on the function's table), the same
 // values by the same float operations: `y = x * scale`; the piece `i` as `round(y)` by VCVTR (the FPSCR's
 // round-to-nearest-even, saturating), clamped to -128..=127 (SSAT); `f = y - float(round(y))`; Horner's VMLAs on
 // the four coefficients loaded by one VLDMIA from `mid + 16 i`. For |y| < 2^22 `round(y)` and `f` are exactly the
@@ -612,7 +612,7 @@ core::arch::global_asm!(
 /// `v[i] = sigmoid(v[i])` (`TANH`: `tanh(v[i])`) for every element, by the assembly loops above.
 #[inline(always)]
 pub(super) fn cubics<const TANH: bool>(v: &mut [f32]) {
-    let table = if TANH { super::scalar::TANH_CUBICS } else { super::scalar::SIGMOID_CUBICS };
+    let table = if TANH { crate::math::scalar::TANH_CUBICS } else { crate::math::scalar::SIGMOID_CUBICS };
     let mid = table.get(128..).unwrap_or(&[]);
     if mid.is_empty() {
         return;
@@ -634,7 +634,7 @@ unsafe extern "C" {
     fn predictor_core_vfp_all_finite(v: *const f32, n: usize) -> u32;
 }
 
-// `super::all_finite`: the sum of `x * 0` over the elements (four lanes, then their sum) is zero exactly when every
+// `crate::math::all_finite`: the sum of `x * 0` over the elements (four lanes, then their sum) is zero exactly when every
 // element is finite (`x * 0` is NaN for an infinity or a NaN, and NaN absorbs). Four elements per VLDMIA, then one
 // at a time; only AAPCS scratch registers (r0-r3, s0-s8).
 core::arch::global_asm!(
@@ -692,13 +692,13 @@ pub(super) fn all_finite(v: &[f32]) -> bool {
 }
 
 unsafe extern "C" {
-    /// `v[i] = exp(v[i] - m)` for the `n` f32 at `v`, with `super::EXP_CONSTANTS` at `c`.
+    /// `v[i] = exp(v[i] - m)` for the `n` f32 at `v`, with `crate::math::scalar::EXP_CONSTANTS` at `c`.
     fn predictor_core_vfp_exp_shifted(v: *mut f32, n: usize, c: *const f32, m: f32);
     /// The sum in index order (from +0) of `exp(v[i] - m)` over the `n` f32 at `v`.
     fn predictor_core_vfp_exp_sum(v: *const f32, n: usize, c: *const f32, m: f32) -> f32;
 }
 
-// `super::exp` of `v[i] - m`, the same operations in the same order: the clamp (`mi`: less than and ordered, `gt`:
+// `crate::math::exp` of `v[i] - m`, the same operations in the same order: the clamp (`mi`: less than and ordered, `gt`:
 // greater than and ordered, so NaN stays NaN, as in `f32::clamp`), `t = 1.5 * 2^23 + x log2 e` (VMLA: product
 // rounded, then the sum), `n = t - 1.5 * 2^23`, `r = (x - n LN2_HI) - n LN2_LO` (VMLS: product rounded, then the
 // difference), Horner's six steps, and `p * 2^n` with `2^n` built from the bits of `t`. Registers: r0 elements, r1
@@ -802,7 +802,7 @@ core::arch::global_asm!(
 pub(super) fn exp_shifted(v: &mut [f32], m: f32) {
     // SAFETY: the loop reads and writes exactly the `v.len()` f32 at `v`, once each, and reads the twelve constants of
     // EXP_CONSTANTS; it saves and restores the callee-saved s16-s27 it uses and otherwise uses scratch registers.
-    unsafe { predictor_core_vfp_exp_shifted(v.as_mut_ptr(), v.len(), super::scalar::EXP_CONSTANTS.as_ptr(), m) }
+    unsafe { predictor_core_vfp_exp_shifted(v.as_mut_ptr(), v.len(), crate::math::scalar::EXP_CONSTANTS.as_ptr(), m) }
 }
 
 /// `sum_i exp(v[i] - m)`, summed in index order from +0, by the loop above (log-softmax's normaliser, without a
@@ -812,7 +812,7 @@ pub(super) fn exp_shifted(v: &mut [f32], m: f32) {
 pub(super) fn exp_sum(v: &[f32], m: f32) -> f32 {
     // SAFETY: the loop reads exactly the `v.len()` f32 at `v`, once each, and the twelve constants of EXP_CONSTANTS;
     // it saves and restores the callee-saved s16-s27 it uses and otherwise uses scratch registers.
-    unsafe { predictor_core_vfp_exp_sum(v.as_ptr(), v.len(), super::scalar::EXP_CONSTANTS.as_ptr(), m) }
+    unsafe { predictor_core_vfp_exp_sum(v.as_ptr(), v.len(), crate::math::scalar::EXP_CONSTANTS.as_ptr(), m) }
 }
 
 /// The arguments of `predictor_core_vfp_child`, read from memory by offset (the assembly names them).
@@ -867,7 +867,8 @@ pub(super) fn child(
     let fits = c.len() == n && c_in.is_none_or(|ci| ci.len() >= n);
     let fits = fits && r.len() >= rows && w_ih.len() >= rows * cols;
     let (Ok(nn), Ok(stride)) = (u32::try_from(n), u32::try_from(cols * 4)) else { return false };
-    let (Some(mid), Some(mid_tanh)) = (super::scalar::SIGMOID_CUBICS.get(128..), super::scalar::TANH_CUBICS.get(128..))
+    let (Some(mid), Some(mid_tanh)) =
+        (crate::math::scalar::SIGMOID_CUBICS.get(128..), crate::math::scalar::TANH_CUBICS.get(128..))
     else {
         return false;
     };
@@ -900,11 +901,11 @@ pub(super) fn child(
 }
 
 unsafe extern "C" {
-    /// `super::dot` of the `n` f32 at `a` and at `b`.
+    /// `crate::math::dot` of the `n` f32 at `a` and at `b`.
     fn predictor_core_vfp_dot(a: *const f32, b: *const f32, n: usize) -> f32;
 }
 
-// `super::dot` for one pair of vectors (the matrix products' tail rows and short inputs): lane `l` takes element `l`
+// `crate::math::dot` for one pair of vectors (the matrix products' tail rows and short inputs): lane `l` takes element `l`
 // of every chunk of four (`VMLA`: product rounded, then the sum), the one to three elements after the last chunk go
 // to lanes 0.. in order, then `(acc[0] + acc[1]) + (acc[2] + acc[3])`. Only AAPCS scratch registers (r0-r3,
 // s0-s11); the result in s0.
@@ -956,7 +957,7 @@ core::arch::global_asm!(
     ".text",
 );
 
-/// `super::dot(a, b)` by the loop above, over `min(a.len(), b.len())` elements.
+/// `crate::math::dot(a, b)` by the loop above, over `min(a.len(), b.len())` elements.
 #[inline(always)]
 pub(super) fn dot(a: &[f32], b: &[f32]) -> f32 {
     let n = a.len().min(b.len());
@@ -980,7 +981,7 @@ unsafe extern "C" {
 // The products of twenty columns with the bias (the paper's hidden size: the recurrent product `W_hh h + b` of every
 // beam parent) with `x` held in s12-s31 for the whole matrix, two rows per pass: each row's five chunks of four by
 // one `VLDMIA` of four weights and four `VMLA`s into its four lanes (lane l takes element l of every chunk, in chunk
-// order), then `(acc[0] + acc[1]) + (acc[2] + acc[3])`: `super::dot`'s operations, then `+ bias[r]`. Against the
+// order), then `(acc[0] + acc[1]) + (acc[2] + acc[3])`: `crate::math::dot`'s operations, then `+ bias[r]`. Against the
 // four-row block kernel, no reload of `x` and no tail or mode handling per block: 63 instructions per pair of rows.
 // Registers: r0 rows (both rows of a pair are consecutive, so one pointer), r1 x, r2 out, r3 pairs left, stack
 // arguments zeros (into r12) and bias (into r4, saved and restored); s0-s7 the lanes, s8-s11 weights and sums,
@@ -1049,7 +1050,7 @@ core::arch::global_asm!(
     "2:",
     "bx lr",
     ".size predictor_core_vfp_rows20, . - predictor_core_vfp_rows20",
-    // The decoder's head (`super::dense_log_softmax`): for each row, its lanes from ZEROS, `ROW20`, the lane sum,
+    // The decoder's head (`crate::math::dense_log_softmax`): for each row, its lanes from ZEROS, `ROW20`, the lane sum,
     // then `+ bias[r]`, stored, and the largest so far by `>` (`gt`: greater and ordered, so NaN never wins; the
     // first of equal ones stays); then a tail call of `predictor_core_vfp_exp_sum` over the stored logits with that
     // largest one. Registers: r0 args, r1 rows (weights), r2 bias, r3 out, r4 rows left, r12 zeros; s0-s3 lanes,
@@ -1127,7 +1128,7 @@ struct Head {
     out: *mut f32,
     /// ZEROS.
     zeros: *const f32,
-    /// `super::EXP_CONSTANTS`.
+    /// `crate::math::scalar::EXP_CONSTANTS`.
     consts: *const f32,
     rows: u32,
     /// In: `-inf`; out: the largest logit by `>`.
@@ -1147,9 +1148,9 @@ unsafe extern "C" {
 }
 
 /// `out[r] = dot(w[r], x) + b[r]` for every row of `out` (twenty columns), then the largest of them by `>` (the
-/// first of equal ones; NaN never wins) and `sum_r exp(out[r] - m)` in row order: `super::dense_log_softmax`'s
+/// first of equal ones; NaN never wins) and `sum_r exp(out[r] - m)` in row order: `crate::math::dense_log_softmax`'s
 /// logits, maximum and normaliser by the assembly above, as `(m, sum)`. `None` (nothing written) when a length does
-/// not fit or `out` is empty or longer than the vocabulary's capacity (what `super::log_softmax` handles).
+/// not fit or `out` is empty or longer than the vocabulary's capacity (what `crate::math::log_softmax` handles).
 #[inline]
 pub(super) fn head20(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut [f32]) -> Option<(f32, f32)> {
     let rows = out.len();
@@ -1163,7 +1164,7 @@ pub(super) fn head20(w: &[f32], b: &[f32], x: &[f32], cols: usize, out: &mut [f3
         bias: b.as_ptr(),
         out: out.as_mut_ptr(),
         zeros: ZEROS.as_ptr(),
-        consts: super::scalar::EXP_CONSTANTS.as_ptr(),
+        consts: crate::math::scalar::EXP_CONSTANTS.as_ptr(),
         rows: u32::try_from(rows).ok()?,
         max: f32::NEG_INFINITY,
     };
