@@ -14,9 +14,9 @@
 
 use crate::data::Dataset;
 use crate::train::Windows;
-use predictor_core::fixed::{QAnticipator, QIntentionTracker, QModel};
+use predictor_core::fixed::QModel;
 use predictor_core::{
-    AnticipatorOf, ContextMode, Dims, Error as CoreError, HostModel, IntentionTracker, Model, ModelKind,
+    AnticipatorOf, Backend, ContextMode, Dims, Error as CoreError, HostModel, IntentionTrackerOf, Model, ModelKind,
 };
 use serde::Serialize;
 use std::fmt;
@@ -31,8 +31,6 @@ pub const HOST_HORIZON: usize = 16;
 /// The anticipator the host runs: the core's on its fastest float backend (the same bits as the controllers'),
 /// with capacities for any request the CLI accepts.
 pub type HostAnticipator<'m> = AnticipatorOf<HostModel<'m>, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>;
-/// The fixed-point anticipator the host runs, with the same capacities.
-pub type HostQAnticipator<'m> = QAnticipator<'m, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>;
 
 /// A model as the core runs it: the float path or the fixed-point path.
 // A borrowed view made once per evaluation: its size does not matter, boxing it would only add an allocation.
@@ -68,66 +66,117 @@ pub struct HostPrediction {
     pub mass: f64,
 }
 
-/// An anticipator of either path, fed float frames (the fixed-point path quantizes each frame to its input format,
-/// as the controller's sensor front end would).
+/// What the host's evaluation needs of a core backend: its frames from the data's floats (the fixed-point path
+/// quantizes each to its input format, as a controller's sensor front end would) and its scores as real numbers
+/// (both conversions exact).
+pub trait HostBackend: Backend {
+    /// `frame` in the backend's format, through `buf` where it needs converting.
+    fn frame<'b>(&self, frame: &'b [f32], buf: &'b mut Vec<Self::Frame>) -> &'b [Self::Frame];
+    /// A probability as a real number.
+    fn real_prob(p: Self::Score) -> f64;
+    /// A log-probability as a real number.
+    fn real_log_prob(lp: Self::Score) -> f64;
+}
+
+impl HostBackend for HostModel<'_> {
+    fn frame<'b>(&self, frame: &'b [f32], _: &'b mut Vec<f32>) -> &'b [f32] {
+        frame
+    }
+    fn real_prob(p: f32) -> f64 {
+        f64::from(p)
+    }
+    fn real_log_prob(lp: f32) -> f64 {
+        f64::from(lp)
+    }
+}
+
+impl HostBackend for QModel<'_> {
+    fn frame<'b>(&self, frame: &'b [f32], buf: &'b mut Vec<i16>) -> &'b [i16] {
+        crate::quant::quantize_frame(frame, self.frac_in(), buf);
+        buf
+    }
+    fn real_prob(p: i32) -> f64 {
+        f64::from(p) / f64::from(1u32 << predictor_core::fixed::arith::P_FRAC)
+    }
+    fn real_log_prob(lp: i32) -> f64 {
+        f64::from(lp) / f64::from(1u32 << predictor_core::fixed::arith::LP_FRAC)
+    }
+}
+
+/// The host's anticipator on one backend, fed float frames.
+pub struct Runner<M: HostBackend> {
+    anticipator: Box<AnticipatorOf<M, HOST_WINDOW, HOST_BEAMS, HOST_HORIZON>>,
+    buf: Vec<M::Frame>,
+}
+
+impl<M: HostBackend> Runner<M> {
+    /// An anticipator in its reset state.
+    pub fn new(model: M) -> Result<Self, CoreError> {
+        Ok(Runner { anticipator: Box::new(AnticipatorOf::new(model)?), buf: Vec::new() })
+    }
+
+    /// Forgets every frame.
+    pub fn reset(&mut self) {
+        self.anticipator.reset();
+    }
+
+    /// Takes one frame.
+    pub fn step(&mut self, frame: &[f32]) -> Result<(), CoreError> {
+        let frame = self.anticipator.model().frame(frame, &mut self.buf);
+        self.anticipator.step(frame)
+    }
+
+    /// The `width` most probable futures of `horizon` steps.
+    pub fn predict(&mut self, horizon: usize, width: usize, last: Option<u8>) -> Result<HostPrediction, CoreError> {
+        let p = self.anticipator.predict(horizon, width, last)?;
+        Ok(HostPrediction {
+            beams: p.beams.iter().map(|b| b.actions.to_vec()).collect(),
+            probs: p.beams.iter().map(|b| M::real_prob(b.prob)).collect(),
+            log_probs: p.beams.iter().map(|b| M::real_log_prob(b.log_prob)).collect(),
+            mass: M::real_prob(p.mass),
+        })
+    }
+}
+
+/// An anticipator of either path, fed float frames: one [`Runner`] per number system, chosen by the model.
 pub enum HostRunner<'m> {
-    /// The float anticipator.
-    F32(Box<HostAnticipator<'m>>),
-    /// The fixed-point anticipator and a frame buffer.
-    Fixed(Box<HostQAnticipator<'m>>, Vec<i16>),
+    /// The float anticipator (on the host's fastest float backend).
+    F32(Runner<HostModel<'m>>),
+    /// The fixed-point anticipator.
+    Fixed(Runner<QModel<'m>>),
 }
 
 impl<'m> HostRunner<'m> {
     /// An anticipator in its reset state.
     pub fn new(model: CoreModel<'m>) -> Result<Self, CoreError> {
         Ok(match model {
-            CoreModel::F32(m) => HostRunner::F32(Box::new(HostAnticipator::new(predictor_core::host_model(m))?)),
-            CoreModel::Fixed(m) => HostRunner::Fixed(Box::new(HostQAnticipator::new(m)?), Vec::new()),
+            CoreModel::F32(m) => HostRunner::F32(Runner::new(predictor_core::host_model(m))?),
+            CoreModel::Fixed(m) => HostRunner::Fixed(Runner::new(m)?),
         })
     }
 
     /// Forgets every frame.
     pub fn reset(&mut self) {
         match self {
-            HostRunner::F32(a) => a.reset(),
-            HostRunner::Fixed(a, _) => a.reset(),
+            HostRunner::F32(r) => r.reset(),
+            HostRunner::Fixed(r) => r.reset(),
         }
     }
 
     /// Takes one frame.
     pub fn step(&mut self, frame: &[f32]) -> Result<(), CoreError> {
         match self {
-            HostRunner::F32(a) => a.step(frame),
-            HostRunner::Fixed(a, buf) => {
-                crate::quant::quantize_frame(frame, a.encoder().model().frac_in(), buf);
-                a.step(buf)
-            }
+            HostRunner::F32(r) => r.step(frame),
+            HostRunner::Fixed(r) => r.step(frame),
         }
     }
 
     /// The `width` most probable futures of `horizon` steps.
     pub fn predict(&mut self, horizon: usize, width: usize, last: Option<u8>) -> Result<HostPrediction, CoreError> {
-        Ok(match self {
-            HostRunner::F32(a) => {
-                let p = a.predict(horizon, width, last)?;
-                HostPrediction {
-                    beams: p.beams.iter().map(|b| b.actions.to_vec()).collect(),
-                    probs: p.beams.iter().map(|b| f64::from(b.prob)).collect(),
-                    log_probs: p.beams.iter().map(|b| f64::from(b.log_prob)).collect(),
-                    mass: f64::from(p.mass),
-                }
-            }
-            HostRunner::Fixed(a, _) => {
-                let q30 = f64::from(1u32 << predictor_core::fixed::arith::P_FRAC);
-                let p = a.predict(horizon, width, last)?;
-                HostPrediction {
-                    beams: p.beams.iter().map(|b| b.actions.to_vec()).collect(),
-                    probs: p.beams.iter().map(|b| f64::from(b.prob) / q30).collect(),
-                    log_probs: p.beams.iter().map(|b| f64::from(b.log_prob) / 65536.0).collect(),
-                    mass: f64::from(p.mass) / q30,
-                }
-            }
-        })
+        match self {
+            HostRunner::F32(r) => r.predict(horizon, width, last),
+            HostRunner::Fixed(r) => r.predict(horizon, width, last),
+        }
     }
 }
 
@@ -792,29 +841,43 @@ pub fn evaluate_intention(model: &Model<'_>, ds: &Dataset, seqs: &[usize]) -> Re
     evaluate_intention_core(CoreModel::F32(*model), ds, seqs)
 }
 
+/// The host's intention tracker on one backend, fed float frames.
+struct TrackerOn<M: HostBackend> {
+    tracker: Box<IntentionTrackerOf<M, HOST_WINDOW>>,
+    buf: Vec<M::Frame>,
+}
+
+impl<M: HostBackend> TrackerOn<M> {
+    fn new(model: M) -> Result<Self, CoreError> {
+        Ok(TrackerOn { tracker: Box::new(IntentionTrackerOf::new(model)?), buf: Vec::new() })
+    }
+
+    /// Takes a frame and returns the most probable intention (lowest id on ties).
+    fn step(&mut self, frame: &[f32]) -> Result<Option<usize>, CoreError> {
+        let frame = self.tracker.encoder().model().frame(frame, &mut self.buf);
+        self.tracker.step(frame)?;
+        Ok(self.tracker.argmax())
+    }
+}
+
 /// An intention tracker of either path, fed float frames.
 enum Tracker<'m> {
-    F32(Box<IntentionTracker<'m, HOST_WINDOW>>),
-    Fixed(Box<QIntentionTracker<'m, HOST_WINDOW>>, Vec<i16>),
+    F32(TrackerOn<HostModel<'m>>),
+    Fixed(TrackerOn<QModel<'m>>),
 }
 
 impl Tracker<'_> {
     fn reset(&mut self) {
         match self {
-            Tracker::F32(t) => t.reset(),
-            Tracker::Fixed(t, _) => t.reset(),
+            Tracker::F32(t) => t.tracker.reset(),
+            Tracker::Fixed(t) => t.tracker.reset(),
         }
     }
 
-    /// Takes a frame and returns the most probable intention (lowest id on ties).
-    fn step(&mut self, frame: &[f32], frac_in: u32) -> Result<Option<usize>, CoreError> {
+    fn step(&mut self, frame: &[f32]) -> Result<Option<usize>, CoreError> {
         match self {
-            Tracker::F32(t) => Ok(predictor_core::argmax(t.step(frame)?)),
-            Tracker::Fixed(t, buf) => {
-                crate::quant::quantize_frame(frame, frac_in, buf);
-                t.step(buf)?;
-                Ok(t.argmax())
-            }
+            Tracker::F32(t) => t.step(frame),
+            Tracker::Fixed(t) => t.step(frame),
         }
     }
 }
@@ -827,9 +890,9 @@ pub fn evaluate_intention_core(
 ) -> Result<IntentionEvaluation, EvalError> {
     check_model(model.dims(), ds, ModelKind::Intention)?;
     let f = ds.feature_names.len();
-    let (mut tracker, frac_in) = match model {
-        CoreModel::F32(m) => (Tracker::F32(Box::new(IntentionTracker::new(m)?)), 0),
-        CoreModel::Fixed(m) => (Tracker::Fixed(Box::new(QIntentionTracker::new(m)?), Vec::new()), m.frac_in()),
+    let mut tracker = match model {
+        CoreModel::F32(m) => Tracker::F32(TrackerOn::new(predictor_core::host_model(m))?),
+        CoreModel::Fixed(m) => Tracker::Fixed(TrackerOn::new(m)?),
     };
     let (mut right, mut frames, mut final_right) = (0usize, 0usize, 0usize);
     let v = usize::from(model.dims().vocab);
@@ -840,7 +903,7 @@ pub fn evaluate_intention_core(
         tracker.reset();
         let mut last_ok = false;
         for t in 0..seq.len() {
-            let guess = tracker.step(seq.frame(t, f), frac_in)?;
+            let guess = tracker.step(seq.frame(t, f))?;
             let truth = usize::from(seq.labels[t]);
             if let (Some(g), Some(row)) = (guess, confusion.get_mut(truth)) {
                 row[g.min(v - 1)] += 1;
