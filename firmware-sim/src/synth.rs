@@ -491,6 +491,7 @@ pub fn fixed_stream(s: &Stream, kind: predictor_core::fixed::WeightKind) -> Stre
     let n = predictor_core::fixed::quantize(&model, s.frames.iter().map(Vec::as_slice), kind, &sections, &mut q)
         .unwrap_or_else(|e| panic!("{}: {e}", s.name));
     q.truncate(n);
+    predictor_core::fixed::load(&q).unwrap_or_else(|e| panic!("{}: the quantized model does not load: {e}", s.name));
     let width = match kind {
         predictor_core::fixed::WeightKind::I8 => "int8",
         predictor_core::fixed::WeightKind::I16 => "int16",

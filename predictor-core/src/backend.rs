@@ -1,12 +1,14 @@
 //! What differs between the number systems, in one trait: the streaming types ([`crate::EncoderOf`],
 //! [`crate::AnticipatorOf`], [`crate::IntentionTrackerOf`]) are written once over a [`Backend`], and the float and
-//! fixed-point ones are its two instances (`Anticipator` and `QAnticipator` are aliases, as heapless's `Vec` is of
-//! `VecInner`).
+//! fixed-point types are aliases of them on its instances (`Anticipator` of `AnticipatorOf<Model, ..>`,
+//! `QAnticipator` of `AnticipatorOf<QModel, ..>`).
 //!
 //! A backend is a validated model: the float [`Model`] (f32 frames and states) or the fixed-point
 //! [`crate::fixed::QModel`] (i16 frames in the model's input format, Q15/Q24 states). It embeds a frame, steps the
 //! encoder, decodes (as a [`Decoder`]), runs the beam search on its own decoder, and turns a context into an
-//! intention distribution. The trait is sealed: the cross-target guarantee is made for these two only.
+//! intention distribution. A third backend, `ColumnModel` (x86-64 hosts with AVX2), is the float model with a
+//! column-major copy of its decoder for the search, with the same bits. The trait is sealed: the guarantee of one
+//! documented order of operations is made for these backends only.
 
 use crate::beam::search_from_slot0;
 use crate::capacity::MAX_EMBED;

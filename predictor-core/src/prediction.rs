@@ -62,7 +62,7 @@ impl<const N: usize, S> Beam<N, S> {
 /// The result of a prediction: up to `K` beams, most probable first.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prediction<const K: usize, const N: usize, S = f32> {
-    /// The beams, most probable first (ties as in the module docs).
+    /// The beams, most probable first (ties as [`crate::beam`] documents).
     pub beams: Vec<Beam<N, S>, K>,
     /// Total probability of the beams, summed in beam order.
     pub mass: S,

@@ -291,3 +291,38 @@ fn beam_search_equals_the_plain_search() {
         }
     }
 }
+
+/// On an AVX2 build the host's column-major backend gives the plain anticipator's predictions, bit for bit: every
+/// beam's actions, log-probability and probability, and the mass, for several widths and horizons after every frame.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[test]
+fn the_column_backend_predicts_the_plain_backends_bits() {
+    use predictor_core::{AnticipatorOf, ColumnModel};
+    for seed in 0..24u64 {
+        let mut g = Gen(seed);
+        let context = if seed % 3 == 0 { ContextMode::Streaming } else { ContextMode::Window(3) };
+        let (f, e, h, v) =
+            (1 + g.below(6) as u16, 1 + g.below(9) as u16, 1 + g.below(20) as u16, 2 + g.below(10) as u16);
+        let dims = anticipation_dims(f, e, h, v, seed % 2 == 0, context);
+        let params = g.vec(dims.param_count(), 0.9);
+        let model = Model::new(dims, &params).unwrap();
+        let mut plain: Anticipator<'_, 3, 11, 8> = Anticipator::new(model).unwrap();
+        let mut columns: AnticipatorOf<ColumnModel<'_>, 3, 11, 8> = AnticipatorOf::new(ColumnModel(model)).unwrap();
+        for t in 0..5 {
+            let frame = g.vec(usize::from(f), 1.5);
+            plain.step(&frame).unwrap();
+            columns.step(&frame).unwrap();
+            for (n, k) in [(8, 11), (3, 4), (5, 1), (1, 2)] {
+                let (a, b) = (plain.predict(n, k, None).unwrap(), columns.predict(n, k, None).unwrap());
+                let what = format!("seed {seed} frame {t} N {n} K {k}");
+                assert_eq!(a.beams.len(), b.beams.len(), "{what}");
+                assert_eq!(a.mass.to_bits(), b.mass.to_bits(), "{what}: mass");
+                for (x, y) in a.beams.iter().zip(&b.beams) {
+                    assert_eq!(x.actions, y.actions, "{what}");
+                    assert_eq!(x.log_prob.to_bits(), y.log_prob.to_bits(), "{what}: log-probability");
+                    assert_eq!(x.prob.to_bits(), y.prob.to_bits(), "{what}: probability");
+                }
+            }
+        }
+    }
+}

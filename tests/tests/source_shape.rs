@@ -69,8 +69,8 @@ fn tokenize(src: &str) -> Vec<(Tok, usize)> {
                 }
             }
         } else if let Some(len) = raw_string_start(&c, i) {
-            // r"..", r#".."#, br"..": ends at a quote followed by as many hashes.
-            let hashes = len - 1 - usize::from(ch == 'b') - 1;
+            // r"..", r#".."#, br"..", cr"..": ends at a quote followed by as many hashes.
+            let hashes = len - 1 - usize::from(ch == 'b' || ch == 'c') - 1;
             i += len;
             while i < c.len() {
                 if c[i] == '\n' {
@@ -97,7 +97,8 @@ fn tokenize(src: &str) -> Vec<(Tok, usize)> {
         } else if ch == '\'' {
             // A character literal ('a', '\n', '\u{..}') or a lifetime ('a, 'static).
             if at(i + 1) == '\\' {
-                i += 2;
+                // The escaped character itself may be a quote ('\''): skip it before looking for the end.
+                i += 3;
                 while i < c.len() && c[i] != '\'' {
                     i += 1;
                 }
@@ -142,7 +143,7 @@ fn tokenize(src: &str) -> Vec<(Tok, usize)> {
 /// The length of a raw string's opening (`r#"` is 3) when one starts at `i`.
 fn raw_string_start(c: &[char], i: usize) -> Option<usize> {
     let mut j = i;
-    if c.get(j) == Some(&'b') {
+    if matches!(c.get(j), Some('b' | 'c')) {
         j += 1;
     }
     if c.get(j) != Some(&'r') {
@@ -170,7 +171,8 @@ struct File {
 #[derive(Default)]
 struct Crate {
     files: Vec<File>,
-    modules: BTreeMap<Vec<String>, usize>,
+    /// Module path -> its files: more than one when modules of one name sit under different `cfg`s.
+    modules: BTreeMap<Vec<String>, Vec<usize>>,
     /// `(module, name)` -> the path as written in that module's `use`.
     aliases: BTreeMap<(Vec<String>, String), Vec<String>>,
 }
@@ -299,7 +301,7 @@ fn read_module(krate: &mut Crate, m: Vec<String>, path: PathBuf) {
     let toks = tokenize(&src);
     let index = krate.files.len();
     krate.files.push(File { path: path.clone(), refs: Vec::new() });
-    krate.modules.insert(m.clone(), index);
+    krate.modules.entry(m.clone()).or_default().push(index);
     // A `foo.rs` keeps its children in `foo/`; `mod.rs` and `lib.rs` in their own directory.
     let dir = match path.file_name().and_then(|n| n.to_str()) {
         Some("mod.rs" | "lib.rs" | "main.rs") => path.parent().unwrap().to_path_buf(),
@@ -369,7 +371,7 @@ fn read_module(krate: &mut Crate, m: Vec<String>, path: PathBuf) {
                         }
                         Some((Tok::Punct('{'), _)) => {
                             depth += 1;
-                            krate.modules.insert(child.clone(), index);
+                            krate.modules.entry(child.clone()).or_default().push(index);
                             stack.push((child, depth));
                             i += 3;
                             continue;
@@ -382,7 +384,11 @@ fn read_module(krate: &mut Crate, m: Vec<String>, path: PathBuf) {
                 let mut paths = Vec::new();
                 let line = toks[i].1;
                 i = use_tree(&toks, i + 1, &[], &mut paths);
-                for (p, alias) in paths {
+                for (mut p, alias) in paths {
+                    // `use a::b::{self}` imports `b` itself.
+                    if p.len() > 1 && p.last().map(String::as_str) == Some("self") {
+                        p.pop();
+                    }
                     let name = alias.unwrap_or_else(|| p.last().cloned().unwrap_or_default());
                     if !matches!(name.as_str(), "*" | "_" | "self" | "crate" | "super") {
                         krate.aliases.insert((here.clone(), name), p.clone());
@@ -426,23 +432,27 @@ fn read_module(krate: &mut Crate, m: Vec<String>, path: PathBuf) {
     }
 }
 
-/// The file that defines what `path` names, following imports and re-exports.
-fn resolve(krate: &Crate, path: &[String], seen: &mut BTreeSet<Vec<String>>) -> Option<usize> {
+/// The files that define what `path` names, following imports and re-exports (more than one when modules of one
+/// name sit under different `cfg`s: an edge to each).
+fn resolve(krate: &Crate, path: &[String], seen: &mut BTreeSet<Vec<String>>) -> Vec<usize> {
     if !seen.insert(path.to_vec()) {
-        return None;
+        return Vec::new();
     }
-    let k = (0..=path.len()).rev().find(|&k| krate.modules.contains_key(&path[..k]))?;
+    let Some(k) = (0..=path.len()).rev().find(|&k| krate.modules.contains_key(&path[..k])) else {
+        return Vec::new();
+    };
     if k < path.len()
         && let Some(written) = krate.aliases.get(&(path[..k].to_vec(), path[k].clone()))
         && let Some(target) = absolute(krate, &path[..k], written)
     {
         let mut next = target;
         next.extend(path[k + 1..].iter().cloned());
-        if let Some(file) = resolve(krate, &next, seen) {
-            return Some(file);
+        let files = resolve(krate, &next, seen);
+        if !files.is_empty() {
+            return files;
         }
     }
-    krate.modules.get(&path[..k]).copied()
+    krate.modules.get(&path[..k]).cloned().unwrap_or_default()
 }
 
 /// The strongly connected components of more than one file (Tarjan's algorithm).
@@ -512,12 +522,12 @@ fn report(root: &Path) -> (Crate, String) {
     let mut sites: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
     for (from, file) in krate.files.iter().enumerate() {
         for (m, written, line) in &file.refs {
-            if let Some(abs) = absolute(&krate, m, written)
-                && let Some(to) = resolve(&krate, &abs, &mut BTreeSet::new())
-                && to != from
-            {
-                edges.entry(from).or_default().insert(to);
-                sites.entry((from, to)).or_default().push(*line);
+            let Some(abs) = absolute(&krate, m, written) else { continue };
+            for to in resolve(&krate, &abs, &mut BTreeSet::new()) {
+                if to != from {
+                    edges.entry(from).or_default().insert(to);
+                    sites.entry((from, to)).or_default().push(*line);
+                }
             }
         }
     }
@@ -547,13 +557,31 @@ fn workspace() -> PathBuf {
 /// instruction per line) are exempt; a file's own `#[cfg(test)]` module does not count.
 const MAX_CORE_FILE_LINES: usize = 600;
 
-/// The lines of `src` before its test module (a `#[cfg(test)]` line followed by a `mod` line), or all of them.
+/// The lines of `src` outside its test modules (a `#[cfg(test)]` line, possibly further attribute lines, then a
+/// `mod` line opening a block, up to the line that closes it at the same indentation).
 fn non_test_lines(src: &str) -> usize {
     let lines: Vec<&str> = src.lines().collect();
-    let test_module = lines.windows(2).position(|w| {
-        w[0].trim() == "#[cfg(test)]" && (w[1].trim_start().starts_with("mod ") || w[1].trim_start().starts_with("#["))
-    });
-    test_module.unwrap_or(lines.len())
+    let (mut count, mut i) = (0, 0);
+    while i < lines.len() {
+        if lines[i].trim() == "#[cfg(test)]" {
+            let mut j = i + 1;
+            while j < lines.len() && lines[j].trim_start().starts_with("#[") {
+                j += 1;
+            }
+            if let Some(open) =
+                lines.get(j).filter(|l| l.trim_start().starts_with("mod ") && l.trim_end().ends_with('{'))
+            {
+                let indent = &open[..open.len() - open.trim_start().len()];
+                let close = format!("{indent}}}");
+                let end = (j + 1..lines.len()).find(|&k| lines[k].trim_end() == close).unwrap_or(lines.len() - 1);
+                i = end + 1;
+                continue;
+            }
+        }
+        count += 1;
+        i += 1;
+    }
+    count
 }
 
 #[test]
@@ -573,8 +601,10 @@ fn core_files_stay_short() {
         "core files over {MAX_CORE_FILE_LINES} lines (split them by concern):\n{}",
         long.join("\n")
     );
-    // The count itself: a file with a test module counts up to it.
-    assert_eq!(non_test_lines("a\nb\n#[cfg(test)]\nmod tests {\n}\n"), 2);
+    // The count itself: the lines around a test module count, the module does not; a test function does.
+    assert_eq!(non_test_lines("a\nb\n#[cfg(test)]\nmod tests {\n    x\n}\nc\n"), 3);
+    assert_eq!(non_test_lines("a\n#[cfg(test)]\n#[allow(x)]\nmod tests {\n}\n"), 1);
+    assert_eq!(non_test_lines("a\n#[cfg(test)]\nfn f() {}\n"), 3);
     assert_eq!(non_test_lines("a\nb\n"), 2);
 }
 
@@ -631,5 +661,52 @@ fn the_checker_sees_circles_and_only_circles() {
         assert!(second.contains(name), "{name}: {text}");
     }
     assert!(text.contains("outer/mod.rs -> outer/inner.rs (lines 3)"), "{text}");
+
+    // Ways a circle once hid: a `{self}` import used as a path, an escaped quote in a character literal before a
+    // path, and two modules of one name under different `cfg`s (an edge goes to each).
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("src/m")).unwrap();
+    write(
+        "src/lib.rs",
+        "pub mod m;
+pub mod x;
+pub mod y;
+pub mod z;
+",
+    );
+    write(
+        "src/m/mod.rs",
+        "pub mod c;
+",
+    );
+    write(
+        "src/m/c.rs",
+        "pub fn f() { crate::x::g(); }
+",
+    );
+    write(
+        "src/x.rs",
+        "use crate::m::{self};
+pub fn g() { m::c::f(); }
+",
+    );
+    write(
+        "src/y.rs",
+        "pub fn q(c: char) -> bool { matches!(c, '\\''|'\"') || crate::z::w() }
+",
+    );
+    write(
+        "src/z.rs",
+        "#[cfg(unix)]\n#[path = \"z_unix.rs\"]\nmod k;\n#[cfg(not(unix))]\n#[path = \"z_other.rs\"]\nmod k;\n\
+         pub fn w() -> bool { k::v() }\n",
+    );
+    write("src/z_unix.rs", "pub fn v() -> bool { true }\n");
+    write("src/z_other.rs", "pub fn v() -> bool { crate::y::q('a') }\n");
+    let (_, text) = report(&dir.join("src/lib.rs"));
+    assert_eq!(text.matches("circle in").count(), 2, "{text}");
+    assert!(text.contains("m/c.rs, x.rs") || text.contains("x.rs, m/c.rs"), "{text}");
+    for name in ["y.rs", "z.rs", "z_other.rs"] {
+        assert!(text.lines().any(|l| l.starts_with("circle in") && l.contains(name)), "{name}: {text}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -38,6 +38,14 @@ pub enum QuantizeError {
         /// Its largest requantization factor.
         factor: f64,
     },
+    /// The payload written differs in length from [`payload_len`]'s: a bug in this writer, reported rather than
+    /// shipped.
+    Layout {
+        /// Bytes [`payload_len`] gives.
+        expected: usize,
+        /// Bytes written.
+        written: usize,
+    },
     /// The output buffer is shorter than the blob.
     BufferTooSmall {
         /// Bytes the blob needs.
@@ -55,6 +63,9 @@ impl core::fmt::Display for QuantizeError {
                 "{layer}: weights up to {max_abs} are beyond the fixed-point formats (requantization factor \
                  {factor:e})"
             ),
+            QuantizeError::Layout { expected, written } => {
+                write!(f, "the quantizer wrote {written} payload bytes where the layout has {expected}")
+            }
             QuantizeError::BufferTooSmall { needed, got } => {
                 write!(f, "the quantized blob needs {needed} bytes, the buffer holds {got}")
             }
@@ -354,7 +365,7 @@ pub fn quantize<'f>(
         )?;
         // The payload's length is payload_len's by construction; a mismatch would be a writer bug.
         if c.at != weights_len {
-            return Err(QuantizeError::BufferTooSmall { needed: HEADER_LEN + c.at, got: needed });
+            return Err(QuantizeError::Layout { expected: weights_len, written: c.at });
         }
     }
     crate::format::finish_in_place(&d, kind.scalar(), weights_len, sections, out);

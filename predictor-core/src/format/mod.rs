@@ -320,9 +320,9 @@ pub fn encode(model: &Model<'_>, sections: &[SectionRef<'_>], out: &mut [u8]) ->
     Ok(needed)
 }
 
-/// Writes a blob of the given scalar kind around already-encoded `weights` (the fixed-point writer on the host
-/// builds the layout of [`crate::fixed::model`] and calls this) and `sections`, and returns its length. The weights
-/// are not checked here; [`load`] and [`crate::fixed::load`] check them.
+/// Writes a blob of the given scalar kind around already-encoded `weights` and `sections`, and returns its length
+/// (the fixed-point writer, [`crate::fixed::quantize()`], builds its weights in place and shares the rest). The
+/// weights are not checked here; [`load`] and [`crate::fixed::load`] check them.
 pub fn encode_raw(
     dims: &Dims,
     scalar: ScalarKind,

@@ -37,7 +37,7 @@ const BENCH_WEIGHTS: usize = 80 * 50;
 
 /// Runs every kernel benchmark and writes its lines. `scratch` (the weights buffer, before any model is loaded into
 /// it) holds the benchmarks' weight matrices, so that they add nothing to the stack or the flash; the LSTM-step
-/// benchmarks are skipped when it is shorter than [`BENCH_WEIGHTS`].
+/// benchmarks are skipped when it is shorter than `BENCH_WEIGHTS`.
 pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]) {
     let mut a = [0.0f32; 64];
     let mut b = [0.0f32; 64];
