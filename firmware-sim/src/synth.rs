@@ -492,12 +492,8 @@ pub fn fixed_stream(s: &Stream, kind: predictor_core::fixed::WeightKind) -> Stre
         .unwrap_or_else(|e| panic!("{}: {e}", s.name));
     q.truncate(n);
     predictor_core::fixed::load(&q).unwrap_or_else(|e| panic!("{}: the quantized model does not load: {e}", s.name));
-    let width = match kind {
-        predictor_core::fixed::WeightKind::I8 => "int8",
-        predictor_core::fixed::WeightKind::I16 => "int16",
-    };
     Stream {
-        name: format!("{} {width}", s.name),
+        name: format!("{} {}", s.name, kind.name()),
         blob: q,
         coop: Vec::new(),
         frames: s.frames.clone(),

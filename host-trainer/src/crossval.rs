@@ -14,7 +14,7 @@ use crate::eval::{
     fixed as num, mean_std,
 };
 use crate::export::OwnedModel;
-use crate::quant::{quantize, weight_kind_name};
+use crate::quant::quantize;
 use crate::recognize::{CROSS_FIT_FOLDS, ObservedLabels, Recognition, cross_fit, recognize};
 use crate::train::{EpochStats, TrainConfig, count_windows, train_anticipation};
 use predictor_core::Model;
@@ -356,7 +356,7 @@ fn run_fold(
         let q = quantize(&owned, taught, &train, kind)?;
         let qm = q.model().map_err(|e| AppError::Capacity(format!("quantized model does not load: {e}")))?;
         let eval = evaluate_anticipation_core(CoreModel::Fixed(qm), seen, test, cfg.beams, cfg.train.horizon)?;
-        fixed.push(FixedFold { weights: weight_kind_name(kind).to_string(), blob_bytes: q.blob.len(), eval });
+        fixed.push(FixedFold { weights: kind.name().to_string(), blob_bytes: q.blob.len(), eval });
     }
     let mut groups: Vec<String> = test.iter().filter_map(|&i| ds.sequences[i].group.clone()).collect();
     groups.sort();
@@ -452,7 +452,7 @@ pub fn cross_validate(
             let blob_bytes = per_fold.first().map_or(0, |r| r.fixed[i].blob_bytes);
             let float_bytes = per_fold.first().map_or(0, |r| r.blob_bytes);
             FixedSummary {
-                weights: weight_kind_name(kind).to_string(),
+                weights: kind.name().to_string(),
                 blob_bytes,
                 size_ratio: float_bytes as f64 / blob_bytes.max(1) as f64,
                 steps: (0..horizon)

@@ -43,23 +43,10 @@ pub fn parse_weight_kind(name: &str) -> Result<WeightKind, AppError> {
     }
 }
 
-/// The CLI name of a weight width.
-pub fn weight_kind_name(kind: WeightKind) -> &'static str {
-    match kind {
-        WeightKind::I8 => "int8",
-        WeightKind::I16 => "int16",
-    }
-}
-
 /// A frame in the model's input format ([`predictor_core::fixed::quantize_input`] of each value).
 pub fn quantize_frame(frame: &[f32], frac_in: u32, out: &mut Vec<i16>) {
     out.clear();
     out.extend(frame.iter().map(|&x| fixed::quantize_input(x, frac_in)));
-}
-
-/// The scale granularity the quantizer uses for a weight width ([`predictor_core::fixed::per_matrix_scales`]).
-pub fn per_matrix_scales(kind: WeightKind) -> bool {
-    fixed::per_matrix_scales(kind)
 }
 
 /// Quantizes `model` with weights of width `kind`, calibrating the input and embedding formats on the frames of

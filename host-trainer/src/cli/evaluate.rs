@@ -6,7 +6,7 @@ use super::DataArgs;
 use crate::error::AppError;
 use crate::eval::{Calibration, CoreModel, evaluate_anticipation_core, evaluate_intention_core, fixed as fixed_num};
 use crate::export::AnyModel;
-use crate::quant::{parse_weight_kind, quantize, weight_kind_name};
+use crate::quant::{parse_weight_kind, quantize};
 use predictor_core::ModelKind;
 use serde::Serialize;
 use std::path::Path;
@@ -74,7 +74,7 @@ pub fn run(
     let mut quantized = Vec::new();
     if let Some(o) = owned {
         for &k in &kinds {
-            quantized.push((weight_kind_name(k), quantize(o, &ds, &all, k)?));
+            quantized.push((k.name(), quantize(o, &ds, &all, k)?));
         }
     }
     let models = quantized

@@ -3,7 +3,7 @@
 use super::DataArgs;
 use crate::error::AppError;
 use crate::export::OwnedModel;
-use crate::quant::{parse_weight_kind, quantize, weight_kind_name};
+use crate::quant::{parse_weight_kind, quantize};
 use std::path::Path;
 
 /// Quantizes the float model at `model` with `weights` (int8 or int16) and writes the blob, with the float model's
@@ -24,7 +24,7 @@ pub fn run(model: &Path, data: &DataArgs, weights: &str, out: &Path, json: bool)
     let bytes = q.save(out)?;
     let value = serde_json::json!({
         "model": out.display().to_string(),
-        "weights": weight_kind_name(kind),
+        "weights": kind.name(),
         "bytes": bytes,
         "float_bytes": float_bytes,
         "frac_in": qm.frac_in(),
@@ -37,7 +37,7 @@ pub fn run(model: &Path, data: &DataArgs, weights: &str, out: &Path, json: bool)
             "wrote {} ({} weights, {bytes} bytes, {:.2}x smaller than the {float_bytes}-byte f32 blob; input Q{}, \
              embedding Q{}, calibrated on {} frames of {})",
             out.display(),
-            weight_kind_name(kind),
+            kind.name(),
             float_bytes as f64 / bytes as f64,
             qm.frac_in(),
             qm.frac_emb(),

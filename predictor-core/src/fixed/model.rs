@@ -65,6 +65,14 @@ impl WeightKind {
         }
     }
 
+    /// The width's name in the tools and reports: `int8` or `int16`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            WeightKind::I8 => "int8",
+            WeightKind::I16 => "int16",
+        }
+    }
+
     /// The blob's scalar kind for these weights.
     pub const fn scalar(self) -> ScalarKind {
         match self {

@@ -211,12 +211,13 @@ fn push_layer(
         out.put(&m.to_le_bytes());
     }
     out.pad4();
-    // The quantized weight of stored row k at stored column c (each part rounded up to an even number of columns).
-    let q = |k: usize, c: usize| -> i32 {
+    // The quantized weight of stored row k, of scale `sc`, at stored column c (each part rounded up to an even
+    // number of columns).
+    let q = |k: usize, sc: f64, c: usize| -> i32 {
         if k >= rows {
             return 0;
         }
-        let (sc, r) = (scale(k), layer.source(k));
+        let r = layer.source(k);
         let mut at = 0;
         for &(w, cols) in layer.parts {
             if c < at + cols {
@@ -230,19 +231,23 @@ fn push_layer(
         }
         0
     };
+    // A row's scale once per row: a per-row scale scans the whole row.
+    let row_scale = |k: usize| if k < rows { scale(k) } else { 0.0 };
     let stride: usize = layer.parts.iter().map(|&(_, cols)| even(cols)).sum();
     match kind {
         WeightKind::I8 => {
             for p in 0..stored / 2 {
+                let (sa, sb) = (row_scale(2 * p), row_scale(2 * p + 1));
                 for c in 0..stride {
-                    out.put(&((q(2 * p, c) + 256 * q(2 * p + 1, c)) as i16).to_le_bytes());
+                    out.put(&((q(2 * p, sa, c) + 256 * q(2 * p + 1, sb, c)) as i16).to_le_bytes());
                 }
             }
         }
         WeightKind::I16 => {
             for k in 0..stored {
+                let sk = row_scale(k);
                 for c in 0..stride {
-                    out.put(&(q(k, c) as i16).to_le_bytes());
+                    out.put(&(q(k, sk, c) as i16).to_le_bytes());
                 }
             }
         }

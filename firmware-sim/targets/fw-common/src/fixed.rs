@@ -55,10 +55,10 @@ pub mod calls {
         a.predict(horizon, width, last_action)
     }
 
-    /// `QEncoder::context` (which cannot fail on integers: the zero state is never returned).
+    /// `QAnticipator::context` (which cannot fail on integers).
     #[inline(never)]
-    pub fn context(a: &FwQAnticipator<'_>) -> QState {
-        a.encoder().context().unwrap_or(QState::ZERO)
+    pub fn context(a: &FwQAnticipator<'_>) -> Result<QState, Error> {
+        a.context()
     }
 
     /// `QIntentionTracker::step`, copying the distribution into `out`; returns V.
@@ -73,8 +73,8 @@ pub mod calls {
 
     /// The tracker's context (as [`context`]).
     #[inline(never)]
-    pub fn intention_context(t: &FwQTracker<'_>) -> QState {
-        t.encoder().context().unwrap_or(QState::ZERO)
+    pub fn intention_context(t: &FwQTracker<'_>) -> Result<QState, Error> {
+        t.encoder().context()
     }
 
     /// `predictor_core::fixed::load_coop_q16`.
@@ -156,13 +156,13 @@ impl Path for Fixed {
         calls::predict(a, horizon, width, last)
     }
     fn context(a: &FwQAnticipator<'_>) -> Result<QState, Error> {
-        Ok(calls::context(a))
+        calls::context(a)
     }
     fn intention_step(t: &mut FwQTracker<'_>, frame: &[i16], out: &mut [i32; MAX_VOCAB]) -> Result<usize, Error> {
         calls::intention_step(t, frame, out)
     }
     fn intention_context(t: &FwQTracker<'_>) -> Result<QState, Error> {
-        Ok(calls::intention_context(t))
+        calls::intention_context(t)
     }
     fn load_coop<'c>(blob: &[u8], coop: &'c mut CoopBuffers<'_>) -> Result<QCoopModel<'c>, CoopLoadError> {
         calls::load_coop(blob, &mut *coop.next, &mut *coop.reward_q16)
