@@ -20,6 +20,13 @@
 //! product per parent instead of one per child); at each step the last of them advances in the slot itself, the
 //! others from it into slots that no live hypothesis needs any more (the decoder reads the parent's state where it
 //! is: no copy).
+//!
+//! # One search, two schedules
+//! The search is written once (`search`); how a step runs the decoder over its live hypotheses is a `Schedule`.
+//! Every decoder runs one hypothesis at a time (`OneByOne`), skipping those that cannot place a child as the bar
+//! rises. The x86-64 AVX2 host's column decoder runs each step in stages across all its hypotheses, so that the
+//! processor overlaps their independent work (`columns.rs`). Both offer the same children in the same order, so the
+//! beams are the same bits.
 
 use crate::capacity::MAX_VOCAB;
 use crate::decoder::Decoder;
@@ -103,6 +110,12 @@ impl<S: Score, const K: usize> Cands<S, K> {
     /// An empty list.
     pub(crate) fn new() -> Self {
         Cands { score: [S::ZERO; K], rest: [Rest { step: S::ZERO, tag: 0 }; K], len: 0 }
+    }
+
+    /// Empties the list.
+    #[inline(always)]
+    pub(crate) fn clear(&mut self) {
+        self.len = 0;
     }
 
     /// The last kept candidate's score when `width` are kept, else [`Score::MIN`]: a candidate below it cannot enter.
@@ -199,9 +212,8 @@ pub fn beam_search<D: Decoder, const K: usize, const N: usize>(
     search_from_slot0(model, first, horizon, width, slots)
 }
 
-/// [`beam_search`] with the context already in `slots[0]`. Out of line: its frame (hypotheses, candidates, the
-/// decoder's shared product) then never stacks on top of the encoder's, which a prediction runs first.
-#[inline(never)]
+/// [`beam_search`] with the context already in `slots[0]`, one hypothesis at a time ([`OneByOne`]).
+#[inline(always)]
 pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
     model: &D,
     first: usize,
@@ -209,23 +221,75 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
     width: usize,
     slots: &mut [D::State; K],
 ) -> Result<Prediction<K, N, D::Score>, Error> {
-    check_search::<D, K, N>(model, first, horizon, width)?;
-    let (v, end) = (model.vocab(), model.end_action());
-    let mut hyps = root::<K, N, D::Score>();
-    let mut lp = [D::Score::ZERO; MAX_VOCAB];
-    let mut shared = D::SHARED;
-    for t in 0..horizon {
-        let mut cands: Cands<D::Score, K> = Cands::new();
-        // Finished hypotheses have one continuation, END, and no state.
-        offer_finished(&mut cands, &hyps, end, width);
-        // The live ones grouped by the slot that holds their state before this step (the children of one parent
-        // share it). A group's states share the decoder's preparation ([`Decoder::share`]); its last member's step
-        // overwrites the slot, the others step from it into free slots (held by no live hypothesis).
-        let mut groups = Groups::<K>::EMPTY;
-        group_by_slot(&hyps, &mut groups);
-        let Groups { order, live, held } = &mut groups;
-        let order = order.get(..usize::from(*live)).unwrap_or(&[]);
-        let mut dst = [NO_SLOT; K];
+    search::<D, OneByOne, K, N>(model, first, horizon, width, slots)
+}
+
+/// A search step's live hypotheses and what their decoder steps write, as the search hands them to a [`Schedule`].
+pub(crate) struct Step<'s, const K: usize, const N: usize, S> {
+    /// The step's hypotheses.
+    pub(crate) hyps: &'s Vec<Hyp<N, S>, K>,
+    /// The live ones, grouped by the slot of their state ([`Groups::order`]).
+    pub(crate) order: &'s [u8],
+    /// The slots live hypotheses hold ([`Groups::held`]): a child that does not step in its parent's slot takes a
+    /// free one from here ([`take_free`]).
+    pub(crate) held: &'s mut [bool; K],
+    /// The slot each hypothesis's step wrote its state into, by hypothesis index ([`NO_SLOT`] when it did not step).
+    pub(crate) dst: &'s mut [u8; K],
+    /// The step's candidates, which the children of every stepped hypothesis are offered to ([`expand`]).
+    pub(crate) cands: &'s mut Cands<S, K>,
+    /// The step's index.
+    pub(crate) t: usize,
+    /// The decoder's first input.
+    pub(crate) first: usize,
+    /// The beam width.
+    pub(crate) width: usize,
+    /// The vocabulary V: the number of log-probabilities a step writes.
+    pub(crate) vocab: usize,
+}
+
+/// How a search step runs the decoder `D` over its live hypotheses: the one part of the search a decoder may do its
+/// own way. Every schedule steps each live hypothesis that can place a child, from its parent's state, writes where
+/// its state went into [`Step::dst`] and offers its children to [`Step::cands`] in the order of [`Step::order`];
+/// so the candidates, and the beams, are the same whatever the schedule.
+pub(crate) trait Schedule<D: Decoder, const K: usize> {
+    /// The schedule's workspace, made once per search.
+    type Work;
+    /// The workspace's initial value (its contents do not matter).
+    const WORK: Self::Work;
+    /// Runs one search step's decoder work and offers the children.
+    fn step<const N: usize>(
+        model: &D,
+        step: Step<'_, K, N, D::Score>,
+        slots: &mut [D::State; K],
+        work: &mut Self::Work,
+    ) -> Result<(), Error>;
+}
+
+/// The schedule of any [`Decoder`]: one hypothesis at a time, each step followed by its children's candidates, so
+/// that a hypothesis below the bar its predecessors raised is skipped without a decoder step.
+pub(crate) enum OneByOne {}
+
+/// [`OneByOne`]'s workspace: the decoder's preparation for one state, and one step's log-probabilities.
+pub(crate) struct OneByOneWork<D: Decoder> {
+    shared: D::Shared,
+    lp: [D::Score; MAX_VOCAB],
+}
+
+impl<D: Decoder, const K: usize> Schedule<D, K> for OneByOne {
+    type Work = OneByOneWork<D>;
+    const WORK: OneByOneWork<D> = OneByOneWork { shared: D::SHARED, lp: [<D::Score as Score>::ZERO; MAX_VOCAB] };
+
+    /// The groups' states share the decoder's preparation ([`Decoder::share`]); a group's last member's step
+    /// overwrites the slot, the others step from it into free slots (held by no live hypothesis).
+    #[inline(always)]
+    fn step<const N: usize>(
+        model: &D,
+        step: Step<'_, K, N, D::Score>,
+        slots: &mut [D::State; K],
+        work: &mut OneByOneWork<D>,
+    ) -> Result<(), Error> {
+        let Step { hyps, order, held, dst, cands, t, first, width, vocab: v } = step;
+        let OneByOneWork { shared, lp } = work;
         let mut prev = NO_SLOT;
         for (i, &q) in order.iter().enumerate() {
             let Some(hyp) = hyps.get(usize::from(q)) else { continue };
@@ -237,10 +301,10 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
             let src = usize::from(hyp.slot);
             if hyp.slot != prev {
                 let Some(state) = slots.get(src) else { continue };
-                model.share(state, &mut shared);
+                model.share(state, shared);
                 prev = hyp.slot;
             }
-            let last = last_of_group(&hyps, order, i, hyp.slot);
+            let last = last_of_group(hyps, order, i, hyp.slot);
             let slot = if last {
                 src
             } else {
@@ -254,29 +318,65 @@ pub(crate) fn search_from_slot0<D: Decoder, const K: usize, const N: usize>(
             // The last member steps in place; the others from the parent's slot into a free one (no copy).
             if last {
                 let Some(state) = slots.get_mut(slot) else { continue };
-                model.decode(&shared, input, None, state, &mut lp)?;
+                model.decode(shared, input, None, state, lp)?;
             } else {
                 let Some((parent, state)) = split_pair(slots, src, slot) else { continue };
-                model.decode(&shared, input, Some(parent), state, &mut lp)?;
+                model.decode(shared, input, Some(parent), state, lp)?;
             }
-            expand(&mut cands, q, hyp.score, lp.get(..v).unwrap_or(&[]), width);
+            expand(cands, q, hyp.score, lp.get(..v).unwrap_or(&[]), width);
         }
+        Ok(())
+    }
+}
+
+/// The beam search, written once: each step offers the finished hypotheses' continuations, groups the live ones by
+/// the slot of their state, lets the schedule step them and offer their children, and keeps the best `width`.
+/// Out of line: its frame (hypotheses, candidates, the schedule's workspace) then never stacks on top of the
+/// encoder's, which a prediction runs first. The decoder is an argument of its own, not a field of the schedule:
+/// through a reference argument the compiler knows the model does not change during the search, and keeps what
+/// the steps read from it (dimensions, slices) out of the loop.
+#[inline(never)]
+pub(crate) fn search<D: Decoder, Sc: Schedule<D, K>, const K: usize, const N: usize>(
+    model: &D,
+    first: usize,
+    horizon: usize,
+    width: usize,
+    slots: &mut [D::State; K],
+) -> Result<Prediction<K, N, D::Score>, Error> {
+    let (v, end) = (model.vocab(), model.end_action());
+    check_search::<K, N>(v, first, horizon, width)?;
+    let mut hyps = root::<K, N, D::Score>();
+    let mut work = Sc::WORK;
+    // One list for every step, emptied at each: zeroing its arrays once per search, not once per step.
+    let mut cands: Cands<D::Score, K> = Cands::new();
+    for t in 0..horizon {
+        cands.clear();
+        // Finished hypotheses have one continuation, END, and no state.
+        offer_finished(&mut cands, &hyps, end, width);
+        // The live ones grouped by the slot that holds their state before this step (the children of one parent
+        // share it).
+        let mut groups = Groups::<K>::EMPTY;
+        group_by_slot(&hyps, &mut groups);
+        let Groups { order, live, held } = &mut groups;
+        let order = order.get(..usize::from(*live)).unwrap_or(&[]);
+        let mut dst = [NO_SLOT; K];
+        let step = Step { hyps: &hyps, order, held, dst: &mut dst, cands: &mut cands, t, first, width, vocab: v };
+        Sc::step(model, step, slots, &mut work)?;
         hyps = next_hypotheses(&hyps, &cands, &dst, t, end);
     }
     Ok(beams_of(&hyps, horizon))
 }
 
 /// Checks a search's request: the horizon and width against the capacities, the first input against the
-/// decoder's (an action or START).
+/// decoder's vocabulary `v` (an action, or START = `v`).
 #[inline(always)]
-pub(crate) fn check_search<D: Decoder, const K: usize, const N: usize>(
-    model: &D,
+fn check_search<const K: usize, const N: usize>(
+    v: usize,
     first: usize,
     horizon: usize,
     width: usize,
 ) -> Result<(), Error> {
     check_request::<K, N>(horizon, width)?;
-    let v = model.vocab();
     if first > v {
         return Err(Error::ActionOutOfRange { action: first, vocab: v + 1 });
     }
@@ -285,7 +385,7 @@ pub(crate) fn check_search<D: Decoder, const K: usize, const N: usize>(
 
 /// The search's first hypothesis: the empty prefix, its state in slot 0.
 #[inline(always)]
-pub(crate) fn root<const K: usize, const N: usize, S: Score>() -> Vec<Hyp<N, S>, K> {
+fn root<const K: usize, const N: usize, S: Score>() -> Vec<Hyp<N, S>, K> {
     let mut hyps = Vec::new();
     let _ = hyps.push(Hyp { actions: [0; N], score: S::ZERO, slot: 0, finished: false });
     hyps
@@ -293,7 +393,7 @@ pub(crate) fn root<const K: usize, const N: usize, S: Score>() -> Vec<Hyp<N, S>,
 
 /// Offers the finished hypotheses' single continuations (END, score unchanged) to a step's candidates.
 #[inline(always)]
-pub(crate) fn offer_finished<const K: usize, const N: usize, S: Score>(
+fn offer_finished<const K: usize, const N: usize, S: Score>(
     cands: &mut Cands<S, K>,
     hyps: &[Hyp<N, S>],
     end: Option<u8>,
@@ -308,19 +408,19 @@ pub(crate) fn offer_finished<const K: usize, const N: usize, S: Score>(
 }
 
 /// The live hypotheses of a step grouped by the slot of their state.
-pub(crate) struct Groups<const K: usize> {
+struct Groups<const K: usize> {
     /// Hypothesis indices, each group's members together, groups in the order of their first member, members in
     /// rank order.
-    pub(crate) order: [u8; K],
+    order: [u8; K],
     /// Number of live hypotheses (the used part of `order`).
-    pub(crate) live: u8,
+    live: u8,
     /// The slots live hypotheses hold (the others are free for children).
-    pub(crate) held: [bool; K],
+    held: [bool; K],
 }
 
 impl<const K: usize> Groups<K> {
     /// No hypotheses.
-    pub(crate) const EMPTY: Self = Groups { order: [0; K], live: 0, held: [false; K] };
+    const EMPTY: Self = Groups { order: [0; K], live: 0, held: [false; K] };
 }
 
 /// [`Groups`] into `out` (empty) by counting: each slot's group in the order of first appearance (rank order), the
@@ -328,7 +428,7 @@ impl<const K: usize> Groups<K> {
 /// group). Finished hypotheses hold no slot (`NO_SLOT`). Written through `out` (the search's own value), which on the Cortex-M4F takes fewer instructions than a
 /// returned one.
 #[inline(always)]
-pub(crate) fn group_by_slot<const K: usize, const N: usize, S>(hyps: &[Hyp<N, S>], out: &mut Groups<K>) {
+fn group_by_slot<const K: usize, const N: usize, S>(hyps: &[Hyp<N, S>], out: &mut Groups<K>) {
     let held = &mut out.held;
     let mut group = [NO_SLOT; K];
     let mut size = [0u8; K];
@@ -403,7 +503,7 @@ pub(crate) fn expand<const K: usize, S: Score>(cands: &mut Cands<S, K>, q: u8, b
 /// The hypotheses after step `t`: the kept candidates in rank order, each with its parent's actions and its own,
 /// in the slot its parent stepped into (`dst`), or none once finished.
 #[inline(always)]
-pub(crate) fn next_hypotheses<const K: usize, const N: usize, S: Score>(
+fn next_hypotheses<const K: usize, const N: usize, S: Score>(
     hyps: &[Hyp<N, S>],
     cands: &Cands<S, K>,
     dst: &[u8; K],
@@ -427,10 +527,7 @@ pub(crate) fn next_hypotheses<const K: usize, const N: usize, S: Score>(
 /// The prediction of the final hypotheses (their first `horizon` actions, most probable first). Out of line: the
 /// result is built in the caller's return slot, not in a copy on the search's frame.
 #[inline(never)]
-pub(crate) fn beams_of<const K: usize, const N: usize, S: Score>(
-    hyps: &[Hyp<N, S>],
-    horizon: usize,
-) -> Prediction<K, N, S> {
+fn beams_of<const K: usize, const N: usize, S: Score>(hyps: &[Hyp<N, S>], horizon: usize) -> Prediction<K, N, S> {
     let mut out = Prediction::new();
     for hyp in hyps.iter() {
         let prob = hyp.score.prob();

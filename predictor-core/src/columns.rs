@@ -17,10 +17,7 @@
 //! capacities), built once when the anticipator is made.
 
 use crate::backend::Backend;
-use crate::beam::{
-    Cands, Groups, NO_SLOT, beams_of, check_search, expand, group_by_slot, input_of, last_of_group, next_hypotheses,
-    offer_finished, root, take_free,
-};
+use crate::beam::{NO_SLOT, Schedule, Step, expand, input_of, last_of_group, search, take_free};
 use crate::capacity::{MAX_EMBED, MAX_HIDDEN, MAX_VOCAB};
 use crate::decoder::Decoder;
 use crate::error::Error;
@@ -190,39 +187,35 @@ impl ColumnDecoder<'_, '_> {
     }
 }
 
-/// [`crate::beam::beam_search`] through the column decoder, each step's decoder work in stages across all its live
-/// hypotheses: the recurrent products and gate pre-activations, then the gate functions, the cell updates and the
-/// heads of all, then the candidates. The stages' work for different hypotheses is independent, so the processor
-/// overlaps it, where one hypothesis's step is a chain of dependent operations (gathers, the polynomial, the cell,
-/// the head's sums, the logarithm) that left the processor waiting.
+/// The column decoder's schedule of a search step: its decoder work in stages across all the live hypotheses. The
+/// recurrent products and gate pre-activations of all, then the gate functions, the cell updates and the heads of
+/// all, then the candidates. The stages' work for different hypotheses is independent, so the processor overlaps it,
+/// where one hypothesis's step is a chain of dependent operations (gathers, the polynomial, the cell, the head's
+/// sums, the logarithm) that left the processor waiting.
 ///
-/// The same beams, bit for bit, as the search one hypothesis at a time: each step's operations are the same, and a
-/// hypothesis that search skips (its score below a full candidate list's last, so none of its children can enter)
+/// The same candidates, bit for bit, as [`crate::beam::OneByOne`]'s: each step's operations are the same, and a
+/// hypothesis that schedule skips (its score below a full candidate list's last, so none of its children can enter)
 /// is stepped here too, its results unused (an overflow in its step is no error, as it is not there); the slots of
 /// the skipped steps hold no state a later step reads.
-#[inline(never)]
-pub(crate) fn search_batched<const K: usize, const N: usize>(
-    dec: &ColumnDecoder<'_, '_>,
-    first: usize,
-    horizon: usize,
-    width: usize,
-    slots: &mut [LstmState; K],
-) -> Result<Prediction<K, N>, Error> {
-    check_search::<_, K, N>(dec, first, horizon, width)?;
-    let (v, end, n) = (dec.vocab(), dec.end_action(), dec.model.decoder.hidden);
-    let mut hyps = root::<K, N, f32>();
-    let mut r = [0.0f32; 4 * MAX_HIDDEN];
-    let mut z = [[0.0f32; 4 * MAX_HIDDEN]; K];
-    let mut lp = [[0.0f32; MAX_VOCAB]; K];
-    let mut finite = [false; K];
-    for t in 0..horizon {
-        let mut cands: Cands<f32, K> = Cands::new();
-        offer_finished(&mut cands, &hyps, end, width);
-        let mut groups = Groups::<K>::EMPTY;
-        group_by_slot(&hyps, &mut groups);
-        let Groups { order, live, held } = &mut groups;
-        let order = order.get(..usize::from(*live)).unwrap_or(&[]);
-        let mut dst = [NO_SLOT; K];
+impl<'a, 'm, const K: usize> Schedule<ColumnDecoder<'a, 'm>, K> for Staged {
+    type Work = StagedWork<K>;
+    const WORK: StagedWork<K> = StagedWork {
+        r: [0.0; 4 * MAX_HIDDEN],
+        z: [[0.0; 4 * MAX_HIDDEN]; K],
+        lp: [[0.0; MAX_VOCAB]; K],
+        finite: [false; K],
+    };
+
+    #[inline(always)]
+    fn step<const N: usize>(
+        dec: &ColumnDecoder<'a, 'm>,
+        step: Step<'_, K, N, f32>,
+        slots: &mut [LstmState; K],
+        work: &mut StagedWork<K>,
+    ) -> Result<(), Error> {
+        let Step { hyps, order, held, dst, cands, t, first, width, vocab: v } = step;
+        let StagedWork { r, z, lp, finite } = work;
+        let n = dec.model.decoder.hidden;
         // The pre-activations, group by group: a group's last member steps in the group's slot, the others in free
         // slots, into which the parent's cell is copied here, before any step writes a state.
         let mut prev = NO_SLOT;
@@ -231,10 +224,10 @@ pub(crate) fn search_batched<const K: usize, const N: usize>(
             let src = usize::from(hyp.slot);
             if hyp.slot != prev {
                 let Some(state) = slots.get(src) else { continue };
-                dec.share(state, &mut r);
+                dec.share(state, r);
                 prev = hyp.slot;
             }
-            let slot = if last_of_group(&hyps, order, i, hyp.slot) {
+            let slot = if last_of_group(hyps, order, i, hyp.slot) {
                 src
             } else {
                 let Some(free) = take_free(held) else { continue };
@@ -247,7 +240,7 @@ pub(crate) fn search_batched<const K: usize, const N: usize>(
             if let Some(d) = dst.get_mut(usize::from(q)) {
                 *d = slot as u8; // slot < K <= 255
             }
-            dec.gates_of(&r, input_of(hyp, t, first), zi.get_mut(..4 * n).unwrap_or(&mut []));
+            dec.gates_of(r, input_of(hyp, t, first), zi.get_mut(..4 * n).unwrap_or(&mut []));
         }
         for zi in z.iter_mut().take(order.len()) {
             gates_in_place(zi.get_mut(..4 * n).unwrap_or(&mut []), n);
@@ -268,11 +261,22 @@ pub(crate) fn search_batched<const K: usize, const N: usize>(
             if !ok {
                 return Err(Error::NonFiniteState);
             }
-            expand(&mut cands, q, hyp.score, lpi.get(..v).unwrap_or(&[]), width);
+            expand(cands, q, hyp.score, lpi.get(..v).unwrap_or(&[]), width);
         }
-        hyps = next_hypotheses(&hyps, &cands, &dst, t, end);
+        Ok(())
     }
-    Ok(beams_of(&hyps, horizon))
+}
+
+/// The column decoder's schedule of a search step, in stages across the live hypotheses (its [`Schedule`]).
+pub(crate) enum Staged {}
+
+/// [`Staged`]'s workspace: one recurrent product, and every live hypothesis's pre-activations, log-probabilities and
+/// whether they are finite.
+pub(crate) struct StagedWork<const K: usize> {
+    r: [f32; 4 * MAX_HIDDEN],
+    z: [[f32; 4 * MAX_HIDDEN]; K],
+    lp: [[f32; MAX_VOCAB]; K],
+    finite: [bool; K],
 }
 
 #[cfg(test)]
@@ -366,7 +370,7 @@ mod tests {
                         let run = |which: u8| {
                             let mut slots = [context; 11];
                             let out: Result<Prediction<11, 8>, Error> = match which {
-                                0 => search_batched(&fast, usize::from(vocab), 8, width, &mut slots),
+                                0 => search::<_, Staged, 11, 8>(&fast, usize::from(vocab), 8, width, &mut slots),
                                 1 => search_from_slot0(&fast, usize::from(vocab), 8, width, &mut slots),
                                 _ => search_from_slot0(&model, usize::from(vocab), 8, width, &mut slots),
                             };
@@ -486,7 +490,7 @@ impl Backend for ColumnModel<'_> {
         width: usize,
         slots: &mut [LstmState; K],
     ) -> Result<Prediction<K, N>, Error> {
-        search_batched(&ColumnDecoder { model: &self.0, columns }, first, horizon, width, slots)
+        search::<_, Staged, K, N>(&ColumnDecoder { model: &self.0, columns }, first, horizon, width, slots)
     }
 
     fn intention(&self, context: &LstmState, out: &mut [f32]) -> Result<(), Error> {
