@@ -1,5 +1,6 @@
 //! Error values of the core. Every fallible call returns one of these; nothing in the core panics.
 
+use crate::format::envelope::EnvelopeError;
 use core::fmt;
 
 /// A dimension or field named in an error.
@@ -270,6 +271,18 @@ pub enum Error {
         /// Elements available.
         got: usize,
     },
+}
+
+impl From<EnvelopeError> for LoadError {
+    fn from(e: EnvelopeError) -> Self {
+        match e {
+            EnvelopeError::Truncated { needed, got } => LoadError::Truncated { needed, got },
+            EnvelopeError::BadMagic => LoadError::BadMagic,
+            EnvelopeError::UnsupportedVersion(v) => LoadError::UnsupportedVersion(v),
+            EnvelopeError::TrailingBytes => LoadError::TrailingBytes,
+            EnvelopeError::Checksum { stored, computed } => LoadError::Checksum { stored, computed },
+        }
+    }
 }
 
 impl From<LoadError> for Error {

@@ -1,37 +1,52 @@
 //! Little-endian fields and the CRC-32 that both blob formats (the model's and the cooperation model's) are built
 //! from.
 
+/// The CRC's nibble table: 64 bytes of flash instead of 1 KiB, fast enough for a load-time check.
+// Indexing in a const initialiser is checked at compile time.
+#[allow(clippy::indexing_slicing)]
+const CRC_NIBBLES: [u32; 16] = {
+    let mut t = [0u32; 16];
+    let mut i = 0;
+    while i < 16 {
+        let mut c = i as u32;
+        let mut k = 0;
+        while k < 4 {
+            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            k += 1;
+        }
+        t[i] = c;
+        i += 1;
+    }
+    t
+};
+
 /// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), continued from `crc` (start with 0). Out of line: the
 /// loader calls it for the header, the weights and every section, and one copy of its loop is enough.
 #[inline(never)]
 pub fn crc32(crc: u32, bytes: &[u8]) -> u32 {
-    // Nibble table: 64 bytes of flash instead of 1 KiB, fast enough for a load-time check.
-    // Indexing in a const initialiser is checked at compile time.
-    #[allow(clippy::indexing_slicing)]
-    const TABLE: [u32; 16] = {
-        let mut t = [0u32; 16];
-        let mut i = 0;
-        while i < 16 {
-            let mut c = i as u32;
-            let mut k = 0;
-            while k < 4 {
-                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
-                k += 1;
-            }
-            t[i] = c;
-            i += 1;
-        }
-        t
-    };
     let mut c = !crc;
-    for &b in bytes {
-        c ^= u32::from(b);
-        for _ in 0..2 {
-            let idx = (c & 0xF) as usize;
-            c = (c >> 4) ^ TABLE.get(idx).copied().unwrap_or(0);
+    // Four bytes at a time: the reflected register takes a little-endian word as it takes its four bytes in order
+    // (one load and one XOR instead of four), then eight nibble steps.
+    let mut words = bytes.chunks_exact(4);
+    for w in &mut words {
+        if let &[a, b, d, e] = w {
+            c = crc_nibbles::<8>(c ^ u32::from_le_bytes([a, b, d, e]));
         }
     }
+    for &b in words.remainder() {
+        c = crc_nibbles::<2>(c ^ u32::from(b));
+    }
     !c
+}
+
+/// `STEPS` steps of the nibble-table CRC on the register `c`. Out of line: one copy of the word's eight steps
+/// (the loop around the call is what the compiler repeats when it unrolls).
+#[inline(never)]
+fn crc_nibbles<const STEPS: usize>(mut c: u32) -> u32 {
+    for _ in 0..STEPS {
+        c = (c >> 4) ^ CRC_NIBBLES.get((c & 0xF) as usize).copied().unwrap_or(0);
+    }
+    c
 }
 
 /// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).

@@ -44,11 +44,12 @@
 //! [`LoadError::UnsupportedVersion`]; the host's `anticipate upgrade OLD NEW` converts such a blob.
 
 pub(crate) mod bytes;
+pub(crate) mod envelope;
 pub(crate) mod kinds;
 pub mod sections;
 
 pub use bytes::crc32;
-pub(crate) use bytes::{byte_at, u16_at, u32_at};
+pub(crate) use bytes::{byte_at, u16_at};
 pub use kinds::{FORMAT_VERSION, MAGIC, ScalarKind, SectionFault, SectionKind};
 pub use sections::{
     Features, Names, Section, SectionRef, Sections, area_len, feature_hash, features_body_len, labels_body_len,
@@ -57,11 +58,13 @@ pub use sections::{
 
 use crate::error::{Error, Field, LoadError};
 use crate::model::{Activation, ContextMode, DecoderStart, Dims, Model, ModelKind};
+use envelope::Envelope;
 
 /// Header length in bytes (a multiple of 4: the weights after it stay word-aligned).
 pub const HEADER_LEN: usize = 32;
-/// The header bytes the checksum covers before the weights (every field but the checksum itself).
-const CHECKED_HEADER: usize = 28;
+/// The model blob's framing: two areas, the weights (under the header's checksum) and the sections.
+const ENVELOPE: Envelope<2> =
+    Envelope { magic: MAGIC, version: FORMAT_VERSION, header_len: HEADER_LEN, lengths_at: [20, 24] };
 
 /// A decoded, checked header.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -89,9 +92,7 @@ pub struct Blob<'a> {
 /// The checksum a blob's header should hold: CRC-32 of its first 28 bytes and of the weights its header announces
 /// (as far as the blob holds them). For tools that edit a header on purpose (tests, fuzzing) and reseal it.
 pub fn header_crc(blob: &[u8]) -> u32 {
-    let weights_len = u32_at(blob, 20) as usize;
-    let end = HEADER_LEN.saturating_add(weights_len).min(blob.len());
-    crc32(crc32(0, blob.get(..CHECKED_HEADER).unwrap_or(&[])), blob.get(HEADER_LEN..end).unwrap_or(&[]))
+    ENVELOPE.crc(blob)
 }
 
 /// Reads and checks the header and the checksum over header and weights, without touching the weights' values or
@@ -112,30 +113,8 @@ impl<'a> Blob<'a> {
     /// [`Blob::parse`] without the sections' checks: what the loaders need. Crate-private, so a `Blob` whose
     /// sections can be read was always checked whole.
     pub(crate) fn unchecked_sections(blob: &'a [u8]) -> Result<Blob<'a>, LoadError> {
-        if blob.len() < HEADER_LEN {
-            return Err(LoadError::Truncated { needed: HEADER_LEN, got: blob.len() });
-        }
-        if blob.get(0..4) != Some(&MAGIC[..]) {
-            return Err(LoadError::BadMagic);
-        }
-        let version = u16_at(blob, 4);
-        if version != FORMAT_VERSION {
-            return Err(LoadError::UnsupportedVersion(version));
-        }
-        let weights_len = u32_at(blob, 20) as usize;
-        let sections_len = u32_at(blob, 24) as usize;
-        let total = HEADER_LEN.saturating_add(weights_len).saturating_add(sections_len);
-        if blob.len() < total {
-            return Err(LoadError::Truncated { needed: total, got: blob.len() });
-        }
-        if blob.len() > total {
-            return Err(LoadError::TrailingBytes);
-        }
-        let stored = u32_at(blob, 28);
-        let computed = header_crc(blob);
-        if stored != computed {
-            return Err(LoadError::Checksum { stored, computed });
-        }
+        let envelope = ENVELOPE.open::<LoadError>(blob)?;
+        let [weights_len, sections_len] = envelope.lengths;
         let scalar = match byte_at(blob, 6) {
             0 => ScalarKind::F32,
             1 => ScalarKind::I8,
@@ -155,7 +134,7 @@ impl<'a> Blob<'a> {
         let weights_end = HEADER_LEN + weights_len;
         let weights = blob.get(HEADER_LEN..weights_end).unwrap_or(&[]);
         let sections = blob.get(weights_end..).unwrap_or(&[]);
-        Ok(Blob { header: Header { scalar, dims, weights_len, sections_len, crc: stored }, weights, sections })
+        Ok(Blob { header: Header { scalar, dims, weights_len, sections_len, crc: envelope.crc }, weights, sections })
     }
 
     /// The checked header.
@@ -221,7 +200,8 @@ impl<'a> Blob<'a> {
     }
 }
 
-/// The dimensions in a header whose length and checksum were checked.
+/// The dimensions in a header whose length and checksum were checked. Out of line: one copy for every loader.
+#[inline(never)]
 fn header_dims(blob: &[u8]) -> Result<Dims, LoadError> {
     let kind = match byte_at(blob, 7) {
         0 => ModelKind::Anticipation,
@@ -370,9 +350,7 @@ fn header_bytes(dims: &Dims, scalar: ScalarKind, weights: &[u8], sections_len: u
     };
     let flags = u8::from(dims.has_end) | (u8::from(dims.decoder_start == DecoderStart::LastObserved) << 1);
     let mut h = [0u8; HEADER_LEN];
-    let fields: [(usize, &[u8]); 13] = [
-        (0, &MAGIC),
-        (4, &FORMAT_VERSION.to_le_bytes()),
+    let fields: [(usize, &[u8]); 9] = [
         (6, &[scalar.byte()]),
         (7, &[if dims.kind == ModelKind::Anticipation { 0 } else { 1 }]),
         (8, &dims.features.to_le_bytes()),
@@ -389,18 +367,13 @@ fn header_bytes(dims: &Dims, scalar: ScalarKind, weights: &[u8], sections_len: u
         ),
         (17, &[flags]),
         (18, &window.to_le_bytes()),
-        (20, &(weights.len() as u32).to_le_bytes()),
-        (24, &(sections_len as u32).to_le_bytes()),
     ];
     for (at, bytes) in fields {
         if let Some(dst) = h.get_mut(at..at + bytes.len()) {
             dst.copy_from_slice(bytes);
         }
     }
-    let crc = crc32(crc32(0, h.get(..CHECKED_HEADER).unwrap_or(&[])), weights);
-    if let Some(dst) = h.get_mut(CHECKED_HEADER..HEADER_LEN) {
-        dst.copy_from_slice(&crc.to_le_bytes());
-    }
+    ENVELOPE.seal(&mut h, [weights.len(), sections_len], weights);
     h
 }
 

@@ -14,13 +14,15 @@
 //! | 16 | 4 | CRC-32 (IEEE 802.3) of bytes 0..16 followed by the payload |
 //! | 20 | .. | payload: postcard tuple of two sequences, the transition table (varint count, then one byte per next state) and the reward table (varint count, then each f32 as 4 little-endian bytes), both in the layout of [`super::model`] |
 //!
-//! Loading validates in this order: length, magic, version, checksum, reserved bytes, dimensions against the
+//! Loading validates in this order: the framing both blob formats share (length, magic, version, total length,
+//! checksum: `format::envelope`), then reserved bytes, dimensions against the
 //! capacities, initial state, payload decoding (each table's count checked before its entries are read), trailing
 //! bytes, next states, rewards' finiteness. Every truncation and every single-bit flip of a valid blob is rejected.
 
 use super::error::{CoopLoadError, PlanError};
 use super::model::{CoopDims, CoopModel};
-use crate::format::{byte_at, crc32, u16_at, u32_at};
+use crate::format::envelope::Envelope;
+use crate::format::{byte_at, u16_at};
 use serde::de::{DeserializeSeed, SeqAccess, Visitor};
 
 /// The first four bytes of every cooperation blob.
@@ -29,32 +31,13 @@ pub const COOP_MAGIC: [u8; 4] = *b"ANTC";
 pub const COOP_FORMAT_VERSION: u16 = 1;
 /// Header length in bytes.
 pub const COOP_HEADER_LEN: usize = 20;
+/// The cooperation blob's framing: one area, the payload, under the header's checksum.
+const ENVELOPE: Envelope<1> =
+    Envelope { magic: COOP_MAGIC, version: COOP_FORMAT_VERSION, header_len: COOP_HEADER_LEN, lengths_at: [12] };
 
 /// Reads and checks the header (and the checksum over header and payload) without decoding the tables.
 pub fn read_coop_header(blob: &[u8]) -> Result<CoopDims, CoopLoadError> {
-    if blob.len() < COOP_HEADER_LEN {
-        return Err(CoopLoadError::Truncated { needed: COOP_HEADER_LEN, got: blob.len() });
-    }
-    if blob.get(0..4) != Some(&COOP_MAGIC[..]) {
-        return Err(CoopLoadError::BadMagic);
-    }
-    let version = u16_at(blob, 4);
-    if version != COOP_FORMAT_VERSION {
-        return Err(CoopLoadError::UnsupportedVersion(version));
-    }
-    let payload_len = u32_at(blob, 12) as usize;
-    let total = COOP_HEADER_LEN.saturating_add(payload_len);
-    if blob.len() < total {
-        return Err(CoopLoadError::Truncated { needed: total, got: blob.len() });
-    }
-    if blob.len() > total {
-        return Err(CoopLoadError::TrailingBytes);
-    }
-    let stored = u32_at(blob, 16);
-    let computed = crc32(crc32(0, blob.get(..16).unwrap_or(&[])), blob.get(COOP_HEADER_LEN..).unwrap_or(&[]));
-    if stored != computed {
-        return Err(CoopLoadError::Checksum { stored, computed });
-    }
+    ENVELOPE.open::<CoopLoadError>(blob)?;
     let reserved = u16_at(blob, 10);
     if reserved != 0 {
         return Err(CoopLoadError::Reserved(reserved));
@@ -299,23 +282,13 @@ pub fn encode_coop(model: &CoopModel<'_>, out: &mut [u8]) -> Result<usize, PlanE
         .map_err(|_| PlanError::BufferTooSmall { needed, got })?
         .len();
     let mut h = [0u8; COOP_HEADER_LEN];
-    let fields: [(usize, &[u8]); 6] = [
-        (0, &COOP_MAGIC),
-        (4, &COOP_FORMAT_VERSION.to_le_bytes()),
-        (6, &[dims.states, dims.human, dims.robot, dims.initial]),
-        (10, &[0, 0]),
-        (12, &(written as u32).to_le_bytes()),
-        (16, &[0, 0, 0, 0]),
-    ];
+    let fields: [(usize, &[u8]); 2] = [(6, &[dims.states, dims.human, dims.robot, dims.initial]), (10, &[0, 0])];
     for (at, bytes) in fields {
         if let Some(dst) = h.get_mut(at..at + bytes.len()) {
             dst.copy_from_slice(bytes);
         }
     }
-    let crc = crc32(crc32(0, h.get(..16).unwrap_or(&[])), payload.get(..written).unwrap_or(&[]));
-    if let Some(dst) = h.get_mut(16..20) {
-        dst.copy_from_slice(&crc.to_le_bytes());
-    }
+    ENVELOPE.seal(&mut h, [written], payload.get(..written).unwrap_or(&[]));
     head.copy_from_slice(&h);
     Ok(COOP_HEADER_LEN + written)
 }

@@ -1,5 +1,6 @@
 //! Error values of the planner and of the cooperation-model blob. Nothing in the planner panics.
 
+use crate::format::envelope::EnvelopeError;
 use core::fmt;
 
 /// A dimension of the cooperation model named in an error.
@@ -94,6 +95,18 @@ pub enum CoopLoadError {
     },
     /// Bytes after the payload.
     TrailingBytes,
+}
+
+impl From<EnvelopeError> for CoopLoadError {
+    fn from(e: EnvelopeError) -> Self {
+        match e {
+            EnvelopeError::Truncated { needed, got } => CoopLoadError::Truncated { needed, got },
+            EnvelopeError::BadMagic => CoopLoadError::BadMagic,
+            EnvelopeError::UnsupportedVersion(v) => CoopLoadError::UnsupportedVersion(v),
+            EnvelopeError::TrailingBytes => CoopLoadError::TrailingBytes,
+            EnvelopeError::Checksum { stored, computed } => CoopLoadError::Checksum { stored, computed },
+        }
+    }
 }
 
 impl fmt::Display for CoopLoadError {
