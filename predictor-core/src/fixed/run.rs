@@ -87,21 +87,21 @@ impl Backend for QModel<'_> {
         state: &mut QState,
         keep: F,
     ) -> Result<(), Error> {
+        // The fields it needs read before the embedding: they then stay in registers across it.
         let dims = QModel::dims(self);
+        let (e, context) = (usize::from(dims.embed), dims.context);
         // The embedding goes straight into the encoder cell's input buffer (streaming) or into the window.
         let mut x = XBuf::ZERO;
-        let e = usize::from(dims.embed);
         let out = x.0.get_mut(..e).unwrap_or(&mut []);
         qembed(&self.embed, frame, dims.activation, self.frac_emb(), out);
-        match dims.context {
-            ContextMode::Streaming => step_dense(&self.encoder, &mut x, state),
-            ContextMode::Window(w) => {
-                let mut slot = [0i16; MAX_EMBED];
-                if let (Some(d), Some(s)) = (slot.get_mut(..e), x.0.get(..e)) {
-                    d.copy_from_slice(s);
-                }
-                keep(&slot, usize::from(w));
+        if let ContextMode::Window(w) = context {
+            let mut slot = [0i16; MAX_EMBED];
+            if let (Some(d), Some(s)) = (slot.get_mut(..e), x.0.get(..e)) {
+                d.copy_from_slice(s);
             }
+            keep(&slot, usize::from(w));
+        } else {
+            step_dense(&self.encoder, &mut x, state);
         }
         Ok(())
     }
@@ -110,7 +110,7 @@ impl Backend for QModel<'_> {
     fn encode(&self, embedding: &[i16; MAX_EMBED], state: &mut QState) -> Result<(), Error> {
         let mut x = XBuf::ZERO;
         let n = usize::from(QModel::dims(self).embed);
-        if let (Some(d), Some(s)) = (x.0.get_mut(..n), embedding.get(..n)) {
+        if let Some((d, s)) = x.0.get_mut(..n).zip(embedding.get(..n)) {
             d.copy_from_slice(s);
         }
         step_dense(&self.encoder, &mut x, state);

@@ -41,8 +41,8 @@ pub fn context(a: &FwAnticipator<'_>) -> Result<LstmState, Error> {
 #[inline(never)]
 pub fn intention_step(t: &mut FwTracker<'_>, frame: &[f32], out: &mut [f32]) -> Result<usize, Error> {
     let p = t.step(frame)?;
-    for (o, &x) in out.iter_mut().zip(p) {
-        *o = x;
+    if let Some(o) = out.get_mut(..p.len()) {
+        o.copy_from_slice(p);
     }
     Ok(p.len())
 }
