@@ -2,11 +2,9 @@
 //! frames, and the edge cases the cross-target comparison must survive.
 
 use crate::stream::{LoopSettings, Stream};
-use predictor_core::planner::{coop_blob_len, encode_coop};
-use predictor_core::{
-    Activation, ContextMode, CoopDims, CoopModel, DecoderStart, Dims, Model, ModelKind, SectionKind, SectionRef,
-    blob_len, encode,
-};
+use predictor_core::host::{SectionRef, blob_len, encode};
+use predictor_core::host::{coop_blob_len, encode_coop};
+use predictor_core::{Activation, ContextMode, CoopDims, CoopModel, DecoderStart, Dims, Model, ModelKind, SectionKind};
 
 /// SplitMix64: a tiny seeded generator, identical on every machine.
 #[derive(Clone, Debug)]
@@ -101,7 +99,7 @@ pub fn blob(dims: Dims, params: &[f32]) -> Vec<u8> {
 
 /// [`blob`] with a temperature section when `temperature` is given (the loaders apply it).
 pub fn blob_with_temperature(dims: Dims, params: &[f32], temperature: Option<f32>) -> Vec<u8> {
-    use predictor_core::format::{features_body_len, labels_body_len, write_features_body, write_labels_body};
+    use predictor_core::host::{features_body_len, labels_body_len, write_features_body, write_labels_body};
     let model = Model::new(dims, params).unwrap_or_else(|e| panic!("synthetic model {dims:?}: {e}"));
     let mut names: Vec<String> = (0..dims.vocab).map(|i| format!("a{i}")).collect();
     if dims.has_end
@@ -485,10 +483,10 @@ pub fn fixed_stream(s: &Stream, kind: predictor_core::fixed::WeightKind) -> Stre
     let mut params = vec![0.0f32; header.dims.param_count()];
     let model = predictor_core::load(&s.blob, &mut params).unwrap_or_else(|e| panic!("{}: {e}", s.name));
     let blob = predictor_core::Blob::parse(&s.blob).unwrap_or_else(|e| panic!("{}: {e}", s.name));
-    let sections: Vec<predictor_core::SectionRef<'_>> =
-        blob.sections().map(|x| predictor_core::SectionRef { kind: x.kind, body: x.body }).collect();
-    let mut q = vec![0u8; predictor_core::fixed::quantized_len(&model, kind, &sections)];
-    let n = predictor_core::fixed::quantize(&model, s.frames.iter().map(Vec::as_slice), kind, &sections, &mut q)
+    let sections: Vec<predictor_core::host::SectionRef<'_>> =
+        blob.sections().map(|x| predictor_core::host::SectionRef { kind: x.kind, body: x.body }).collect();
+    let mut q = vec![0u8; predictor_core::host::quantized_len(&model, kind, &sections)];
+    let n = predictor_core::host::quantize(&model, s.frames.iter().map(Vec::as_slice), kind, &sections, &mut q)
         .unwrap_or_else(|e| panic!("{}: {e}", s.name));
     q.truncate(n);
     predictor_core::fixed::load(&q).unwrap_or_else(|e| panic!("{}: the quantized model does not load: {e}", s.name));

@@ -39,7 +39,7 @@ fn dims(context: ContextMode) -> Dims {
 
 /// Best microseconds for 3 frames then a prediction of width `k`, N = 8, with the window-context model `model`.
 fn predict_us(model: Model<'_>, frames: &[Vec<f32>], k: usize, reps: usize) -> Result<f64, predictor_core::Error> {
-    let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(model))?);
+    let mut ant = Box::new(HostAnticipator::new(predictor_core::host::host_model(model))?);
     Ok(best_us(100, reps, || {
         ant.reset();
         for f in frames {
@@ -72,7 +72,7 @@ pub fn run(json: bool, epochs: usize) -> Result<(), AppError> {
     let d = dims(ContextMode::Streaming);
     let p: Vec<f32> = (0..d.param_count()).map(|_| rng.uniform(-0.3, 0.3)).collect();
     let model = Model::new(d, &p).map_err(err)?;
-    let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(model)).map_err(core)?);
+    let mut ant = Box::new(HostAnticipator::new(predictor_core::host::host_model(model)).map_err(core)?);
     let encoder_step_us = best_us(200, 500, || {
         let _ = black_box(ant.step(black_box(&frames[0])));
     });

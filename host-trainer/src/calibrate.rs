@@ -40,7 +40,7 @@ impl TemperatureMode {
             "fit" => Ok(TemperatureMode::Fit),
             "cross-fit" => Ok(TemperatureMode::CrossFit),
             _ => match s.parse::<f32>() {
-                Ok(t) if predictor_core::Temperature::new(t).is_some() => Ok(TemperatureMode::Fixed(t)),
+                Ok(t) if predictor_core::temperature::Temperature::new(t).is_some() => Ok(TemperatureMode::Fixed(t)),
                 _ => Err(format!(
                     "`{s}` is not `none`, `fit`, `cross-fit` or a temperature in {MIN_TEMPERATURE}..={MAX_TEMPERATURE}"
                 )),
@@ -93,14 +93,14 @@ fn held_out_steps(model: &Model<'_>, ds: &Dataset, seqs: &[usize], horizon: usiz
         }
         let mut state: LstmState = enc.context().map_err(EvalError::Core)?;
         let last = u8::try_from(seq.observed_labels()[w.last]).ok();
-        let mut input = predictor_core::decoder::first_input(model, last).map_err(EvalError::Core)?;
+        let mut input = predictor_core::host::first_input(model, last).map_err(EvalError::Core)?;
         for &target in &wins.targets[k * horizon..(k + 1) * horizon] {
             // END's id in the windows is the label count, the model's END action when it has one.
             let target = usize::from(target);
             if target >= v {
                 break;
             }
-            predictor_core::decoder::decoder_step(model, input, &mut state, &mut lp);
+            predictor_core::host::decoder_step(model, input, &mut state, &mut lp);
             let row: Vec<f64> = lp[..v].iter().map(|&x| f64::from(x)).collect();
             if row.iter().any(|x| !x.is_finite()) {
                 return Err(EvalError::Core(predictor_core::Error::NonFiniteState));

@@ -15,8 +15,9 @@
 use crate::data::Dataset;
 use crate::train::Windows;
 use predictor_core::fixed::QModel;
+use predictor_core::host::HostModel;
 use predictor_core::{
-    AnticipatorOf, Backend, ContextMode, Dims, Error as CoreError, HostModel, IntentionTrackerOf, Model, ModelKind,
+    AnticipatorOf, Backend, ContextMode, Dims, Error as CoreError, IntentionTrackerOf, Model, ModelKind,
 };
 use serde::Serialize;
 use std::fmt;
@@ -96,10 +97,10 @@ impl HostBackend for QModel<'_> {
         buf
     }
     fn real_prob(p: i32) -> f64 {
-        f64::from(p) / f64::from(1u32 << predictor_core::fixed::arith::P_FRAC)
+        f64::from(p) / f64::from(1u32 << predictor_core::fixed::P_FRAC)
     }
     fn real_log_prob(lp: i32) -> f64 {
-        f64::from(lp) / f64::from(1u32 << predictor_core::fixed::arith::LP_FRAC)
+        f64::from(lp) / f64::from(1u32 << predictor_core::fixed::LP_FRAC)
     }
 }
 
@@ -150,7 +151,7 @@ impl<'m> HostRunner<'m> {
     /// An anticipator in its reset state.
     pub fn new(model: CoreModel<'m>) -> Result<Self, CoreError> {
         Ok(match model {
-            CoreModel::F32(m) => HostRunner::F32(Runner::new(predictor_core::host_model(m))?),
+            CoreModel::F32(m) => HostRunner::F32(Runner::new(predictor_core::host::host_model(m))?),
             CoreModel::Fixed(m) => HostRunner::Fixed(Runner::new(m)?),
         })
     }
@@ -891,7 +892,7 @@ pub fn evaluate_intention_core(
     check_model(model.dims(), ds, ModelKind::Intention)?;
     let f = ds.feature_names.len();
     let mut tracker = match model {
-        CoreModel::F32(m) => Tracker::F32(TrackerOn::new(predictor_core::host_model(m))?),
+        CoreModel::F32(m) => Tracker::F32(TrackerOn::new(predictor_core::host::host_model(m))?),
         CoreModel::Fixed(m) => Tracker::Fixed(TrackerOn::new(m)?),
     };
     let (mut right, mut frames, mut final_right) = (0usize, 0usize, 0usize);

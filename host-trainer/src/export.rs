@@ -9,7 +9,8 @@ use crate::error::AppError;
 use crate::meta::{ModelMeta, section_refs};
 use predictor_core::capacity::{MAX_EMBED, MAX_FEATURES, MAX_HIDDEN, MAX_VOCAB};
 use predictor_core::format::{Blob, HEADER_LEN};
-use predictor_core::{Dims, LoadError, Model, blob_len, encode, load};
+use predictor_core::host::{blob_len, encode};
+use predictor_core::{Dims, LoadError, Model, load};
 use std::path::Path;
 
 /// The most weights a model within the core's capacities has: [`Dims::param_count`] of the anticipation model

@@ -12,7 +12,8 @@
 
 use crate::data::{self, CsvOptions};
 use crate::interop::{self, ModelOptions, NameMap};
-use predictor_core::format::{HEADER_LEN, crc32, feature_hash, header_crc, section_len};
+use predictor_core::format::{HEADER_LEN, feature_hash};
+use predictor_core::host::{crc32, header_crc, section_len};
 use predictor_core::{
     Anticipator, Blob, Header, IntentionTracker, LoadError, ModelKind, ScalarKind, SectionKind, fixed, load,
     load_in_place, read_header,
@@ -216,7 +217,7 @@ fn blob_invariants(data: &[u8], b: &Blob<'_>) {
     assert_eq!(b.recipe().map(str::as_bytes), b.section(SectionKind::Recipe), "the recipe is not its section");
     assert_eq!(b.training().map(str::as_bytes), b.section(SectionKind::Training), "the training record");
     match b.temperature() {
-        Some(t) => assert!(predictor_core::Temperature::new(t).is_some(), "temperature {t}"),
+        Some(t) => assert!(predictor_core::temperature::Temperature::new(t).is_some(), "temperature {t}"),
         None => assert!(b.section(SectionKind::Temperature).is_none(), "a temperature section without temperature"),
     }
 }
@@ -298,7 +299,7 @@ fn fixed_blob(data: &[u8], header: Header) {
     let f = usize::from(dims.features);
     let frames: [Vec<i16>; 3] =
         [vec![0; f], vec![i16::MAX; f], (0..f).map(|i| if i % 2 == 0 { i16::MIN } else { 77 }).collect()];
-    let one = 1i64 << fixed::arith::P_FRAC;
+    let one = 1i64 << predictor_core::fixed::P_FRAC;
     match dims.kind {
         ModelKind::Anticipation => {
             let Ok(mut ant) = fixed::QAnticipator::<'_, 3, 4, 4>::new(model).map(Box::new) else {
@@ -338,7 +339,8 @@ fn fixed_blob(data: &[u8], header: Header) {
 /// agree on what is valid.
 pub fn coop_blob(data: &[u8]) {
     use predictor_core::fixed::load_coop_q16;
-    use predictor_core::planner::{COOP_HEADER_LEN, Candidates, load_coop, read_coop_header};
+    use predictor_core::host::COOP_HEADER_LEN;
+    use predictor_core::planner::{Candidates, load_coop, read_coop_header};
     let mut inputs = vec![data.to_vec()];
     if data.len() >= COOP_HEADER_LEN {
         let mut sealed = data.to_vec();
@@ -383,7 +385,7 @@ pub fn coop_blob(data: &[u8]) {
                 prob: (*p * 1_073_741_824.0) as i32,
             })
             .collect();
-        if let Ok(p) = fixed::plan::plan(&qm, state, &beams, all) {
+        if let Ok(p) = predictor_core::fixed::plan(&qm, state, &beams, all) {
             assert!(p.actions().len() == horizon && p.first() < dims.robot);
         }
     }

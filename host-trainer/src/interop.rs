@@ -609,7 +609,7 @@ pub fn import_named(
         meta.features = Some(crate::meta::feature_list(&dims, &list).map_err(|m| file_err(format!("{source}: {m}")))?);
     }
     if let Some(text) = header.metadata().as_ref().and_then(|m| m.get(TEMPERATURE_KEY)) {
-        let t = text.trim().parse::<f32>().ok().filter(|&t| predictor_core::Temperature::new(t).is_some());
+        let t = text.trim().parse::<f32>().ok().filter(|&t| predictor_core::temperature::Temperature::new(t).is_some());
         let Some(t) = t else {
             return Err(file_err(format!(
                 "metadata `{TEMPERATURE_KEY}`: `{text}` is not a temperature in {}..={}",

@@ -7,9 +7,9 @@
 use crate::data::{Dataset, Sequence};
 use crate::error::AppError;
 use crate::train::TrainConfig;
-use predictor_core::format::{
-    Blob, SectionKind, SectionRef, feature_hash, features_body_len, labels_body_len, write_features_body,
-    write_features_hash_body, write_labels_body,
+use predictor_core::format::{Blob, SectionKind, feature_hash};
+use predictor_core::host::{
+    SectionRef, features_body_len, labels_body_len, write_features_body, write_features_hash_body, write_labels_body,
 };
 use predictor_core::{Dims, ModelKind};
 use serde::{Deserialize, Serialize};
@@ -699,14 +699,15 @@ mod tests {
 
     #[test]
     fn a_recipe_of_another_shape_is_kept_byte_for_byte() {
-        use predictor_core::format::{Blob, SectionRef};
+        use predictor_core::format::Blob;
+        use predictor_core::host::SectionRef;
         let d = dims(ModelKind::Anticipation, 1, 2, true);
         let params = vec![0.25f32; d.param_count()];
         let model = predictor_core::Model::new(d, &params).unwrap();
         for recipe in [&b"built by tool X v3"[..], br#"{"source":"csv","rate_hz":2.0,"window_ms":250}"#] {
             let sections = [SectionRef::new(SectionKind::Recipe, recipe)];
-            let mut blob = vec![0u8; predictor_core::blob_len(&d, &sections)];
-            predictor_core::encode(&model, &sections, &mut blob).unwrap();
+            let mut blob = vec![0u8; predictor_core::host::blob_len(&d, &sections)];
+            predictor_core::host::encode(&model, &sections, &mut blob).unwrap();
             let meta = ModelMeta::from_blob(&Blob::parse(&blob).unwrap());
             let bodies = meta.section_bodies().unwrap();
             let written: Vec<&[u8]> =

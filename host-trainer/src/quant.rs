@@ -1,5 +1,5 @@
 //! Quantization of a trained float model into predictor-core's fixed-point blob (scalar kind int8 or int16): the
-//! core's writer ([`predictor_core::fixed::quantize()`], whose documentation states the formats), fed with the
+//! core's writer ([`predictor_core::host::quantize()`], whose documentation states the formats), fed with the
 //! host's model, its calibration frames and its metadata sections.
 
 use crate::data::Dataset;
@@ -77,8 +77,9 @@ pub fn quantize_with_frames<'f>(
         .map_err(|e| AppError::Capacity(format!("the model does not fit the controller's capacities: {e}")))?;
     let bodies = model.meta.section_bodies()?;
     let sections = crate::meta::section_refs(&bodies);
-    let mut blob = vec![0u8; fixed::quantized_len(&m, kind, &sections)];
-    let n = fixed::quantize(&m, frames, kind, &sections, &mut blob).map_err(|e| AppError::Capacity(e.to_string()))?;
+    let mut blob = vec![0u8; predictor_core::host::quantized_len(&m, kind, &sections)];
+    let n = predictor_core::host::quantize(&m, frames, kind, &sections, &mut blob)
+        .map_err(|e| AppError::Capacity(e.to_string()))?;
     blob.truncate(n);
     let q = QuantizedModel { blob };
     // The core validates what it wrote; a failure here is a quantizer bug, reported rather than shipped.
@@ -92,7 +93,11 @@ pub fn quantize_with_frames<'f>(
 mod tests {
     use super::*;
     use predictor_core::Dims;
-    use predictor_core::fixed::model::even;
+
+    /// The stored column count of a part: rounded up to an even number.
+    fn even(n: usize) -> usize {
+        n.next_multiple_of(2)
+    }
 
     /// The stored layout read back through the core: int8 rows in pairs, the cells' rows in unit order with
     /// `[W_ih | W_hh]` under one scale per row, padding rows and columns zero, the biases in the same order.

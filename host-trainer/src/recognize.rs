@@ -89,7 +89,7 @@ pub fn recognize(
                 .step(seq.frame(t, keep))
                 .map_err(|e| AppError::Internal(format!("recognizer step failed: {e}")))?;
             // Lowest id on ties; a degenerate distribution (no argmax) counts as the first label.
-            let g = predictor_core::argmax(probs).unwrap_or(0) as u16;
+            let g = predictor_core::host::argmax(probs).unwrap_or(0) as u16;
             right += usize::from(g == seq.labels[t]);
             guesses.push(g);
         }

@@ -9,11 +9,12 @@
 
 use host_trainer::data::SUB_ACTIVITIES;
 use host_trainer::fuzz::{TARGETS, run};
-use predictor_core::format::{
-    Blob, HEADER_LEN, SectionKind, SectionRef, features_body_len, labels_body_len, section_len, write_features_body,
-    write_labels_body,
+use predictor_core::format::{Blob, HEADER_LEN, SectionKind};
+use predictor_core::host::encode_raw;
+use predictor_core::host::{
+    SectionRef, features_body_len, labels_body_len, section_len, write_features_body, write_labels_body,
 };
-use predictor_core::{ModelKind, ScalarKind, encode_raw, fixed, load};
+use predictor_core::{ModelKind, ScalarKind, fixed, load};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 

@@ -11,7 +11,7 @@ use host_trainer::interop::{
 };
 use host_trainer::meta::FeatureMeta;
 use predictor_core::capacity::MAX_VOCAB;
-use predictor_core::decoder::{decoder_step, first_input};
+use predictor_core::host::{decoder_step, first_input};
 use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, IntentionTracker, ModelKind};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde_json::Value;
@@ -102,7 +102,7 @@ fn check_anticipation(name: &str, worst: &mut Worst) {
         for (a, want) in f64s(dist).into_iter().enumerate() {
             worst.check(&format!("{name} greedy step {} p({a})", t + 1), libm::expf(lp[a]), want);
         }
-        let best = predictor_core::argmax(&lp[..v]).unwrap();
+        let best = predictor_core::host::argmax(&lp[..v]).unwrap();
         assert_eq!(best as u64, want_actions[t], "{name}: greedy action at step {}", t + 1);
         input = best;
     }

@@ -5,7 +5,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
-use predictor_core::{AnticipatorOf, Candidates, ContextMode, CoopDims, CoopModel, Dims, HostModel, Model, plan};
+use predictor_core::host::HostModel;
+use predictor_core::{AnticipatorOf, Candidates, ContextMode, CoopDims, CoopModel, Dims, Model, plan};
 
 /// The anticipator on the host's fastest float backend (the column-major decoder on AVX2 builds).
 type HostAnticipator<'m, const W: usize> = AnticipatorOf<HostModel<'m>, W, 11, 8>;
@@ -31,13 +32,13 @@ fn bench(c: &mut Criterion) {
     let d = dims(ContextMode::Streaming);
     let p = params(d.param_count());
     let model = Model::new(d, &p).unwrap();
-    let mut ant: HostAnticipator<'_, 0> = AnticipatorOf::new(predictor_core::host_model(model)).unwrap();
+    let mut ant: HostAnticipator<'_, 0> = AnticipatorOf::new(predictor_core::host::host_model(model)).unwrap();
     c.bench_function("encoder step (F=32, E=50, H=20)", |b| b.iter(|| ant.step(black_box(&frames[0])).unwrap()));
 
     let d = dims(ContextMode::Window(3));
     let p = params(d.param_count());
     let model = Model::new(d, &p).unwrap();
-    let mut ant: HostAnticipator<'_, 3> = AnticipatorOf::new(predictor_core::host_model(model)).unwrap();
+    let mut ant: HostAnticipator<'_, 3> = AnticipatorOf::new(predictor_core::host::host_model(model)).unwrap();
     c.bench_function("full predict (3 frames, K=11, N=8)", |b| {
         b.iter(|| {
             ant.reset();
@@ -52,7 +53,7 @@ fn bench(c: &mut Criterion) {
     let d_live = Dims { has_end: false, ..d };
     let p_live = params(d_live.param_count());
     let live = Model::new(d_live, &p_live).unwrap();
-    let mut ant_live: HostAnticipator<'_, 3> = AnticipatorOf::new(predictor_core::host_model(live)).unwrap();
+    let mut ant_live: HostAnticipator<'_, 3> = AnticipatorOf::new(predictor_core::host::host_model(live)).unwrap();
     c.bench_function("full predict, no END (every beam live)", |b| {
         b.iter(|| {
             ant_live.reset();

@@ -1,5 +1,5 @@
 //! Decoding the future: beam search over action sequences and greedy decoding (beam width 1, the same search);
-//! [`crate::Anticipator`] runs it on the encoder's context, and [`crate::exhaustive()`] is its reference in the tests.
+//! [`crate::Anticipator`] runs it on the encoder's context, and [`crate::host::exhaustive()`] is its reference in the tests.
 //!
 //! # Beam search
 //! Hypotheses are action prefixes scored by their summed log-probability, `score = score_parent + log p(a | prefix)`

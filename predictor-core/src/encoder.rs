@@ -32,16 +32,6 @@ impl<const W: usize, T: Copy + Default> Window<W, T> {
         self.next = 0;
     }
 
-    /// Number of frames held.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    /// True when no frame is held.
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
     /// Adds a frame, dropping the oldest when `limit` (at most W) frames are already held.
     pub(crate) fn push(&mut self, frame: &[T; MAX_EMBED], limit: usize) {
         let limit = limit.min(W);

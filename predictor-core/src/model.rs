@@ -300,7 +300,7 @@ impl<'a> Model<'a> {
 
     /// The model with the probabilities' temperature `t` ([`crate::temperature`]): every distribution it gives is
     /// `softmax(z / t)`. `t = 1` applies none. The loaders set the blob's own; this replaces it (and
-    /// [`crate::format::encode`] writes a temperature only as a section it is given). Fails, leaving
+    /// [`crate::host::encode`] writes a temperature only as a section it is given). Fails, leaving
     /// nothing changed, when `t` is outside [`crate::temperature::MIN_TEMPERATURE`]`..=`
     /// [`crate::temperature::MAX_TEMPERATURE`].
     pub fn with_temperature(self, t: f32) -> Result<Self, LoadError> {

@@ -5,10 +5,9 @@
 mod common;
 
 use common::{Gen, anticipation_dims};
-use predictor_core::{
-    Anticipator, ContextMode, Error, Field, LstmState, Model, argmax, capacity::MAX_VOCAB, decoder::decoder_step,
-    exhaustive,
-};
+use predictor_core::capacity::MAX_VOCAB;
+use predictor_core::host::{argmax, decoder_step, exhaustive};
+use predictor_core::{Anticipator, ContextMode, Error, Field, LstmState, Model};
 
 /// All sequences by exhaustive enumeration, sorted best-first (log-probability, then lexicographic).
 fn enumerate(model: &Model<'_>, ctx: &LstmState, first: usize, n: usize) -> Vec<(Vec<u8>, f32)> {
@@ -297,7 +296,8 @@ fn beam_search_equals_the_plain_search() {
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 #[test]
 fn the_column_backend_predicts_the_plain_backends_bits() {
-    use predictor_core::{AnticipatorOf, ColumnModel};
+    use predictor_core::AnticipatorOf;
+    use predictor_core::host::ColumnModel;
     for seed in 0..24u64 {
         let mut g = Gen(seed);
         let context = if seed % 3 == 0 { ContextMode::Streaming } else { ContextMode::Window(3) };

@@ -12,11 +12,12 @@
 //! context modes.
 
 use predictor_core::fixed::{self, QAnticipator, QIntentionTracker, WeightKind};
-use predictor_core::format::{
-    Blob, HEADER_LEN, SectionKind, SectionRef, features_body_len, labels_body_len, section_len, write_features_body,
-    write_labels_body,
+use predictor_core::format::{Blob, HEADER_LEN, SectionKind};
+use predictor_core::host::encode_raw;
+use predictor_core::host::{
+    SectionRef, features_body_len, labels_body_len, section_len, write_features_body, write_labels_body,
 };
-use predictor_core::{Activation, ContextMode, DecoderStart, Dims, ModelKind, encode_raw};
+use predictor_core::{Activation, ContextMode, DecoderStart, Dims, ModelKind};
 
 /// A small deterministic generator (xorshift64*).
 struct Rng(u64);

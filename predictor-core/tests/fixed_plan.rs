@@ -4,7 +4,7 @@
 
 use heapless::Vec as HVec;
 use predictor_core::Beam;
-use predictor_core::fixed::plan::plan;
+use predictor_core::fixed::plan;
 use predictor_core::fixed::{QCoopModel, QPlan};
 use predictor_core::planner::{self, Candidates, CoopDims, CoopModel, PlanError};
 

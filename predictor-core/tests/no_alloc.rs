@@ -3,7 +3,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)] // test code: a failure is a test failure
 
-use predictor_core::planner::{coop_blob_len, encode_coop, load_coop};
+use predictor_core::host::{coop_blob_len, encode_coop};
+use predictor_core::planner::load_coop;
 use predictor_core::{Anticipator, Candidates, CoopDims, CoopModel, Dims, IntentionTracker, Model, ModelKind, plan};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};

@@ -8,11 +8,9 @@ mod common;
 
 use common::{Gen, anticipation_dims};
 use predictor_core::capacity::{MAX_PLAN_CANDIDATES, MAX_PLAN_HORIZON};
-use predictor_core::format::crc32;
-use predictor_core::planner::{
-    COOP_HEADER_LEN, CoopField, coop_blob_len, encode_coop, expected_reward, load_coop, path_reward, plan_visit,
-    read_coop_header,
-};
+use predictor_core::host::crc32;
+use predictor_core::host::{COOP_HEADER_LEN, coop_blob_len, encode_coop};
+use predictor_core::planner::{CoopField, expected_reward, load_coop, path_reward, plan_visit, read_coop_header};
 use predictor_core::{
     Anticipator, Candidates, ContextMode, CoopDims, CoopLoadError, CoopModel, Model, PlanError, plan,
 };

@@ -5,14 +5,12 @@
 mod common;
 
 use common::anticipation_dims;
-use predictor_core::format::{
-    Blob, HEADER_LEN, SectionKind, SectionRef, feature_hash, features_body_len, labels_body_len, write_features_body,
-    write_labels_body,
-};
+use predictor_core::format::{Blob, HEADER_LEN, SectionKind, feature_hash};
+use predictor_core::host::{SectionRef, features_body_len, labels_body_len, write_features_body, write_labels_body};
+use predictor_core::host::{blob_len, encode};
 use predictor_core::temperature::{MAX_TEMPERATURE, MIN_TEMPERATURE};
 use predictor_core::{
-    Activation, Anticipator, ContextMode, DecoderStart, Dims, Error, IntentionTracker, Model, ModelKind, blob_len,
-    encode, load,
+    Activation, Anticipator, ContextMode, DecoderStart, Dims, Error, IntentionTracker, Model, ModelKind, load,
 };
 use proptest::prelude::*;
 

@@ -6,9 +6,8 @@
 mod common;
 
 use common::{Gen, anticipation_dims, intention_dims};
-use predictor_core::{
-    Activation, Anticipator, ContextMode, DecoderStart, Dims, IntentionTracker, Model, decoder::first_input, exhaustive,
-};
+use predictor_core::host::{exhaustive, first_input};
+use predictor_core::{Activation, Anticipator, ContextMode, DecoderStart, Dims, IntentionTracker, Model};
 
 /// Reference weights, split by PyTorch tensor name, in f64.
 struct Ref {
@@ -221,7 +220,8 @@ fn exhaustive_probabilities_match_reference_and_sum_to_one_with_end() {
 /// too, the enumerated futures still sum to 1, and T = 1 gives the untempered model's bits.
 #[test]
 fn tempered_models_match_the_f64_reference() {
-    use predictor_core::format::{SectionKind, SectionRef, blob_len, encode, load_in_place};
+    use predictor_core::format::{SectionKind, load_in_place};
+    use predictor_core::host::{SectionRef, blob_len, encode};
     let mut g = Gen(17);
     let blob_of = |model: &Model<'_>, t: f32| {
         let body = t.to_le_bytes();

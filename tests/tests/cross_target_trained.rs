@@ -341,7 +341,7 @@ fn fixed_point_plans_follow_the_traced_beams() {
                 .collect();
             let a = &lines(&sc, "a", t)[0];
             let state: u8 = a.fields[1].parse().unwrap();
-            let p = predictor_core::fixed::plan::plan(
+            let p = predictor_core::fixed::plan(
                 &coop,
                 state,
                 &beams,

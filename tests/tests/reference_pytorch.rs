@@ -136,7 +136,7 @@ fn evaluation_is_the_controllers_inference() {
 
     let wins = Windows::build(&ds, &test, 3, 8);
     let f = ds.feature_names.len();
-    let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(loaded)).unwrap());
+    let mut ant = Box::new(HostAnticipator::new(predictor_core::host::host_model(loaded)).unwrap());
     let (mut hits, mut support) = (0u64, 0u64);
     for (k, w) in wins.items.iter().enumerate() {
         ant.reset();

@@ -13,8 +13,10 @@ use crate::error::AppError;
 use crate::export::read_model_file;
 use crate::meta::{ModelMeta, feature_list, label_list, section_refs};
 use clap::Args;
-use predictor_core::format::{Blob, FORMAT_VERSION, HEADER_LEN, MAGIC, SectionKind, crc32, header_crc};
-use predictor_core::{Dims, Field, LoadError, ScalarKind, encode_raw};
+use predictor_core::format::{Blob, FORMAT_VERSION, HEADER_LEN, MAGIC, SectionKind};
+use predictor_core::host::encode_raw;
+use predictor_core::host::{crc32, header_crc};
+use predictor_core::{Dims, Field, LoadError, ScalarKind};
 use std::path::{Path, PathBuf};
 
 /// The options of `upgrade`.
@@ -292,7 +294,7 @@ fn write_v2(
     path: &Path,
 ) -> Result<Vec<u8>, AppError> {
     let refs = section_refs(sections);
-    let area = predictor_core::format::area_len(&refs);
+    let area = predictor_core::host::area_len(&refs);
     let mut out = vec![0u8; HEADER_LEN + weights.len() + area];
     let n = encode_raw(dims, scalar, weights, &refs, &mut out)
         .map_err(|e| AppError::Capacity(format!("{}: cannot encode the upgraded model: {e}", path.display())))?;

@@ -176,7 +176,7 @@ pub fn beam_mass(ds: &Dataset, setup: &Setup, params: &BeamMassParams) -> Result
         if wins.is_empty() {
             return Err(EvalError::Empty.into());
         }
-        let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(model)).map_err(EvalError::Core)?);
+        let mut ant = Box::new(HostAnticipator::new(predictor_core::host::host_model(model)).map_err(EvalError::Core)?);
         let mut sums = vec![0.0f64; params.horizons.len() * params.beams.len()];
         for w in &wins.items {
             observe(&mut ant, ds, *w, window)?;
@@ -423,7 +423,7 @@ pub fn decoding(ds: &Dataset, setup: &Setup, params: &DecodingParams) -> Result<
         }
         let v = usize::from(model.dims().vocab);
         let end = model.dims().end_action().map(usize::from);
-        let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(model)).map_err(EvalError::Core)?);
+        let mut ant = Box::new(HostAnticipator::new(predictor_core::host::host_model(model)).map_err(EvalError::Core)?);
         let mut c =
             DecodingCounts { support: vec![0; n], hits: [vec![0; n], vec![0; n], vec![0; n]], ..Default::default() };
         for (i, w) in wins.items.iter().enumerate() {
@@ -432,9 +432,9 @@ pub fn decoding(ds: &Dataset, setup: &Setup, params: &DecodingParams) -> Result<
             let g = ant.predict(n, 1, last).map_err(EvalError::Core)?;
             let b = ant.predict(n, params.beams, last).map_err(EvalError::Core)?;
             let ctx = ant.context().map_err(EvalError::Core)?;
-            let first = predictor_core::decoder::first_input(&model, last).map_err(EvalError::Core)?;
+            let first = predictor_core::host::first_input(&model, last).map_err(EvalError::Core)?;
             let (mut best, mut best_lp, mut mass, mut visited) = (Vec::new(), f32::NEG_INFINITY, 0.0f64, 0usize);
-            predictor_core::exhaustive(&model, &ctx, first, n, &mut |seq: &[u8], lp: f32| {
+            predictor_core::host::exhaustive(&model, &ctx, first, n, &mut |seq: &[u8], lp: f32| {
                 visited += 1;
                 mass += f64::from(lp).exp();
                 // Strictly greater: the first visited (lowest action ids) wins a tie, as in beam search.

@@ -45,7 +45,7 @@ fn run_fold(
         let mut correct = Vec::with_capacity(seq.len());
         for t in 0..seq.len() {
             let p = tracker.step(seq.frame(t, f)).map_err(crate::eval::EvalError::Core)?;
-            correct.push(predictor_core::argmax(p) == Some(usize::from(seq.labels[t])));
+            correct.push(predictor_core::host::argmax(p) == Some(usize::from(seq.labels[t])));
             probs.extend_from_slice(p);
         }
         runs.push(TrialRun { seq: s, probs, correct });

@@ -30,7 +30,7 @@
 
 use crate::data::DataError;
 use predictor_core::capacity::{MAX_COOP_STATES, MAX_ROBOT_ACTIONS, MAX_VOCAB};
-use predictor_core::planner::{coop_blob_len, encode_coop};
+use predictor_core::host::{coop_blob_len, encode_coop};
 use predictor_core::{CoopDims, CoopModel};
 use serde::Deserialize;
 use std::path::Path;

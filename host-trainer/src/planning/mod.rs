@@ -13,9 +13,10 @@ pub use coop_file::{CoopSpec, END_NAME, human_vocabulary, parse_coop, read_coop,
 use crate::data::Dataset;
 use crate::error::AppError;
 use crate::eval::{EvalError, HostAnticipator};
-use predictor_core::decoder::first_input;
+use predictor_core::host::exhaustive;
+use predictor_core::host::first_input;
 use predictor_core::planner::{path_reward, plan_visit};
-use predictor_core::{Candidates, ContextMode, Model, Plan, PlanError, Prediction, exhaustive};
+use predictor_core::{Candidates, ContextMode, Model, Plan, PlanError, Prediction};
 use serde::Serialize;
 
 /// Largest number of human sequences the exact expectation enumerates (V^N).
@@ -64,7 +65,7 @@ pub fn observe<'m>(
         )));
     }
     let f = ds.feature_names.len();
-    let mut ant = Box::new(HostAnticipator::new(predictor_core::host_model(model)).map_err(core)?);
+    let mut ant = Box::new(HostAnticipator::new(predictor_core::host::host_model(model)).map_err(core)?);
     let first = match model.dims().context {
         ContextMode::Window(w) => (t + 1).saturating_sub(usize::from(w)),
         ContextMode::Streaming => 0,

@@ -11,7 +11,8 @@
 //! batch of the largest size there is no allocation in the training loop (the GEMM library's small packing buffer
 //! aside).
 
-use predictor_core::{Activation, DecoderStart, Dims, Layout};
+use predictor_core::model::Layout;
+use predictor_core::{Activation, DecoderStart, Dims};
 
 use super::float::{Float, MatRef, gemm};
 use super::windows::Windows;
@@ -112,7 +113,7 @@ fn fill_rows<T: Float>(m: &mut [T], bias: &[T], rows: usize) {
     }
 }
 
-/// Index of the largest entry, the lowest on ties (as `predictor_core::argmax`).
+/// Index of the largest entry, the lowest on ties (as `predictor_core::host::argmax`).
 fn argmax<T: Float>(xs: &[T]) -> usize {
     let mut best = 0;
     for (i, &x) in xs.iter().enumerate() {

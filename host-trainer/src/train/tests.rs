@@ -42,14 +42,19 @@ pub(crate) fn random_dataset(seed: u64, n_seq: usize, lens: (usize, usize), f: u
     }
 }
 
-fn block_names(l: &predictor_core::Layout) -> Vec<(&'static str, (usize, usize))> {
+fn block_names(l: &predictor_core::model::Layout) -> Vec<(&'static str, (usize, usize))> {
     l.blocks().to_vec()
 }
 
 /// Fourth-order central differences (step 1e-4, truncation error ~1e-16) on every parameter against the
 /// analytic gradient; every non-empty tensor must have a non-zero gradient and every entry must agree to 1e-6
 /// relative (plus 1e-10 absolute, the differences' rounding error).
-fn check_gradient(layout: &predictor_core::Layout, p: &mut [f64], grad: &[f64], mut loss: impl FnMut(&[f64]) -> f64) {
+fn check_gradient(
+    layout: &predictor_core::model::Layout,
+    p: &mut [f64],
+    grad: &[f64],
+    mut loss: impl FnMut(&[f64]) -> f64,
+) {
     const EPS: f64 = 1e-4;
     let mut checked = 0;
     for (name, (a, b)) in block_names(layout) {
@@ -515,7 +520,7 @@ fn supports_sizes_beyond_the_controller() {
 #[test]
 fn forward_matches_predictor_core() {
     use predictor_core::capacity::MAX_VOCAB;
-    use predictor_core::decoder::{decoder_step, first_input};
+    use predictor_core::host::{decoder_step, first_input};
     use predictor_core::{Encoder, IntentionTracker, Model};
 
     let ds = random_dataset(10, 8, (6, 14), 5, 3);
@@ -554,7 +559,7 @@ fn forward_matches_predictor_core() {
                         worst = worst.max((a - b.exp()).abs());
                     }
                     input = match feed {
-                        Feed::Free => predictor_core::argmax(&lp[..4]).unwrap(),
+                        Feed::Free => predictor_core::host::argmax(&lp[..4]).unwrap(),
                         _ => usize::from(win.target(id)[s]),
                     };
                 }

@@ -58,7 +58,8 @@ pub fn tanh_q15(z: i32) -> i16 {
 }
 
 /// The logistic function of a Q24 value, in Q15: `(2^15 + tanh_q15(z / 2)) / 2` (the halvings are arithmetic
-/// shifts), in [0, 32767]. Max error: 5e-5.
+/// shifts), in [0, 32767]. Max error: 5e-5. The reference the layers' table reading ([`Gate`]) is tested against.
+#[cfg_attr(not(test), allow(dead_code))]
 #[inline(always)]
 pub fn sigmoid_q15(z: i32) -> i16 {
     sigmoid_pre(z, 0)
@@ -75,6 +76,7 @@ pub fn tanh_pre(z: i32, l: u32) -> i16 {
 
 /// `sigmoid_q15(sat32(z 2^l))` for `l <= 18` (see [`tanh_pre`]): `z 2^l / 2` is `z 2^(l - 1)` for `l >= 1`, and
 /// `z >> 1` for `l = 0`; a saturated `z 2^l` saturates both.
+#[cfg_attr(not(test), allow(dead_code))]
 #[inline(always)]
 pub fn sigmoid_pre(z: i32, l: u32) -> i16 {
     Gate::for_sigmoid(l).sigmoid(z) as i16

@@ -34,30 +34,6 @@ impl Default for QState {
     }
 }
 
-/// The input of one fixed-point step.
-#[derive(Clone, Copy, Debug)]
-pub enum QInput<'x> {
-    /// A dense vector in the cell's input format (a shorter one reads as zero-padded, a longer one is cut).
-    Dense(&'x [i16]),
-    /// A one-hot vector (1.0 in Q15 at this index): a column gather.
-    OneHot(usize),
-}
-
-/// Advances `state` by one step of the cell `w`.
-pub fn qlstm_step(w: &QLstm<'_>, input: QInput<'_>, state: &mut QState) {
-    let mut x = XBuf::ZERO;
-    match input {
-        QInput::Dense(v) => {
-            let n = v.len().min(w.inputs);
-            if let (Some(dst), Some(src)) = (x.0.get_mut(..n), v.get(..n)) {
-                dst.copy_from_slice(src);
-            }
-            step_dense(w, &mut x, state);
-        }
-        QInput::OneHot(k) => step_onehot(w, k, state),
-    }
-}
-
 /// One step of a cell whose input `x` holds the dense input in its first `w.inputs` entries (zero up to the
 /// recurrent part): writes `h_x` behind it and runs the step.
 pub(crate) fn step_dense(w: &QLstm<'_>, x: &mut XBuf, state: &mut QState) {
@@ -72,7 +48,7 @@ pub(crate) fn step_dense(w: &QLstm<'_>, x: &mut XBuf, state: &mut QState) {
 }
 
 /// One step of a cell with a one-hot input at `k`: the input part of the dot products is the column `k`.
-fn step_onehot(w: &QLstm<'_>, k: usize, state: &mut QState) {
+pub(crate) fn step_onehot(w: &QLstm<'_>, k: usize, state: &mut QState) {
     let (hc, h) = (w.h_col(), w.hidden);
     // A copy: the units update h while later quads still read it.
     let x = HBuf::from_h(&state.h, h, w.h_shift);

@@ -1,6 +1,6 @@
 //! The fixed-point path: integer-only inference for controllers without an FPU (and smaller, faster code on those
 //! with one). Same models, same streaming API, same beam search and tie-break, same blob header (scalar kind 1 or 2),
-//! and the expected-reward planner on integers ([`plan`]).
+//! and the expected-reward planner on integers ([`plan()`]).
 //!
 //! # Formats
 //! | quantity | type | format | range |
@@ -18,23 +18,23 @@
 //!
 //! Each layer (embedding, each LSTM cell with its input and recurrent weights side by side, projection) computes
 //! per row one exact integer dot product over its whole input and requantizes it once, with its bias
-//! ([`model`], [`kernel`]); results saturate. Every right shift rounds to nearest, ties toward +infinity. sigmoid
+//! ([`model`]; on the Cortex-M4 with DSP instructions, assembly kernels); results saturate. Every right shift rounds to nearest, ties toward +infinity. sigmoid
 //! and tanh come from one table of tanh on [0, 8] (steps of 1/64, linear interpolation, max error 5e-5); the
 //! log-softmax from tables of `2^-x` and `log2(1 + x)` (max errors 2e-5 relative and 3.2e-5). No floating-point
 //! operation is executed on this path, so the results are the same bits on every target by construction.
 
-pub mod arith;
-pub mod kernel;
+pub(crate) mod arith;
+mod kernel;
 pub(crate) mod layout;
-pub mod lstm;
+mod lstm;
 pub mod model;
-pub mod plan;
-pub mod quantize;
-pub mod run;
+mod plan;
+pub(crate) mod quantize;
+mod run;
 mod tables;
 
-pub use lstm::{QInput, QState, qlstm_step};
-pub use model::{MATRIX_NAMES, QLayer, QLstm, QModel, WeightKind, load, payload_len, quantize_input};
-pub use plan::{QCoopModel, QPlan, load_coop_q16};
-pub use quantize::{QuantizeError, per_matrix_scales, quantize, quantized_len};
+pub use arith::{LP_FRAC, P_FRAC};
+pub use lstm::QState;
+pub use model::{QLayer, QModel, WeightKind, load, payload_len, quantize_input};
+pub use plan::{QCoopModel, QPlan, load_coop_q16, plan};
 pub use run::{QAnticipator, QEncoder, QIntentionTracker};

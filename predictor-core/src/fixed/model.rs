@@ -36,8 +36,8 @@
 //! `A_r = sum_c w[r][c] x[c]`, `z_r = b_r 2^bs + rs(A_r m_r, S)`,
 //!
 //! and the row's pre-activation in the layer's output format (`frac_emb` for the embedding, Q24 for gates and
-//! logits) is `z_r 2^L`, saturated as the layer's output ([`super::lstm`]). `rs` is the rounding shift
-//! ([`super::arith::round_shift`]). With `s_r` the row's weight scale (real weight = `s_r w`), input format
+//! logits) is `z_r 2^L`, saturated as the layer's output. `rs` is the rounding shift
+//! (to nearest, ties toward +infinity, as [`super`] documents). With `s_r` the row's weight scale (real weight = `s_r w`), input format
 //! `2^-f_x` and output format `2^-f_out`: `m_r 2^(L - S) ~= s_r 2^(f_out - f_x)`. Since `m < 2^16 <= 2^(S - 1)`,
 //! `rs(A m, S)` is the rounded high word of `A * (m 2^(32 - S))`, a 32-bit multiplier below 2^31.
 
@@ -83,7 +83,7 @@ impl WeightKind {
 }
 
 /// `n` rounded up to even.
-pub const fn even(n: usize) -> usize {
+pub(crate) const fn even(n: usize) -> usize {
     n + (n & 1)
 }
 
@@ -93,22 +93,22 @@ const fn pad4(n: usize) -> usize {
 }
 
 /// The rows a layer of `rows` rows stores: a multiple of 4 (the padding rows are ignored).
-pub const fn stored_rows(rows: usize) -> usize {
+pub(crate) const fn stored_rows(rows: usize) -> usize {
     rows.next_multiple_of(4)
 }
 
 /// Bytes of the weights of a layer (its stored rows).
-pub const fn weight_bytes(kind: WeightKind, rows: usize, stride: usize) -> usize {
+pub(crate) const fn weight_bytes(kind: WeightKind, rows: usize, stride: usize) -> usize {
     stored_rows(rows) * stride * kind.bytes()
 }
 
 /// How many requantization mantissas a layer of `rows` rows carries: one per stored row, or one.
-pub const fn requant_records(rows: usize, per_matrix: bool) -> usize {
+pub(crate) const fn requant_records(rows: usize, per_matrix: bool) -> usize {
     if per_matrix && rows > 0 { 1 } else { stored_rows(rows) }
 }
 
 /// Bytes of a layer of `rows` rows and `stride` stored columns (0 for an absent layer).
-pub const fn layer_len(kind: WeightKind, per_matrix: bool, rows: usize, stride: usize) -> usize {
+pub(crate) const fn layer_len(kind: WeightKind, per_matrix: bool, rows: usize, stride: usize) -> usize {
     if rows == 0 {
         return 0;
     }

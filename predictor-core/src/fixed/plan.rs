@@ -115,7 +115,7 @@ pub fn plan<const N: usize>(
 }
 
 /// Loads a blob for the fixed-point planner: the same blob as [`crate::planner::load_coop`], its rewards converted to
-/// Q16 ([`crate::planner::q16_from_f32_bits`], integer operations only) into the caller's `reward` table.
+/// Q16 (`round(x 2^16)`, ties away from zero, by integer operations only) into the caller's `reward` table.
 pub fn load_coop_q16<'a>(
     blob: &[u8],
     next: &'a mut [u8],

@@ -21,7 +21,8 @@
 use super::arith::{H_FRAC, Z_FRAC};
 use super::layout::{LAYOUT, MAX_BIAS_SHIFT, MAX_PRE_SHIFT, MAX_SHIFT, MIN_SHIFT};
 use super::model::{WeightKind, even, payload_len, requant_records, stored_rows};
-use crate::format::{HEADER_LEN, SectionRef, area_len};
+use crate::format::HEADER_LEN;
+use crate::format::write::{SectionRef, area_len, finish_in_place};
 use crate::math::Activation;
 use crate::model::{Model, ModelKind};
 
@@ -373,7 +374,7 @@ pub fn quantize<'f>(
             return Err(QuantizeError::Layout { expected: weights_len, written: c.at });
         }
     }
-    crate::format::finish_in_place(&d, kind.scalar(), weights_len, sections, out);
+    finish_in_place(&d, kind.scalar(), weights_len, sections, out);
     Ok(needed)
 }
 

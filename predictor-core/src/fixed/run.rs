@@ -2,7 +2,7 @@
 
 use super::arith::{log_softmax_q16, prob_q30};
 use super::kernel::XBuf;
-use super::lstm::{QInput, QState, qembed, qlogits, qlstm_step, step_dense};
+use super::lstm::{QState, qembed, qlogits, step_dense, step_onehot};
 use super::model::QModel;
 use crate::anticipator::AnticipatorOf;
 use crate::backend::Backend;
@@ -56,7 +56,7 @@ impl Decoder for QModel<'_> {
         if let Some(parent) = from {
             *state = *parent;
         }
-        qlstm_step(&self.decoder, QInput::OneHot(input), state);
+        step_onehot(&self.decoder, input, state);
         let v = self.vocab();
         let mut logits = [0i32; MAX_VOCAB];
         let z = logits.get_mut(..v).unwrap_or(&mut []);

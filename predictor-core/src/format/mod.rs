@@ -47,23 +47,20 @@ pub(crate) mod bytes;
 pub(crate) mod envelope;
 pub(crate) mod kinds;
 pub mod sections;
+pub(crate) mod write;
 
-pub use bytes::crc32;
 pub(crate) use bytes::{byte_at, u16_at};
 pub use kinds::{FORMAT_VERSION, MAGIC, ScalarKind, SectionFault, SectionKind};
-pub use sections::{
-    Features, Names, Section, SectionRef, Sections, area_len, feature_hash, features_body_len, labels_body_len,
-    section_len, write_features_body, write_features_hash_body, write_labels_body,
-};
+pub use sections::{Features, Names, Section, Sections, feature_hash};
 
-use crate::error::{Error, Field, LoadError};
+use crate::error::{Field, LoadError};
 use crate::model::{Activation, ContextMode, DecoderStart, Dims, Model, ModelKind};
 use envelope::Envelope;
 
 /// Header length in bytes (a multiple of 4: the weights after it stay word-aligned).
 pub const HEADER_LEN: usize = 32;
 /// The model blob's framing: two areas, the weights (under the header's checksum) and the sections.
-const ENVELOPE: Envelope<2> =
+pub(crate) const ENVELOPE: Envelope<2> =
     Envelope { magic: MAGIC, version: FORMAT_VERSION, header_len: HEADER_LEN, lengths_at: [20, 24] };
 
 /// A decoded, checked header.
@@ -87,12 +84,6 @@ pub struct Blob<'a> {
     header: Header,
     weights: &'a [u8],
     sections: &'a [u8],
-}
-
-/// The checksum a blob's header should hold: CRC-32 of its first 28 bytes and of the weights its header announces
-/// (as far as the blob holds them). For tools that edit a header on purpose (tests, fuzzing) and reseal it.
-pub fn header_crc(blob: &[u8]) -> u32 {
-    ENVELOPE.crc(blob)
 }
 
 /// Reads and checks the header and the checksum over header and weights, without touching the weights' values or
@@ -273,114 +264,10 @@ pub fn load_in_place(blob: &[u8]) -> Result<Model<'_>, LoadError> {
     Ok(Model::of_valid(b.header.dims, weights)?.with(temperature))
 }
 
-/// Length of an f32 blob for a model with these dimensions and sections.
-pub fn blob_len(dims: &Dims, sections: &[SectionRef<'_>]) -> usize {
-    HEADER_LEN + 4 * dims.param_count() + sections::area_len(sections)
-}
-
-/// Writes the f32 blob of `model` with `sections` into `out` and returns its length. The sections' bodies are
-/// written as given: a reader checks them ([`Blob::parse`]), so a writer should parse what it wrote. The model's own
-/// temperature ([`Model::temperature`]) is not written unless `sections` holds it: the blob's temperature is its
-/// temperature section's.
-pub fn encode(model: &Model<'_>, sections: &[SectionRef<'_>], out: &mut [u8]) -> Result<usize, Error> {
-    let dims = model.dims();
-    let weights_len = 4 * dims.param_count();
-    let needed = blob_len(dims, sections);
-    let got = out.len();
-    let Some(out) = out.get_mut(..needed) else {
-        return Err(Error::BufferTooSmall { needed, got });
-    };
-    let (head, rest) = out.split_at_mut(HEADER_LEN);
-    let (weights, area) = rest.split_at_mut(weights_len);
-    for (bytes, w) in weights.chunks_exact_mut(4).zip(model.params()) {
-        bytes.copy_from_slice(&w.to_le_bytes());
-    }
-    sections::write_area(sections, area);
-    head.copy_from_slice(&header_bytes(dims, ScalarKind::F32, weights, area.len()));
-    Ok(needed)
-}
-
-/// Writes a blob of the given scalar kind around already-encoded `weights` and `sections`, and returns its length
-/// (the fixed-point writer, [`crate::fixed::quantize()`], builds its weights in place and shares the rest). The
-/// weights are not checked here; [`load`] and [`crate::fixed::load`] check them.
-pub fn encode_raw(
-    dims: &Dims,
-    scalar: ScalarKind,
-    weights: &[u8],
-    sections: &[SectionRef<'_>],
-    out: &mut [u8],
-) -> Result<usize, Error> {
-    let area_len = sections::area_len(sections);
-    let needed = HEADER_LEN + weights.len() + area_len;
-    let got = out.len();
-    let Some(out) = out.get_mut(..needed) else {
-        return Err(Error::BufferTooSmall { needed, got });
-    };
-    if let Some(body) = out.get_mut(HEADER_LEN..HEADER_LEN + weights.len()) {
-        body.copy_from_slice(weights);
-    }
-    finish_in_place(dims, scalar, weights.len(), sections, out);
-    Ok(needed)
-}
-
-/// Completes a blob whose `weights_len` bytes of weights already follow the header's place in `out` (the blob's
-/// exact length): writes the section area, then the header with its checksum. The fixed-point writer
-/// ([`crate::fixed::quantize()`]) builds the weights in place and calls this.
-pub(crate) fn finish_in_place(
-    dims: &Dims,
-    scalar: ScalarKind,
-    weights_len: usize,
-    sections: &[SectionRef<'_>],
-    out: &mut [u8],
-) {
-    let (head, rest) = out.split_at_mut(HEADER_LEN.min(out.len()));
-    let (weights, area) = rest.split_at_mut(weights_len.min(rest.len()));
-    sections::write_area(sections, area);
-    let header = header_bytes(dims, scalar, weights, area.len());
-    if head.len() == HEADER_LEN {
-        head.copy_from_slice(&header);
-    }
-}
-
-/// The header for `dims`, `scalar`, `weights` and a section area of `sections_len` bytes, checksum included.
-fn header_bytes(dims: &Dims, scalar: ScalarKind, weights: &[u8], sections_len: usize) -> [u8; HEADER_LEN] {
-    let window = match dims.context {
-        ContextMode::Streaming => 0,
-        ContextMode::Window(w) => w,
-    };
-    let flags = u8::from(dims.has_end) | (u8::from(dims.decoder_start == DecoderStart::LastObserved) << 1);
-    let mut h = [0u8; HEADER_LEN];
-    let fields: [(usize, &[u8]); 9] = [
-        (6, &[scalar.byte()]),
-        (7, &[if dims.kind == ModelKind::Anticipation { 0 } else { 1 }]),
-        (8, &dims.features.to_le_bytes()),
-        (10, &dims.embed.to_le_bytes()),
-        (12, &dims.hidden.to_le_bytes()),
-        (14, &dims.vocab.to_le_bytes()),
-        (
-            16,
-            &[match dims.activation {
-                Activation::Identity => 0,
-                Activation::Relu => 1,
-                Activation::Tanh => 2,
-            }],
-        ),
-        (17, &[flags]),
-        (18, &window.to_le_bytes()),
-    ];
-    for (at, bytes) in fields {
-        if let Some(dst) = h.get_mut(at..at + bytes.len()) {
-            dst.copy_from_slice(bytes);
-        }
-    }
-    ENVELOPE.seal(&mut h, [weights.len(), sections_len], weights);
-    h
-}
-
 #[cfg(test)]
 #[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
-    use super::*;
+    use super::bytes::crc32;
 
     #[test]
     fn crc32_check_value() {

@@ -34,30 +34,14 @@
 
 use super::bytes::{crc32, u16_at, u32_at};
 use super::kinds::{SectionFault, SectionKind};
-use crate::error::{Error, LoadError};
+use crate::error::LoadError;
 use crate::model::Dims;
 use crate::temperature::Temperature;
 
 /// Bytes of a section record's frame before the body.
-const FRAME: usize = 12;
+pub(crate) const FRAME: usize = 12;
 /// Bytes of the features body before the names.
-const FEATURES_PREFIX: usize = 12;
-
-/// A section to write: its kind code (a [`SectionKind::code`] or a user kind from 0x8000) and its body.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct SectionRef<'a> {
-    /// The kind code.
-    pub kind: u16,
-    /// The body.
-    pub body: &'a [u8],
-}
-
-impl<'a> SectionRef<'a> {
-    /// A section of a known kind.
-    pub const fn new(kind: SectionKind, body: &'a [u8]) -> Self {
-        SectionRef { kind: kind.code(), body }
-    }
-}
+pub(crate) const FEATURES_PREFIX: usize = 12;
 
 /// A section read from a checked blob.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -369,111 +353,3 @@ pub fn feature_hash<'n>(names: impl IntoIterator<Item = &'n str>) -> u64 {
 /// FNV-1a (64-bit): the offset basis and the prime.
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
-
-/// Bytes a section record with a body of `body_len` bytes takes, padding included.
-pub const fn section_len(body_len: usize) -> usize {
-    FRAME + body_len.next_multiple_of(4)
-}
-
-/// Bytes of the section area for `sections` (each record with its padding): what a writer adds after the weights.
-pub fn area_len(sections: &[SectionRef<'_>]) -> usize {
-    sections.iter().map(|s| section_len(s.body.len())).sum()
-}
-
-/// Writes the records of `sections` into `area` (exactly [`area_len`] bytes).
-pub(crate) fn write_area(sections: &[SectionRef<'_>], area: &mut [u8]) {
-    let mut at = 0usize;
-    for s in sections {
-        let end = at + section_len(s.body.len());
-        if let Some(rec) = area.get_mut(at..end) {
-            rec.fill(0);
-        }
-        let len = (s.body.len() as u32).to_le_bytes();
-        let frame = [s.kind.to_le_bytes()[0], s.kind.to_le_bytes()[1], 0, 0, len[0], len[1], len[2], len[3]];
-        put(area, at, &frame);
-        put(area, at + 8, &crc32(crc32(0, &frame), s.body).to_le_bytes());
-        put(area, at + FRAME, s.body);
-        at = end;
-    }
-}
-
-/// Copies `bytes` into `out` at `at` (nothing when out of range: lengths are computed before writing).
-fn put(out: &mut [u8], at: usize, bytes: &[u8]) {
-    if let Some(dst) = out.get_mut(at..at + bytes.len()) {
-        dst.copy_from_slice(bytes);
-    }
-}
-
-/// Bytes of `names` as a name list (each a u16 length and the bytes).
-fn names_len<S: AsRef<str>>(names: &[S]) -> usize {
-    names.iter().map(|n| 2 + n.as_ref().len()).sum()
-}
-
-/// Writes `names` as a name list into `out` from `at`; an empty or over-long name is refused.
-fn write_names<S: AsRef<str>>(kind: SectionKind, names: &[S], out: &mut [u8], mut at: usize) -> Result<(), Error> {
-    for n in names {
-        let b = n.as_ref().as_bytes();
-        let len = u16::try_from(b.len()).ok().filter(|&l| l > 0).ok_or(body_error(kind))?;
-        put(out, at, &len.to_le_bytes());
-        put(out, at + 2, b);
-        at += 2 + b.len();
-    }
-    Ok(())
-}
-
-fn body_error(kind: SectionKind) -> Error {
-    Error::Load(LoadError::Section { kind: kind.code(), offset: 0, fault: SectionFault::Body })
-}
-
-/// Bytes of the labels body for `names`.
-pub fn labels_body_len<S: AsRef<str>>(names: &[S]) -> usize {
-    2 + names_len(names)
-}
-
-/// Writes the labels body for `names` (in id order) into `out` and returns its length. More than 65 535 names, an
-/// empty name or one over 65 535 bytes is an error; so is a buffer shorter than [`labels_body_len`].
-pub fn write_labels_body<S: AsRef<str>>(names: &[S], out: &mut [u8]) -> Result<usize, Error> {
-    let needed = labels_body_len(names);
-    let got = out.len();
-    let out = out.get_mut(..needed).ok_or(Error::BufferTooSmall { needed, got })?;
-    let count = u16::try_from(names.len()).map_err(|_| body_error(SectionKind::Labels))?;
-    put(out, 0, &count.to_le_bytes());
-    write_names(SectionKind::Labels, names, out, 2)?;
-    Ok(needed)
-}
-
-/// Bytes of the features body for `names`, with or without the names themselves.
-pub fn features_body_len<S: AsRef<str>>(names: &[S], with_names: bool) -> usize {
-    FEATURES_PREFIX + if with_names { names_len(names) } else { 0 }
-}
-
-/// Writes the features body for the columns `names` (count and hash always, the names when `with_names`) into
-/// `out` and returns its length. More than 65 535 names is an error, and, when the names are written, an empty name
-/// or one over 65 535 bytes; so is a buffer shorter than [`features_body_len`].
-pub fn write_features_body<S: AsRef<str>>(names: &[S], with_names: bool, out: &mut [u8]) -> Result<usize, Error> {
-    let needed = features_body_len(names, with_names);
-    let got = out.len();
-    let out = out.get_mut(..needed).ok_or(Error::BufferTooSmall { needed, got })?;
-    let count = u16::try_from(names.len()).map_err(|_| body_error(SectionKind::Features))?;
-    write_prefix(count, with_names, feature_hash(names.iter().map(AsRef::as_ref)), out);
-    if with_names {
-        write_names(SectionKind::Features, names, out, FEATURES_PREFIX)?;
-    }
-    Ok(needed)
-}
-
-/// Writes the features body of `count` columns known only by their names' hash (no names) into `out` and returns
-/// its length ([`features_body_len`] without names); a buffer shorter than that is an error.
-pub fn write_features_hash_body(count: u16, hash: u64, out: &mut [u8]) -> Result<usize, Error> {
-    let got = out.len();
-    let out = out.get_mut(..FEATURES_PREFIX).ok_or(Error::BufferTooSmall { needed: FEATURES_PREFIX, got })?;
-    write_prefix(count, false, hash, out);
-    Ok(FEATURES_PREFIX)
-}
-
-/// The features body's prefix: the count, the flags (bit 0: the names follow), a zero byte and the hash.
-fn write_prefix(count: u16, with_names: bool, hash: u64, out: &mut [u8]) {
-    put(out, 0, &count.to_le_bytes());
-    put(out, 2, &[u8::from(with_names), 0]);
-    put(out, 4, &hash.to_le_bytes());
-}

@@ -26,15 +26,19 @@ pub(crate) use arch::matvec_columns;
 pub(crate) use arch::{
     lstm_child as lstm_child_kernel, lstm_gates as lstm_gates_kernel, recurrent as recurrent_kernel,
 };
-pub use dense::{Activation, dense};
-pub use gates::{all_finite, exp_shifted_in_place, gates_in_place, sigmoid_in_place, tanh_in_place};
-pub use matrix::{matvec, matvec_add};
+pub use dense::Activation;
+pub(crate) use dense::dense;
+pub(crate) use gates::{all_finite, gates_in_place};
+pub use gates::{sigmoid_in_place, tanh_in_place};
+pub use matrix::matvec;
+pub(crate) use matrix::matvec_add;
 pub use order::{DOT_LANES, dot};
 pub use scalar::{
     EXP_MAX_ARG, EXP_MAX_ULP, EXP_MIN_ARG, GATE_CUBICS, SIGMOID_CUBICS, SIGMOID_MAX_ABS_ERROR, TANH_CUBICS,
     TANH_MAX_ABS_ERROR, exp, sigmoid, tanh,
 };
-pub use softmax::{dense_log_softmax, log_softmax, softmax};
+pub use softmax::log_softmax;
+pub(crate) use softmax::{dense_log_softmax, softmax};
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 pub(crate) use softmax::{largest, normalise};
 

@@ -38,14 +38,11 @@
 //!
 //! Nothing else is computed in floating point, so host, Cortex-M4F and RV32 give the same bits.
 
-pub mod blob;
+pub(crate) mod blob;
 mod error;
-pub mod model;
+pub(crate) mod model;
 
-pub use blob::{
-    COOP_FORMAT_VERSION, COOP_HEADER_LEN, COOP_MAGIC, coop_blob_len, encode_coop, load_coop, q16_from_f32_bits,
-    read_coop_header,
-};
+pub use blob::{load_coop, read_coop_header};
 pub use error::{CoopField, CoopLoadError, PlanError};
 pub use model::{CoopDims, CoopModel};
 

@@ -8,8 +8,10 @@ use crate::Platform;
 use crate::platform::Clock;
 use crate::trace::Writer;
 use core::hint::black_box;
+use predictor_core::LstmState;
+use predictor_core::lstm::{CellInput, lstm_step};
 use predictor_core::math::{dot, exp, log_softmax, matvec, sigmoid, sigmoid_in_place, tanh, tanh_in_place};
-use predictor_core::{CellInput, LstmState, LstmWeights, lstm_step};
+use predictor_core::model::LstmWeights;
 
 /// Deterministic inputs in [-2, 2): a small LCG.
 fn fill(buf: &mut [f32], seed: u32) {
@@ -131,7 +133,7 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]
     };
     let mut lp = [0.0f32; predictor_core::capacity::MAX_VOCAB];
     let t0 = w.platform().counter();
-    predictor_core::decoder::decoder_step(black_box(&model), 3, &mut state, &mut lp);
+    predictor_core::host::decoder_step(black_box(&model), 3, &mut state, &mut lp);
     let t1 = w.platform().counter();
     report(w, clock, "decoder_step", 1, (t0, t1), black_box(lp.iter().sum()));
     let t0 = w.platform().counter();
@@ -175,7 +177,7 @@ pub fn run<P: Platform>(w: &mut Writer<'_, P>, clock: Clock, scratch: &mut [f32]
     let dec = Fixed(lps);
     let mut slots = [0u32; 11];
     let t0 = w.platform().counter();
-    let p = predictor_core::beam_search::<_, 11, 8>(black_box(&dec), &0, 11, 8, 11, &mut slots);
+    let p = predictor_core::beam::beam_search::<_, 11, 8>(black_box(&dec), &0, 11, 8, 11, &mut slots);
     let t1 = w.platform().counter();
     report(w, clock, "beam_bookkeeping_78", 78, (t0, t1), black_box(p.map_or(0.0, |p| p.mass)));
 }

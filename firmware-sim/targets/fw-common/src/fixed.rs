@@ -87,7 +87,7 @@ pub mod calls {
         predictor_core::fixed::load_coop_q16(blob, next, reward)
     }
 
-    /// `predictor_core::fixed::plan::plan` over the beams of a prediction, every robot sequence of `horizon` actions.
+    /// `predictor_core::fixed::plan` over the beams of a prediction, every robot sequence of `horizon` actions.
     #[inline(never)]
     pub fn plan(
         coop: &predictor_core::fixed::QCoopModel<'_>,
@@ -96,7 +96,7 @@ pub mod calls {
         horizon: usize,
     ) -> Result<predictor_core::fixed::QPlan, predictor_core::planner::PlanError> {
         let all = predictor_core::planner::Candidates::All { horizon };
-        predictor_core::fixed::plan::plan(coop, state, &prediction.beams, all)
+        predictor_core::fixed::plan(coop, state, &prediction.beams, all)
     }
 }
 
