@@ -385,7 +385,7 @@ pub fn coop_blob(data: &[u8]) {
                 prob: (*p * 1_073_741_824.0) as i32,
             })
             .collect();
-        if let Ok(p) = predictor_core::fixed::plan(&qm, state, &beams, all) {
+        if let Ok(p) = predictor_core::plan(&qm, state, &beams, all) {
             assert!(p.actions().len() == horizon && p.first() < dims.robot);
         }
     }

@@ -4,8 +4,8 @@
 
 use heapless::Vec as HVec;
 use predictor_core::Beam;
-use predictor_core::fixed::plan;
 use predictor_core::fixed::{QCoopModel, QPlan};
+use predictor_core::plan;
 use predictor_core::planner::{self, Candidates, CoopDims, CoopModel, PlanError};
 
 struct Rng(u64);
@@ -152,7 +152,7 @@ fn every_error_is_reported() {
     let ok = [beam(&[0, 1], 1 << 29)];
     let h2 = Candidates::All { horizon: 2 };
     assert_eq!(plan(&m, 2, &ok, h2).unwrap_err(), PlanError::StateOutOfRange { state: 2, states: 2 });
-    assert_eq!(plan::<8>(&m, 0, &[], h2).unwrap_err(), PlanError::NoFutures);
+    assert_eq!(plan::<_, Beam<8, i32>>(&m, 0, &[], h2).unwrap_err(), PlanError::NoFutures);
     assert_eq!(plan(&m, 0, &[beam(&[0, 1], 0)], h2).unwrap_err(), PlanError::ZeroTotalProbability);
     assert_eq!(plan(&m, 0, &[beam(&[0, 1], -1)], h2).unwrap_err(), PlanError::BadProbability { index: 0 });
     assert_eq!(

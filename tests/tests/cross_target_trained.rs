@@ -11,7 +11,7 @@
 //!    path does call them (the check sees what it claims to).
 //! 4. The anticipation streams carry `examples/coop-assembly.json`: the float and the fixed-point planners run after
 //!    every prediction, their plans are part of the comparison, and each traced fixed-point plan is what
-//!    `predictor_core::fixed::plan` makes of the traced beams.
+//!    `predictor_core::plan` over a `QCoopModel` makes of the traced beams.
 
 use firmware_sim::cross::{QemuPolicy, prepare, qemu_policy, run_target};
 use firmware_sim::stream::{LoopSettings, Stream};
@@ -341,13 +341,8 @@ fn fixed_point_plans_follow_the_traced_beams() {
                 .collect();
             let a = &lines(&sc, "a", t)[0];
             let state: u8 = a.fields[1].parse().unwrap();
-            let p = predictor_core::fixed::plan(
-                &coop,
-                state,
-                &beams,
-                predictor_core::planner::Candidates::All { horizon: 3 },
-            )
-            .unwrap();
+            let p = predictor_core::plan(&coop, state, &beams, predictor_core::planner::Candidates::All { horizon: 3 })
+                .unwrap();
             assert_eq!(a.fields[2], p.first().to_string(), "{}: tick {t}: first action", s.name);
             assert_eq!(hex(&a.fields[4]) as i32, p.value, "{}: tick {t}: value", s.name);
             assert_eq!(a.fields[5], p.candidate.to_string(), "{}: tick {t}: candidate", s.name);

@@ -1,6 +1,6 @@
 //! The fixed-point path: integer-only inference for controllers without an FPU (and smaller, faster code on those
 //! with one). Same models, same streaming API, same beam search and tie-break, same blob header (scalar kind 1 or 2),
-//! and the expected-reward planner on integers ([`plan()`]).
+//! and the expected-reward planner on integers ([`crate::plan`] over a [`QCoopModel`]).
 //!
 //! # Formats
 //! | quantity | type | format | range |
@@ -36,5 +36,5 @@ mod tables;
 pub use arith::{LP_FRAC, P_FRAC};
 pub use lstm::QState;
 pub use model::{QLayer, QModel, WeightKind, load, payload_len, quantize_input};
-pub use plan::{QCoopModel, QPlan, load_coop_q16, plan};
+pub use plan::{QCoopModel, QPlan, load_coop_q16};
 pub use run::{QAnticipator, QEncoder, QIntentionTracker};

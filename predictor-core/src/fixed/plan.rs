@@ -1,5 +1,6 @@
 //! Expected-reward planning on integers: [`crate::planner`]'s formula, candidates and tie-break over the fixed-point
-//! beams (Q16 log-probabilities, Q30 probabilities) and a cooperation model with Q16 rewards.
+//! beams (Q16 log-probabilities, Q30 probabilities) and a cooperation model with Q16 rewards. The planner is
+//! [`crate::plan`] itself, over a [`QCoopModel`]; this is its arithmetic.
 //!
 //! For a robot sequence A, per beam k in step order `r_k = R_1 + ... + R_H` (Q16, exact in i64), then in beam order
 //! `num(A) = p_1 r_1 + p_2 r_2 + ...` (Q46, i64, saturating) and `den = p_1 + p_2 + ...` (Q30). `den` is the same
@@ -7,10 +8,8 @@
 //! planner's tie-break), found without a division; its value `num / den` (Q16, the quotient truncated toward zero)
 //! is computed once. Integer arithmetic is exact, so every target agrees bit for bit; no float operation runs.
 
-use crate::capacity::MAX_PLAN_HORIZON;
 use crate::planner::blob::load_tables;
-use crate::planner::{Candidates, CoopDims, CoopLoadError, PlanError, check_request, choose};
-use crate::prediction::Beam;
+use crate::planner::{CoopDims, CoopLoadError, CoopTables, PlanOf, Sealed};
 
 /// A validated cooperation model with rewards in Q16 (`round(R * 2^16)`), over borrowed tables laid out as
 /// [`crate::planner::CoopModel`]'s: index `(s * V + h) * R + r`.
@@ -44,74 +43,59 @@ impl<'a> QCoopModel<'a> {
     }
 }
 
-/// The chosen robot sequence of the fixed-point planner.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct QPlan {
-    actions: [u8; MAX_PLAN_HORIZON],
-    len: u8,
-    /// Its beam-weighted expected reward, Q16.
-    pub value: i32,
-    /// Its index in the candidate order.
-    pub candidate: usize,
-}
+/// The fixed-point planner's choice: its value in Q16.
+pub type QPlan = PlanOf<i32>;
 
-impl QPlan {
-    /// The robot actions, H of them.
-    pub fn actions(&self) -> &[u8] {
-        self.actions.get(..usize::from(self.len)).unwrap_or(&[])
-    }
+impl Sealed for QCoopModel<'_> {}
 
-    /// The first action: what the robot does now.
-    pub fn first(&self) -> u8 {
-        self.actions.first().copied().unwrap_or(0)
-    }
-}
+/// The fixed-point planner: exact integer sums, the candidates ranked by `num` (the same order as `num / den`,
+/// without a division), the value `num / den` computed once for the chosen one.
+impl CoopTables for QCoopModel<'_> {
+    type Reward = i32;
+    type Prob = i32;
+    type Sum = i64;
+    type Rank = i64;
+    type Value = i32;
+    const ZERO: i64 = 0;
+    const NO_REWARD: i32 = 0;
 
-/// The best candidate over the fixed-point beams from `state` (the module's order; tie-break as the float planner).
-pub fn plan<const N: usize>(
-    model: &QCoopModel<'_>,
-    state: u8,
-    beams: &[Beam<N, i32>],
-    candidates: Candidates<'_>,
-) -> Result<QPlan, PlanError> {
-    let d = *model.dims();
-    let count = check_request(&d, state, candidates)?;
-    let horizon = candidates.horizon();
-    if beams.is_empty() {
-        return Err(PlanError::NoFutures);
+    #[inline(always)]
+    fn dims(&self) -> &CoopDims {
+        QCoopModel::dims(self)
     }
-    let mut den = 0i64;
-    for (index, b) in beams.iter().enumerate() {
-        if b.prob < 0 {
-            return Err(PlanError::BadProbability { index });
-        }
-        if b.actions.len() < horizon {
-            return Err(PlanError::FutureTooShort { index, len: b.actions.len(), horizon });
-        }
-        if let Some(&action) = b.actions.iter().take(horizon).find(|&&a| a >= d.human) {
-            return Err(PlanError::HumanActionOutOfRange { index, action, actions: d.human });
-        }
-        den += i64::from(b.prob);
+    #[inline(always)]
+    fn step(&self, s: u8, h: u8, r: u8) -> Option<(u8, i32)> {
+        QCoopModel::step(self, s, h, r)
     }
-    if den <= 0 {
-        return Err(PlanError::ZeroTotalProbability);
+    #[inline(always)]
+    fn valid_prob(p: i32) -> bool {
+        p >= 0
     }
-    let (actions, candidate, num) = choose(d.robot, candidates, count, |_, seq| {
-        let mut num = 0i64;
-        for b in beams {
-            let mut s = state;
-            let mut r = 0i64;
-            for (&h, &a) in b.actions.iter().zip(seq) {
-                let (next, reward) = model.step(s, h, a).unwrap_or((s, 0));
-                r += i64::from(reward);
-                s = next;
-            }
-            num = num.saturating_add(r.saturating_mul(i64::from(b.prob)));
-        }
-        Ok(num)
-    })?;
-    let value = (num / den).clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32;
-    Ok(QPlan { actions, len: horizon as u8, value, candidate })
+    #[inline(always)]
+    fn add_prob(den: i64, p: i32) -> Option<i64> {
+        // At most K probabilities below 2^31: no overflow.
+        Some(den + i64::from(p))
+    }
+    #[inline(always)]
+    fn positive(den: i64) -> bool {
+        den > 0
+    }
+    #[inline(always)]
+    fn add_reward(sum: i64, r: i32) -> i64 {
+        sum + i64::from(r)
+    }
+    #[inline(always)]
+    fn weigh(num: i64, p: i32, r: i64) -> i64 {
+        num.saturating_add(r.saturating_mul(i64::from(p)))
+    }
+    #[inline(always)]
+    fn rank(num: i64, _: i64) -> Option<i64> {
+        Some(num)
+    }
+    #[inline(always)]
+    fn value(num: i64, den: i64) -> i32 {
+        (num / den).clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+    }
 }
 
 /// Loads a blob for the fixed-point planner: the same blob as [`crate::planner::load_coop`], its rewards converted to

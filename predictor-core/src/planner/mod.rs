@@ -37,31 +37,40 @@
 //! - `V = num / den`.
 //!
 //! Nothing else is computed in floating point, so host, Cortex-M4F and RV32 give the same bits.
+//!
+//! # Number systems
+//! The planner is written once over [`CoopTables`]: over a [`CoopModel`] and f32 futures it is the float planner
+//! above; over a [`crate::fixed::QCoopModel`] and the fixed-point beams it runs on integers (Q16 rewards, Q30
+//! probabilities, exact sums), whose order of operations `fixed/plan.rs` documents.
 
 pub(crate) mod blob;
 mod error;
 pub(crate) mod model;
+mod tables;
 
 pub use blob::{load_coop, read_coop_header};
 pub use error::{CoopField, CoopLoadError, PlanError};
 pub use model::{CoopDims, CoopModel};
+pub use tables::CoopTables;
+pub(crate) use tables::Sealed;
 
 use crate::capacity::{MAX_PLAN_CANDIDATES, MAX_PLAN_HORIZON};
-use crate::prediction::Beam;
+use crate::prediction::{Beam, Score};
 
-/// A predicted future: human actions and their probability.
-pub trait WeightedFuture {
+/// A predicted future: human actions and their probability (`P`: f32 on the float path, Q30 `i32` on the
+/// fixed-point one).
+pub trait WeightedFuture<P = f32> {
     /// The human actions, one per step.
     fn actions(&self) -> &[u8];
     /// The probability (any non-negative finite weight: the planner normalises by the sum).
-    fn prob(&self) -> f32;
+    fn prob(&self) -> P;
 }
 
-impl<const N: usize> WeightedFuture for Beam<N> {
+impl<const N: usize, S: Score> WeightedFuture<S> for Beam<N, S> {
     fn actions(&self) -> &[u8] {
         &self.actions
     }
-    fn prob(&self) -> f32 {
+    fn prob(&self) -> S {
         self.prob
     }
 }
@@ -128,18 +137,21 @@ impl Candidates<'_> {
     }
 }
 
-/// The chosen robot sequence.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Plan {
+/// The chosen robot sequence, with its value `V` (f32, or Q16 `i32` on the fixed-point path).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PlanOf<V> {
     actions: [u8; MAX_PLAN_HORIZON],
     len: u8,
     /// Its beam-weighted expected reward.
-    pub value: f32,
+    pub value: V,
     /// Its index in the candidate order.
     pub candidate: usize,
 }
 
-impl Plan {
+/// The float planner's choice.
+pub type Plan = PlanOf<f32>;
+
+impl<V> PlanOf<V> {
     /// The robot actions, H of them.
     pub fn actions(&self) -> &[u8] {
         self.actions.get(..usize::from(self.len)).unwrap_or(&[])
@@ -178,15 +190,19 @@ pub fn path_reward(model: &CoopModel<'_>, state: u8, human: &[u8], robot: &[u8])
 }
 
 /// Checks the futures against the model and the horizon and returns their total probability (in future order).
-fn check_futures<F: WeightedFuture>(model: &CoopModel<'_>, futures: &[F], horizon: usize) -> Result<f32, PlanError> {
+fn check_futures<M: CoopTables, F: WeightedFuture<M::Prob>>(
+    model: &M,
+    futures: &[F],
+    horizon: usize,
+) -> Result<M::Sum, PlanError> {
     if futures.is_empty() {
         return Err(PlanError::NoFutures);
     }
     let human = model.dims().human;
-    let mut den = 0.0f32;
+    let mut den = M::ZERO;
     for (index, f) in futures.iter().enumerate() {
         let p = f.prob();
-        if !p.is_finite() || p < 0.0 {
+        if !M::valid_prob(p) {
             return Err(PlanError::BadProbability { index });
         }
         let actions = f.actions();
@@ -196,40 +212,45 @@ fn check_futures<F: WeightedFuture>(model: &CoopModel<'_>, futures: &[F], horizo
         if let Some(&action) = actions.iter().take(horizon).find(|&&a| a >= human) {
             return Err(PlanError::HumanActionOutOfRange { index, action, actions: human });
         }
-        den += p;
-        if !den.is_finite() {
-            return Err(PlanError::BadProbability { index });
-        }
+        den = M::add_prob(den, p).ok_or(PlanError::BadProbability { index })?;
     }
-    if den <= 0.0 {
+    if !M::positive(den) {
         return Err(PlanError::ZeroTotalProbability);
     }
     Ok(den)
 }
 
-/// V(robot) over checked futures (every id in range), in the module's order of operations.
-fn value_of<F: WeightedFuture>(model: &CoopModel<'_>, state: u8, futures: &[F], robot: &[u8], den: f32) -> f32 {
-    let mut num = 0.0f32;
-    for f in futures {
-        let mut s = state;
-        let mut r = 0.0f32;
-        for (&h, &a) in f.actions().iter().zip(robot) {
-            let (next, reward) = model.step(s, h, a).unwrap_or((s, 0.0));
-            r += reward;
-            s = next;
-        }
-        num += f.prob() * r;
-    }
-    num / den
-}
-
-/// The beam-weighted expected reward of one robot sequence (the module's formula and order of operations).
-pub fn expected_reward<F: WeightedFuture>(
-    model: &CoopModel<'_>,
+/// The rank of the robot sequence `robot` over checked futures (every id in range), in the order of operations of
+/// the model's number system; `None` when it is not finite.
+fn rank_of<M: CoopTables, F: WeightedFuture<M::Prob>>(
+    model: &M,
     state: u8,
     futures: &[F],
     robot: &[u8],
-) -> Result<f32, PlanError> {
+    den: M::Sum,
+) -> Option<M::Rank> {
+    let mut num = M::ZERO;
+    for f in futures {
+        let mut s = state;
+        let mut r = M::ZERO;
+        for (&h, &a) in f.actions().iter().zip(robot) {
+            let (next, reward) = model.step(s, h, a).unwrap_or((s, M::NO_REWARD));
+            r = M::add_reward(r, reward);
+            s = next;
+        }
+        num = M::weigh(num, f.prob(), r);
+    }
+    M::rank(num, den)
+}
+
+/// The beam-weighted expected reward of one robot sequence (the module's formula, in the order of operations of the
+/// model's number system).
+pub fn expected_reward<M: CoopTables, F: WeightedFuture<M::Prob>>(
+    model: &M,
+    state: u8,
+    futures: &[F],
+    robot: &[u8],
+) -> Result<M::Value, PlanError> {
     let d = model.dims();
     if state >= d.states {
         return Err(PlanError::StateOutOfRange { state, states: d.states });
@@ -240,24 +261,22 @@ pub fn expected_reward<F: WeightedFuture>(
         return Err(PlanError::RobotActionOutOfRange { candidate: 0, action, actions: d.robot });
     }
     let den = check_futures(model, futures, robot.len())?;
-    let v = value_of(model, state, futures, robot, den);
-    if !v.is_finite() {
-        return Err(PlanError::NonFiniteValue { candidate: 0 });
-    }
-    Ok(v)
+    let rank = rank_of(model, state, futures, robot, den).ok_or(PlanError::NonFiniteValue { candidate: 0 })?;
+    Ok(M::value(rank, den))
 }
 
-/// The best candidate over the futures from `state` (tie-break in the module docs).
-pub fn plan<F: WeightedFuture>(
-    model: &CoopModel<'_>,
+/// The best candidate over the futures from `state` (tie-break in the module docs): the float planner over a
+/// [`CoopModel`] and f32 futures, the fixed-point one over a [`crate::fixed::QCoopModel`] and its beams.
+pub fn plan<M: CoopTables, F: WeightedFuture<M::Prob>>(
+    model: &M,
     state: u8,
     futures: &[F],
     candidates: Candidates<'_>,
-) -> Result<Plan, PlanError> {
-    plan_visit(model, state, futures, candidates, &mut |_, _, _| {})
+) -> Result<PlanOf<M::Value>, PlanError> {
+    plan_with(model, state, futures, candidates, |_, _, _| {})
 }
 
-/// [`plan`], calling `visit(index, actions, value)` for every candidate in candidate order.
+/// [`plan`] on the float path, calling `visit(index, actions, value)` for every candidate in candidate order.
 pub fn plan_visit<F: WeightedFuture>(
     model: &CoopModel<'_>,
     state: u8,
@@ -265,23 +284,32 @@ pub fn plan_visit<F: WeightedFuture>(
     candidates: Candidates<'_>,
     visit: &mut dyn FnMut(usize, &[u8], f32),
 ) -> Result<Plan, PlanError> {
+    plan_with(model, state, futures, candidates, |i, a, v| visit(i, a, v))
+}
+
+/// [`plan`], calling `visit(index, actions, rank)` for every candidate in candidate order.
+#[inline(always)]
+fn plan_with<M: CoopTables, F: WeightedFuture<M::Prob>>(
+    model: &M,
+    state: u8,
+    futures: &[F],
+    candidates: Candidates<'_>,
+    mut visit: impl FnMut(usize, &[u8], M::Rank),
+) -> Result<PlanOf<M::Value>, PlanError> {
     let d = *model.dims();
     let count = check_request(&d, state, candidates)?;
     let horizon = candidates.horizon();
     let den = check_futures(model, futures, horizon)?;
-    let (actions, candidate, value) = choose(d.robot, candidates, count, |index, seq| {
-        let value = value_of(model, state, futures, seq, den);
-        if !value.is_finite() {
-            return Err(PlanError::NonFiniteValue { candidate: index });
-        }
-        visit(index, seq, value);
-        Ok(value)
+    let (actions, candidate, rank) = choose(d.robot, candidates, count, |index, seq| {
+        let rank = rank_of(model, state, futures, seq, den).ok_or(PlanError::NonFiniteValue { candidate: index })?;
+        visit(index, seq, rank);
+        Ok(rank)
     })?;
-    Ok(Plan { actions, len: horizon as u8, value, candidate })
+    Ok(PlanOf { actions, len: horizon as u8, value: M::value(rank, den), candidate })
 }
 
 /// Checks a state and a candidate set against a cooperation model's dimensions; returns the candidate count.
-pub(crate) fn check_request(dims: &CoopDims, state: u8, candidates: Candidates<'_>) -> Result<usize, PlanError> {
+fn check_request(dims: &CoopDims, state: u8, candidates: Candidates<'_>) -> Result<usize, PlanError> {
     if state >= dims.states {
         return Err(PlanError::StateOutOfRange { state, states: dims.states });
     }
@@ -301,8 +329,8 @@ pub(crate) fn check_request(dims: &CoopDims, state: u8, candidates: Candidates<'
 }
 
 /// Walks the `count` candidates in candidate order, scoring each with `value`, and returns the first one with the
-/// largest score (the module's tie-break), its index and its score. The float and the fixed-point planners share it.
-pub(crate) fn choose<V: PartialOrd + Copy>(
+/// largest score (the module's tie-break), its index and its score.
+fn choose<V: PartialOrd + Copy>(
     robot: u8,
     candidates: Candidates<'_>,
     count: usize,

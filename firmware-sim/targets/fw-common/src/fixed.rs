@@ -6,7 +6,7 @@
 //! Trace lines (compared, every value as 8 hex digits of its two's-complement bits): `p <tick> <beams> <mass>`
 //! (Q30), `b <tick> <i> <actions> <log_prob> <prob>` (Q16, Q30), `x <tick> <h>...` (Q15), `y <tick> <c>...` (Q24),
 //! `i <tick> <p>...` (Q30), and with a cooperation model `a <tick> <state> <first> <actions> <value> <candidate>`
-//! (the value Q16; `predictor_core::fixed::plan`, rewards loaded to Q16 by integer operations). The scenario line's
+//! (the value Q16; `predictor_core::plan` over a `QCoopModel`, rewards loaded to Q16 by integer operations). The scenario line's
 //! kind is `qa` or `qi`; the cooperation model's `C` line is the float loop's.
 //!
 //! Nothing on this path executes a float operation: the cross-target tests check on the RV32 image's symbols that
@@ -87,7 +87,7 @@ pub mod calls {
         predictor_core::fixed::load_coop_q16(blob, next, reward)
     }
 
-    /// `predictor_core::fixed::plan` over the beams of a prediction, every robot sequence of `horizon` actions.
+    /// `predictor_core::plan` over a `QCoopModel` over the beams of a prediction, every robot sequence of `horizon` actions.
     #[inline(never)]
     pub fn plan(
         coop: &predictor_core::fixed::QCoopModel<'_>,
@@ -96,7 +96,7 @@ pub mod calls {
         horizon: usize,
     ) -> Result<predictor_core::fixed::QPlan, predictor_core::planner::PlanError> {
         let all = predictor_core::planner::Candidates::All { horizon };
-        predictor_core::fixed::plan(coop, state, &prediction.beams, all)
+        predictor_core::plan(coop, state, &prediction.beams, all)
     }
 }
 
