@@ -401,10 +401,55 @@ mod dsp {
         aligned(w.as_ptr()) && aligned(x.as_ptr()) && c0.is_multiple_of(2) && x.len().is_multiple_of(2)
     }
 
-    /// The int8 quad loop of [`fill_z_i8`], over the registers named by its arguments: zeroes the accumulators, runs `n` words (two columns each) of pairs `pa` and
-    /// `pb` against `px` in blocks of four, two and one, and leaves the four exact dot products in `aa`, `la`, `ab`,
-    /// `lb`. `x1` is r7, which the caller saves and restores.
+    /// One word (two int8 columns packed in each half) of a row pair against one word of the input `x`: the packed
+    /// pair's dot product `sum h x` into the 64-bit `lo:hi`, then (the word `w` sign-extended in place, one byte of
+    /// each half) the first row's dot product into `acc`.
     #[rustfmt::skip] // One instruction per line: rustfmt would put every token of `concat!` on a line of its own.
+    macro_rules! i8_word {
+        ($acc:literal, $lo:literal, $hi:literal, $w:literal, $x:literal) => {
+            concat!(
+                "smlald ", $lo, ", ", $hi, ", ", $w, ", ", $x, "\n",
+                "sxtb16 ", $w, ", ", $w, "\n",
+                "smlad ", $acc, ", ", $w, ", ", $x, ", ", $acc, "\n",
+            )
+        };
+    }
+
+    /// Two words of the input (loaded into `x0`, `x1` from `px`) against both row pairs (`pa`, `pb`, through `w0`,
+    /// `w1`), every pointer advanced: one block of `quad_i8_mac!`'s loop.
+    #[rustfmt::skip]
+    macro_rules! i8_two_words {
+        ($aa:literal, $la:literal, $ha:literal, $ab:literal, $lb:literal, $hb:literal, $w0:literal, $w1:literal, $x0:literal, $x1:literal, $pa:literal, $pb:literal, $px:literal) => {
+            concat!(
+                "ldrd ", $x0, ", ", $x1, ", [", $px, "], #8", "\n",
+                "ldrd ", $w0, ", ", $w1, ", [", $pa, "], #8", "\n",
+                i8_word!($aa, $la, $ha, $w0, $x0),
+                i8_word!($aa, $la, $ha, $w1, $x1),
+                "ldrd ", $w0, ", ", $w1, ", [", $pb, "], #8", "\n",
+                i8_word!($ab, $lb, $hb, $w0, $x0),
+                i8_word!($ab, $lb, $hb, $w1, $x1),
+            )
+        };
+    }
+
+    /// The second row of a pair from its sums: `sum h x = A_a + 256 A_b` exactly, so `A_b = (sum h x - A_a) / 256`
+    /// (which fits i32) into `lo`.
+    #[rustfmt::skip]
+    macro_rules! i8_second_row {
+        ($acc:literal, $lo:literal, $hi:literal) => {
+            concat!(
+                "subs ", $lo, ", ", $lo, ", ", $acc, "\n",
+                "sbc ", $hi, ", ", $hi, ", ", $acc, ", asr #31", "\n",
+                "lsrs ", $lo, ", ", $lo, ", #8", "\n",
+                "orr ", $lo, ", ", $lo, ", ", $hi, ", lsl #24", "\n",
+            )
+        };
+    }
+
+    /// The int8 quad loop of [`fill_z_i8`], over the registers named by its arguments: zeroes the accumulators, runs
+    /// `n` words (two columns each) of pairs `pa` and `pb` against `px` in blocks of four, two and one, and leaves the
+    /// four exact dot products in `aa`, `la`, `ab`, `lb`. `x1` is r7, which the caller saves and restores.
+    #[rustfmt::skip]
     macro_rules! quad_i8_mac {
         ($aa:literal, $la:literal, $ha:literal, $ab:literal, $lb:literal, $hb:literal, $w0:literal, $w1:literal, $x0:literal, $pa:literal, $pb:literal, $px:literal, $n:literal, $x1:literal) => {
             concat!(
@@ -418,79 +463,26 @@ mod dsp {
                 "subs ", $n, ", #4", "\n",
                 "blt 3f", "\n",
                 "2:", "\n",
-                "ldrd ", $x0, ", ", $x1, ", [", $px, "], #8", "\n",
-                "ldrd ", $w0, ", ", $w1, ", [", $pa, "], #8", "\n",
-                "smlald ", $la, ", ", $ha, ", ", $w0, ", ", $x0, "\n",
-                "sxtb16 ", $w0, ", ", $w0, "\n",
-                "smlad ", $aa, ", ", $w0, ", ", $x0, ", ", $aa, "\n",
-                "smlald ", $la, ", ", $ha, ", ", $w1, ", ", $x1, "\n",
-                "sxtb16 ", $w1, ", ", $w1, "\n",
-                "smlad ", $aa, ", ", $w1, ", ", $x1, ", ", $aa, "\n",
-                "ldrd ", $w0, ", ", $w1, ", [", $pb, "], #8", "\n",
-                "smlald ", $lb, ", ", $hb, ", ", $w0, ", ", $x0, "\n",
-                "sxtb16 ", $w0, ", ", $w0, "\n",
-                "smlad ", $ab, ", ", $w0, ", ", $x0, ", ", $ab, "\n",
-                "smlald ", $lb, ", ", $hb, ", ", $w1, ", ", $x1, "\n",
-                "sxtb16 ", $w1, ", ", $w1, "\n",
-                "smlad ", $ab, ", ", $w1, ", ", $x1, ", ", $ab, "\n",
-                "ldrd ", $x0, ", ", $x1, ", [", $px, "], #8", "\n",
-                "ldrd ", $w0, ", ", $w1, ", [", $pa, "], #8", "\n",
-                "smlald ", $la, ", ", $ha, ", ", $w0, ", ", $x0, "\n",
-                "sxtb16 ", $w0, ", ", $w0, "\n",
-                "smlad ", $aa, ", ", $w0, ", ", $x0, ", ", $aa, "\n",
-                "smlald ", $la, ", ", $ha, ", ", $w1, ", ", $x1, "\n",
-                "sxtb16 ", $w1, ", ", $w1, "\n",
-                "smlad ", $aa, ", ", $w1, ", ", $x1, ", ", $aa, "\n",
-                "ldrd ", $w0, ", ", $w1, ", [", $pb, "], #8", "\n",
-                "smlald ", $lb, ", ", $hb, ", ", $w0, ", ", $x0, "\n",
-                "sxtb16 ", $w0, ", ", $w0, "\n",
-                "smlad ", $ab, ", ", $w0, ", ", $x0, ", ", $ab, "\n",
-                "smlald ", $lb, ", ", $hb, ", ", $w1, ", ", $x1, "\n",
-                "sxtb16 ", $w1, ", ", $w1, "\n",
-                "smlad ", $ab, ", ", $w1, ", ", $x1, ", ", $ab, "\n",
+                i8_two_words!($aa, $la, $ha, $ab, $lb, $hb, $w0, $w1, $x0, $x1, $pa, $pb, $px),
+                i8_two_words!($aa, $la, $ha, $ab, $lb, $hb, $w0, $w1, $x0, $x1, $pa, $pb, $px),
                 "subs ", $n, ", #4", "\n",
                 "bge 2b", "\n",
                 "3:", "\n",
                 // n is now (words mod 4) - 4: its low two bits are the words left.
                 "tst ", $n, ", #2", "\n",
                 "beq 4f", "\n",
-                "ldrd ", $x0, ", ", $x1, ", [", $px, "], #8", "\n",
-                "ldrd ", $w0, ", ", $w1, ", [", $pa, "], #8", "\n",
-                "smlald ", $la, ", ", $ha, ", ", $w0, ", ", $x0, "\n",
-                "sxtb16 ", $w0, ", ", $w0, "\n",
-                "smlad ", $aa, ", ", $w0, ", ", $x0, ", ", $aa, "\n",
-                "smlald ", $la, ", ", $ha, ", ", $w1, ", ", $x1, "\n",
-                "sxtb16 ", $w1, ", ", $w1, "\n",
-                "smlad ", $aa, ", ", $w1, ", ", $x1, ", ", $aa, "\n",
-                "ldrd ", $w0, ", ", $w1, ", [", $pb, "], #8", "\n",
-                "smlald ", $lb, ", ", $hb, ", ", $w0, ", ", $x0, "\n",
-                "sxtb16 ", $w0, ", ", $w0, "\n",
-                "smlad ", $ab, ", ", $w0, ", ", $x0, ", ", $ab, "\n",
-                "smlald ", $lb, ", ", $hb, ", ", $w1, ", ", $x1, "\n",
-                "sxtb16 ", $w1, ", ", $w1, "\n",
-                "smlad ", $ab, ", ", $w1, ", ", $x1, ", ", $ab, "\n",
+                i8_two_words!($aa, $la, $ha, $ab, $lb, $hb, $w0, $w1, $x0, $x1, $pa, $pb, $px),
                 "4:", "\n",
                 "tst ", $n, ", #1", "\n",
                 "beq 5f", "\n",
                 "ldr ", $x0, ", [", $px, "]", "\n",
                 "ldr ", $w0, ", [", $pa, "]", "\n",
-                "smlald ", $la, ", ", $ha, ", ", $w0, ", ", $x0, "\n",
-                "sxtb16 ", $w0, ", ", $w0, "\n",
-                "smlad ", $aa, ", ", $w0, ", ", $x0, ", ", $aa, "\n",
+                i8_word!($aa, $la, $ha, $w0, $x0),
                 "ldr ", $w0, ", [", $pb, "]", "\n",
-                "smlald ", $lb, ", ", $hb, ", ", $w0, ", ", $x0, "\n",
-                "sxtb16 ", $w0, ", ", $w0, "\n",
-                "smlad ", $ab, ", ", $w0, ", ", $x0, ", ", $ab, "\n",
+                i8_word!($ab, $lb, $hb, $w0, $x0),
                 "5:", "\n",
-                // sum h x = A_a + 256 A_b exactly: A_b = (sum h x - A_a) / 256, which fits i32.
-                "subs ", $la, ", ", $la, ", ", $aa, "\n",
-                "sbc ", $ha, ", ", $ha, ", ", $aa, ", asr #31", "\n",
-                "lsrs ", $la, ", ", $la, ", #8", "\n",
-                "orr ", $la, ", ", $la, ", ", $ha, ", lsl #24", "\n",
-                "subs ", $lb, ", ", $lb, ", ", $ab, "\n",
-                "sbc ", $hb, ", ", $hb, ", ", $ab, ", asr #31", "\n",
-                "lsrs ", $lb, ", ", $lb, ", #8", "\n",
-                "orr ", $lb, ", ", $lb, ", ", $hb, ", lsl #24", "\n",
+                i8_second_row!($aa, $la, $ha),
+                i8_second_row!($ab, $lb, $hb),
             )
         };
     }
@@ -659,6 +651,106 @@ mod dsp {
         }
     }
 
+    /// One pass of [`fill_z_i16`] over the input: two rows (`r1` and `r4`) against the input `r2`, `r3` words, in
+    /// blocks of four, two and one, into the 64-bit sums `r5:r6` and `r8:r9`.
+    #[rustfmt::skip]
+    macro_rules! i16_pass {
+        () => {
+            concat!(
+                "movs r5, #0\n",
+                "movs r6, #0\n",
+                "movs r8, #0\n",
+                "movs r9, #0\n",
+                "subs r3, #4\n",
+                "blt 3f\n",
+                "2:\n",
+                i16_two_words!(),
+                i16_two_words!(),
+                "subs r3, #4\n",
+                "bge 2b\n",
+                "3:\n",
+                "tst r3, #2\n",
+                "beq 4f\n",
+                i16_two_words!(),
+                "4:\n",
+                "tst r3, #1\n",
+                "beq 5f\n",
+                "ldr r10, [r2]\n",
+                "ldr r12, [r1]\n",
+                "smlald r5, r6, r12, r10\n",
+                "ldr r12, [r4]\n",
+                "smlald r8, r9, r12, r10\n",
+                "5:\n",
+            )
+        };
+    }
+
+    /// Two words of the input against both rows of `i16_pass!`, every pointer advanced.
+    #[rustfmt::skip]
+    macro_rules! i16_two_words {
+        () => {
+            concat!(
+                "ldrd r10, r11, [r2], #8\n",
+                "ldrd r12, lr, [r1], #8\n",
+                "smlald r5, r6, r12, r10\n",
+                "smlald r5, r6, lr, r11\n",
+                "ldrd r12, lr, [r4], #8\n",
+                "smlald r8, r9, r12, r10\n",
+                "smlald r8, r9, lr, r11\n",
+            )
+        };
+    }
+
+    /// The requantization of `i16_pass!`'s two rows into `out`: the layer's constants and the quad's bias and
+    /// mantissa pointers from the record, then for each row its one-hot term when there is one, and
+    /// `sat32(b 2^bs + rs(A (m 2^sh), 32))` for `A` in 64 bits (`A_hi M` + the rounded high word of `A_lo M`).
+    /// `h0`, `w0` (`h1`, `w1`): the first (second) row's offset in the i16 bias and mantissa arrays and in `out`.
+    #[rustfmt::skip]
+    macro_rules! i16_requant_pair {
+        ($h0:literal, $w0:literal, $h1:literal, $w1:literal) => {
+            concat!(
+                "ldr r0, [sp]\n",
+                "ldrd r1, r2, [r0, #20]\n",
+                "ldrd r3, r4, [r0, #40]\n",
+                "ldr r12, [r0, #32]\n",
+                "ldr r0, [r0, #48]\n",
+                i16_requant_row!("r5", "r6", $h0, $w0),
+                i16_requant_row!("r8", "r9", $h1, $w1),
+            )
+        };
+    }
+
+    /// One row of `i16_requant_pair!`: the sum `lo:hi`, the row's bias and mantissa at byte `h`, its output at `w`.
+    #[rustfmt::skip]
+    macro_rules! i16_requant_row {
+        ($lo:literal, $hi:literal, $h:literal, $w:literal) => {
+            concat!(
+                "cbz r0, 8f\n",
+                "ldr r10, [r12, #", $w, "]\n",
+                "adds ", $lo, ", ", $lo, ", r10\n",
+                "adc ", $hi, ", ", $hi, ", r10, asr #31\n",
+                "8:\n",
+                "ldrh r10, [r2, #", $h, "]\n",
+                "lsl r10, r10, r3\n",
+                "umull r11, r7, ", $lo, ", r10\n",
+                "adds r11, r11, #0x80000000\n",
+                "adc r7, r7, #0\n",
+                "movs r11, #0\n",
+                "smlal r7, r11, ", $hi, ", r10\n",
+                "ldrsh r10, [r1, #", $h, "]\n",
+                "lsl r10, r10, r4\n",
+                "adds r7, r7, r10\n",
+                "adc r11, r11, r10, asr #31\n",
+                "cmp r11, r7, asr #31\n",
+                "ittt ne\n",
+                "asrne r7, r11, #31\n",
+                "eorne r7, r7, #0x80000000\n",
+                "mvnne r7, r7\n",
+                "str r7, [r12, #", $w, "]\n",
+            )
+        };
+    }
+
     /// The requantized sums of quads `q0..q0 + out.len()` of an int16 layer on the M4 into `out` (with a one-hot
     /// column, `out` holds its terms on entry), in one assembly loop over the [`Fill`] record: per quad two passes of
     /// SMLALD over the input (rows 0 and 1, then 2 and 3: eight 64-bit sums need more registers than there are), each
@@ -666,8 +758,6 @@ mod dsp {
     ///
     /// # Safety
     /// `q` is on the Dsp16 path (word-aligned weights and input, even segment offsets).
-    // One inline-assembly block: its lines are the loop's instructions, one per line, as in every kernel here.
-    #[allow(clippy::too_many_lines)]
     pub(super) unsafe fn fill_z_i16(q: &super::Quads<'_, '_>, q0: usize, out: &mut [[i32; 4]]) {
         let Some(mut job) = Fill::new(q, q0, out) else { return };
         let m4 = [q.m_layer.unwrap_or(0) as u16; 4];
@@ -694,98 +784,8 @@ mod dsp {
                 "str r5, [r0]",
                 "str r1, [sp, #4]",
                 "add r4, r1, r4",
-                "movs r5, #0",
-                "movs r6, #0",
-                "movs r8, #0",
-                "movs r9, #0",
-                "subs r3, #4",
-                "blt 3f",
-                "2:",
-                "ldrd r10, r11, [r2], #8",
-                "ldrd r12, lr, [r1], #8",
-                "smlald r5, r6, r12, r10",
-                "smlald r5, r6, lr, r11",
-                "ldrd r12, lr, [r4], #8",
-                "smlald r8, r9, r12, r10",
-                "smlald r8, r9, lr, r11",
-                "ldrd r10, r11, [r2], #8",
-                "ldrd r12, lr, [r1], #8",
-                "smlald r5, r6, r12, r10",
-                "smlald r5, r6, lr, r11",
-                "ldrd r12, lr, [r4], #8",
-                "smlald r8, r9, r12, r10",
-                "smlald r8, r9, lr, r11",
-                "subs r3, #4",
-                "bge 2b",
-                "3:",
-                "tst r3, #2",
-                "beq 4f",
-                "ldrd r10, r11, [r2], #8",
-                "ldrd r12, lr, [r1], #8",
-                "smlald r5, r6, r12, r10",
-                "smlald r5, r6, lr, r11",
-                "ldrd r12, lr, [r4], #8",
-                "smlald r8, r9, r12, r10",
-                "smlald r8, r9, lr, r11",
-                "4:",
-                "tst r3, #1",
-                "beq 5f",
-                "ldr r10, [r2]",
-                "ldr r12, [r1]",
-                "smlald r5, r6, r12, r10",
-                "ldr r12, [r4]",
-                "smlald r8, r9, r12, r10",
-                "5:",
-                // z = sat32(b 2^bs + rs(A (m 2^sh), 32)) for A in 64 bits: A_hi M + the rounded high word of A_lo M.
-                "ldr r0, [sp]",
-                "ldrd r1, r2, [r0, #20]",
-                "ldrd r3, r4, [r0, #40]",
-                "ldr r12, [r0, #32]",
-                "ldr r0, [r0, #48]",
-                "cbz r0, 8f",
-                "ldr r10, [r12, #0]",
-                "adds r5, r5, r10",
-                "adc r6, r6, r10, asr #31",
-                "8:",
-                "ldrh r10, [r2, #0]",
-                "lsl r10, r10, r3",
-                "umull r11, r7, r5, r10",
-                "adds r11, r11, #0x80000000",
-                "adc r7, r7, #0",
-                "movs r11, #0",
-                "smlal r7, r11, r6, r10",
-                "ldrsh r10, [r1, #0]",
-                "lsl r10, r10, r4",
-                "adds r7, r7, r10",
-                "adc r11, r11, r10, asr #31",
-                "cmp r11, r7, asr #31",
-                "ittt ne",
-                "asrne r7, r11, #31",
-                "eorne r7, r7, #0x80000000",
-                "mvnne r7, r7",
-                "str r7, [r12, #0]",
-                "cbz r0, 8f",
-                "ldr r10, [r12, #4]",
-                "adds r8, r8, r10",
-                "adc r9, r9, r10, asr #31",
-                "8:",
-                "ldrh r10, [r2, #2]",
-                "lsl r10, r10, r3",
-                "umull r11, r7, r8, r10",
-                "adds r11, r11, #0x80000000",
-                "adc r7, r7, #0",
-                "movs r11, #0",
-                "smlal r7, r11, r9, r10",
-                "ldrsh r10, [r1, #2]",
-                "lsl r10, r10, r4",
-                "adds r7, r7, r10",
-                "adc r11, r11, r10, asr #31",
-                "cmp r11, r7, asr #31",
-                "ittt ne",
-                "asrne r7, r11, #31",
-                "eorne r7, r7, #0x80000000",
-                "mvnne r7, r7",
-                "str r7, [r12, #4]",
+                i16_pass!(),
+                i16_requant_pair!("0", "0", "2", "4"),
                 // Rows 2 and 3.
                 "ldr r0, [sp]",
                 "ldr r1, [sp, #4]",
@@ -793,97 +793,8 @@ mod dsp {
                 "ldr r4, [r0, #12]",
                 "add r1, r1, r4, lsl #1",
                 "add r4, r1, r4",
-                "movs r5, #0",
-                "movs r6, #0",
-                "movs r8, #0",
-                "movs r9, #0",
-                "subs r3, #4",
-                "blt 3f",
-                "2:",
-                "ldrd r10, r11, [r2], #8",
-                "ldrd r12, lr, [r1], #8",
-                "smlald r5, r6, r12, r10",
-                "smlald r5, r6, lr, r11",
-                "ldrd r12, lr, [r4], #8",
-                "smlald r8, r9, r12, r10",
-                "smlald r8, r9, lr, r11",
-                "ldrd r10, r11, [r2], #8",
-                "ldrd r12, lr, [r1], #8",
-                "smlald r5, r6, r12, r10",
-                "smlald r5, r6, lr, r11",
-                "ldrd r12, lr, [r4], #8",
-                "smlald r8, r9, r12, r10",
-                "smlald r8, r9, lr, r11",
-                "subs r3, #4",
-                "bge 2b",
-                "3:",
-                "tst r3, #2",
-                "beq 4f",
-                "ldrd r10, r11, [r2], #8",
-                "ldrd r12, lr, [r1], #8",
-                "smlald r5, r6, r12, r10",
-                "smlald r5, r6, lr, r11",
-                "ldrd r12, lr, [r4], #8",
-                "smlald r8, r9, r12, r10",
-                "smlald r8, r9, lr, r11",
-                "4:",
-                "tst r3, #1",
-                "beq 5f",
-                "ldr r10, [r2]",
-                "ldr r12, [r1]",
-                "smlald r5, r6, r12, r10",
-                "ldr r12, [r4]",
-                "smlald r8, r9, r12, r10",
-                "5:",
-                "ldr r0, [sp]",
-                "ldrd r1, r2, [r0, #20]",
-                "ldrd r3, r4, [r0, #40]",
-                "ldr r12, [r0, #32]",
-                "ldr r0, [r0, #48]",
-                "cbz r0, 8f",
-                "ldr r10, [r12, #8]",
-                "adds r5, r5, r10",
-                "adc r6, r6, r10, asr #31",
-                "8:",
-                "ldrh r10, [r2, #4]",
-                "lsl r10, r10, r3",
-                "umull r11, r7, r5, r10",
-                "adds r11, r11, #0x80000000",
-                "adc r7, r7, #0",
-                "movs r11, #0",
-                "smlal r7, r11, r6, r10",
-                "ldrsh r10, [r1, #4]",
-                "lsl r10, r10, r4",
-                "adds r7, r7, r10",
-                "adc r11, r11, r10, asr #31",
-                "cmp r11, r7, asr #31",
-                "ittt ne",
-                "asrne r7, r11, #31",
-                "eorne r7, r7, #0x80000000",
-                "mvnne r7, r7",
-                "str r7, [r12, #8]",
-                "cbz r0, 8f",
-                "ldr r10, [r12, #12]",
-                "adds r8, r8, r10",
-                "adc r9, r9, r10, asr #31",
-                "8:",
-                "ldrh r10, [r2, #6]",
-                "lsl r10, r10, r3",
-                "umull r11, r7, r8, r10",
-                "adds r11, r11, #0x80000000",
-                "adc r7, r7, #0",
-                "movs r11, #0",
-                "smlal r7, r11, r9, r10",
-                "ldrsh r10, [r1, #6]",
-                "lsl r10, r10, r4",
-                "adds r7, r7, r10",
-                "adc r11, r11, r10, asr #31",
-                "cmp r11, r7, asr #31",
-                "ittt ne",
-                "asrne r7, r11, #31",
-                "eorne r7, r7, #0x80000000",
-                "mvnne r7, r7",
-                "str r7, [r12, #12]",
+                i16_pass!(),
+                i16_requant_pair!("4", "8", "6", "12"),
                 "ldr r0, [sp]",
                 "ldrd r1, r2, [r0, #20]",
                 "ldr r11, [r0, #28]",
