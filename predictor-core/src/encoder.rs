@@ -136,4 +136,21 @@ impl<M: Backend, const W: usize> EncoderOf<M, W> {
         }
         Ok(())
     }
+
+    /// `f` of the context, without a copy of a streaming state: the intention tracker reads the context once per
+    /// frame, and a copy of the state (and of the `Result` around it) costs more than the projection's setup.
+    #[inline(always)]
+    pub(crate) fn with_context<R>(&self, f: impl FnOnce(&M::State) -> R) -> Result<R, Error> {
+        let encoded;
+        let context = if let ContextMode::Window(_) = self.model.dims().context {
+            let mut s = M::ZERO_STATE;
+            self.context_into(&mut s)?;
+            encoded = s;
+            &encoded
+        } else {
+            &self.state
+        };
+        // One call of `f` (one copy of its code) for both modes.
+        Ok(f(context))
+    }
 }

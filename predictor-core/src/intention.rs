@@ -39,11 +39,11 @@ impl<M: Backend, const W: usize> IntentionTrackerOf<M, W> {
     /// [`crate::temperature`] documents).
     pub fn step(&mut self, frame: &[M::Frame]) -> Result<&[M::Score], Error> {
         self.encoder.step(frame)?;
-        let ctx = self.encoder.context()?;
-        let model = self.encoder.model();
+        let (encoder, probs) = (&self.encoder, &mut self.probs);
+        let model = encoder.model();
         let v = usize::from(model.dims().vocab);
-        let out = self.probs.get_mut(..v).unwrap_or(&mut []);
-        model.intention(&ctx, out)?;
+        let out = probs.get_mut(..v).unwrap_or(&mut []);
+        encoder.with_context(|ctx| model.intention(ctx, &mut *out))??;
         Ok(out)
     }
 
