@@ -2,8 +2,7 @@
 //! frames, and the edge cases the cross-target comparison must survive.
 
 use crate::stream::{LoopSettings, Stream};
-use predictor_core::host::{SectionRef, blob_len, encode};
-use predictor_core::host::{coop_blob_len, encode_coop};
+use predictor_core::host::{SectionRef, blob_len, coop_blob_len, encode, encode_coop};
 use predictor_core::{Activation, ContextMode, CoopDims, CoopModel, DecoderStart, Dims, Model, ModelKind, SectionKind};
 
 /// SplitMix64: a tiny seeded generator, identical on every machine.

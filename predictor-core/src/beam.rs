@@ -248,7 +248,7 @@ pub(crate) struct Step<'s, const K: usize, const N: usize, S> {
 }
 
 /// How a search step runs the decoder `D` over its live hypotheses: the one part of the search a decoder may do its
-/// own way. Every schedule steps each live hypothesis that can place a child, from its parent's state, writes where
+/// own way. Every schedule steps at least each live hypothesis that can place a child, from its parent's state, writes where
 /// its state went into [`Step::dst`] and offers its children to [`Step::cands`] in the order of [`Step::order`];
 /// so the candidates, and the beams, are the same whatever the schedule.
 pub(crate) trait Schedule<D: Decoder, const K: usize> {

@@ -1,10 +1,11 @@
 //! What the host's tools use beyond a controller's surface: the blob writers, the fixed-point quantizer, the
 //! exhaustive reference of the beam search, single decoder steps, and the x86-64 AVX2 backend.
 //!
-//! The trainer (`anticipate`), the firmware simulator, the tests and the benches use these. Firmware needs none of
-//! them: it loads blobs ([`crate::load`], [`crate::fixed::load`], [`crate::planner::load_coop`]) and runs the
-//! streaming types ([`crate::Anticipator`], [`crate::IntentionTracker`], [`crate::plan`]). Nothing here is in a
-//! controller's image unless the firmware calls it.
+//! The trainer (`anticipate`), the firmware simulator, the tests and the benches use these. A controller's
+//! application needs none of them: it loads blobs ([`crate::load`], [`crate::fixed::load`],
+//! [`crate::planner::load_coop`]), runs the streaming types ([`crate::Anticipator`], [`crate::IntentionTracker`])
+//! and plans ([`crate::plan`]). Nothing here is in a controller's image unless the firmware calls it (the firmware
+//! simulator's kernel benchmarks time single decoder steps).
 
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 pub use crate::columns::{ColumnModel, Columns};

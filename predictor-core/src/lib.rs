@@ -19,7 +19,8 @@
 //!
 //! The [`planner`] chooses the robot's actions by their expected reward over the predicted futures.
 //!
-//! A controller needs what the crate root, [`fixed`], [`planner`] and [`format`] export; the host's tools (the
+//! A controller needs what the crate root, [`fixed`], [`planner`], [`format`], [`capacity`] and [`temperature`]
+//! export; [`beam`], [`lstm`] and [`math`] document the arithmetic every target follows. The host's tools (the
 //! trainer, the simulator, tests and benches) also use [`host`]: the blob writers, the quantizer, the reference
 //! search.
 //!

@@ -8,10 +8,9 @@ mod common;
 use common::{Gen, anticipation_dims, intention_dims};
 use predictor_core::format::{Blob, HEADER_LEN, SectionFault, SectionKind, feature_hash};
 use predictor_core::host::{
-    SectionRef, crc32, features_body_len, header_crc, labels_body_len, section_len, write_features_body,
-    write_features_hash_body, write_labels_body,
+    SectionRef, blob_len, crc32, encode, features_body_len, header_crc, labels_body_len, section_len,
+    write_features_body, write_features_hash_body, write_labels_body,
 };
-use predictor_core::host::{blob_len, encode};
 use predictor_core::{ContextMode, Dims, Field, LoadError, Model, fixed, load, load_in_place, read_header};
 
 fn blob_with(d: Dims, params: &[f32], sections: &[SectionRef<'_>]) -> Vec<u8> {

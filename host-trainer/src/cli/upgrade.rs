@@ -14,8 +14,7 @@ use crate::export::read_model_file;
 use crate::meta::{ModelMeta, feature_list, label_list, section_refs};
 use clap::Args;
 use predictor_core::format::{Blob, FORMAT_VERSION, HEADER_LEN, MAGIC, SectionKind};
-use predictor_core::host::encode_raw;
-use predictor_core::host::{crc32, header_crc};
+use predictor_core::host::{crc32, encode_raw, header_crc};
 use predictor_core::{Dims, Field, LoadError, ScalarKind};
 use std::path::{Path, PathBuf};
 

@@ -58,8 +58,8 @@ pub fn tanh_q15(z: i32) -> i16 {
 }
 
 /// The logistic function of a Q24 value, in Q15: `(2^15 + tanh_q15(z / 2)) / 2` (the halvings are arithmetic
-/// shifts), in [0, 32767]. Max error: 5e-5. The reference the layers' table reading ([`Gate`]) is tested against.
-#[cfg_attr(not(test), allow(dead_code))]
+/// shifts), in [0, 32767]. Max error: 5e-5. The tests' reference for the layers' table reading ([`Gate`]).
+#[cfg(test)]
 #[inline(always)]
 pub fn sigmoid_q15(z: i32) -> i16 {
     sigmoid_pre(z, 0)
@@ -76,7 +76,7 @@ pub fn tanh_pre(z: i32, l: u32) -> i16 {
 
 /// `sigmoid_q15(sat32(z 2^l))` for `l <= 18` (see [`tanh_pre`]): `z 2^l / 2` is `z 2^(l - 1)` for `l >= 1`, and
 /// `z >> 1` for `l = 0`; a saturated `z 2^l` saturates both.
-#[cfg_attr(not(test), allow(dead_code))]
+#[cfg(test)]
 #[inline(always)]
 pub fn sigmoid_pre(z: i32, l: u32) -> i16 {
     Gate::for_sigmoid(l).sigmoid(z) as i16
@@ -95,7 +95,7 @@ static TANH_PAD: [i16; TANH_Q15.len() + 1] = {
     t
 };
 
-/// The table reading of [`tanh_pre`] and [`sigmoid_pre`] for the pre-activations of one layer (`l` fixed), its
+/// The table reading of [`tanh_pre`] and `sigmoid_pre` (the tests' reference) for the pre-activations of one layer (`l` fixed), its
 /// shifts worked out once: `tanh` of `z >> pre` with `sh` bits below the table step.
 #[derive(Clone, Copy, Debug)]
 pub struct Gate {
@@ -116,7 +116,7 @@ impl Gate {
         Gate::with(0, 18u32.saturating_sub(l))
     }
 
-    /// The reading of [`sigmoid_pre`] at `l`: tanh of half the pre-activation.
+    /// The reading of `sigmoid_pre` at `l`: tanh of half the pre-activation.
     #[inline(always)]
     pub fn for_sigmoid(l: u32) -> Gate {
         if l == 0 { Gate::with(1, 18) } else { Gate::with(0, 19u32.saturating_sub(l)) }

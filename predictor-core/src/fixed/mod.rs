@@ -33,7 +33,7 @@ pub(crate) mod quantize;
 mod run;
 mod tables;
 
-pub use arith::{LP_FRAC, P_FRAC};
+pub use arith::{H_FRAC, LP_FRAC, P_FRAC, Z_FRAC};
 pub use lstm::QState;
 pub use model::{QLayer, QModel, WeightKind, load, payload_len, quantize_input};
 pub use plan::{QCoopModel, QPlan, load_coop_q16};

@@ -238,7 +238,7 @@ impl<'a> QLayer<'a> {
 
 /// A cell: its layer and the layout of its input.
 #[derive(Clone, Copy, Debug)]
-pub struct QLstm<'a> {
+pub(crate) struct QLstm<'a> {
     /// 4H rows over `[input | h_x]`.
     pub layer: QLayer<'a>,
     /// Input columns (E, or V + 1 for the one-hot decoder input).

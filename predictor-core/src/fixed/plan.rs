@@ -9,7 +9,7 @@
 //! is computed once. Integer arithmetic is exact, so every target agrees bit for bit; no float operation runs.
 
 use crate::planner::blob::load_tables;
-use crate::planner::{CoopDims, CoopLoadError, CoopTables, PlanOf, Sealed};
+use crate::planner::{Arith, CoopDims, CoopLoadError, CoopTables, PlanOf};
 
 /// A validated cooperation model with rewards in Q16 (`round(R * 2^16)`), over borrowed tables laid out as
 /// [`crate::planner::CoopModel`]'s: index `(s * V + h) * R + r`.
@@ -46,11 +46,11 @@ impl<'a> QCoopModel<'a> {
 /// The fixed-point planner's choice: its value in Q16.
 pub type QPlan = PlanOf<i32>;
 
-impl Sealed for QCoopModel<'_> {}
+impl CoopTables for QCoopModel<'_> {}
 
 /// The fixed-point planner: exact integer sums, the candidates ranked by `num` (the same order as `num / den`,
 /// without a division), the value `num / den` computed once for the chosen one.
-impl CoopTables for QCoopModel<'_> {
+impl Arith for QCoopModel<'_> {
     type Reward = i32;
     type Prob = i32;
     type Sum = i64;
@@ -73,7 +73,8 @@ impl CoopTables for QCoopModel<'_> {
     }
     #[inline(always)]
     fn add_prob(den: i64, p: i32) -> Option<i64> {
-        // At most K probabilities below 2^31: no overflow.
+        // Each probability is below 2^31, so the sum of 2^32 of them fits: more futures than a 32-bit target can
+        // address (a checked addition costs RV32 five instructions a future).
         Some(den + i64::from(p))
     }
     #[inline(always)]

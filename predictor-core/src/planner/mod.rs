@@ -48,11 +48,11 @@ mod error;
 pub(crate) mod model;
 mod tables;
 
-pub use blob::{load_coop, read_coop_header};
+pub use blob::{COOP_FORMAT_VERSION, COOP_MAGIC, load_coop, read_coop_header};
 pub use error::{CoopField, CoopLoadError, PlanError};
 pub use model::{CoopDims, CoopModel};
+pub(crate) use tables::Arith;
 pub use tables::CoopTables;
-pub(crate) use tables::Sealed;
 
 use crate::capacity::{MAX_PLAN_CANDIDATES, MAX_PLAN_HORIZON};
 use crate::prediction::{Beam, Score};

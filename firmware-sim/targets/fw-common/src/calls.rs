@@ -37,14 +37,15 @@ pub fn context(a: &FwAnticipator<'_>) -> Result<LstmState, Error> {
     a.context()
 }
 
-/// `IntentionTracker::step`, copying the distribution into `out`; returns V.
+/// `IntentionTracker::step`, copying the distribution into `out`; returns the entries copied (V when `out` holds V).
 #[inline(never)]
 pub fn intention_step(t: &mut FwTracker<'_>, frame: &[f32], out: &mut [f32]) -> Result<usize, Error> {
     let p = t.step(frame)?;
-    if let Some(o) = out.get_mut(..p.len()) {
+    let n = p.len().min(out.len());
+    if let (Some(o), Some(p)) = (out.get_mut(..n), p.get(..n)) {
         o.copy_from_slice(p);
     }
-    Ok(p.len())
+    Ok(n)
 }
 
 /// The tracker's context (`Encoder::context`).

@@ -61,14 +61,16 @@ pub mod calls {
         a.context()
     }
 
-    /// `QIntentionTracker::step`, copying the distribution into `out`; returns V.
+    /// `QIntentionTracker::step`, copying the distribution into `out`; returns the entries copied (V when `out`
+    /// holds V).
     #[inline(never)]
     pub fn intention_step(t: &mut FwQTracker<'_>, frame: &[i16], out: &mut [i32]) -> Result<usize, Error> {
         let p = t.step(frame)?;
-        for (o, &x) in out.iter_mut().zip(p) {
-            *o = x;
+        let n = p.len().min(out.len());
+        if let (Some(o), Some(p)) = (out.get_mut(..n), p.get(..n)) {
+            o.copy_from_slice(p);
         }
-        Ok(p.len())
+        Ok(n)
     }
 
     /// The tracker's context (as [`context`]).
