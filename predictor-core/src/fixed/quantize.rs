@@ -160,9 +160,7 @@ struct Cursor<'o> {
 
 impl Cursor<'_> {
     fn put(&mut self, bytes: &[u8]) {
-        if let Some(dst) = self.out.get_mut(self.at..self.at + bytes.len()) {
-            dst.copy_from_slice(bytes);
-        }
+        crate::format::put(self.out, self.at, bytes);
         self.at += bytes.len();
     }
 

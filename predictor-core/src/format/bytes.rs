@@ -49,6 +49,14 @@ fn crc_nibbles<const STEPS: usize>(mut c: u32) -> u32 {
     c
 }
 
+/// Copies `bytes` into `out` at `at`: the writers' counterpart of the field readers (nothing when out of range: the
+/// writers compute their lengths before they write).
+pub(crate) fn put(out: &mut [u8], at: usize, bytes: &[u8]) {
+    if let Some(dst) = out.get_mut(at..at + bytes.len()) {
+        dst.copy_from_slice(bytes);
+    }
+}
+
 /// Little-endian field at `at` (0 when out of range: lengths are checked before fields are read).
 pub(crate) fn u16_at(b: &[u8], at: usize) -> u16 {
     match b.get(at..at + 2) {

@@ -7,7 +7,7 @@
 //! (short, then long), the checksum. Each format then checks its own fields. The writers fill their own fields and
 //! [`Envelope::seal`] the rest, so the framing is read and written in one place.
 
-use super::bytes::{crc32, u16_at, u32_at};
+use super::bytes::{crc32, put, u16_at, u32_at};
 
 /// A blob format's framing: its magic, version, header length and where the header holds the areas' lengths.
 pub(crate) struct Envelope<const AREAS: usize> {
@@ -108,21 +108,13 @@ impl<const AREAS: usize> Envelope<AREAS> {
     /// Completes `header` (`header_len` bytes, the format's own fields already written) for areas of `lengths`
     /// whose first is `first`: the magic, the version, the lengths and the checksum.
     pub(crate) fn seal(&self, header: &mut [u8], lengths: [usize; AREAS], first: &[u8]) {
-        let fields = [(0, &self.magic[..]), (4, &self.version.to_le_bytes()[..])];
-        for (at, bytes) in fields {
-            if let Some(dst) = header.get_mut(at..at + bytes.len()) {
-                dst.copy_from_slice(bytes);
-            }
-        }
+        put(header, 0, &self.magic);
+        put(header, 4, &self.version.to_le_bytes());
         for (&at, len) in self.lengths_at.iter().zip(lengths) {
-            if let Some(dst) = header.get_mut(at..at + 4) {
-                dst.copy_from_slice(&(len as u32).to_le_bytes());
-            }
+            put(header, at, &(len as u32).to_le_bytes());
         }
         let crc = crc32(crc32(0, header.get(..self.crc_at()).unwrap_or(&[])), first);
-        if let Some(dst) = header.get_mut(self.crc_at()..self.header_len) {
-            dst.copy_from_slice(&crc.to_le_bytes());
-        }
+        put(header, self.crc_at(), &crc.to_le_bytes());
     }
 }
 

@@ -49,7 +49,7 @@ pub(crate) mod kinds;
 pub mod sections;
 pub(crate) mod write;
 
-pub(crate) use bytes::{byte_at, u16_at};
+pub(crate) use bytes::{byte_at, put, u16_at};
 pub use kinds::{FORMAT_VERSION, MAGIC, ScalarKind, SectionFault, SectionKind};
 pub use sections::{Features, Names, Section, Sections, feature_hash};
 

@@ -3,7 +3,7 @@
 //! blobs; a controller only reads them ([`crate::format`]), so none of this is in a controller's image. Re-exported
 //! by [`crate::host`].
 
-use super::bytes::crc32;
+use super::bytes::{crc32, put};
 use super::kinds::{SectionFault, SectionKind};
 use super::sections::{FEATURES_PREFIX, FRAME, feature_hash};
 use super::{ENVELOPE, HEADER_LEN, ScalarKind};
@@ -50,13 +50,6 @@ pub(crate) fn write_area(sections: &[SectionRef<'_>], area: &mut [u8]) {
         put(area, at + 8, &crc32(crc32(0, &frame), s.body).to_le_bytes());
         put(area, at + FRAME, s.body);
         at = end;
-    }
-}
-
-/// Copies `bytes` into `out` at `at` (nothing when out of range: lengths are computed before writing).
-fn put(out: &mut [u8], at: usize, bytes: &[u8]) {
-    if let Some(dst) = out.get_mut(at..at + bytes.len()) {
-        dst.copy_from_slice(bytes);
     }
 }
 
@@ -236,9 +229,7 @@ fn header_bytes(dims: &Dims, scalar: ScalarKind, weights: &[u8], sections_len: u
         (18, &window.to_le_bytes()),
     ];
     for (at, bytes) in fields {
-        if let Some(dst) = h.get_mut(at..at + bytes.len()) {
-            dst.copy_from_slice(bytes);
-        }
+        put(&mut h, at, bytes);
     }
     ENVELOPE.seal(&mut h, [weights.len(), sections_len], weights);
     h

@@ -22,7 +22,7 @@
 use super::error::{CoopLoadError, PlanError};
 use super::model::{CoopDims, CoopModel};
 use crate::format::envelope::Envelope;
-use crate::format::{byte_at, u16_at};
+use crate::format::{byte_at, put, u16_at};
 use serde::de::{DeserializeSeed, SeqAccess, Visitor};
 
 /// The first four bytes of every cooperation blob.
@@ -282,12 +282,7 @@ pub fn encode_coop(model: &CoopModel<'_>, out: &mut [u8]) -> Result<usize, PlanE
         .map_err(|_| PlanError::BufferTooSmall { needed, got })?
         .len();
     let mut h = [0u8; COOP_HEADER_LEN];
-    let fields: [(usize, &[u8]); 2] = [(6, &[dims.states, dims.human, dims.robot, dims.initial]), (10, &[0, 0])];
-    for (at, bytes) in fields {
-        if let Some(dst) = h.get_mut(at..at + bytes.len()) {
-            dst.copy_from_slice(bytes);
-        }
-    }
+    put(&mut h, 6, &[dims.states, dims.human, dims.robot, dims.initial]);
     ENVELOPE.seal(&mut h, [written], payload.get(..written).unwrap_or(&[]));
     head.copy_from_slice(&h);
     Ok(COOP_HEADER_LEN + written)
