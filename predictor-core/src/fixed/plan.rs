@@ -34,11 +34,7 @@ impl<'a> QCoopModel<'a> {
 
     /// T(s, (h, r)) and R(s, (h, r)) in Q16; `None` when an id is out of range.
     pub fn step(&self, s: u8, h: u8, r: u8) -> Option<(u8, i32)> {
-        let d = &self.dims;
-        if s >= d.states || h >= d.human || r >= d.robot {
-            return None;
-        }
-        let i = (usize::from(s) * usize::from(d.human) + usize::from(h)) * usize::from(d.robot) + usize::from(r);
+        let i = self.dims.index(s, h, r)?;
         Some((*self.next.get(i)?, *self.reward.get(i)?))
     }
 }

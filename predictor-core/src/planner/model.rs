@@ -22,6 +22,14 @@ pub struct CoopDims {
 }
 
 impl CoopDims {
+    /// The tables' flat index of (s, h, r), `(s * V + h) * R + r`; `None` when any is out of range.
+    pub(crate) fn index(&self, s: u8, h: u8, r: u8) -> Option<usize> {
+        if s >= self.states || h >= self.human || r >= self.robot {
+            return None;
+        }
+        Some((usize::from(s) * usize::from(self.human) + usize::from(h)) * usize::from(self.robot) + usize::from(r))
+    }
+
     /// Entries of each table, S x V x R.
     pub fn table_len(&self) -> usize {
         usize::from(self.states) * usize::from(self.human) * usize::from(self.robot)
@@ -97,18 +105,9 @@ impl<'a> CoopModel<'a> {
         self.reward
     }
 
-    /// Flat index of (s, h, r); `None` when any is out of range.
-    fn index(&self, s: u8, h: u8, r: u8) -> Option<usize> {
-        let d = &self.dims;
-        if s >= d.states || h >= d.human || r >= d.robot {
-            return None;
-        }
-        Some((usize::from(s) * usize::from(d.human) + usize::from(h)) * usize::from(d.robot) + usize::from(r))
-    }
-
     /// T(s, (h, r)) and R(s, (h, r)); `None` when an id is out of range.
     pub fn step(&self, s: u8, h: u8, r: u8) -> Option<(u8, f32)> {
-        let i = self.index(s, h, r)?;
+        let i = self.dims.index(s, h, r)?;
         Some((*self.next.get(i)?, *self.reward.get(i)?))
     }
 
